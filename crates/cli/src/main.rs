@@ -1,0 +1,107 @@
+//! `railmill`: the command-line tool. Library crates return typed errors; this binary reports
+//! them for people (anyhow) and exits non-zero.
+
+mod cmd_cell;
+mod cmd_control;
+mod cmd_process;
+mod cmd_robot;
+mod cmd_sim;
+mod output;
+
+use clap::{Parser, Subcommand};
+
+/// Force-controlled robotic milling of railway switch-rail edges (FDAFC).
+#[derive(Parser)]
+#[command(name = "railmill", version, about, propagate_version = true)]
+struct Cli {
+    /// Machine-readable JSON on stdout instead of tables for people.
+    #[arg(long, global = true)]
+    json: bool,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// The robot model: show it, kinematics, dynamics, inverse kinematics.
+    #[command(subcommand)]
+    Robot(cmd_robot::RobotCmd),
+    /// The switch-rail edge: geometry samples and plots.
+    #[command(subcommand)]
+    Rail(cmd_process::RailCmd),
+    /// The milling process on its own (open-loop cutting forces).
+    #[command(subcommand)]
+    Process(cmd_process::ProcessCmd),
+    /// Controller parameters and presets.
+    #[command(subcommand)]
+    Control(cmd_control::ControlCmd),
+    /// Run one simulated scenario.
+    Simulate(cmd_sim::SimulateArgs),
+    /// Reproduce the paper: both scenarios, every controller, Tables 2-5 and the figures.
+    Reproduce(cmd_sim::ReproduceArgs),
+    /// List the built-in scenarios.
+    Scenarios(cmd_sim::ScenariosArgs),
+    /// Run a parameter grid of a scenario in parallel.
+    Sweep(cmd_sim::SweepArgs),
+    /// Run the controller against a cell (real hardware or emulators) in real time.
+    Run(cmd_cell::RunArgs),
+    /// Protocol emulators for testing without hardware.
+    #[command(subcommand)]
+    Emulate(cmd_cell::EmulateCmd),
+    /// Re-run the controller offline from a recorded log.
+    Replay(cmd_cell::ReplayArgs),
+    /// Benchmarks: median time per call.
+    #[command(subcommand)]
+    Bench(BenchCmd),
+    /// Built-in preset files (print one to start your own).
+    #[command(subcommand)]
+    Presets(output::PresetsCmd),
+}
+
+#[derive(Subcommand)]
+enum BenchCmd {
+    /// Robot kinematics and dynamics.
+    Robot(cmd_robot::BenchArgs),
+    /// One full control cycle.
+    Control(cmd_control::BenchArgs),
+    /// The whole paper-sim pass.
+    Sim(cmd_sim::BenchArgs),
+    /// Real-time loop period jitter.
+    Rt(cmd_cell::BenchRtArgs),
+}
+
+/// What every command gets besides its own arguments.
+#[derive(Clone, Copy, Debug)]
+pub struct Ctx {
+    pub json: bool,
+}
+
+fn main() -> std::process::ExitCode {
+    let cli = Cli::parse();
+    let ctx = Ctx { json: cli.json };
+    let result = match cli.command {
+        Command::Robot(c) => cmd_robot::run(ctx, c),
+        Command::Rail(c) => cmd_process::run_rail(ctx, c),
+        Command::Process(c) => cmd_process::run_process(ctx, c),
+        Command::Control(c) => cmd_control::run(ctx, c),
+        Command::Simulate(a) => cmd_sim::simulate(ctx, a),
+        Command::Reproduce(a) => cmd_sim::reproduce(ctx, a),
+        Command::Scenarios(a) => cmd_sim::scenarios(ctx, a),
+        Command::Sweep(a) => cmd_sim::sweep(ctx, a),
+        Command::Run(a) => cmd_cell::run(ctx, a),
+        Command::Emulate(c) => cmd_cell::emulate(ctx, c),
+        Command::Replay(a) => cmd_cell::replay(ctx, a),
+        Command::Bench(BenchCmd::Robot(a)) => cmd_robot::bench(ctx, a),
+        Command::Bench(BenchCmd::Control(a)) => cmd_control::bench(ctx, a),
+        Command::Bench(BenchCmd::Sim(a)) => cmd_sim::bench(ctx, a),
+        Command::Bench(BenchCmd::Rt(a)) => cmd_cell::bench_rt(ctx, a),
+        Command::Presets(c) => output::presets(ctx, c),
+    };
+    match result {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
