@@ -2,7 +2,14 @@
 //! co-simulation, Section 5), its scenarios, and the metrics of Tables 2–5.
 
 pub mod metrics;
+pub mod result;
 pub mod scenario;
+pub mod sensor;
+pub mod sweep;
+pub mod workpiece;
 
 pub use metrics::{CycleRecord, SegmentAccumulator, SegmentMetrics};
+pub use result::{RunResult, Trace};
 pub use scenario::{Scenario, ScenarioError};
+pub use sensor::SimSensor;
+pub use workpiece::{EdgeFrame, EdgeWorkpiece, MillingForce, Workpiece};

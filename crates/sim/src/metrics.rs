@@ -29,8 +29,8 @@ pub struct CycleRecord {
     /// Where the cutter's side really is along n relative to the intended finished surface,
     /// m (+ = deeper than intended: overcut).
     pub surface_offset: f64,
-    /// Tool deflection along n relative to the rigid-arm tool point, m.
-    pub deflection_n: f64,
+    /// Where the cutter's side really is along n (the surface it leaves), m.
+    pub surface_n: f64,
     /// True when the tool touches the workpiece.
     pub in_contact: bool,
 }
@@ -179,7 +179,8 @@ impl SegmentAccumulator {
             self.r_max = self.r_max.max(res);
         }
         // Roughness: the surface left is where the cutter's side really was; its waviness
-        // within each cut-off length (mean removed) is the deflection part of Ra.
+        // within each cut-off length (mean removed: slow form changes are not roughness) is
+        // the deflection part of Ra (force fluctuation → tool deflection → surface).
         if r.in_contact {
             if self.win_start.is_nan() {
                 self.win_start = r.s;
@@ -188,7 +189,7 @@ impl SegmentAccumulator {
                 self.close_window();
                 self.win_start = r.s;
             }
-            self.win.push(r.deflection_n);
+            self.win.push(r.surface_n);
         }
     }
 
@@ -208,12 +209,20 @@ impl SegmentAccumulator {
         self.close_window();
         let ns = self.n_samples.max(1) as f64;
         let nc = self.cycles.max(1) as f64;
-        let sd = if self.r_n > 1 { (self.r_m2 / (self.r_n - 1) as f64).sqrt() } else { 0.0 };
+        let sd = if self.r_n > 1 {
+            (self.r_m2 / (self.r_n - 1) as f64).sqrt()
+        } else {
+            0.0
+        };
         // Kinematic feed-mark roughness of peripheral milling: the scallop of consecutive
         // tooth paths, h = f_z²/(8R), whose circular-arc profile has Ra ≈ f_z²/(31.2 R).
         let fz_rms_sq = self.fz_sq_sum / nc;
         let ra_kin = fz_rms_sq / (31.2 * self.cutter_radius);
-        let ra_def = if self.ra_windows > 0 { self.ra_sum / self.ra_windows as f64 } else { 0.0 };
+        let ra_def = if self.ra_windows > 0 {
+            self.ra_sum / self.ra_windows as f64
+        } else {
+            0.0
+        };
         let finite = |x: f64| if x.is_finite() { x } else { 0.0 };
         SegmentMetrics {
             name: self.name,
@@ -254,7 +263,7 @@ mod tests {
             feed_speed: 5e-3,
             feed_per_tooth: 5e-3 / (4.0 * 400.0),
             surface_offset: -1e-6,
-            deflection_n: 0.0,
+            surface_n: 0.0,
             in_contact: true,
         }
     }
@@ -280,7 +289,8 @@ mod tests {
         let sd = (r.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / 2.0).sqrt();
         assert!((m.mean_n - mean).abs() < 1e-12);
         assert!((m.sd_n - sd).abs() < 1e-12);
-        let p2p = r.iter().cloned().fold(f64::MIN, f64::max) - r.iter().cloned().fold(f64::MAX, f64::min);
+        let p2p =
+            r.iter().cloned().fold(f64::MIN, f64::max) - r.iter().cloned().fold(f64::MAX, f64::min);
         assert!((m.p2p_n - p2p).abs() < 1e-12);
         assert!((m.machining_time_s - 6e-3).abs() < 1e-15);
         assert_eq!(m.overcut_um, 0.0);
@@ -296,12 +306,15 @@ mod tests {
         for k in 0..20_000 {
             let s = v * dt * k as f64;
             let mut r = rec(s, 0.0, 0.0, false);
-            r.deflection_n = 2e-6 * (std::f64::consts::TAU * s / 0.2e-3).sin();
+            r.surface_n = 2e-6 * (std::f64::consts::TAU * s / 0.2e-3).sin();
             a.push(&r, dt);
         }
         let m = a.finish();
         let expect = 2.0 * 2.0 / std::f64::consts::PI;
-        assert!((m.roughness_deflection_um - expect).abs() < 0.05 * expect, "{m:?}");
+        assert!(
+            (m.roughness_deflection_um - expect).abs() < 0.05 * expect,
+            "{m:?}"
+        );
         let fz: f64 = 5e-3 / 1600.0;
         assert!((m.roughness_kinematic_um - fz * fz / (31.2 * 5e-3) * 1e6).abs() < 1e-12);
     }

@@ -220,7 +220,13 @@ pub struct Segment {
 }
 
 /// The controller names the scenario accepts (those of railmill-control's `ControllerKind`).
-pub const CONTROLLERS: &[&str] = &["none", "impedance", "pi-admittance", "fdafc-normal", "fdafc"];
+pub const CONTROLLERS: &[&str] = &[
+    "none",
+    "impedance",
+    "pi-admittance",
+    "fdafc-normal",
+    "fdafc",
+];
 
 struct Checker<'a> {
     origin: &'a str,
@@ -255,7 +261,11 @@ impl Scenario {
             Some(p) => Self::from_toml_str(p.text, &format!("presets/scenario/{name}.toml")),
             None => Err(ScenarioError::UnknownPreset {
                 name: name.to_string(),
-                known: PRESETS.iter().map(|p| p.name).collect::<Vec<_>>().join(", "),
+                known: PRESETS
+                    .iter()
+                    .map(|p| p.name)
+                    .collect::<Vec<_>>()
+                    .join(", "),
             }),
         }
     }
@@ -287,10 +297,12 @@ impl Scenario {
 
     /// Parse from an already-edited TOML value (used by `sweep`).
     pub fn from_toml_value(value: toml::Value, origin: &str) -> Result<Self, ScenarioError> {
-        let s: Scenario = value.try_into().map_err(|e: toml::de::Error| ScenarioError::Parse {
-            origin: origin.to_string(),
-            message: e.to_string().trim_end().to_string(),
-        })?;
+        let s: Scenario = value
+            .try_into()
+            .map_err(|e: toml::de::Error| ScenarioError::Parse {
+                origin: origin.to_string(),
+                message: e.to_string().trim_end().to_string(),
+            })?;
         s.validate(origin)?;
         Ok(s)
     }
@@ -319,8 +331,18 @@ impl Scenario {
                 format!("`{}` is not one of penalty, kienzle", p.force_law),
             ));
         }
-        c.range("process.contact_stiffness_n_per_um", p.contact_stiffness_n_per_um, 1e-4, 1e3)?;
-        c.range("process.contact_damping_n_s_per_m", p.contact_damping_n_s_per_m, 0.0, 1e6)?;
+        c.range(
+            "process.contact_stiffness_n_per_um",
+            p.contact_stiffness_n_per_um,
+            1e-4,
+            1e3,
+        )?;
+        c.range(
+            "process.contact_damping_n_s_per_m",
+            p.contact_damping_n_s_per_m,
+            0.0,
+            1e6,
+        )?;
         c.range("process.friction", p.friction, 0.0, 3.0)?;
         c.range("process.k_f", p.k_f, 1e-3, 1e3)?;
         c.range("process.radial_depth_mm", p.radial_depth_mm, 0.0, 10.0)?;
@@ -331,23 +353,52 @@ impl Scenario {
         c.range("burrs.correlation_mm", b.correlation_mm, 0.01, 1.0e4)?;
         c.range("cutter.diameter_mm", self.cutter.diameter_mm, 0.5, 100.0)?;
         c.range("cutter.flutes", self.cutter.flutes as f64, 1.0, 16.0)?;
-        c.range("cutter.spindle_rpm", self.cutter.spindle_rpm, 100.0, 100_000.0)?;
+        c.range(
+            "cutter.spindle_rpm",
+            self.cutter.spindle_rpm,
+            100.0,
+            100_000.0,
+        )?;
         c.range("feed.initial_mm_s", self.feed.initial_mm_s, 0.01, 200.0)?;
         c.range("control.rate_hz", self.control.rate_hz, 50.0, 20_000.0)?;
-        c.range("sensor.rate_hz", self.sensor.rate_hz, 1.0, self.control.rate_hz)?;
+        c.range(
+            "sensor.rate_hz",
+            self.sensor.rate_hz,
+            1.0,
+            self.control.rate_hz,
+        )?;
         c.range("sensor.noise_sd_n", self.sensor.noise_sd_n, 0.0, 100.0)?;
         c.range("sensor.bandwidth_hz", self.sensor.bandwidth_hz, 1.0, 1.0e5)?;
         if !CONTROLLERS.contains(&self.control.controller.as_str()) {
             return Err(c.invalid(
                 "control.controller",
-                format!("`{}` is not one of {}", self.control.controller, CONTROLLERS.join(", ")),
+                format!(
+                    "`{}` is not one of {}",
+                    self.control.controller,
+                    CONTROLLERS.join(", ")
+                ),
             ));
         }
         let pl = &self.plant;
         c.range("plant.substeps", pl.substeps as f64, 1.0, 1000.0)?;
-        c.range("plant.servo_bandwidth_hz", pl.servo_bandwidth_hz, 0.5, 500.0)?;
-        c.range("plant.servo_damping_ratio", pl.servo_damping_ratio, 0.05, 5.0)?;
-        c.range("plant.tool_stiffness_n_per_um", pl.tool_stiffness_n_per_um, 1e-3, 1e3)?;
+        c.range(
+            "plant.servo_bandwidth_hz",
+            pl.servo_bandwidth_hz,
+            0.5,
+            500.0,
+        )?;
+        c.range(
+            "plant.servo_damping_ratio",
+            pl.servo_damping_ratio,
+            0.05,
+            5.0,
+        )?;
+        c.range(
+            "plant.tool_stiffness_n_per_um",
+            pl.tool_stiffness_n_per_um,
+            1e-3,
+            1e3,
+        )?;
         c.range("plant.tool_modal_mass_kg", pl.tool_modal_mass_kg, 1e-3, 1e3)?;
         c.range("plant.tool_damping_ratio", pl.tool_damping_ratio, 0.0, 5.0)?;
         // The fastest mode (tool on its spring against the contact) must be resolved by the
@@ -368,7 +419,12 @@ impl Scenario {
                 ),
             ));
         }
-        c.range("trace.rate_hz", self.trace.rate_hz, 0.0, self.control.rate_hz)?;
+        c.range(
+            "trace.rate_hz",
+            self.trace.rate_hz,
+            0.0,
+            self.control.rate_hz,
+        )?;
         if self.segments.is_empty() {
             return Err(c.invalid("segments", "at least one segment is needed"));
         }
@@ -377,8 +433,18 @@ impl Scenario {
             if sg.name.is_empty() {
                 return Err(c.invalid(&format!("{key}.name"), "must not be empty"));
             }
-            c.range(&format!("{key}.from_mm"), sg.from_mm, 0.0, self.rail.length_mm)?;
-            c.range(&format!("{key}.to_mm"), sg.to_mm, sg.from_mm, self.rail.length_mm)?;
+            c.range(
+                &format!("{key}.from_mm"),
+                sg.from_mm,
+                0.0,
+                self.rail.length_mm,
+            )?;
+            c.range(
+                &format!("{key}.to_mm"),
+                sg.to_mm,
+                sg.from_mm,
+                self.rail.length_mm,
+            )?;
             if sg.to_mm <= sg.from_mm {
                 return Err(c.invalid(&format!("{key}.to_mm"), "must be greater than from_mm"));
             }
@@ -416,8 +482,15 @@ mod tests {
         assert_eq!(s.rail.length_mm, 2098.0);
         assert_eq!(s.feed.initial_mm_s, 5.0);
         assert_eq!(s.control.rate_hz, 1000.0);
-        let names: Vec<_> = s.segments.iter().map(|g| (g.name.as_str(), g.from_mm, g.to_mm)).collect();
-        assert_eq!(names, vec![("A", 0.0, 60.0), ("B", 60.0, 250.0), ("C", 250.0, 2098.0)]);
+        let names: Vec<_> = s
+            .segments
+            .iter()
+            .map(|g| (g.name.as_str(), g.from_mm, g.to_mm))
+            .collect();
+        assert_eq!(
+            names,
+            vec![("A", 0.0, 60.0), ("B", 60.0, 250.0), ("C", 250.0, 2098.0)]
+        );
         let e = Scenario::preset("paper-experiment").unwrap();
         assert_eq!(e.rail.length_mm, 1000.0);
         assert_eq!(e.sensor.rate_hz, 100.0);
@@ -430,7 +503,10 @@ mod tests {
         let text = PRESETS[0].text.replace("[feed]", "[feed]\nspeed_mm_s = 3");
         let err = Scenario::from_toml_str(&text, "my.toml").unwrap_err();
         let msg = err.to_string();
-        assert!(msg.contains("my.toml") && msg.contains("speed_mm_s"), "{msg}");
+        assert!(
+            msg.contains("my.toml") && msg.contains("speed_mm_s"),
+            "{msg}"
+        );
     }
 
     #[test]
@@ -449,13 +525,28 @@ mod tests {
         );
         let mut s = Scenario::preset("paper-sim").unwrap();
         s.sensor.rate_hz = 5000.0;
-        assert!(s.validate("x").unwrap_err().to_string().contains("sensor.rate_hz"));
+        assert!(
+            s.validate("x")
+                .unwrap_err()
+                .to_string()
+                .contains("sensor.rate_hz")
+        );
         let mut s = Scenario::preset("paper-sim").unwrap();
         s.control.controller = "pid".into();
-        assert!(s.validate("x").unwrap_err().to_string().contains("control.controller"));
+        assert!(
+            s.validate("x")
+                .unwrap_err()
+                .to_string()
+                .contains("control.controller")
+        );
         let mut s = Scenario::preset("paper-sim").unwrap();
         s.segments[1].to_mm = 5000.0;
-        assert!(s.validate("x").unwrap_err().to_string().contains("segments[1].to_mm"));
+        assert!(
+            s.validate("x")
+                .unwrap_err()
+                .to_string()
+                .contains("segments[1].to_mm")
+        );
     }
 
     #[test]

@@ -1,0 +1,127 @@
+//! What a run produces: per-segment metrics and a decimated trace.
+
+use serde::Serialize;
+
+use crate::metrics::SegmentMetrics;
+
+/// Columns of the trace, at the scenario's trace rate.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct Trace {
+    /// Time, s.
+    pub t: Vec<f64>,
+    /// Edge arc length of the path state, mm.
+    pub s_mm: Vec<f64>,
+    /// Measured tangential / normal / resultant milling force (last sensor sample), N.
+    pub f_t: Vec<f64>,
+    pub f_n: Vec<f64>,
+    pub f_res: Vec<f64>,
+    /// True contact force on the tool (plant truth), tangential / normal, N.
+    pub f_t_true: Vec<f64>,
+    pub f_n_true: Vec<f64>,
+    /// References: f_dt and the (updated) normal reference F_dd, N.
+    pub f_t_ref: Vec<f64>,
+    pub f_n_ref: Vec<f64>,
+    /// Commanded feed speed, mm/s.
+    pub feed_mm_s: Vec<f64>,
+    /// Controller's normal offset x_c, µm.
+    pub x_c_um: Vec<f64>,
+    /// Tool deflection along n (tool body − rigid tool point), µm.
+    pub deflection_um: Vec<f64>,
+    /// Depth into the uncut material, µm.
+    pub depth_um: Vec<f64>,
+}
+
+impl Trace {
+    /// Column names in CSV order.
+    pub const COLUMNS: [&'static str; 13] = [
+        "t_s",
+        "s_mm",
+        "f_t_n",
+        "f_n_n",
+        "f_res_n",
+        "f_t_true_n",
+        "f_n_true_n",
+        "f_t_ref_n",
+        "f_n_ref_n",
+        "feed_mm_s",
+        "x_c_um",
+        "deflection_um",
+        "depth_um",
+    ];
+
+    /// Number of rows.
+    pub fn len(&self) -> usize {
+        self.t.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.t.is_empty()
+    }
+
+    /// Row `i` in [`Trace::COLUMNS`] order.
+    pub fn row(&self, i: usize) -> [f64; 13] {
+        [
+            self.t[i],
+            self.s_mm[i],
+            self.f_t[i],
+            self.f_n[i],
+            self.f_res[i],
+            self.f_t_true[i],
+            self.f_n_true[i],
+            self.f_t_ref[i],
+            self.f_n_ref[i],
+            self.feed_mm_s[i],
+            self.x_c_um[i],
+            self.deflection_um[i],
+            self.depth_um[i],
+        ]
+    }
+
+    /// Reserve room for `n` rows.
+    pub fn reserve(&mut self, n: usize) {
+        for c in [
+            &mut self.t,
+            &mut self.s_mm,
+            &mut self.f_t,
+            &mut self.f_n,
+            &mut self.f_res,
+            &mut self.f_t_true,
+            &mut self.f_n_true,
+            &mut self.f_t_ref,
+            &mut self.f_n_ref,
+            &mut self.feed_mm_s,
+            &mut self.x_c_um,
+            &mut self.deflection_um,
+            &mut self.depth_um,
+        ] {
+            c.reserve(n);
+        }
+    }
+}
+
+/// The result of one run.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RunResult {
+    pub scenario: String,
+    pub controller: String,
+    pub segments: Vec<SegmentMetrics>,
+    /// Simulated time, s.
+    pub sim_time_s: f64,
+    /// Edge length reached, mm.
+    pub reached_mm: f64,
+    /// True when the path was completed (not cut off by `duration_s`).
+    pub completed: bool,
+    pub control_cycles: u64,
+    pub physics_steps: u64,
+    /// Contact-normal stiffness of the scenario, N/µm (for the paper's displacement error).
+    pub contact_stiffness_n_per_um: f64,
+    #[serde(skip)]
+    pub trace: Trace,
+}
+
+impl RunResult {
+    /// The segment called `name`.
+    pub fn segment(&self, name: &str) -> Option<&SegmentMetrics> {
+        self.segments.iter().find(|s| s.name == name)
+    }
+}
