@@ -55,7 +55,12 @@ pub struct JointCommand<const N: usize> {
 impl<const N: usize> JointCommand<N> {
     /// A command that holds `q` at rest.
     pub fn hold(q: SVector<f64, N>) -> Self {
-        Self { q, qd: SVector::zeros(), qdd: SVector::zeros(), tau_ff: SVector::zeros() }
+        Self {
+            q,
+            qd: SVector::zeros(),
+            qdd: SVector::zeros(),
+            tau_ff: SVector::zeros(),
+        }
     }
 }
 

@@ -1,6 +1,25 @@
 //! railmill-control: the FDAFC controller, the baseline controllers, signal conditioning and
 //! the safety monitor. Depends on `railmill-robot` only, so it can be embedded in any cell
 //! software. Nothing here allocates, locks, does I/O or reads a clock inside a control cycle.
+//!
+//! The paper's equations and the readings taken are listed in `docs/mapping/control.md`.
 
+pub mod admittance;
+pub mod conditioning;
+pub mod controller;
+pub mod controllers;
+pub mod fdafc;
 pub mod hw;
+pub mod params;
 pub mod path;
+pub mod rbf;
+pub mod safety;
+pub mod tangential;
+pub mod tuning;
+
+pub use controller::{
+    ContactWrench, ControllerInput, ControllerKind, ControllerOutput, Diagnostics, ForceController,
+    PathState, SafetyState, ToolState, UnknownController,
+};
+pub use controllers::Controller;
+pub use params::{ControlParams, ParamError};

@@ -1,0 +1,259 @@
+//! Signal conditioning between the sensor and the controller: bias/tare → tool-weight removal
+//! (tool mass and centre of mass, orientation from forward kinematics) → second-order
+//! Butterworth low-pass → rotation into the contact frame (t, n, b) → deadband → contact
+//! detection with hysteresis and debounce.
+
+use nalgebra::{Rotation3, Vector3, Vector6};
+
+use crate::controller::ContactWrench;
+use crate::params::ConditioningParams;
+
+/// Second-order Butterworth low-pass on six channels (bilinear transform with pre-warping,
+/// direct form II transposed).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Butterworth6 {
+    cutoff_hz: f64,
+    dt: f64,
+    b: [f64; 3],
+    a: [f64; 2],
+    z1: Vector6<f64>,
+    z2: Vector6<f64>,
+    primed: bool,
+}
+
+impl Butterworth6 {
+    pub fn new(cutoff_hz: f64, dt: f64) -> Self {
+        let mut f = Self {
+            cutoff_hz,
+            dt: 0.0,
+            b: [1.0, 0.0, 0.0],
+            a: [0.0, 0.0],
+            z1: Vector6::zeros(),
+            z2: Vector6::zeros(),
+            primed: false,
+        };
+        f.design(dt);
+        f
+    }
+    /// Coefficients for the sampling period `dt` (no-op when unchanged).
+    pub fn design(&mut self, dt: f64) {
+        if dt == self.dt {
+            return;
+        }
+        self.dt = dt;
+        if self.cutoff_hz <= 0.0 {
+            self.b = [1.0, 0.0, 0.0];
+            self.a = [0.0, 0.0];
+            return;
+        }
+        let k = (std::f64::consts::PI * self.cutoff_hz * dt).tan();
+        let s2 = std::f64::consts::SQRT_2;
+        let norm = 1.0 / (1.0 + s2 * k + k * k);
+        let b0 = k * k * norm;
+        self.b = [b0, 2.0 * b0, b0];
+        self.a = [2.0 * (k * k - 1.0) * norm, (1.0 - s2 * k + k * k) * norm];
+    }
+    pub fn reset(&mut self) {
+        self.primed = false;
+    }
+    /// Filter one sample; the first sample initialises the state to its steady state.
+    pub fn step(&mut self, x: &Vector6<f64>, dt: f64) -> Vector6<f64> {
+        self.design(dt);
+        let [b0, b1, b2] = self.b;
+        let [a1, a2] = self.a;
+        if !self.primed {
+            // Steady state for a constant input x: y = x.
+            self.z2 = x * b2 - x * a2;
+            self.z1 = x * b1 - x * a1 + self.z2;
+            self.primed = true;
+        }
+        let y = x * b0 + self.z1;
+        self.z1 = x * b1 - y * a1 + self.z2;
+        self.z2 = x * b2 - y * a2;
+        y
+    }
+}
+
+/// Continuous deadband: 0 inside ±d, shifted by d outside (no jump at the edge).
+pub fn deadband(x: f64, d: f64) -> f64 {
+    if x > d {
+        x - d
+    } else if x < -d {
+        x + d
+    } else {
+        0.0
+    }
+}
+
+/// Contact detection on the normal force with hysteresis (on > off) and debounce.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ContactDetector {
+    pub on: f64,
+    pub off: f64,
+    pub debounce: u32,
+    state: bool,
+    count: u32,
+}
+
+impl ContactDetector {
+    pub fn new(on: f64, off: f64, debounce: u32) -> Self {
+        Self {
+            on,
+            off,
+            debounce,
+            state: false,
+            count: 0,
+        }
+    }
+    pub fn reset(&mut self) {
+        self.state = false;
+        self.count = 0;
+    }
+    pub fn in_contact(&self) -> bool {
+        self.state
+    }
+    pub fn update(&mut self, f_n: f64) -> bool {
+        let wants_change = if self.state {
+            f_n < self.off
+        } else {
+            f_n > self.on
+        };
+        if wants_change {
+            self.count += 1;
+            if self.count > self.debounce {
+                self.state = !self.state;
+                self.count = 0;
+            }
+        } else {
+            self.count = 0;
+        }
+        self.state
+    }
+}
+
+/// The tool as the gravity compensation needs it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ToolLoad {
+    /// Mass below the sensor's measuring side, kg.
+    pub mass: f64,
+    /// Its centre of mass in the sensor frame, m.
+    pub com_sensor: Vector3<f64>,
+    /// Gravity in the world frame, m/s² (e.g. [0, 0, −9.81]).
+    pub gravity: Vector3<f64>,
+}
+
+/// The contact frame: t, n, b in the world frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ContactFrame {
+    pub t: Vector3<f64>,
+    pub n: Vector3<f64>,
+    pub b: Vector3<f64>,
+}
+
+/// Conditioned output of one cycle.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Conditioned {
+    /// Wrench in (t, n, b), after the deadband.
+    pub wrench: ContactWrench,
+    /// Force in the world frame after tare, gravity removal and low-pass, N.
+    pub force_world: Vector3<f64>,
+    pub in_contact: bool,
+    /// Still collecting the tare samples (output is zero, contact false).
+    pub taring: bool,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Conditioner {
+    pub load: ToolLoad,
+    pub gravity_compensation: bool,
+    pub deadband: f64,
+    pub filter: Butterworth6,
+    pub contact: ContactDetector,
+    bias: Vector6<f64>,
+    tare_sum: Vector6<f64>,
+    tare_count: u32,
+    tare_target: u32,
+}
+
+impl Conditioner {
+    pub fn new(p: &ConditioningParams, load: ToolLoad, dt: f64) -> Self {
+        Self {
+            load,
+            gravity_compensation: p.gravity_compensation,
+            deadband: p.deadband_n,
+            filter: Butterworth6::new(p.lowpass_hz, dt),
+            contact: ContactDetector::new(p.contact_on_n, p.contact_off_n, p.debounce_cycles),
+            bias: Vector6::zeros(),
+            tare_sum: Vector6::zeros(),
+            tare_count: 0,
+            tare_target: p.tare_samples,
+        }
+    }
+    pub fn bias(&self) -> &Vector6<f64> {
+        &self.bias
+    }
+    /// Start a new tare over `samples` samples (0: clear the bias).
+    pub fn tare(&mut self, samples: u32) {
+        self.tare_target = samples;
+        self.tare_count = 0;
+        self.tare_sum = Vector6::zeros();
+        if samples == 0 {
+            self.bias = Vector6::zeros();
+        }
+    }
+    pub fn reset(&mut self) {
+        self.filter.reset();
+        self.contact.reset();
+    }
+    /// The tool weight as the sensor sees it at orientation `r_ws` (sensor → world):
+    /// [force; torque about the sensor origin], sensor frame.
+    pub fn tool_weight(&self, r_ws: &Rotation3<f64>) -> Vector6<f64> {
+        if !self.gravity_compensation {
+            return Vector6::zeros();
+        }
+        let g_s = r_ws.inverse_transform_vector(&(self.load.gravity * self.load.mass));
+        let t = self.load.com_sensor.cross(&g_s);
+        Vector6::new(g_s.x, g_s.y, g_s.z, t.x, t.y, t.z)
+    }
+    /// One cycle: `raw` = [force; torque] in the sensor frame (held sample), `r_ws` the sensor
+    /// orientation in the world (from FK), `frame` the contact frame.
+    pub fn process(
+        &mut self,
+        raw: &Vector6<f64>,
+        r_ws: &Rotation3<f64>,
+        frame: &ContactFrame,
+        dt: f64,
+    ) -> Conditioned {
+        let compensated = raw - self.tool_weight(r_ws);
+        if self.tare_count < self.tare_target {
+            self.tare_sum += compensated;
+            self.tare_count += 1;
+            if self.tare_count == self.tare_target {
+                self.bias = self.tare_sum / self.tare_target as f64;
+                self.filter.reset();
+            }
+            return Conditioned {
+                taring: true,
+                ..Conditioned::default()
+            };
+        }
+        let y = self.filter.step(&(compensated - self.bias), dt);
+        let f_w = r_ws * Vector3::new(y[0], y[1], y[2]);
+        let t_w = r_ws * Vector3::new(y[3], y[4], y[5]);
+        let d = self.deadband;
+        let force = Vector3::new(
+            deadband(frame.t.dot(&f_w), d),
+            deadband(frame.n.dot(&f_w), d),
+            deadband(frame.b.dot(&f_w), d),
+        );
+        let torque = Vector3::new(frame.t.dot(&t_w), frame.n.dot(&t_w), frame.b.dot(&t_w));
+        let wrench = ContactWrench { force, torque };
+        let in_contact = self.contact.update(wrench.normal());
+        Conditioned {
+            wrench,
+            force_world: f_w,
+            in_contact,
+            taring: false,
+        }
+    }
+}

@@ -1,0 +1,422 @@
+//! The five controllers behind [`ForceController`], with bumpless parameter changes: a new
+//! parameter set becomes the *target*; the numeric gains in use move toward it with the first-
+//! order time constant `slew.time_constant_s`, and no state is reset, so the command is
+//! continuous.
+
+use crate::admittance::Admittance;
+use crate::controller::{
+    ControllerInput, ControllerKind, ControllerOutput, Diagnostics, ForceController,
+};
+use crate::fdafc::{NormalCfg, NormalLoop};
+use crate::params::{ControlParams, ReferenceLaw};
+use crate::rbf::Rbf;
+use crate::tangential::{FeedLoop, FeedLoopCfg, feed_per_tooth, normal_reference};
+
+fn mv(x: &mut f64, target: f64, a: f64) {
+    *x += a * (target - *x);
+}
+
+/// Settings all controllers share.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Common {
+    pub x_min: f64,
+    pub x_max: f64,
+    pub flutes: u32,
+    pub spindle_rpm: f64,
+    pub slew_tau: f64,
+}
+
+impl Common {
+    fn from(p: &ControlParams) -> Self {
+        Self {
+            x_min: p.safety.x_c_min_mm / 1000.0,
+            x_max: p.safety.x_c_max_mm / 1000.0,
+            flutes: p.tangential.flutes,
+            spindle_rpm: p.tangential.spindle_rpm,
+            slew_tau: p.slew.time_constant_s,
+        }
+    }
+    fn alpha(&self, dt: f64) -> f64 {
+        if self.slew_tau <= 0.0 {
+            1.0
+        } else {
+            dt / (self.slew_tau + dt)
+        }
+    }
+    fn slew(&mut self, t: &Self, a: f64) {
+        mv(&mut self.x_min, t.x_min, a);
+        mv(&mut self.x_max, t.x_max, a);
+        mv(&mut self.spindle_rpm, t.spindle_rpm, a);
+        self.flutes = t.flutes;
+        self.slew_tau = t.slew_tau;
+    }
+    fn base_output(&self, input: &ControllerInput, feed: f64) -> ControllerOutput {
+        ControllerOutput {
+            feed_speed: feed,
+            f_t_ref: input.path.f_t_ref,
+            f_n_ref: input.path.f_n_ref,
+            diag: Diagnostics {
+                feed_per_tooth: feed_per_tooth(feed, self.flutes, self.spindle_rpm),
+                ..Diagnostics::default()
+            },
+            ..ControllerOutput::default()
+        }
+    }
+}
+
+/// `none`: nominal path, constant feed.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NoForceControl {
+    pub common: Common,
+}
+
+impl ForceController for NoForceControl {
+    fn update(&mut self, input: &ControllerInput, _dt: f64) -> ControllerOutput {
+        self.common.base_output(input, input.path.feed_nominal)
+    }
+    fn reset(&mut self) {}
+}
+
+/// Fixed-gain position-based impedance (Hogan) on the normal channel, constant feed.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ImpedanceControl {
+    pub common: Common,
+    pub mck: [f64; 3],
+    target: (Common, [f64; 3]),
+    adm: Admittance,
+}
+
+impl ImpedanceControl {
+    pub fn new(p: &ControlParams) -> Self {
+        let common = Common::from(p);
+        let i = &p.impedance;
+        let mck = [i.m_d_kg, i.c_d_ns_per_m, i.k_d_n_per_m];
+        Self {
+            common,
+            mck,
+            target: (common, mck),
+            adm: Admittance::default(),
+        }
+    }
+    fn set_target(&mut self, p: &ControlParams) {
+        let t = Self::new(p);
+        self.target = (t.common, t.mck);
+    }
+}
+
+impl ForceController for ImpedanceControl {
+    fn update(&mut self, input: &ControllerInput, dt: f64) -> ControllerOutput {
+        let a = self.common.alpha(dt);
+        let (tc, tm) = self.target;
+        self.common.slew(&tc, a);
+        for (g, t) in self.mck.iter_mut().zip(tm) {
+            mv(g, t, a);
+        }
+        let e = input.path.f_n_ref - input.wrench.normal();
+        let [m, c, k] = self.mck;
+        let sat = self
+            .adm
+            .step(e, m, c, k, dt, self.common.x_min, self.common.x_max);
+        let mut out = self.common.base_output(input, input.path.feed_nominal);
+        out.x_c = self.adm.x;
+        out.x_c_rate = self.adm.v;
+        out.x_c_acc = self.adm.a;
+        out.diag.m_d = m;
+        out.diag.c_d = c;
+        out.diag.k_d = k;
+        out.diag.x_c_saturated = sat;
+        out
+    }
+    fn reset(&mut self) {
+        self.adm = Admittance::default();
+    }
+}
+
+/// PI force control through an admittance (as industrial force-control packages do): the force
+/// error commands a normal velocity ẋ_c = k_p E + k_i∫E dt, limited to ±v_max, integrated
+/// to x_c. Conditional integration (the integral holds while the velocity or x_c saturates).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PiAdmittanceControl {
+    pub common: Common,
+    /// [k_p, k_i, v_max]
+    pub gains: [f64; 3],
+    target: (Common, [f64; 3]),
+    integral: f64,
+    x: f64,
+    v: f64,
+    a: f64,
+}
+
+impl PiAdmittanceControl {
+    pub fn new(p: &ControlParams) -> Self {
+        let common = Common::from(p);
+        let q = &p.pi_admittance;
+        let gains = [q.kp_m_per_s_n, q.ki_m_per_s2_n, q.v_max_mm_s / 1000.0];
+        Self {
+            common,
+            gains,
+            target: (common, gains),
+            integral: 0.0,
+            x: 0.0,
+            v: 0.0,
+            a: 0.0,
+        }
+    }
+    fn set_target(&mut self, p: &ControlParams) {
+        let t = Self::new(p);
+        self.target = (t.common, t.gains);
+    }
+}
+
+impl ForceController for PiAdmittanceControl {
+    fn update(&mut self, input: &ControllerInput, dt: f64) -> ControllerOutput {
+        let al = self.common.alpha(dt);
+        let (tc, tg) = self.target;
+        self.common.slew(&tc, al);
+        for (g, t) in self.gains.iter_mut().zip(tg) {
+            mv(g, t, al);
+        }
+        let [kp, ki, vmax] = self.gains;
+        let e = input.path.f_n_ref - input.wrench.normal();
+        let trial = self.integral + e * dt;
+        let v_trial = kp * e + ki * trial;
+        let v = v_trial.clamp(-vmax, vmax);
+        let x_trial = self.x + v * dt;
+        let x = x_trial.clamp(self.common.x_min, self.common.x_max);
+        let saturated = v != v_trial || x != x_trial;
+        // Conditional integration: integrate only if that does not push further into a limit.
+        if !saturated || (e * v_trial < 0.0) {
+            self.integral = trial;
+        }
+        let v_applied = (x - self.x) / dt;
+        self.a = (v_applied - self.v) / dt;
+        self.v = v_applied;
+        self.x = x;
+        let mut out = self.common.base_output(input, input.path.feed_nominal);
+        out.x_c = x;
+        out.x_c_rate = self.v;
+        out.x_c_acc = self.a;
+        out.diag.x_c_saturated = x != x_trial;
+        out
+    }
+    fn reset(&mut self) {
+        self.integral = 0.0;
+        self.x = 0.0;
+        self.v = 0.0;
+        self.a = 0.0;
+    }
+}
+
+/// FDAFC: the normal loop (always) and, when `compound`, the tangential loop and the coupling.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Fdafc {
+    pub compound: bool,
+    pub common: Common,
+    pub feed: FeedLoop,
+    pub normal: NormalLoop,
+    pub law: ReferenceLaw,
+    pub gamma: f64,
+    target: (Common, FeedLoopCfg, NormalCfg, f64),
+}
+
+impl Fdafc {
+    pub fn new(p: &ControlParams, compound: bool) -> Self {
+        let common = Common::from(p);
+        let t = &p.tangential;
+        let fcfg = FeedLoopCfg {
+            mode: t.update,
+            kappa: t.force_exponent,
+            bound: t.feed_bound,
+            time_constant: t.time_constant_s,
+            gain_proportional: t.gain_proportional,
+            rate_limit: t.rate_limit_per_s,
+            force_floor: t.force_floor_n,
+        };
+        let ncfg = NormalCfg::from_params(&p.normal, true);
+        let rbf = Rbf::new(p.rbf.centre_radius, p.rbf.learning_rate);
+        Self {
+            compound,
+            common,
+            feed: FeedLoop::new(fcfg),
+            normal: NormalLoop::new(ncfg, rbf),
+            law: p.coupling.law,
+            gamma: p.coupling.gamma,
+            target: (common, fcfg, ncfg, p.coupling.gamma),
+        }
+    }
+    fn set_target(&mut self, p: &ControlParams) {
+        let t = Self::new(p, self.compound);
+        self.target = (t.common, t.feed.cfg, t.normal.cfg, t.gamma);
+        self.law = t.law;
+        self.normal.rbf.eta = t.normal.rbf.eta;
+    }
+    fn slew(&mut self, dt: f64) {
+        let a = self.common.alpha(dt);
+        let (tc, tf, tn, tg) = self.target;
+        self.common.slew(&tc, a);
+        let f = &mut self.feed.cfg;
+        f.mode = tf.mode;
+        mv(&mut f.kappa, tf.kappa, a);
+        mv(&mut f.bound, tf.bound, a);
+        mv(&mut f.time_constant, tf.time_constant, a);
+        mv(&mut f.gain_proportional, tf.gain_proportional, a);
+        mv(&mut f.rate_limit, tf.rate_limit, a);
+        mv(&mut f.force_floor, tf.force_floor, a);
+        let n = &mut self.normal.cfg;
+        for (x, t) in [
+            (&mut n.m0, tn.m0),
+            (&mut n.c0, tn.c0),
+            (&mut n.k0, tn.k0),
+            (&mut n.m_lo, tn.m_lo),
+            (&mut n.m_hi, tn.m_hi),
+            (&mut n.c_lo, tn.c_lo),
+            (&mut n.c_hi, tn.c_hi),
+            (&mut n.k_lo, tn.k_lo),
+            (&mut n.k_hi, tn.k_hi),
+            (&mut n.zeta_max, tn.zeta_max),
+            (&mut n.k_contact_min, tn.k_contact_min),
+            (&mut n.eta_m, tn.eta_m),
+            (&mut n.eta_c, tn.eta_c),
+            (&mut n.eta_k, tn.eta_k),
+            (&mut n.x_s, tn.x_s),
+            (&mut n.v_s, tn.v_s),
+            (&mut n.a_s, tn.a_s),
+            (&mut n.f_s, tn.f_s),
+        ] {
+            mv(x, t, a);
+        }
+        n.condition = tn.condition;
+        n.adapt = tn.adapt;
+        mv(&mut self.gamma, tg, a);
+    }
+}
+
+impl ForceController for Fdafc {
+    fn update(&mut self, input: &ControllerInput, dt: f64) -> ControllerOutput {
+        self.slew(dt);
+        let f_t = input.wrench.tangential();
+        let f_n = input.wrench.normal();
+        let v_d = input.path.feed_nominal;
+        let (fl, f_dd) = if self.compound {
+            let fl = self
+                .feed
+                .update(f_t, input.path.f_t_ref, input.in_contact, dt);
+            let c = &self.feed.cfg;
+            (
+                fl,
+                normal_reference(
+                    input.path.f_n_ref,
+                    fl.u,
+                    self.law,
+                    c.kappa,
+                    self.gamma,
+                    c.bound,
+                ),
+            )
+        } else {
+            (Default::default(), input.path.f_n_ref)
+        };
+        let feed = v_d * (1.0 + fl.u);
+        let e_f = f_dd - f_n;
+        let n = self.normal.update(
+            e_f,
+            f_n,
+            input.in_contact,
+            dt,
+            self.common.x_min,
+            self.common.x_max,
+        );
+        let mut out = self.common.base_output(input, feed);
+        out.x_c = n.x;
+        out.x_c_rate = n.v;
+        out.x_c_acc = n.a;
+        out.f_n_ref = f_dd;
+        out.diag.m_d = self.normal.m;
+        out.diag.c_d = self.normal.c;
+        out.diag.k_d = self.normal.k;
+        out.diag.lyapunov = n.lyapunov;
+        out.diag.jacobian = n.jacobian;
+        out.diag.feed_correction = fl.u;
+        out.diag.feed_saturated = fl.saturated;
+        out.diag.feed_rate_limited = fl.rate_limited;
+        out.diag.x_c_saturated = n.x_clamped;
+        out.diag.mck_constrained = n.constrained;
+        out
+    }
+    fn reset(&mut self) {
+        self.feed.reset();
+        self.normal.reset();
+    }
+}
+
+/// Any of the five controllers (static dispatch, `Copy`, no allocation; the size difference
+/// between variants is intended: no boxing in the control cycle).
+#[allow(clippy::large_enum_variant)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Controller {
+    None(NoForceControl),
+    Impedance(ImpedanceControl),
+    PiAdmittance(PiAdmittanceControl),
+    Fdafc(Fdafc),
+}
+
+impl Controller {
+    pub fn new(kind: ControllerKind, p: &ControlParams) -> Self {
+        match kind {
+            ControllerKind::None => Controller::None(NoForceControl {
+                common: Common::from(p),
+            }),
+            ControllerKind::Impedance => Controller::Impedance(ImpedanceControl::new(p)),
+            ControllerKind::PiAdmittance => Controller::PiAdmittance(PiAdmittanceControl::new(p)),
+            ControllerKind::FdafcNormal => Controller::Fdafc(Fdafc::new(p, false)),
+            ControllerKind::Fdafc => Controller::Fdafc(Fdafc::new(p, true)),
+        }
+    }
+    pub fn kind(&self) -> ControllerKind {
+        match self {
+            Controller::None(_) => ControllerKind::None,
+            Controller::Impedance(_) => ControllerKind::Impedance,
+            Controller::PiAdmittance(_) => ControllerKind::PiAdmittance,
+            Controller::Fdafc(f) if f.compound => ControllerKind::Fdafc,
+            Controller::Fdafc(_) => ControllerKind::FdafcNormal,
+        }
+    }
+    /// Bumpless parameter change: gains move toward `p` with `slew.time_constant_s`
+    /// (the slew time constant itself is taken from `p` at once).
+    pub fn set_params(&mut self, p: &ControlParams) {
+        match self {
+            Controller::None(c) => c.common = Common::from(p),
+            Controller::Impedance(c) => {
+                c.common.slew_tau = p.slew.time_constant_s;
+                c.set_target(p)
+            }
+            Controller::PiAdmittance(c) => {
+                c.common.slew_tau = p.slew.time_constant_s;
+                c.set_target(p)
+            }
+            Controller::Fdafc(c) => {
+                c.common.slew_tau = p.slew.time_constant_s;
+                c.set_target(p)
+            }
+        }
+    }
+}
+
+impl ForceController for Controller {
+    fn update(&mut self, input: &ControllerInput, dt: f64) -> ControllerOutput {
+        match self {
+            Controller::None(c) => c.update(input, dt),
+            Controller::Impedance(c) => c.update(input, dt),
+            Controller::PiAdmittance(c) => c.update(input, dt),
+            Controller::Fdafc(c) => c.update(input, dt),
+        }
+    }
+    fn reset(&mut self) {
+        match self {
+            Controller::None(c) => c.reset(),
+            Controller::Impedance(c) => c.reset(),
+            Controller::PiAdmittance(c) => c.reset(),
+            Controller::Fdafc(c) => c.reset(),
+        }
+    }
+}

@@ -1,0 +1,679 @@
+//! Every controller parameter: one TOML file with serde types, `deny_unknown_fields`, and range
+//! checks whose errors name the key, the value and the allowed range.
+//!
+//! Units: SI inside; keys carry a unit suffix where people think in other units
+//! (`feed_nominal_mm_s`, `spindle_rpm`, `k_contact_nominal_n_per_mm`). Every section has a
+//! default (the `paper` preset, produced by the tuning procedure of [`crate::tuning`]), so a user
+//! file may contain only the sections and keys it changes.
+
+use serde::{Deserialize, Serialize};
+
+/// Error in a controller parameter file.
+#[derive(Debug, thiserror::Error)]
+pub enum ParamError {
+    #[error("{origin}: {source}")]
+    Parse {
+        origin: String,
+        source: toml::de::Error,
+    },
+    #[error("{origin}: key `{key}` = {value} is out of range; allowed: {allowed}")]
+    Range {
+        origin: String,
+        key: String,
+        value: String,
+        allowed: String,
+    },
+    #[error("unknown controller preset `{0}` (known: paper)")]
+    UnknownPreset(String),
+    #[error("reading `{path}`: {source}")]
+    Io {
+        path: String,
+        source: std::io::Error,
+    },
+}
+
+/// Tangential loop update law (Eqs. 12–13): see `docs/mapping/control.md`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum FeedUpdate {
+    /// v_c = z·e every cycle (Eq. 13 as printed): a proportional law, leaves a steady error.
+    Proportional,
+    /// v_c(k) = v_c(k−1) + z·e·dt: an integrating update law, no steady error. Default.
+    Incremental,
+}
+
+/// How the normal-force reference follows the feed (Eqs. 14–17).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ReferenceLaw {
+    /// F_dd = f_dn·(f_z/f̄_z)^κ exactly (Eq. 14 with Eq. 11's exponent κ). Default.
+    Power,
+    /// F_dd = f_dn·(f_z/f̄_z)·[1 + γ·(f_z − f̄_z)/f̄_z] (Eq. 17, ratio corrected).
+    Scheduled,
+}
+
+/// Which stiffness the paper's condition M_d²K_dC_d⁻¹ > M_dC_d (⇔ ζ < 1/2) is kept on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum DampingCondition {
+    /// On the desired impedance itself: C_d < 2ζ_max√(M_d K_d) (the literal reading).
+    Desired,
+    /// On the contact error dynamics the Lyapunov function of Eq. 29 is written for:
+    /// C_d < 2ζ_max√(M_d (K_d + k_contact_min)).
+    Contact,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LoopParams {
+    /// Control period, s (1 kHz in the paper).
+    pub dt_s: f64,
+    /// Force-sensor sample period, s (100 Hz in the paper's experiment).
+    pub sensor_period_s: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TangentialParams {
+    /// Z′ of Eq. 10: number of cutter flutes.
+    pub flutes: u32,
+    /// n of Eq. 10: spindle speed, rev/min.
+    pub spindle_rpm: f64,
+    /// v_d: nominal (expected) feed speed, mm/s.
+    pub feed_nominal_mm_s: f64,
+    /// κ: exponent of the feed per tooth in the force law (Eq. 11: 0.75).
+    pub force_exponent: f64,
+    /// δ_f: bound of the feed-per-tooth correction, fraction of the nominal (0.3 = ±30 %).
+    pub feed_bound: f64,
+    /// Update law of Eqs. 12–13.
+    pub update: FeedUpdate,
+    /// Closed-loop time constant of the incremental law at the operating point, s.
+    pub time_constant_s: f64,
+    /// Dimensionless loop gain of the proportional law (used when `update = "proportional"`).
+    pub gain_proportional: f64,
+    /// Rate limit of the relative feed correction, 1/s.
+    pub rate_limit_per_s: f64,
+    /// Lower bound of the force used to normalise the error, N.
+    pub force_floor_n: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CouplingParams {
+    pub law: ReferenceLaw,
+    /// γ of Eqs. 16–17; |γ|·δ_f < 1 is required.
+    pub gamma: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct NormalParams {
+    /// Initial desired inertia M_d, kg.
+    pub m_d_kg: f64,
+    /// Initial desired damping C_d, N·s/m.
+    pub c_d_ns_per_m: f64,
+    /// Initial desired stiffness K_d, N/m.
+    pub k_d_n_per_m: f64,
+    pub m_min_kg: f64,
+    pub m_max_kg: f64,
+    pub c_min_ns_per_m: f64,
+    pub c_max_ns_per_m: f64,
+    pub k_min_n_per_m: f64,
+    pub k_max_n_per_m: f64,
+    /// Which stiffness the condition M_d K_d > C_d² (ζ < 1/2) is kept on.
+    pub damping_condition: DampingCondition,
+    /// Damping-ratio ceiling used to keep that condition with margin, 0 < ζ_max < 0.5.
+    pub zeta_max: f64,
+    /// Lowest contact stiffness expected, N/mm (used by `damping_condition = "contact"`).
+    pub k_contact_min_n_per_mm: f64,
+    /// Gradient-descent rates of Eq. 27 (fraction of the bound range per second per unit of
+    /// normalised signal).
+    pub eta_m_per_s: f64,
+    pub eta_c_per_s: f64,
+    pub eta_k_per_s: f64,
+    /// Normalisation of the RBF inputs and output.
+    pub x_scale_mm: f64,
+    pub v_scale_mm_s: f64,
+    pub a_scale_mm_s2: f64,
+    pub force_scale_n: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RbfParams {
+    /// Learning rate of the weight update (normalised LMS step), 0 < η < 2; paper: 0.5.
+    pub learning_rate: f64,
+    /// Distance of the six centres from the origin of the normalised input cube.
+    pub centre_radius: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ImpedanceParams {
+    pub m_d_kg: f64,
+    pub c_d_ns_per_m: f64,
+    pub k_d_n_per_m: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PiAdmittanceParams {
+    /// Proportional gain force error → normal velocity, (m/s)/N.
+    pub kp_m_per_s_n: f64,
+    /// Integral gain, (m/s²)/N.
+    pub ki_m_per_s2_n: f64,
+    /// Normal velocity limit (approach speed), mm/s.
+    pub v_max_mm_s: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TuningParams {
+    /// Nominal contact stiffness the defaults are placed against, N/mm.
+    pub k_contact_nominal_n_per_mm: f64,
+    /// Closed-loop natural frequency of the normal loop, Hz.
+    pub bandwidth_hz: f64,
+    /// Closed-loop damping ratio of the fixed-gain baselines.
+    pub zeta_baseline: f64,
+    /// Steady-state force error ratio the fixed impedance accepts, K/(K + k).
+    pub impedance_error_ratio: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ConditioningParams {
+    /// Cut-off of the second-order Butterworth low-pass, Hz (0 = off).
+    pub lowpass_hz: f64,
+    /// Deadband on each contact-frame force component, N.
+    pub deadband_n: f64,
+    /// Normal force that declares contact, N.
+    pub contact_on_n: f64,
+    /// Normal force below which contact is lost, N (< contact_on_n: hysteresis).
+    pub contact_off_n: f64,
+    /// Consecutive cycles a contact change must persist.
+    pub debounce_cycles: u32,
+    /// Samples averaged for the bias (tare) at start; 0 = no automatic tare.
+    pub tare_samples: u32,
+    /// Remove the tool weight using the robot model's tool mass and centre of mass.
+    pub gravity_compensation: bool,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SafetyParams {
+    /// Hard force limit on |F| in the contact frame, N: retract at once.
+    pub max_force_n: f64,
+    /// Sensor periods without a new sample before the sensor counts as stale.
+    pub stale_periods: u32,
+    /// Retract speed along −n, mm/s.
+    pub retract_speed_mm_s: f64,
+    /// Feed deceleration when stopping, mm/s².
+    pub feed_decel_mm_s2: f64,
+    /// Normal offset limits, mm (x_c never leaves [min, max]).
+    pub x_c_min_mm: f64,
+    pub x_c_max_mm: f64,
+    /// Maximum feed speed, mm/s.
+    pub max_feed_mm_s: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SlewParams {
+    /// Time constant with which gains move to new values after a parameter change, s.
+    pub time_constant_s: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MotionParams {
+    /// Task-space PD on the pose error (Eq. 4 input): position stiffness, 1/s².
+    pub kp_pos_per_s2: f64,
+    /// Position damping, 1/s.
+    pub kd_pos_per_s: f64,
+    /// Orientation stiffness, 1/s².
+    pub kp_rot_per_s2: f64,
+    /// Orientation damping, 1/s.
+    pub kd_rot_per_s: f64,
+}
+
+/// All controller parameters (`presets/controller/paper.toml`).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ControlParams {
+    #[serde(rename = "loop")]
+    pub loop_: LoopParams,
+    pub tangential: TangentialParams,
+    pub coupling: CouplingParams,
+    pub normal: NormalParams,
+    pub rbf: RbfParams,
+    pub impedance: ImpedanceParams,
+    pub pi_admittance: PiAdmittanceParams,
+    pub tuning: TuningParams,
+    pub conditioning: ConditioningParams,
+    pub safety: SafetyParams,
+    pub slew: SlewParams,
+    pub motion: MotionParams,
+}
+
+/// The embedded paper preset.
+pub const PAPER_PRESET: &str = include_str!("../../../presets/controller/paper.toml");
+
+impl Default for LoopParams {
+    fn default() -> Self {
+        Self {
+            dt_s: 0.001,
+            sensor_period_s: 0.01,
+        }
+    }
+}
+impl Default for TangentialParams {
+    fn default() -> Self {
+        Self {
+            flutes: 4,
+            spindle_rpm: 24000.0,
+            feed_nominal_mm_s: 5.0,
+            force_exponent: 0.75,
+            feed_bound: 0.3,
+            update: FeedUpdate::Incremental,
+            time_constant_s: 0.1,
+            gain_proportional: 1.0,
+            rate_limit_per_s: 2.0,
+            force_floor_n: 5.0,
+        }
+    }
+}
+impl Default for CouplingParams {
+    fn default() -> Self {
+        Self {
+            law: ReferenceLaw::Power,
+            gamma: -0.25,
+        }
+    }
+}
+impl Default for NormalParams {
+    fn default() -> Self {
+        crate::tuning::tune(&TuningParams::default(), &LoopParams::default()).normal
+    }
+}
+impl Default for RbfParams {
+    fn default() -> Self {
+        Self {
+            learning_rate: 0.5,
+            centre_radius: 0.5,
+        }
+    }
+}
+impl Default for ImpedanceParams {
+    fn default() -> Self {
+        crate::tuning::tune(&TuningParams::default(), &LoopParams::default()).impedance
+    }
+}
+impl Default for PiAdmittanceParams {
+    fn default() -> Self {
+        crate::tuning::tune(&TuningParams::default(), &LoopParams::default()).pi_admittance
+    }
+}
+impl Default for TuningParams {
+    fn default() -> Self {
+        Self {
+            k_contact_nominal_n_per_mm: 60.0,
+            bandwidth_hz: 5.0,
+            zeta_baseline: 0.7,
+            impedance_error_ratio: 0.05,
+        }
+    }
+}
+impl Default for ConditioningParams {
+    fn default() -> Self {
+        Self {
+            lowpass_hz: 40.0,
+            deadband_n: 0.2,
+            contact_on_n: 5.0,
+            contact_off_n: 2.0,
+            debounce_cycles: 5,
+            tare_samples: 20,
+            gravity_compensation: true,
+        }
+    }
+}
+impl Default for SafetyParams {
+    fn default() -> Self {
+        Self {
+            max_force_n: 400.0,
+            stale_periods: 5,
+            retract_speed_mm_s: 5.0,
+            feed_decel_mm_s2: 50.0,
+            x_c_min_mm: -10.0,
+            x_c_max_mm: 20.0,
+            max_feed_mm_s: 10.0,
+        }
+    }
+}
+impl Default for SlewParams {
+    fn default() -> Self {
+        Self {
+            time_constant_s: 0.2,
+        }
+    }
+}
+impl Default for MotionParams {
+    fn default() -> Self {
+        // Critically damped task-space PD at 20 Hz (well above the 5 Hz force loop).
+        let w = 2.0 * std::f64::consts::PI * 20.0;
+        Self {
+            kp_pos_per_s2: w * w,
+            kd_pos_per_s: 2.0 * w,
+            kp_rot_per_s2: w * w,
+            kd_rot_per_s: 2.0 * w,
+        }
+    }
+}
+struct Checker<'a> {
+    origin: &'a str,
+}
+
+impl Checker<'_> {
+    fn err(&self, key: &str, value: impl std::fmt::Display, allowed: &str) -> ParamError {
+        ParamError::Range {
+            origin: self.origin.to_string(),
+            key: key.to_string(),
+            value: value.to_string(),
+            allowed: allowed.to_string(),
+        }
+    }
+    /// lo < v < hi (open) when `open`, else lo ≤ v ≤ hi.
+    fn range(&self, key: &str, v: f64, lo: f64, hi: f64, open: bool) -> Result<(), ParamError> {
+        let ok = v.is_finite()
+            && if open {
+                v > lo && v < hi
+            } else {
+                v >= lo && v <= hi
+            };
+        if ok {
+            Ok(())
+        } else {
+            let (l, r) = if open { ("(", ")") } else { ("[", "]") };
+            Err(self.err(key, v, &format!("{l}{lo}, {hi}{r}")))
+        }
+    }
+    fn pos(&self, key: &str, v: f64) -> Result<(), ParamError> {
+        if v.is_finite() && v > 0.0 {
+            Ok(())
+        } else {
+            Err(self.err(key, v, "a finite value > 0"))
+        }
+    }
+    fn nonneg(&self, key: &str, v: f64) -> Result<(), ParamError> {
+        if v.is_finite() && v >= 0.0 {
+            Ok(())
+        } else {
+            Err(self.err(key, v, "a finite value ≥ 0"))
+        }
+    }
+    fn ordered(&self, key: &str, lo: f64, v: f64, hi: f64) -> Result<(), ParamError> {
+        if lo <= v && v <= hi {
+            Ok(())
+        } else {
+            Err(self.err(key, v, &format!("[{lo}, {hi}] (its min/max keys)")))
+        }
+    }
+}
+
+impl ControlParams {
+    /// A built-in preset by name (`paper`).
+    pub fn preset(name: &str) -> Result<Self, ParamError> {
+        match name {
+            "paper" => Self::from_toml_str(PAPER_PRESET, "presets/controller/paper.toml"),
+            other => Err(ParamError::UnknownPreset(other.to_string())),
+        }
+    }
+
+    /// A preset name or a path to a TOML file.
+    pub fn load(name_or_path: &str) -> Result<Self, ParamError> {
+        if name_or_path.ends_with(".toml") || name_or_path.contains('/') {
+            let text = std::fs::read_to_string(name_or_path).map_err(|source| ParamError::Io {
+                path: name_or_path.to_string(),
+                source,
+            })?;
+            Self::from_toml_str(&text, name_or_path)
+        } else {
+            Self::preset(name_or_path)
+        }
+    }
+
+    /// Parse and validate; `origin` names the file in errors.
+    pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, ParamError> {
+        let p: Self = toml::from_str(text).map_err(|source| ParamError::Parse {
+            origin: origin.to_string(),
+            source,
+        })?;
+        p.validate(origin)?;
+        Ok(p)
+    }
+
+    /// The parameters as a TOML file (a user's starting point).
+    pub fn to_toml_string(&self) -> String {
+        toml::to_string(self).unwrap_or_default()
+    }
+
+    /// Range checks; errors name the key, the value and the allowed range.
+    pub fn validate(&self, origin: &str) -> Result<(), ParamError> {
+        let c = Checker { origin };
+        let l = &self.loop_;
+        c.range("loop.dt_s", l.dt_s, 1e-5, 0.1, false)?;
+        c.range(
+            "loop.sensor_period_s",
+            l.sensor_period_s,
+            l.dt_s,
+            1.0,
+            false,
+        )?;
+
+        let t = &self.tangential;
+        if !(1..=64).contains(&t.flutes) {
+            return Err(c.err("tangential.flutes", t.flutes, "[1, 64]"));
+        }
+        c.range(
+            "tangential.spindle_rpm",
+            t.spindle_rpm,
+            1.0,
+            200_000.0,
+            false,
+        )?;
+        c.range(
+            "tangential.feed_nominal_mm_s",
+            t.feed_nominal_mm_s,
+            0.01,
+            1000.0,
+            false,
+        )?;
+        c.range(
+            "tangential.force_exponent",
+            t.force_exponent,
+            0.0,
+            2.0,
+            true,
+        )?;
+        c.range("tangential.feed_bound", t.feed_bound, 0.0, 1.0, true)?;
+        c.pos("tangential.time_constant_s", t.time_constant_s)?;
+        c.range(
+            "tangential.gain_proportional",
+            t.gain_proportional,
+            0.0,
+            100.0,
+            false,
+        )?;
+        c.pos("tangential.rate_limit_per_s", t.rate_limit_per_s)?;
+        c.pos("tangential.force_floor_n", t.force_floor_n)?;
+
+        let g = &self.coupling;
+        if !g.gamma.is_finite() || g.gamma.abs() * t.feed_bound >= 1.0 {
+            return Err(c.err(
+                "coupling.gamma",
+                g.gamma,
+                &format!(
+                    "|gamma|·tangential.feed_bound < 1, i.e. |gamma| < {}",
+                    1.0 / t.feed_bound
+                ),
+            ));
+        }
+
+        let n = &self.normal;
+        for (k, v) in [
+            ("normal.m_min_kg", n.m_min_kg),
+            ("normal.m_max_kg", n.m_max_kg),
+            ("normal.c_min_ns_per_m", n.c_min_ns_per_m),
+            ("normal.c_max_ns_per_m", n.c_max_ns_per_m),
+            ("normal.k_min_n_per_m", n.k_min_n_per_m),
+            ("normal.k_max_n_per_m", n.k_max_n_per_m),
+            ("normal.k_contact_min_n_per_mm", n.k_contact_min_n_per_mm),
+            ("normal.x_scale_mm", n.x_scale_mm),
+            ("normal.v_scale_mm_s", n.v_scale_mm_s),
+            ("normal.a_scale_mm_s2", n.a_scale_mm_s2),
+            ("normal.force_scale_n", n.force_scale_n),
+        ] {
+            c.pos(k, v)?;
+        }
+        c.ordered("normal.m_d_kg", n.m_min_kg, n.m_d_kg, n.m_max_kg)?;
+        c.ordered(
+            "normal.c_d_ns_per_m",
+            n.c_min_ns_per_m,
+            n.c_d_ns_per_m,
+            n.c_max_ns_per_m,
+        )?;
+        c.ordered(
+            "normal.k_d_n_per_m",
+            n.k_min_n_per_m,
+            n.k_d_n_per_m,
+            n.k_max_n_per_m,
+        )?;
+        c.range("normal.zeta_max", n.zeta_max, 0.0, 0.5, true)?;
+        for (k, v) in [
+            ("normal.eta_m_per_s", n.eta_m_per_s),
+            ("normal.eta_c_per_s", n.eta_c_per_s),
+            ("normal.eta_k_per_s", n.eta_k_per_s),
+        ] {
+            c.nonneg(k, v)?;
+        }
+        // The initial point must satisfy the damping condition the adaptation keeps.
+        let k_cond = n.k_d_n_per_m
+            + match n.damping_condition {
+                DampingCondition::Desired => 0.0,
+                DampingCondition::Contact => n.k_contact_min_n_per_mm * 1000.0,
+            };
+        let c_allowed = 2.0 * n.zeta_max * (n.m_d_kg * k_cond).sqrt();
+        if n.c_d_ns_per_m > c_allowed {
+            return Err(c.err(
+                "normal.c_d_ns_per_m",
+                n.c_d_ns_per_m,
+                &format!("≤ 2·zeta_max·√(M_d·K) = {c_allowed:.1} (M_d²K_dC_d⁻¹ > M_dC_d)"),
+            ));
+        }
+        // The lower damping bound must be reachable under the condition at the bounds' corner.
+        let c_floor =
+            2.0 * n.zeta_max * (n.m_min_kg * (n.k_min_n_per_m + k_cond - n.k_d_n_per_m)).sqrt();
+        if n.c_min_ns_per_m > c_floor {
+            return Err(c.err(
+                "normal.c_min_ns_per_m",
+                n.c_min_ns_per_m,
+                &format!("≤ {c_floor:.1} (the damping condition at m_min_kg, k_min_n_per_m)"),
+            ));
+        }
+
+        c.range("rbf.learning_rate", self.rbf.learning_rate, 0.0, 2.0, true)?;
+        c.range("rbf.centre_radius", self.rbf.centre_radius, 0.0, 1.0, true)?;
+
+        let i = &self.impedance;
+        c.pos("impedance.m_d_kg", i.m_d_kg)?;
+        c.pos("impedance.c_d_ns_per_m", i.c_d_ns_per_m)?;
+        c.pos("impedance.k_d_n_per_m", i.k_d_n_per_m)?;
+        let p = &self.pi_admittance;
+        c.nonneg("pi_admittance.kp_m_per_s_n", p.kp_m_per_s_n)?;
+        c.nonneg("pi_admittance.ki_m_per_s2_n", p.ki_m_per_s2_n)?;
+        c.pos("pi_admittance.v_max_mm_s", p.v_max_mm_s)?;
+
+        let u = &self.tuning;
+        c.pos(
+            "tuning.k_contact_nominal_n_per_mm",
+            u.k_contact_nominal_n_per_mm,
+        )?;
+        c.range(
+            "tuning.bandwidth_hz",
+            u.bandwidth_hz,
+            0.0,
+            0.1 / l.dt_s,
+            true,
+        )?;
+        c.range("tuning.zeta_baseline", u.zeta_baseline, 0.0, 2.0, true)?;
+        c.range(
+            "tuning.impedance_error_ratio",
+            u.impedance_error_ratio,
+            0.0,
+            1.0,
+            true,
+        )?;
+
+        let k = &self.conditioning;
+        c.range(
+            "conditioning.lowpass_hz",
+            k.lowpass_hz,
+            0.0,
+            0.45 / l.dt_s,
+            false,
+        )?;
+        c.nonneg("conditioning.deadband_n", k.deadband_n)?;
+        c.pos("conditioning.contact_on_n", k.contact_on_n)?;
+        c.range(
+            "conditioning.contact_off_n",
+            k.contact_off_n,
+            0.0,
+            k.contact_on_n,
+            true,
+        )?;
+        if k.debounce_cycles > 10_000 {
+            return Err(c.err(
+                "conditioning.debounce_cycles",
+                k.debounce_cycles,
+                "[0, 10000]",
+            ));
+        }
+        if k.tare_samples > 100_000 {
+            return Err(c.err("conditioning.tare_samples", k.tare_samples, "[0, 100000]"));
+        }
+
+        let s = &self.safety;
+        c.pos("safety.max_force_n", s.max_force_n)?;
+        if !(1..=10_000).contains(&s.stale_periods) {
+            return Err(c.err("safety.stale_periods", s.stale_periods, "[1, 10000]"));
+        }
+        c.pos("safety.retract_speed_mm_s", s.retract_speed_mm_s)?;
+        c.pos("safety.feed_decel_mm_s2", s.feed_decel_mm_s2)?;
+        c.range("safety.x_c_min_mm", s.x_c_min_mm, -1000.0, 0.0, false)?;
+        c.range("safety.x_c_max_mm", s.x_c_max_mm, 0.0, 1000.0, true)?;
+        c.pos("safety.max_feed_mm_s", s.max_feed_mm_s)?;
+        let top = t.feed_nominal_mm_s * (1.0 + t.feed_bound);
+        if s.max_feed_mm_s < t.feed_nominal_mm_s {
+            return Err(c.err(
+                "safety.max_feed_mm_s",
+                s.max_feed_mm_s,
+                &format!(
+                    "≥ tangential.feed_nominal_mm_s = {} (corrected feed reaches {top})",
+                    t.feed_nominal_mm_s
+                ),
+            ));
+        }
+        c.range(
+            "slew.time_constant_s",
+            self.slew.time_constant_s,
+            0.0,
+            100.0,
+            false,
+        )?;
+        let m = &self.motion;
+        c.nonneg("motion.kp_pos_per_s2", m.kp_pos_per_s2)?;
+        c.nonneg("motion.kd_pos_per_s", m.kd_pos_per_s)?;
+        c.nonneg("motion.kp_rot_per_s2", m.kp_rot_per_s2)?;
+        c.nonneg("motion.kd_rot_per_s", m.kd_rot_per_s)?;
+        Ok(())
+    }
+}

@@ -1,0 +1,86 @@
+//! The documented tuning procedure that produces the default gains (no hand tuning on any test
+//! scenario). Pole placement of the normal loop against a nominal contact stiffness k_n, with
+//! the closed-loop natural frequency ω_b set by the sensor rate (ω_b = 2π·f_sensor/20: 5 Hz for
+//! the paper's 100 Hz sensor, so the held-sample delay costs < 10° of phase at ω_b):
+//!
+//! * `impedance` (Hogan, fixed): K = k_n·ε/(1−ε) for a steady-state error ratio ε = K/(K+k_n);
+//!   M = (K+k_n)/ω_b²; C = 2ζ_b√(M(K+k_n)) — the contact loop M s² + C s + (K+k_n) gets its
+//!   poles at ω_b with damping ζ_b.
+//! * `pi-admittance`: ẋ_c = k_p E + k_i∫E; on the contact the loop is s² + k_n k_p s + k_n k_i,
+//!   so k_p = 2ζ_bω_b/k_n, k_i = ω_b²/k_n. Approach speed limit 10 mm/s.
+//! * `fdafc` normal loop: starts at the impedance's M and K with the largest damping the paper's
+//!   condition allows (ζ_max = 0.45 < 1/2 on the stiffness the condition is kept on); bounds
+//!   M ∈ [M/2, 2M], K ∈ [K/10, 4K], C ∈ [C/4, 2C_impedance]. RBF normalisation: force scale
+//!   F_s = 100 N, x_s = F_s/k_n, v_s = x_s ω_b, a_s = x_s ω_b². Adaptation rates η by time-scale
+//!   separation: the K adaptation's rate at the nominal point, λ = η ΔK F_s²/(k_n F_s²), is set to
+//!   ω_b/10 (ten times slower than the loop it tunes); η_m = η_c = η_k.
+use crate::params::{
+    DampingCondition, ImpedanceParams, LoopParams, NormalParams, PiAdmittanceParams, TuningParams,
+};
+
+/// The tuned sections.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Tuned {
+    pub normal: NormalParams,
+    pub impedance: ImpedanceParams,
+    pub pi_admittance: PiAdmittanceParams,
+}
+
+/// Run the tuning procedure (see the module docs).
+pub fn tune(t: &TuningParams, _l: &LoopParams) -> Tuned {
+    let kn = t.k_contact_nominal_n_per_mm * 1000.0;
+    let w = 2.0 * std::f64::consts::PI * t.bandwidth_hz;
+    let eps = t.impedance_error_ratio;
+    let k0 = kn * eps / (1.0 - eps);
+    let m0 = (k0 + kn) / (w * w);
+    let c_imp = 2.0 * t.zeta_baseline * (m0 * (k0 + kn)).sqrt();
+    let zeta_max = 0.45;
+    let k_contact_min_n_per_mm = 40.0;
+    let condition = DampingCondition::Contact;
+    let k_cond_extra = match condition {
+        DampingCondition::Desired => 0.0,
+        DampingCondition::Contact => k_contact_min_n_per_mm * 1000.0,
+    };
+    let c0 = 2.0 * zeta_max * (m0 * (k0 + k_cond_extra)).sqrt();
+    let (k_min, k_max) = (k0 / 10.0, 4.0 * k0);
+    let f_s = 100.0;
+    let x_s = f_s / kn;
+    let lambda = w / 10.0;
+    let eta = lambda * kn / (k_max - k_min) * (f_s * f_s) / (f_s * f_s);
+    let normal = NormalParams {
+        m_d_kg: m0,
+        c_d_ns_per_m: c0,
+        k_d_n_per_m: k0,
+        m_min_kg: m0 / 2.0,
+        m_max_kg: 2.0 * m0,
+        c_min_ns_per_m: c0 / 4.0,
+        c_max_ns_per_m: 2.0 * c_imp,
+        k_min_n_per_m: k_min,
+        k_max_n_per_m: k_max,
+        damping_condition: condition,
+        zeta_max,
+        k_contact_min_n_per_mm,
+        eta_m_per_s: eta,
+        eta_c_per_s: eta,
+        eta_k_per_s: eta,
+        x_scale_mm: x_s * 1000.0,
+        v_scale_mm_s: x_s * w * 1000.0,
+        a_scale_mm_s2: x_s * w * w * 1000.0,
+        force_scale_n: f_s,
+    };
+    let impedance = ImpedanceParams {
+        m_d_kg: m0,
+        c_d_ns_per_m: c_imp,
+        k_d_n_per_m: k0,
+    };
+    let pi_admittance = PiAdmittanceParams {
+        kp_m_per_s_n: 2.0 * t.zeta_baseline * w / kn,
+        ki_m_per_s2_n: w * w / kn,
+        v_max_mm_s: 10.0,
+    };
+    Tuned {
+        normal,
+        impedance,
+        pi_admittance,
+    }
+}
