@@ -1,1 +1,14 @@
-//! railmill-cell
+//! railmill-cell: the real milling cell. The real-time loop, the ATI Net F/T RDT force-sensor
+//! driver, the KUKA RSI robot driver, the protocol emulators (the other side of both), the
+//! watchdogs and fault reactions, the cycle recorder and offline replay.
+//!
+//! Depends on `railmill-control` for the hardware traits and the control cycle; the
+//! simulated plant (`railmill-sim`) is wired in by the CLI through [`emulator::EmulatedPlant`].
+
+pub mod rdt;
+pub mod rsi;
+pub mod xml;
+
+#[cfg(test)]
+#[global_allocator]
+static ALLOC: assert_no_alloc::AllocDisabler = assert_no_alloc::AllocDisabler;
