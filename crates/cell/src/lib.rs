@@ -5,8 +5,18 @@
 //! Depends on `railmill-control` for the hardware traits and the control cycle; the
 //! simulated plant (`railmill-sim`) is wired in by the CLI through [`emulator::EmulatedPlant`].
 
+// Index loops over joints and axes read like the math they implement.
+#![allow(clippy::needless_range_loop)]
+
+pub mod cell;
+pub mod emulator;
+pub mod netft;
 pub mod rdt;
+pub mod recorder;
+pub mod replay;
 pub mod rsi;
+pub mod rsi_driver;
+pub mod rt;
 pub mod xml;
 
 #[cfg(test)]

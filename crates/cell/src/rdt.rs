@@ -28,7 +28,11 @@ pub const CALIB_REPLY_LEN: usize = 24;
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum RdtDecodeError {
     #[error("{what}: {got} bytes, expected {expected}")]
-    WrongLength { what: &'static str, got: usize, expected: &'static str },
+    WrongLength {
+        what: &'static str,
+        got: usize,
+        expected: &'static str,
+    },
     #[error("{what}: header 0x{got:04x}, expected 0x1234")]
     BadHeader { what: &'static str, got: u16 },
     #[error("RDT request: unknown command 0x{0:04x} (allowed 0x0000, 0x0002, 0x0003, 0x0042)")]
@@ -83,7 +87,10 @@ pub struct RdtRequest {
 
 impl RdtRequest {
     pub fn new(command: RdtCommand, sample_count: u32) -> Self {
-        Self { command, sample_count }
+        Self {
+            command,
+            sample_count,
+        }
     }
     pub fn encode(&self) -> [u8; REQUEST_LEN] {
         let mut b = [0u8; REQUEST_LEN];
@@ -102,10 +109,16 @@ impl RdtRequest {
         }
         let header = be_u16(&buf[0..2]);
         if header != RDT_HEADER {
-            return Err(RdtDecodeError::BadHeader { what: "RDT request", got: header });
+            return Err(RdtDecodeError::BadHeader {
+                what: "RDT request",
+                got: header,
+            });
         }
         let command = RdtCommand::from_code(be_u16(&buf[2..4]))?;
-        Ok(Self { command, sample_count: be_u32(&buf[4..8]) })
+        Ok(Self {
+            command,
+            sample_count: be_u32(&buf[4..8]),
+        })
     }
 }
 
@@ -208,7 +221,12 @@ impl ForceUnit {
             4 => Self::KN,
             5 => Self::Kgf,
             6 => Self::Gf,
-            c => return Err(RdtDecodeError::UnknownUnit { what: "force", code: c }),
+            c => {
+                return Err(RdtDecodeError::UnknownUnit {
+                    what: "force",
+                    code: c,
+                });
+            }
         })
     }
     /// Newtons per unit.
@@ -244,7 +262,12 @@ impl TorqueUnit {
             4 => Self::Nmm,
             5 => Self::KgfCm,
             6 => Self::KNm,
-            c => return Err(RdtDecodeError::UnknownUnit { what: "torque", code: c }),
+            c => {
+                return Err(RdtDecodeError::UnknownUnit {
+                    what: "torque",
+                    code: c,
+                });
+            }
         })
     }
     /// N·m per unit.
@@ -341,7 +364,10 @@ impl Calibration {
         }
         let header = be_u16(&buf[0..2]);
         if header != RDT_HEADER {
-            return Err(RdtDecodeError::BadHeader { what: "calibration reply", got: header });
+            return Err(RdtDecodeError::BadHeader {
+                what: "calibration reply",
+                got: header,
+            });
         }
         let force_unit = ForceUnit::from_code(buf[2])?;
         let torque_unit = TorqueUnit::from_code(buf[3])?;
@@ -357,7 +383,13 @@ impl Calibration {
         for (i, s) in scale_factors.iter_mut().enumerate() {
             *s = be_u16(&buf[12 + 2 * i..14 + 2 * i]);
         }
-        Ok(Self { force_unit, torque_unit, counts_per_force, counts_per_torque, scale_factors })
+        Ok(Self {
+            force_unit,
+            torque_unit,
+            counts_per_force,
+            counts_per_torque,
+            scale_factors,
+        })
     }
 
     /// Newtons per count.
@@ -374,8 +406,16 @@ impl Calibration {
         let kf = self.newton_per_count();
         let kt = self.newton_metre_per_count();
         (
-            Vector3::new(counts[0] as f64 * kf, counts[1] as f64 * kf, counts[2] as f64 * kf),
-            Vector3::new(counts[3] as f64 * kt, counts[4] as f64 * kt, counts[5] as f64 * kt),
+            Vector3::new(
+                counts[0] as f64 * kf,
+                counts[1] as f64 * kf,
+                counts[2] as f64 * kf,
+            ),
+            Vector3::new(
+                counts[3] as f64 * kt,
+                counts[4] as f64 * kt,
+                counts[5] as f64 * kt,
+            ),
         )
     }
 
@@ -411,7 +451,9 @@ impl Calibration {
 }
 
 fn xml_text(s: &str) -> String {
-    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;")
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
 }
 
 fn sat_i32(x: f64) -> (i32, bool) {
@@ -445,12 +487,20 @@ mod tests {
         assert_eq!(r.encode(), [0x12, 0x34, 0x00, 0x02, 0, 0, 0, 0]);
         let b = RdtRequest::new(RdtCommand::Bias, 7).encode();
         assert_eq!(b, [0x12, 0x34, 0x00, 0x42, 0, 0, 0, 7]);
-        assert_eq!(RdtRequest::decode(&b).unwrap(), RdtRequest::new(RdtCommand::Bias, 7));
+        assert_eq!(
+            RdtRequest::decode(&b).unwrap(),
+            RdtRequest::new(RdtCommand::Bias, 7)
+        );
     }
 
     #[test]
     fn record_roundtrip_and_byte_order() {
-        let rec = RdtRecord { rdt_sequence: 1, ft_sequence: 0x0102_0304, status: 0x8000_0000, counts: [-1, 2, -3, 4, i32::MIN, i32::MAX] };
+        let rec = RdtRecord {
+            rdt_sequence: 1,
+            ft_sequence: 0x0102_0304,
+            status: 0x8000_0000,
+            counts: [-1, 2, -3, 4, i32::MIN, i32::MAX],
+        };
         let b = rec.encode();
         assert_eq!(&b[4..8], &[1, 2, 3, 4]);
         assert_eq!(&b[12..16], &[0xff, 0xff, 0xff, 0xff]);
@@ -486,7 +536,10 @@ mod tests {
         let (f2, t2) = c.to_si(&counts);
         assert!((f - f2).amax() <= 0.5e-6 && (t - t2).amax() <= 0.5e-6);
         let (_, sat) = c.to_counts(&Vector3::new(1e9, 0.0, 0.0), &t);
-        assert!(sat, "a force beyond the count range is reported as saturated");
+        assert!(
+            sat,
+            "a force beyond the count range is reported as saturated"
+        );
     }
 
     #[test]
@@ -512,7 +565,10 @@ mod tests {
         ));
         let mut cal = Calibration::emulator_default().encode();
         cal[2] = 9;
-        assert!(matches!(Calibration::decode(&cal), Err(RdtDecodeError::UnknownUnit { .. })));
+        assert!(matches!(
+            Calibration::decode(&cal),
+            Err(RdtDecodeError::UnknownUnit { .. })
+        ));
     }
 
     proptest! {

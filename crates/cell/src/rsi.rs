@@ -127,7 +127,11 @@ pub struct SenFrame {
 fn parse_f64(v: &[u8]) -> Result<f64, RsiDecodeError> {
     let s = std::str::from_utf8(v).map_err(|_| RsiDecodeError::BadNumber)?;
     let x: f64 = s.trim().parse().map_err(|_| RsiDecodeError::BadNumber)?;
-    if x.is_finite() { Ok(x) } else { Err(RsiDecodeError::BadNumber) }
+    if x.is_finite() {
+        Ok(x)
+    } else {
+        Err(RsiDecodeError::BadNumber)
+    }
 }
 
 fn parse_u64(v: &[u8]) -> Result<u64, RsiDecodeError> {
@@ -361,23 +365,35 @@ mod tests {
 
     #[test]
     fn sen_roundtrip_and_configured_tags() {
-        let tags = RsiTags { sen_type: "railmill".into(), ..RsiTags::default() };
+        let tags = RsiTags {
+            sen_type: "railmill".into(),
+            ..RsiTags::default()
+        };
         let f = SenFrame {
             ipoc: 99,
             cart_corr: None,
             axis_corr: Some(Six::all([0.1, -0.2, 0.3, 0.0, 1e-6, -5.5])),
-            ext_corr: Some(Six { v: [12.25, 0.0, 0.0, 0.0, 0.0, 0.0], present: 1 }),
+            ext_corr: Some(Six {
+                v: [12.25, 0.0, 0.0, 0.0, 0.0, 0.0],
+                present: 1,
+            }),
         };
         let mut out = Vec::with_capacity(TELEGRAM_CAPACITY);
         write_sen(&mut out, &tags, &f);
         let s = std::str::from_utf8(&out).unwrap();
-        assert!(s.starts_with("<Sen Type=\"railmill\"><AKorr A1=\"0.100000\""), "{s}");
+        assert!(
+            s.starts_with("<Sen Type=\"railmill\"><AKorr A1=\"0.100000\""),
+            "{s}"
+        );
         let back = parse_sen(&out, &tags).unwrap();
         assert_eq!(back.ipoc, 99);
         assert_eq!(back.ext_corr.unwrap().present, 1);
         assert!((back.axis_corr.unwrap().v[5] + 5.5).abs() < 1e-12);
         // wrong SENTYPE is rejected
-        assert_eq!(parse_sen(&out, &RsiTags::default()), Err(RsiDecodeError::WrongType));
+        assert_eq!(
+            parse_sen(&out, &RsiTags::default()),
+            Err(RsiDecodeError::WrongType)
+        );
     }
 
     #[test]
@@ -405,10 +421,17 @@ mod tests {
                 quick_xml::events::Event::Empty(e) if e.name().as_ref() == b"AIPos" => {
                     for a in e.attributes() {
                         let a = a.unwrap();
-                        aipos.push(std::str::from_utf8(&a.value).unwrap().parse::<f64>().unwrap());
+                        aipos.push(
+                            std::str::from_utf8(&a.value)
+                                .unwrap()
+                                .parse::<f64>()
+                                .unwrap(),
+                        );
                     }
                 }
-                quick_xml::events::Event::Start(e) if e.name().as_ref() == b"IPOC" => in_ipoc = true,
+                quick_xml::events::Event::Start(e) if e.name().as_ref() == b"IPOC" => {
+                    in_ipoc = true
+                }
                 quick_xml::events::Event::Text(t) if in_ipoc => {
                     ipoc = String::from_utf8(t.to_vec()).unwrap();
                     in_ipoc = false;
@@ -430,17 +453,38 @@ mod tests {
             assert!(parse_rob(&ok[..n], &tags).is_err(), "truncated at {n}");
         }
         assert_eq!(
-            parse_rob(b"<Rob Type=\"KUKA\"><AIPos A1=\"x\"/><IPOC>1</IPOC></Rob>", &tags),
+            parse_rob(
+                b"<Rob Type=\"KUKA\"><AIPos A1=\"x\"/><IPOC>1</IPOC></Rob>",
+                &tags
+            ),
             Err(RsiDecodeError::BadNumber)
         );
-        assert_eq!(parse_rob(b"<Rob Type=\"KUKA\"></Rob>", &tags), Err(RsiDecodeError::NoIpoc));
-        assert_eq!(parse_rob(b"<Rob Type=\"ABB\"><IPOC>1</IPOC></Rob>", &tags), Err(RsiDecodeError::WrongType));
-        assert_eq!(parse_rob(b"<Sen Type=\"KUKA\"><IPOC>1</IPOC></Sen>", &tags), Err(RsiDecodeError::WrongRoot));
         assert_eq!(
-            parse_rob(b"<Rob Type=\"KUKA\"><IPOC>1</IPOC><IPOC>2</IPOC></Rob>", &tags),
+            parse_rob(b"<Rob Type=\"KUKA\"></Rob>", &tags),
+            Err(RsiDecodeError::NoIpoc)
+        );
+        assert_eq!(
+            parse_rob(b"<Rob Type=\"ABB\"><IPOC>1</IPOC></Rob>", &tags),
+            Err(RsiDecodeError::WrongType)
+        );
+        assert_eq!(
+            parse_rob(b"<Sen Type=\"KUKA\"><IPOC>1</IPOC></Sen>", &tags),
+            Err(RsiDecodeError::WrongRoot)
+        );
+        assert_eq!(
+            parse_rob(
+                b"<Rob Type=\"KUKA\"><IPOC>1</IPOC><IPOC>2</IPOC></Rob>",
+                &tags
+            ),
             Err(RsiDecodeError::Duplicate)
         );
-        assert!(parse_rob(b"<Rob Type=\"KUKA\"><AIPos A1=\"inf\"/><IPOC>1</IPOC></Rob>", &tags).is_err());
+        assert!(
+            parse_rob(
+                b"<Rob Type=\"KUKA\"><AIPos A1=\"inf\"/><IPOC>1</IPOC></Rob>",
+                &tags
+            )
+            .is_err()
+        );
     }
 
     #[test]
@@ -448,7 +492,11 @@ mod tests {
         let tags = RsiTags::default();
         let mut out = Vec::with_capacity(TELEGRAM_CAPACITY);
         let f = parse_rob(KUKA_SAMPLE.as_bytes(), &tags).unwrap();
-        let sen = SenFrame { ipoc: f.ipoc, axis_corr: Some(Six::all([0.5; 6])), ..Default::default() };
+        let sen = SenFrame {
+            ipoc: f.ipoc,
+            axis_corr: Some(Six::all([0.5; 6])),
+            ..Default::default()
+        };
         assert_no_alloc::assert_no_alloc(|| {
             let f2 = parse_rob(KUKA_SAMPLE.as_bytes(), &tags).unwrap();
             write_sen(&mut out, &tags, &sen);

@@ -29,7 +29,12 @@ pub enum XmlError {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Token<'a> {
     /// `<name attrs>` or `<name attrs/>` (`empty`).
-    Open { name: &'a [u8], attrs: &'a [u8], empty: bool, at: usize },
+    Open {
+        name: &'a [u8],
+        attrs: &'a [u8],
+        empty: bool,
+        at: usize,
+    },
     /// `</name>`.
     Close { name: &'a [u8], at: usize },
     /// Character data between tags (raw, not unescaped).
@@ -53,7 +58,10 @@ fn find(b: &[u8], from: usize, pat: &[u8]) -> Option<usize> {
     if pat.is_empty() || from > b.len() {
         return None;
     }
-    b[from..].windows(pat.len()).position(|w| w == pat).map(|p| p + from)
+    b[from..]
+        .windows(pat.len())
+        .position(|w| w == pat)
+        .map(|p| p + from)
 }
 
 impl<'a> Tokenizer<'a> {
@@ -70,7 +78,10 @@ impl<'a> Tokenizer<'a> {
             }
             if b[self.i] != b'<' {
                 let start = self.i;
-                let end = b[start..].iter().position(|&c| c == b'<').map_or(b.len(), |p| p + start);
+                let end = b[start..]
+                    .iter()
+                    .position(|&c| c == b'<')
+                    .map_or(b.len(), |p| p + start);
                 self.i = end;
                 return Ok(Some(Token::Text(&b[start..end])));
             }
@@ -143,14 +154,18 @@ impl<'a> Tokenizer<'a> {
                 return Err(XmlError::Malformed(attrs_start));
             }
             // validate the attribute syntax now so consumers can iterate without errors
-            let mut it = Attrs { b: attrs, i: 0 };
-            while let Some(r) = it.next() {
+            for r in (Attrs { b: attrs, i: 0 }) {
                 if r.is_err() {
                     return Err(XmlError::Malformed(attrs_start));
                 }
             }
             self.i = j + 1;
-            return Ok(Some(Token::Open { name, attrs, empty, at }));
+            return Ok(Some(Token::Open {
+                name,
+                attrs,
+                empty,
+                at,
+            }));
         }
     }
 }
@@ -245,7 +260,12 @@ pub fn walk<'a>(
                     last_text = tt;
                 }
             }
-            Token::Open { name, attrs, empty, at } => {
+            Token::Open {
+                name,
+                attrs,
+                empty,
+                at,
+            } => {
                 if done || (depth == 0 && root.is_some()) {
                     return Err(XmlError::TrailingContent(at));
                 }
@@ -307,7 +327,10 @@ mod tests {
         assert_eq!(seen.len(), 3);
         assert_eq!(seen[1].3, b"42");
         let attrs: Vec<_> = Attrs::new(&seen[0].2).map(|r| r.unwrap()).collect();
-        assert_eq!(attrs, vec![(&b"X"[..], &b"1.5"[..]), (&b"Y"[..], &b"2"[..])]);
+        assert_eq!(
+            attrs,
+            vec![(&b"X"[..], &b"1.5"[..]), (&b"Y"[..], &b"2"[..])]
+        );
         assert_eq!(seen[2].0, 0);
     }
 
@@ -325,7 +348,11 @@ mod tests {
             b"</Rob>",
             b"<1a/>",
         ] {
-            assert!(walk(bad, |_, _, _, _| Ok(())).is_err(), "{:?}", String::from_utf8_lossy(bad));
+            assert!(
+                walk(bad, |_, _, _, _| Ok(())).is_err(),
+                "{:?}",
+                String::from_utf8_lossy(bad)
+            );
         }
     }
 

@@ -1,0 +1,673 @@
+//! The cell loop: pace → read → update → write → record, with the watchdogs and the fault
+//! reactions, for any sensor, any robot link and any controller.
+//!
+//! * Pacing: robot-clocked links (RSI) wait for the robot's telegram; others sleep to
+//!   absolute deadlines ([`crate::rt::DeadlineTimer`]).
+//! * Sensor stale for more than `sensor_stale_periods` cycles: **hold** the feed (the joint
+//!   motion continues unchanged, the controller is not fed stale force), **ramp** it to zero,
+//!   **retract** along the controller's out-of-material direction, stop, report. Fresh samples
+//!   during the hold resume normal control (counted).
+//! * Robot telegrams late past `robot_late_budget_ms`: stop commanding, report.
+//! * SIGINT/SIGTERM (the `stop` flag): finish the cycle, ramp the motion to a safe stop, hold,
+//!   send RDT stop, flush the recorder.
+//!
+//! Everything is allocated before the first cycle; the loop body does not allocate (tested
+//! with a counting allocator in `tests/loop_faults.rs`).
+
+use crate::recorder::{LogError, Recorder};
+use crate::rt::{self, CycleTiming, DeadlineTimer, Percentiles, RtGranted, RtOptions};
+use nalgebra::SVector;
+use railmill_control::hw::{ForceTorqueSource, JointCommand, JointState, RobotLink, WrenchSample};
+use serde::{Deserialize, Serialize};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+/// Number of controller diagnostic slots in a log row.
+pub const DIAG: usize = 8;
+
+/// What one control cycle produced.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CycleResult<const N: usize> {
+    pub command: JointCommand<N>,
+    pub feed_speed: f64,
+    pub x_c: f64,
+    pub f_t_ref: f64,
+    pub f_n_ref: f64,
+    pub s: f64,
+    /// Conditioned contact-frame wrench [f_t, f_n, f_b, τ_t, τ_n, τ_b].
+    pub wrench_contact: [f64; 6],
+    pub done: bool,
+    pub diag: [f64; DIAG],
+}
+
+/// The controller as the cell sees it (the adapter of `railmill_control::ControlCycle`
+/// implements this in the CLI; tests use small ones).
+pub trait CellController<const N: usize> {
+    fn step(
+        &mut self,
+        t: f64,
+        dt: f64,
+        sample: Option<&WrenchSample>,
+        state: &JointState<N>,
+    ) -> CycleResult<N>;
+    /// Joint velocity that moves the tool out of the material at 1 m/s (used to retract).
+    fn retract_direction(&mut self, state: &JointState<N>) -> SVector<f64, N>;
+    /// Names of the diagnostic slots.
+    fn diag_names(&self) -> [&'static str; DIAG];
+}
+
+/// A robot link as the loop drives it.
+pub trait CellRobot<const N: usize>: RobotLink<N> {
+    /// True when the robot paces the loop.
+    fn robot_clocked(&self) -> bool {
+        false
+    }
+    /// Robot-clocked links block here until the robot's next cycle (false on timeout).
+    fn wait_cycle(&mut self, _timeout: Duration) -> Result<bool, Self::Error> {
+        Ok(true)
+    }
+    /// Time since the robot was last heard from (None if it has no such notion).
+    fn silent_for(&self) -> Option<Duration> {
+        None
+    }
+}
+
+/// A sensor as the loop drives it.
+pub trait CellSensor: ForceTorqueSource {
+    /// Starts the stream (RDT start).
+    fn begin(&mut self) -> Result<(), Self::Error> {
+        Ok(())
+    }
+    /// Ends the stream (RDT stop).
+    fn end(&mut self) -> Result<(), Self::Error> {
+        Ok(())
+    }
+}
+
+/// Any [`RobotLink`] paced by the loop's own timer.
+pub struct Timed<R>(pub R);
+impl<const N: usize, R: RobotLink<N>> RobotLink<N> for Timed<R> {
+    type Error = R::Error;
+    fn read_state(&mut self) -> Result<JointState<N>, R::Error> {
+        self.0.read_state()
+    }
+    fn write_command(&mut self, cmd: &JointCommand<N>) -> Result<(), R::Error> {
+        self.0.write_command(cmd)
+    }
+}
+impl<const N: usize, R: RobotLink<N>> CellRobot<N> for Timed<R> {}
+
+/// Any [`ForceTorqueSource`] with nothing to start or stop.
+pub struct Plain<S>(pub S);
+impl<S: ForceTorqueSource> ForceTorqueSource for Plain<S> {
+    type Error = S::Error;
+    fn poll(&mut self) -> Result<Option<WrenchSample>, S::Error> {
+        self.0.poll()
+    }
+}
+impl<S: ForceTorqueSource> CellSensor for Plain<S> {}
+
+impl CellSensor for crate::netft::NetFtDriver {
+    fn begin(&mut self) -> Result<(), Self::Error> {
+        self.start()
+    }
+    fn end(&mut self) -> Result<(), Self::Error> {
+        self.stop()
+    }
+}
+
+impl CellRobot<7> for crate::rsi_driver::RsiDriver {
+    fn robot_clocked(&self) -> bool {
+        true
+    }
+    fn wait_cycle(&mut self, timeout: Duration) -> Result<bool, Self::Error> {
+        self.wait_frame(timeout)
+    }
+    fn silent_for(&self) -> Option<Duration> {
+        self.last_frame_at().map(|t| t.elapsed())
+    }
+}
+
+/// Watchdog thresholds and fault reactions.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Watchdogs {
+    /// Cycles without a new sensor sample before the sensor counts as stale (a 100 Hz
+    /// sensor in a 1 kHz loop is normally 10 cycles old at worst).
+    pub sensor_stale_periods: u32,
+    /// Hold the feed this long before ramping it down, s.
+    pub hold_s: f64,
+    /// Ramp the feed to zero over this long, s.
+    pub ramp_s: f64,
+    /// Retract this far out of the material, m.
+    pub retract_m: f64,
+    /// At this speed, m/s.
+    pub retract_speed_m_s: f64,
+    /// Robot silent for longer than this: stop commanding, ms.
+    pub robot_late_budget_ms: f64,
+    /// Safe stop on SIGINT/SIGTERM or at the end of the path: ramp the motion down over, s.
+    pub stop_ramp_s: f64,
+}
+
+impl Default for Watchdogs {
+    fn default() -> Self {
+        Self {
+            sensor_stale_periods: 30,
+            hold_s: 0.05,
+            ramp_s: 0.25,
+            retract_m: 0.002,
+            retract_speed_m_s: 0.01,
+            robot_late_budget_ms: 20.0,
+            stop_ramp_s: 0.1,
+        }
+    }
+}
+
+impl Watchdogs {
+    /// Range checks; the error names the key, the value and the allowed range.
+    pub fn validate(&self) -> Result<(), String> {
+        let chk = |k: &str, v: f64, lo: f64, hi: f64| {
+            if v.is_finite() && v >= lo && v <= hi {
+                Ok(())
+            } else {
+                Err(format!("watchdogs.{k} = {v} outside {lo}..={hi}"))
+            }
+        };
+        if self.sensor_stale_periods < 1 || self.sensor_stale_periods > 100_000 {
+            return Err(format!(
+                "watchdogs.sensor_stale_periods = {} outside 1..=100000",
+                self.sensor_stale_periods
+            ));
+        }
+        chk("hold_s", self.hold_s, 0.0, 10.0)?;
+        chk("ramp_s", self.ramp_s, 0.0, 10.0)?;
+        chk("retract_m", self.retract_m, 0.0, 0.1)?;
+        chk("retract_speed_m_s", self.retract_speed_m_s, 1e-4, 0.5)?;
+        chk(
+            "robot_late_budget_ms",
+            self.robot_late_budget_ms,
+            0.1,
+            10_000.0,
+        )?;
+        chk("stop_ramp_s", self.stop_ramp_s, 0.0, 10.0)
+    }
+}
+
+/// Supervisor mode (recorded per cycle as its code).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub enum Mode {
+    Run = 0,
+    Hold = 1,
+    Ramp = 2,
+    Retract = 3,
+    SafeStop = 4,
+    Stopped = 5,
+}
+
+/// Why the loop ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub enum EndReason {
+    /// The controller reported the path done.
+    PathDone,
+    /// The cycle limit of the run was reached.
+    CycleLimit,
+    /// SIGINT/SIGTERM.
+    Interrupted,
+    /// Stale sensor: held, ramped, retracted.
+    SensorStale,
+    /// Robot telegrams late past the budget: commanding stopped.
+    RobotLate,
+}
+
+/// Loop settings.
+#[derive(Debug, Clone)]
+pub struct LoopConfig {
+    /// Nominal period (the dt given to the controller), s.
+    pub period_s: f64,
+    pub watchdogs: Watchdogs,
+    pub rt: RtOptions,
+    /// Stop after this many cycles (None: until the path is done or interrupted).
+    pub max_cycles: Option<u64>,
+}
+
+/// What a run did.
+#[derive(Debug, Clone, Serialize)]
+pub struct RunReport {
+    pub reason: EndReason,
+    pub cycles: u64,
+    pub run_cycles: u64,
+    pub seconds: f64,
+    pub granted: RtGranted,
+    /// Wake-up latency against the deadline (timer-paced) or 0 (robot-paced).
+    pub latency: Percentiles,
+    pub period: Percentiles,
+    pub exec: Percentiles,
+    pub overruns: u64,
+    pub stale_events: u64,
+    pub stale_recovered: u64,
+    pub sensor_errors: u64,
+    pub max_stale_cycles: u64,
+    pub robot_silent_ms: f64,
+    pub log_rows: u64,
+    pub log_max_rows_lost_on_crash: u32,
+    pub final_mode: Mode,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum CellError {
+    #[error("robot link: {0}")]
+    Robot(String),
+    #[error("sensor: {0}")]
+    Sensor(String),
+    #[error(transparent)]
+    Log(#[from] LogError),
+    #[error("cell configuration: {0}")]
+    Config(String),
+}
+
+/// Column names of a log row for `N` joints and the controller's diagnostic names.
+pub fn log_columns<const N: usize>(diag: &[&'static str; DIAG]) -> Vec<String> {
+    let mut c: Vec<String> = ["cycle", "t", "dt", "mode", "stepped", "sample_present"]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    for n in ["fx", "fy", "fz", "tx", "ty", "tz", "seq", "sample_t"] {
+        c.push(format!("sensor_{n}"));
+    }
+    for pre in ["q", "qd"] {
+        for i in 1..=N {
+            c.push(format!("{pre}{i}"));
+        }
+    }
+    c.push("state_t".into());
+    for pre in ["cmd_q", "cmd_qd", "cmd_qdd", "cmd_tau"] {
+        for i in 1..=N {
+            c.push(format!("{pre}{i}"));
+        }
+    }
+    for n in [
+        "feed_speed",
+        "x_c",
+        "f_t_ref",
+        "f_n_ref",
+        "s",
+        "f_t",
+        "f_n",
+        "f_b",
+        "tau_t",
+        "tau_n",
+        "tau_b",
+        "done",
+    ] {
+        c.push(n.into());
+    }
+    for d in diag {
+        c.push(format!("diag_{d}"));
+    }
+    c.push("latency_ns".into());
+    c.push("exec_ns".into());
+    c
+}
+
+/// Row width for `N` joints.
+pub const fn row_len(n: usize) -> usize {
+    6 + 8 + 2 * n + 1 + 4 * n + 12 + DIAG + 2
+}
+
+/// Writes a row (allocation-free).
+#[allow(clippy::too_many_arguments)]
+pub fn fill_row<const N: usize>(
+    row: &mut [f64],
+    cycle: u64,
+    t: f64,
+    dt: f64,
+    mode: Mode,
+    stepped: bool,
+    sample: Option<&WrenchSample>,
+    state: &JointState<N>,
+    out: &CycleResult<N>,
+    latency_ns: u64,
+    exec_ns: u64,
+) {
+    let mut k = 0;
+    let mut put = |v: f64| {
+        row[k] = v;
+        k += 1;
+    };
+    put(cycle as f64);
+    put(t);
+    put(dt);
+    put(mode as i32 as f64);
+    put(if stepped { 1.0 } else { 0.0 });
+    put(if sample.is_some() { 1.0 } else { 0.0 });
+    let s = sample.copied().unwrap_or(WrenchSample {
+        force: Default::default(),
+        torque: Default::default(),
+        seq: 0,
+        t: 0.0,
+    });
+    for i in 0..3 {
+        put(s.force[i]);
+    }
+    for i in 0..3 {
+        put(s.torque[i]);
+    }
+    put(s.seq as f64);
+    put(s.t);
+    for i in 0..N {
+        put(state.q[i]);
+    }
+    for i in 0..N {
+        put(state.qd[i]);
+    }
+    put(state.t);
+    for v in [
+        &out.command.q,
+        &out.command.qd,
+        &out.command.qdd,
+        &out.command.tau_ff,
+    ] {
+        for i in 0..N {
+            put(v[i]);
+        }
+    }
+    for v in [out.feed_speed, out.x_c, out.f_t_ref, out.f_n_ref, out.s] {
+        put(v);
+    }
+    for v in out.wrench_contact {
+        put(v);
+    }
+    put(if out.done { 1.0 } else { 0.0 });
+    for v in out.diag {
+        put(v);
+    }
+    put(latency_ns as f64);
+    put(exec_ns as f64);
+}
+
+fn hold_result<const N: usize>(
+    q: SVector<f64, N>,
+    qd: SVector<f64, N>,
+    prev: &CycleResult<N>,
+) -> CycleResult<N> {
+    CycleResult {
+        command: JointCommand {
+            q,
+            qd,
+            qdd: SVector::zeros(),
+            tau_ff: prev.command.tau_ff,
+        },
+        ..*prev
+    }
+}
+
+/// Runs the cell until the path is done, the cycle limit, a fault, or `stop`.
+pub fn run_cell<const N: usize, S, R, C>(
+    sensor: &mut S,
+    robot: &mut R,
+    ctrl: &mut C,
+    cfg: &LoopConfig,
+    mut recorder: Option<&mut Recorder>,
+    stop: &AtomicBool,
+) -> Result<RunReport, CellError>
+where
+    S: CellSensor,
+    R: CellRobot<N>,
+    C: CellController<N>,
+{
+    cfg.watchdogs.validate().map_err(CellError::Config)?;
+    if !(cfg.period_s.is_finite() && cfg.period_s >= 1e-4 && cfg.period_s <= 0.1) {
+        return Err(CellError::Config(format!(
+            "loop period {} s outside 0.0001..=0.1",
+            cfg.period_s
+        )));
+    }
+    let wd = &cfg.watchdogs;
+    let dt = cfg.period_s;
+    let period = Duration::from_secs_f64(dt);
+    let late_budget = Duration::from_secs_f64(wd.robot_late_budget_ms * 1e-3);
+    let diag_names = ctrl.diag_names();
+    let mut row = vec![0.0; row_len(N)];
+    debug_assert_eq!(log_columns::<N>(&diag_names).len(), row.len());
+    let mut timing = CycleTiming::new();
+
+    sensor
+        .begin()
+        .map_err(|e| CellError::Sensor(e.to_string()))?;
+    let granted = rt::apply(&cfg.rt);
+    // first robot state: the initial hold position
+    let robot_clocked = robot.robot_clocked();
+    if robot_clocked
+        && !robot
+            .wait_cycle(Duration::from_secs(2))
+            .map_err(|e| CellError::Robot(e.to_string()))?
+    {
+        let _ = sensor.end();
+        return Err(CellError::Robot(
+            "no telegram from the robot within 2 s of start".into(),
+        ));
+    }
+    let state0 = robot
+        .read_state()
+        .map_err(|e| CellError::Robot(e.to_string()))?;
+    let mut prev = CycleResult {
+        command: JointCommand::hold(state0.q),
+        feed_speed: 0.0,
+        x_c: 0.0,
+        f_t_ref: 0.0,
+        f_n_ref: 0.0,
+        s: 0.0,
+        wrench_contact: [0.0; 6],
+        done: false,
+        diag: [0.0; DIAG],
+    };
+    let mut timer = DeadlineTimer::new(period);
+    let start = Instant::now();
+    let mut mode = Mode::Run;
+    let mut reason: Option<EndReason> = None;
+    let mut mode_t0 = 0.0;
+    let mut stale: u64 = 0;
+    let mut max_stale: u64 = 0;
+    let mut stale_events = 0;
+    let mut recovered = 0;
+    let mut sensor_errors = 0;
+    let mut retracted = 0.0;
+    let mut hold_qd = SVector::<f64, N>::zeros();
+    let mut cycles: u64 = 0;
+    let mut run_cycles: u64 = 0;
+    let mut robot_silent = Duration::ZERO;
+    let mut first = robot_clocked; // the first telegram was already waited for
+    loop {
+        // ---- pace
+        let latency_ns = if robot_clocked {
+            if !first {
+                let ok = robot
+                    .wait_cycle(late_budget)
+                    .map_err(|e| CellError::Robot(e.to_string()))?;
+                if !ok {
+                    robot_silent = robot.silent_for().unwrap_or(late_budget);
+                    reason = Some(EndReason::RobotLate);
+                    mode = Mode::Stopped;
+                    break; // stop commanding: the robot is not there to answer
+                }
+            }
+            first = false;
+            0
+        } else {
+            timer.wait()
+        };
+        let wake = rt::monotonic_ns();
+        timing.record_wake(latency_ns, wake);
+        let t = start.elapsed().as_secs_f64();
+        cycles += 1;
+
+        // ---- read
+        let sample = match sensor.poll() {
+            Ok(s) => s,
+            Err(_) => {
+                sensor_errors += 1;
+                None
+            }
+        };
+        if sample.is_some() {
+            stale = 0;
+        } else {
+            stale += 1;
+        }
+        max_stale = max_stale.max(stale);
+        let state = robot
+            .read_state()
+            .map_err(|e| CellError::Robot(e.to_string()))?;
+        if let Some(s) = robot.silent_for() {
+            if s > late_budget && !robot_clocked {
+                robot_silent = s;
+                reason = Some(EndReason::RobotLate);
+                mode = Mode::Stopped;
+                break;
+            }
+        }
+
+        // ---- supervise + update
+        let interrupted = stop.load(Ordering::Relaxed);
+        if interrupted && reason.is_none() {
+            reason = Some(EndReason::Interrupted);
+            mode = Mode::SafeStop;
+            mode_t0 = t;
+            hold_qd = prev.command.qd;
+        }
+        if mode == Mode::Run && stale > u64::from(wd.sensor_stale_periods) {
+            stale_events += 1;
+            mode = Mode::Hold;
+            mode_t0 = t;
+            hold_qd = prev.command.qd;
+        }
+        if mode == Mode::Hold && stale == 0 {
+            recovered += 1;
+            mode = Mode::Run;
+        }
+        let stepped = mode == Mode::Run;
+        let out = match mode {
+            Mode::Run => {
+                run_cycles += 1;
+                let o = ctrl.step(t, dt, sample.as_ref(), &state);
+                if o.done && reason.is_none() {
+                    reason = Some(EndReason::PathDone);
+                    mode = Mode::SafeStop;
+                    mode_t0 = t;
+                    hold_qd = o.command.qd;
+                }
+                o
+            }
+            Mode::Hold => {
+                if t - mode_t0 >= wd.hold_s {
+                    mode = Mode::Ramp;
+                    mode_t0 = t;
+                }
+                hold_result(prev.command.q + hold_qd * dt, hold_qd, &prev)
+            }
+            Mode::Ramp | Mode::SafeStop => {
+                let span = if mode == Mode::Ramp {
+                    wd.ramp_s
+                } else {
+                    wd.stop_ramp_s
+                };
+                let k = if span > 0.0 {
+                    (1.0 - (t - mode_t0) / span).max(0.0)
+                } else {
+                    0.0
+                };
+                let qd = hold_qd * k;
+                if k == 0.0 {
+                    if mode == Mode::Ramp {
+                        mode = Mode::Retract;
+                        retracted = 0.0;
+                    } else {
+                        mode = Mode::Stopped;
+                    }
+                }
+                hold_result(prev.command.q + qd * dt, qd, &prev)
+            }
+            Mode::Retract => {
+                let step = (wd.retract_speed_m_s * dt)
+                    .min(wd.retract_m - retracted)
+                    .max(0.0);
+                let dir = ctrl.retract_direction(&state);
+                retracted += step;
+                if retracted >= wd.retract_m - 1e-12 {
+                    reason = reason.or(Some(EndReason::SensorStale));
+                    mode = Mode::Stopped;
+                }
+                hold_result(
+                    prev.command.q + dir * step,
+                    dir * wd.retract_speed_m_s,
+                    &prev,
+                )
+            }
+            Mode::Stopped => hold_result(prev.command.q, SVector::zeros(), &prev),
+        };
+
+        // ---- write
+        robot
+            .write_command(&out.command)
+            .map_err(|e| CellError::Robot(e.to_string()))?;
+        let exec_ns = rt::monotonic_ns().saturating_sub(wake);
+        timing.record_exec(exec_ns);
+        if let Some(r) = recorder.as_deref_mut() {
+            fill_row(
+                &mut row,
+                cycles,
+                t,
+                dt,
+                mode,
+                stepped,
+                sample.as_ref(),
+                &state,
+                &out,
+                latency_ns,
+                exec_ns,
+            );
+            r.write(&row)?;
+        }
+        prev = out;
+        if mode == Mode::Stopped {
+            break;
+        }
+        if cfg.max_cycles.is_some_and(|m| cycles >= m) && reason.is_none() {
+            reason = Some(EndReason::CycleLimit);
+            mode = Mode::SafeStop;
+            mode_t0 = t;
+            hold_qd = prev.command.qd;
+        }
+    }
+    // ---- shut down: RDT stop, flush
+    let _ = sensor.end();
+    if granted.fifo {
+        rt::restore_normal_scheduling();
+    }
+    let (log_rows, lost) = match recorder {
+        Some(r) => {
+            r.flush()?;
+            (r.rows(), r.max_rows_lost_on_crash())
+        }
+        None => (0, 0),
+    };
+    Ok(RunReport {
+        reason: reason.unwrap_or(EndReason::CycleLimit),
+        cycles,
+        run_cycles,
+        seconds: start.elapsed().as_secs_f64(),
+        granted,
+        latency: timing.latency_us(),
+        period: timing.period_us(),
+        exec: timing.exec_us(),
+        overruns: timer.overruns,
+        stale_events,
+        stale_recovered: recovered,
+        sensor_errors,
+        max_stale_cycles: max_stale,
+        robot_silent_ms: robot_silent.as_secs_f64() * 1e3,
+        log_rows,
+        log_max_rows_lost_on_crash: lost,
+        final_mode: mode,
+    })
+}
