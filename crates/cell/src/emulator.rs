@@ -389,7 +389,11 @@ fn rdt_server(
     while !stop.load(Ordering::Relaxed) {
         // SO_RCVTIMEO is jiffy-grained; poll the socket and sleep with nanosleep instead
         let now = Instant::now();
-        let until = if streaming { next.min(now + Duration::from_millis(1)) } else { now + Duration::from_millis(2) };
+        let until = if streaming {
+            next.min(now + Duration::from_millis(1))
+        } else {
+            now + Duration::from_millis(2)
+        };
         if until > now {
             std::thread::sleep(until - now);
         }

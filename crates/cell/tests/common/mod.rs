@@ -24,12 +24,29 @@ pub struct TestForceController {
 
 impl TestForceController {
     pub fn new(q0: SVector<f64, 7>, j: usize) -> Self {
-        Self { j, f_ref: 20.0, ki: 2e-5, feed: 0.005, q0, x_c: 0.0, s: 0.0, last_f: 0.0, steps: 0, on_step: None }
+        Self {
+            j,
+            f_ref: 20.0,
+            ki: 2e-5,
+            feed: 0.005,
+            q0,
+            x_c: 0.0,
+            s: 0.0,
+            last_f: 0.0,
+            steps: 0,
+            on_step: None,
+        }
     }
 }
 
 impl CellController<7> for TestForceController {
-    fn step(&mut self, t: f64, dt: f64, sample: Option<&WrenchSample>, _state: &JointState<7>) -> CycleResult<7> {
+    fn step(
+        &mut self,
+        t: f64,
+        dt: f64,
+        sample: Option<&WrenchSample>,
+        _state: &JointState<7>,
+    ) -> CycleResult<7> {
         if let Some(s) = sample {
             self.last_f = -s.force.z;
         }
@@ -47,7 +64,12 @@ impl CellController<7> for TestForceController {
         let mut qd = SVector::zeros();
         qd[0] = self.feed;
         CycleResult {
-            command: JointCommand { q, qd, qdd: SVector::zeros(), tau_ff: SVector::zeros() },
+            command: JointCommand {
+                q,
+                qd,
+                qdd: SVector::zeros(),
+                tau_ff: SVector::zeros(),
+            },
             feed_speed: self.feed,
             x_c: self.x_c,
             f_t_ref: 0.0,
