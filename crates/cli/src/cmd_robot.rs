@@ -1,18 +1,490 @@
-//! `railmill robot …` and `railmill bench robot` (owned by the robot work; placeholder).
-use crate::Ctx;
+//! `railmill robot …` and `railmill bench robot`.
+use std::hint::black_box;
+use std::time::Instant;
+
+use anyhow::{Context, bail};
 use clap::{Args, Subcommand};
+use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3, Vector6};
+use railmill_robot::{
+    IkOptions, JointType, JointVec, RedundancyParams, RedundancyResolver, Robot7, RobotWorkspace,
+    Wrench, crba, forward_dynamics, forward_kinematics, inverse_kinematics, rnea, tool_jacobian,
+};
+use serde_json::{Value, json};
+
+use crate::Ctx;
+use crate::output::print_json;
+
+/// Which robot: a preset name or a .toml / .urdf file.
+#[derive(Args, Clone)]
+pub struct RobotArg {
+    /// Preset name (paper-7dof) or path to a .toml / .urdf robot file.
+    #[arg(long, default_value = "paper-7dof")]
+    robot: String,
+}
+
+/// Joint positions (m for the linear axis, rad for revolute joints), comma-separated.
+#[derive(Args, Clone)]
+pub struct QArg {
+    /// Joint positions q1,…,q7 (SI: m, rad). Default: the robot's home posture.
+    #[arg(long, allow_hyphen_values = true)]
+    q: Option<String>,
+}
 
 #[derive(Subcommand)]
 pub enum RobotCmd {
-    /// Show the robot model.
-    Show,
+    /// Show the robot model: joints with DH rows, limits, inertial data, tool, gravity.
+    Show {
+        #[command(flatten)]
+        robot: RobotArg,
+    },
+    /// Forward kinematics: the tool pose in the world (4×4, row-major).
+    Fk {
+        #[command(flatten)]
+        robot: RobotArg,
+        #[command(flatten)]
+        q: QArg,
+    },
+    /// The tool Jacobian (6×7, world-aligned, at the tool point, linear rows first).
+    Jacobian {
+        #[command(flatten)]
+        robot: RobotArg,
+        #[command(flatten)]
+        q: QArg,
+    },
+    /// Inverse dynamics (RNEA): joint torques/forces.
+    Rnea {
+        #[command(flatten)]
+        robot: RobotArg,
+        #[command(flatten)]
+        q: QArg,
+        /// Joint velocities (default 0).
+        #[arg(long, allow_hyphen_values = true)]
+        qd: Option<String>,
+        /// Joint accelerations (default 0).
+        #[arg(long, allow_hyphen_values = true)]
+        qdd: Option<String>,
+        /// Wrench the environment exerts on the tool, world frame, about the tool point:
+        /// fx,fy,fz,tx,ty,tz (N, N·m).
+        #[arg(long, allow_hyphen_values = true)]
+        wrench: Option<String>,
+    },
+    /// Forward dynamics: joint accelerations for given torques.
+    Aba {
+        #[command(flatten)]
+        robot: RobotArg,
+        #[command(flatten)]
+        q: QArg,
+        /// Joint velocities (default 0).
+        #[arg(long, allow_hyphen_values = true)]
+        qd: Option<String>,
+        /// Joint torques/forces (default 0).
+        #[arg(long, allow_hyphen_values = true)]
+        tau: Option<String>,
+        /// Wrench on the tool as for `rnea`.
+        #[arg(long, allow_hyphen_values = true)]
+        wrench: Option<String>,
+    },
+    /// Inverse kinematics of a tool pose from a seed (--q, default home).
+    Ik {
+        #[command(flatten)]
+        robot: RobotArg,
+        #[command(flatten)]
+        q: QArg,
+        /// Tool position in the world, x,y,z (m).
+        #[arg(long, allow_hyphen_values = true)]
+        xyz: String,
+        /// Tool orientation, roll,pitch,yaw (rad, R = Rz·Ry·Rx). Default: the tool pointing
+        /// down with its x axis along the rail (as at home).
+        #[arg(long, allow_hyphen_values = true)]
+        rpy: Option<String>,
+    },
 }
-#[derive(Args)]
-pub struct BenchArgs {}
 
-pub fn run(_ctx: Ctx, _c: RobotCmd) -> anyhow::Result<()> {
-    anyhow::bail!("robot: not built yet")
+#[derive(Args)]
+pub struct BenchArgs {
+    #[command(flatten)]
+    robot: RobotArg,
+    /// Number of timed batches (the median is reported).
+    #[arg(long, default_value_t = 101)]
+    samples: usize,
+    /// Calls per batch.
+    #[arg(long, default_value_t = 20000)]
+    iters: usize,
 }
-pub fn bench(_ctx: Ctx, _a: BenchArgs) -> anyhow::Result<()> {
-    anyhow::bail!("bench robot: not built yet")
+
+fn load(r: &RobotArg) -> anyhow::Result<Robot7> {
+    Robot7::load(&r.robot).with_context(|| format!("loading robot `{}`", r.robot))
+}
+
+fn parse_list(name: &str, text: &str, n: usize) -> anyhow::Result<Vec<f64>> {
+    let vals: Vec<&str> = text.split(',').map(|s| s.trim()).collect();
+    if vals.len() != n {
+        bail!(
+            "--{name}: expected {n} comma-separated values, got {}",
+            vals.len()
+        );
+    }
+    vals.iter()
+        .enumerate()
+        .map(|(i, s)| {
+            let v: f64 = s
+                .parse()
+                .map_err(|_| anyhow::anyhow!("--{name}: value {} `{s}` is not a number", i + 1))?;
+            if !v.is_finite() {
+                bail!("--{name}: value {} is {v}; it must be finite", i + 1);
+            }
+            Ok(v)
+        })
+        .collect()
+}
+
+fn joint_vec(name: &str, text: Option<&str>, default: JointVec<7>) -> anyhow::Result<JointVec<7>> {
+    match text {
+        None => Ok(default),
+        Some(t) => Ok(JointVec::from_column_slice(&parse_list(name, t, 7)?)),
+    }
+}
+
+fn wrench(text: Option<&str>) -> anyhow::Result<Option<Wrench>> {
+    text.map(|t| {
+        let v = parse_list("wrench", t, 6)?;
+        Ok(Wrench::new(
+            Vector3::new(v[0], v[1], v[2]),
+            Vector3::new(v[3], v[4], v[5]),
+        ))
+    })
+    .transpose()
+}
+
+fn check_limits(m: &Robot7, q: &JointVec<7>) -> anyhow::Result<()> {
+    for (i, j) in m.joints().iter().enumerate() {
+        if q[i] < j.q_min || q[i] > j.q_max {
+            bail!(
+                "--q: joint {} (`{}`) = {} is outside its limits [{}, {}]",
+                i + 1,
+                j.name,
+                q[i],
+                j.q_min,
+                j.q_max
+            );
+        }
+    }
+    Ok(())
+}
+
+fn vec3(v: &Vector3<f64>) -> Value {
+    json!([v.x, v.y, v.z])
+}
+
+fn list(v: &JointVec<7>) -> Value {
+    json!(v.iter().copied().collect::<Vec<f64>>())
+}
+
+fn pose_rows(p: &Isometry3<f64>) -> Vec<Vec<f64>> {
+    let h = p.to_homogeneous();
+    (0..4)
+        .map(|r| (0..4).map(|c| h[(r, c)]).collect())
+        .collect()
+}
+
+fn show_json(m: &Robot7) -> Value {
+    let joints: Vec<Value> = m
+        .joints()
+        .iter()
+        .map(|j| {
+            let dh = j.dh;
+            let i = j.link.inertia;
+            json!({
+                "name": j.name,
+                "type": match j.kind { JointType::Revolute => "revolute", JointType::Prismatic => "prismatic" },
+                "a": dh.map(|d| d.a),
+                "alpha": dh.map(|d| d.alpha),
+                "d": dh.map(|d| d.d),
+                "theta": dh.map(|d| d.theta),
+                "offset": match j.kind {
+                    JointType::Revolute => j.offset - dh.map(|d| d.theta).unwrap_or(0.0),
+                    JointType::Prismatic => j.offset - dh.map(|d| d.d).unwrap_or(0.0),
+                },
+                "mass": j.link.mass,
+                "com": vec3(&j.link.com),
+                "inertia": [[i[(0,0)], i[(0,1)], i[(0,2)]], [i[(1,0)], i[(1,1)], i[(1,2)]], [i[(2,0)], i[(2,1)], i[(2,2)]]],
+                "q_min": j.q_min, "q_max": j.q_max, "qd_max": j.qd_max, "qdd_max": j.qdd_max, "tau_max": j.tau_max,
+                "fixed_transform": {
+                    "rotation": (0..3).map(|r| (0..3).map(|c| j.fixed_rot[(r, c)]).collect::<Vec<_>>()).collect::<Vec<_>>(),
+                    "translation": vec3(&j.fixed_pos),
+                },
+            })
+        })
+        .collect();
+    let ti = m.tool_inertia_flange();
+    json!({
+        "name": m.name(),
+        "joints": joints,
+        "tool": {
+            "mass": m.tool_mass(),
+            "com": vec3(&m.tool_com_flange()),
+            "inertia": [[ti[(0,0)], ti[(0,1)], ti[(0,2)]], [ti[(1,0)], ti[(1,1)], ti[(1,2)]], [ti[(2,0)], ti[(2,1)], ti[(2,2)]]],
+            "flange_to_tool": pose_rows(&m.flange_to_tool()),
+            "flange_to_sensor": pose_rows(&m.flange_to_sensor()),
+        },
+        "gravity": vec3(&m.gravity()),
+        "world_from_base": pose_rows(&m.world_from_base()),
+        "home": list(&m.home()),
+    })
+}
+
+fn print_matrix(name: &str, rows: &[Vec<f64>]) {
+    println!("{name}:");
+    for r in rows {
+        let cells: Vec<String> = r.iter().map(|v| format!("{v:>12.6}")).collect();
+        println!("  {}", cells.join(" "));
+    }
+}
+
+fn print_vec(name: &str, v: &JointVec<7>) {
+    let cells: Vec<String> = v.iter().map(|x| format!("{x:.6}")).collect();
+    println!("{name}: [{}]", cells.join(", "));
+}
+
+pub fn run(ctx: Ctx, c: RobotCmd) -> anyhow::Result<()> {
+    match c {
+        RobotCmd::Show { robot } => {
+            let m = load(&robot)?;
+            if ctx.json {
+                return print_json(&show_json(&m));
+            }
+            println!(
+                "robot {} ({} joints), gravity {:?}",
+                m.name(),
+                m.joints().len(),
+                m.gravity().as_slice()
+            );
+            println!(
+                "{:<12} {:<9} {:>8} {:>8} {:>8} {:>8} {:>9} {:>9} {:>9} {:>8}",
+                "joint", "type", "a", "alpha", "d", "theta", "q_min", "q_max", "home", "mass"
+            );
+            for (i, j) in m.joints().iter().enumerate() {
+                let dh = j.dh.unwrap_or(railmill_robot::DhRow {
+                    a: f64::NAN,
+                    alpha: f64::NAN,
+                    d: f64::NAN,
+                    theta: f64::NAN,
+                });
+                println!(
+                    "{:<12} {:<9} {:>8.4} {:>8.2} {:>8.4} {:>8.2} {:>9.3} {:>9.3} {:>9.4} {:>8.2}",
+                    j.name,
+                    format!("{:?}", j.kind).to_lowercase(),
+                    dh.a,
+                    dh.alpha.to_degrees(),
+                    dh.d,
+                    dh.theta.to_degrees(),
+                    j.q_min,
+                    j.q_max,
+                    m.home()[i],
+                    j.link.mass
+                );
+            }
+            println!("(a, d in m; alpha, theta in deg; q in m / rad; mass in kg)");
+            println!(
+                "tool: {:.2} kg, com {:?} m (flange frame), tool point {:?} m",
+                m.tool_mass(),
+                m.tool_com_flange().as_slice(),
+                m.flange_to_tool().translation.vector.as_slice()
+            );
+            Ok(())
+        }
+        RobotCmd::Fk { robot, q } => {
+            let m = load(&robot)?;
+            let q = joint_vec("q", q.q.as_deref(), m.home())?;
+            check_limits(&m, &q)?;
+            let mut ws = RobotWorkspace::new(&m);
+            let pose = forward_kinematics(&m, &mut ws, &q);
+            let rows = pose_rows(&pose);
+            if ctx.json {
+                return print_json(&json!({ "q": list(&q), "pose": rows }));
+            }
+            print_matrix("tool pose (world)", &rows);
+            Ok(())
+        }
+        RobotCmd::Jacobian { robot, q } => {
+            let m = load(&robot)?;
+            let q = joint_vec("q", q.q.as_deref(), m.home())?;
+            check_limits(&m, &q)?;
+            let mut ws = RobotWorkspace::new(&m);
+            let j = tool_jacobian(&m, &mut ws, &q);
+            let rows: Vec<Vec<f64>> = (0..6)
+                .map(|r| (0..7).map(|c| j[(r, c)]).collect())
+                .collect();
+            if ctx.json {
+                return print_json(&json!({ "q": list(&q), "jacobian": rows }));
+            }
+            print_matrix(
+                "tool Jacobian (world-aligned, at the tool point; rows vx vy vz wx wy wz)",
+                &rows,
+            );
+            Ok(())
+        }
+        RobotCmd::Rnea {
+            robot,
+            q,
+            qd,
+            qdd,
+            wrench: w,
+        } => {
+            let m = load(&robot)?;
+            let q = joint_vec("q", q.q.as_deref(), m.home())?;
+            check_limits(&m, &q)?;
+            let qd = joint_vec("qd", qd.as_deref(), JointVec::zeros())?;
+            let qdd = joint_vec("qdd", qdd.as_deref(), JointVec::zeros())?;
+            let w = wrench(w.as_deref())?;
+            let mut ws = RobotWorkspace::new(&m);
+            let tau = rnea(&m, &mut ws, &q, &qd, &qdd, w.as_ref());
+            if ctx.json {
+                return print_json(&json!({ "q": list(&q), "tau": list(&tau) }));
+            }
+            print_vec("tau (N, N·m)", &tau);
+            Ok(())
+        }
+        RobotCmd::Aba {
+            robot,
+            q,
+            qd,
+            tau,
+            wrench: w,
+        } => {
+            let m = load(&robot)?;
+            let q = joint_vec("q", q.q.as_deref(), m.home())?;
+            check_limits(&m, &q)?;
+            let qd = joint_vec("qd", qd.as_deref(), JointVec::zeros())?;
+            let tau = joint_vec("tau", tau.as_deref(), JointVec::zeros())?;
+            let w = wrench(w.as_deref())?;
+            let mut ws = RobotWorkspace::new(&m);
+            let qdd = forward_dynamics(&m, &mut ws, &q, &qd, &tau, w.as_ref());
+            if !qdd.iter().all(|v| v.is_finite()) {
+                bail!(
+                    "forward dynamics failed: the mass matrix is not positive definite at this q"
+                );
+            }
+            if ctx.json {
+                return print_json(&json!({ "q": list(&q), "qdd": list(&qdd) }));
+            }
+            print_vec("qdd (m/s², rad/s²)", &qdd);
+            Ok(())
+        }
+        RobotCmd::Ik { robot, q, xyz, rpy } => {
+            let m = load(&robot)?;
+            let seed = joint_vec("q", q.q.as_deref(), m.home())?;
+            check_limits(&m, &seed)?;
+            let p = parse_list("xyz", &xyz, 3)?;
+            let rot = match rpy.as_deref() {
+                Some(t) => {
+                    let r = parse_list("rpy", t, 3)?;
+                    UnitQuaternion::from_euler_angles(r[0], r[1], r[2])
+                }
+                None => UnitQuaternion::from_euler_angles(std::f64::consts::PI, 0.0, 0.0),
+            };
+            let target = Isometry3::from_parts(Translation3::new(p[0], p[1], p[2]), rot);
+            let mut ws = RobotWorkspace::new(&m);
+            let sol = inverse_kinematics(&m, &mut ws, &target, &seed, &IkOptions::default())?;
+            let pose = forward_kinematics(&m, &mut ws, &sol);
+            if ctx.json {
+                return print_json(&json!({ "q": list(&sol), "pose": pose_rows(&pose) }));
+            }
+            print_vec("q (m, rad)", &sol);
+            print_matrix("tool pose (world)", &pose_rows(&pose));
+            Ok(())
+        }
+    }
+}
+
+/// Median over `samples` batches of the mean time per call, ns.
+fn time_ns(samples: usize, iters: usize, mut f: impl FnMut(usize)) -> f64 {
+    for k in 0..iters.min(1000) {
+        f(k);
+    }
+    let mut t: Vec<f64> = (0..samples)
+        .map(|_| {
+            let t0 = Instant::now();
+            for k in 0..iters {
+                f(k);
+            }
+            t0.elapsed().as_nanos() as f64 / iters as f64
+        })
+        .collect();
+    t.sort_by(f64::total_cmp);
+    t[t.len() / 2]
+}
+
+pub fn bench(ctx: Ctx, a: BenchArgs) -> anyhow::Result<()> {
+    if a.samples == 0 || a.iters == 0 {
+        bail!("--samples and --iters must be at least 1");
+    }
+    let m = load(&a.robot)?;
+    let mut ws = RobotWorkspace::new(&m);
+    let mut res = RedundancyResolver::new(&m, RedundancyParams::default())?;
+    // A small set of states near home, cycled through so nothing is constant-folded.
+    let states: Vec<(JointVec<7>, JointVec<7>, JointVec<7>)> = (0..16)
+        .map(|k| {
+            let s = k as f64 / 16.0;
+            let q = m.home() + JointVec::from_fn(|i, _| 0.05 * (s * 6.0 + i as f64).sin());
+            let qd = JointVec::from_fn(|i, _| 0.3 * (s * 5.0 + 2.0 * i as f64).cos());
+            let x = JointVec::from_fn(|i, _| 2.0 * (s * 3.0 + 0.7 * i as f64).sin());
+            (q, qd, x)
+        })
+        .collect();
+    let twist = Vector6::new(0.01, 0.002, -0.003, 0.0, 0.01, 0.0);
+    let (s, n) = (a.samples, a.iters);
+    let fk = time_ns(s, n, |k| {
+        black_box(forward_kinematics(
+            &m,
+            &mut ws,
+            black_box(&states[k & 15].0),
+        ));
+    });
+    let fkj = time_ns(s, n, |k| {
+        black_box(tool_jacobian(&m, &mut ws, black_box(&states[k & 15].0)));
+    });
+    let rn = time_ns(s, n, |k| {
+        let st = &states[k & 15];
+        black_box(rnea(&m, &mut ws, black_box(&st.0), &st.1, &st.2, None));
+    });
+    let cr = time_ns(s, n, |k| {
+        black_box(crba(&m, &mut ws, black_box(&states[k & 15].0)));
+    });
+    let fd = time_ns(s, n, |k| {
+        let st = &states[k & 15];
+        black_box(forward_dynamics(
+            &m,
+            &mut ws,
+            black_box(&st.0),
+            &st.1,
+            &st.2,
+            None,
+        ));
+    });
+    let dls = time_ns(s, n, |k| {
+        black_box(res.velocity(&m, &mut ws, black_box(&states[k & 15].0), &twist));
+    });
+    if ctx.json {
+        return print_json(&json!({
+            "robot": m.name(),
+            "fk_ns": fk, "fk_jacobian_ns": fkj, "rnea_ns": rn, "crba_ns": cr, "fd_ns": fd, "dls_ns": dls,
+            "samples": s, "iters": n,
+        }));
+    }
+    println!(
+        "robot {} — median ns per call ({s} batches of {n} calls)",
+        m.name()
+    );
+    for (k, v) in [
+        ("forward kinematics", fk),
+        ("FK + tool Jacobian", fkj),
+        ("RNEA", rn),
+        ("CRBA (mass matrix)", cr),
+        ("forward dynamics (CRBA + Cholesky)", fd),
+        ("DLS velocity step", dls),
+    ] {
+        println!("  {k:<36} {v:>8.1} ns");
+    }
+    Ok(())
 }

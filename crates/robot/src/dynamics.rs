@@ -1,0 +1,229 @@
+//! Recursive Newton–Euler inverse dynamics (Eqs. 6–9), gravity torques, the mass matrix (CRBA)
+//! and forward dynamics.
+//!
+//! The recursion runs in the joint frames (as Eqs. 6–9) with the links' mass properties about
+//! the frame origins (mass m, first moment h = m·c, inertia I_o), which gives the same result
+//! as the centre-of-mass form of the paper with fewer operations. Gravity enters as the base
+//! acceleration `v̇_0 = −g` (the paper's `⁰v̇_0 = G`).
+
+use nalgebra::{Matrix3, SMatrix, Vector3};
+
+use crate::kinematics::{RobotWorkspace, update_local, update_world};
+use crate::model::{JointVec, RobotModel};
+
+/// A wrench: force (N) and torque (N·m).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Wrench {
+    pub force: Vector3<f64>,
+    pub torque: Vector3<f64>,
+}
+
+impl Wrench {
+    pub fn new(force: Vector3<f64>, torque: Vector3<f64>) -> Self {
+        Self { force, torque }
+    }
+    pub fn zero() -> Self {
+        Self::default()
+    }
+}
+
+const EZ: Vector3<f64> = Vector3::new(0.0, 0.0, 1.0);
+
+/// Newton–Euler on the local transforms already in `ws`. `gravity_on` selects whether the base
+/// acceleration includes −g. `f_tool` is the wrench the environment exerts on the tool (world
+/// frame, torque about the tool point); it needs the world frames (`update_world`) in `ws`.
+#[inline]
+pub(crate) fn rnea_local<const N: usize>(
+    m: &RobotModel<N>,
+    ws: &mut RobotWorkspace<N>,
+    qd: &JointVec<N>,
+    qdd: &JointVec<N>,
+    f_tool: Option<&crate::Wrench>,
+    gravity_on: bool,
+) -> JointVec<N> {
+    let mut w = Vector3::zeros();
+    let mut wd = Vector3::zeros();
+    let mut vd = if gravity_on {
+        m.base_rot.tr_mul(&(-m.gravity))
+    } else {
+        Vector3::zeros()
+    };
+    // Forward recursion (Eqs. 6 and 8).
+    for i in 0..N {
+        let r = &ws.r_loc[i];
+        let p = &ws.p_loc[i];
+        let vd_o = vd + wd.cross(p) + w.cross(&w.cross(p));
+        let wp = r.tr_mul(&w);
+        let wdp = r.tr_mul(&wd);
+        vd = r.tr_mul(&vd_o);
+        if m.prismatic[i] {
+            w = wp;
+            wd = wdp;
+            // 2 ω × ḋ ẑ + d̈ ẑ
+            vd += Vector3::new(w.y, -w.x, 0.0) * (2.0 * qd[i]);
+            vd.z += qdd[i];
+        } else {
+            w = wp;
+            w.z += qd[i];
+            // ω_p × θ̇ ẑ + θ̈ ẑ
+            wd = wdp + Vector3::new(wp.y, -wp.x, 0.0) * qd[i];
+            wd.z += qdd[i];
+        }
+        let h = &m.first_moment[i];
+        let io = &m.inertia_o[i];
+        ws.f[i] = vd * m.mass[i] + wd.cross(h) + w.cross(&w.cross(h));
+        ws.n[i] = io * wd + w.cross(&(io * w)) + h.cross(&vd);
+        ws.w[i] = w;
+        ws.wd[i] = wd;
+        ws.vd[i] = vd;
+    }
+    if let Some(fe) = f_tool {
+        let rl = &ws.r_w[N - 1];
+        let fl = rl.tr_mul(&fe.force);
+        let nl = rl.tr_mul(&fe.torque) + m.last_to_tool_pos.cross(&fl);
+        ws.f[N - 1] -= fl;
+        ws.n[N - 1] -= nl;
+    }
+    // Backward recursion (Eqs. 7 and 9).
+    let mut tau = JointVec::<N>::zeros();
+    for i in (0..N).rev() {
+        tau[i] = if m.prismatic[i] { ws.f[i].z } else { ws.n[i].z };
+        if i > 0 {
+            let r = &ws.r_loc[i];
+            let fr = r * ws.f[i];
+            let nr = r * ws.n[i] + ws.p_loc[i].cross(&fr);
+            ws.f[i - 1] += fr;
+            ws.n[i - 1] += nr;
+        }
+    }
+    tau
+}
+
+/// Inverse dynamics: the joint torques/forces that produce `qdd` at `(q, qd)` under gravity,
+/// with the environment exerting `f_tool` on the tool (world frame, torque about the tool
+/// point): τ = M q̈ + C q̇ + g − Jᵀ f_tool.
+pub fn rnea<const N: usize>(
+    m: &RobotModel<N>,
+    ws: &mut RobotWorkspace<N>,
+    q: &JointVec<N>,
+    qd: &JointVec<N>,
+    qdd: &JointVec<N>,
+    f_tool: Option<&crate::Wrench>,
+) -> JointVec<N> {
+    update_local(m, ws, q);
+    if f_tool.is_some() {
+        update_world(m, ws);
+    }
+    rnea_local(m, ws, qd, qdd, f_tool, true)
+}
+
+/// Gravity torques g(q).
+pub fn gravity_torques<const N: usize>(
+    m: &RobotModel<N>,
+    ws: &mut RobotWorkspace<N>,
+    q: &JointVec<N>,
+) -> JointVec<N> {
+    update_local(m, ws, q);
+    let mut vd = m.base_rot.tr_mul(&(-m.gravity));
+    for i in 0..N {
+        vd = ws.r_loc[i].tr_mul(&vd);
+        ws.f[i] = vd * m.mass[i];
+        ws.n[i] = m.first_moment[i].cross(&vd);
+    }
+    let mut tau = JointVec::<N>::zeros();
+    for i in (0..N).rev() {
+        tau[i] = if m.prismatic[i] { ws.f[i].z } else { ws.n[i].z };
+        if i > 0 {
+            let r = &ws.r_loc[i];
+            let fr = r * ws.f[i];
+            let nr = r * ws.n[i] + ws.p_loc[i].cross(&fr);
+            ws.f[i - 1] += fr;
+            ws.n[i - 1] += nr;
+        }
+    }
+    tau
+}
+
+/// Mass matrix on the local transforms already in `ws` (composite rigid bodies).
+#[inline]
+pub(crate) fn crba_local<const N: usize>(
+    m: &RobotModel<N>,
+    ws: &mut RobotWorkspace<N>,
+) -> SMatrix<f64, N, N> {
+    ws.c_m = m.mass;
+    ws.c_h = m.first_moment;
+    ws.c_i = m.inertia_o;
+    for i in (1..N).rev() {
+        let r = &ws.r_loc[i];
+        let p = ws.p_loc[i];
+        let mi = ws.c_m[i];
+        let hr = r * ws.c_h[i];
+        let ir = r * ws.c_i[i] * r.transpose();
+        // Inertia about the parent origin: R I Rᵀ + (2 p·h + m|p|²) 1 − (p hᵀ + h pᵀ + m p pᵀ).
+        let ph = p * hr.transpose();
+        let shift = Matrix3::from_diagonal_element(2.0 * p.dot(&hr) + mi * p.dot(&p))
+            - ph
+            - ph.transpose()
+            - p * p.transpose() * mi;
+        ws.c_m[i - 1] += mi;
+        ws.c_h[i - 1] += hr + p * mi;
+        ws.c_i[i - 1] += ir + shift;
+    }
+    let mut mm = SMatrix::<f64, N, N>::zeros();
+    for j in 0..N {
+        let h = ws.c_h[j];
+        let (mut f, mut n) = if m.prismatic[j] {
+            (EZ * ws.c_m[j], Vector3::new(h.y, -h.x, 0.0))
+        } else {
+            (
+                Vector3::new(-h.y, h.x, 0.0),
+                ws.c_i[j].column(2).into_owned(),
+            )
+        };
+        mm[(j, j)] = if m.prismatic[j] { f.z } else { n.z };
+        for i in (0..j).rev() {
+            let r = &ws.r_loc[i + 1];
+            let fr = r * f;
+            n = r * n + ws.p_loc[i + 1].cross(&fr);
+            f = fr;
+            let v = if m.prismatic[i] { f.z } else { n.z };
+            mm[(i, j)] = v;
+            mm[(j, i)] = v;
+        }
+    }
+    mm
+}
+
+/// Joint-space mass matrix M(q) (composite rigid body algorithm).
+pub fn crba<const N: usize>(
+    m: &RobotModel<N>,
+    ws: &mut RobotWorkspace<N>,
+    q: &JointVec<N>,
+) -> SMatrix<f64, N, N> {
+    update_local(m, ws, q);
+    crba_local(m, ws)
+}
+
+/// Forward dynamics: q̈ = M(q)⁻¹ (τ − C q̇ − g + Jᵀ f_tool), by CRBA and a Cholesky solve.
+/// `f_tool` as in [`rnea`]. This is the route the simulator uses.
+pub fn forward_dynamics<const N: usize>(
+    m: &RobotModel<N>,
+    ws: &mut RobotWorkspace<N>,
+    q: &JointVec<N>,
+    qd: &JointVec<N>,
+    tau: &JointVec<N>,
+    f_tool: Option<&crate::Wrench>,
+) -> JointVec<N> {
+    update_local(m, ws, q);
+    if f_tool.is_some() {
+        update_world(m, ws);
+    }
+    let bias = rnea_local(m, ws, qd, &JointVec::zeros(), f_tool, true);
+    let mm = crba_local(m, ws);
+    let rhs = tau - bias;
+    match mm.cholesky() {
+        Some(ch) => ch.solve(&rhs),
+        // M is checked positive definite when the model is built; NaN marks a breakdown.
+        None => JointVec::from_element(f64::NAN),
+    }
+}

@@ -1,0 +1,199 @@
+//! Forward kinematics, the tool Jacobian and J̇·q̇ (Eqs. 1–2).
+
+use nalgebra::{Isometry3, Matrix3, SMatrix, Vector3, Vector6};
+
+use crate::model::{JointVec, RobotModel, iso};
+use crate::sincos::sin_cos;
+
+/// Preallocated scratch for every algorithm of this crate. One per thread / control loop.
+#[derive(Clone, Debug)]
+pub struct RobotWorkspace<const N: usize> {
+    /// Rotation of joint frame i in frame i−1 (frame −1 = base).
+    pub(crate) r_loc: [Matrix3<f64>; N],
+    /// Origin of joint frame i in frame i−1.
+    pub(crate) p_loc: [Vector3<f64>; N],
+    /// Rotation / origin of joint frame i in the world.
+    pub(crate) r_w: [Matrix3<f64>; N],
+    pub(crate) p_w: [Vector3<f64>; N],
+    pub(crate) tool_r: Matrix3<f64>,
+    pub(crate) tool_p: Vector3<f64>,
+    // Newton–Euler scratch (joint frames).
+    pub(crate) w: [Vector3<f64>; N],
+    pub(crate) wd: [Vector3<f64>; N],
+    pub(crate) vd: [Vector3<f64>; N],
+    pub(crate) f: [Vector3<f64>; N],
+    pub(crate) n: [Vector3<f64>; N],
+    // Composite rigid bodies.
+    pub(crate) c_m: [f64; N],
+    pub(crate) c_h: [Vector3<f64>; N],
+    pub(crate) c_i: [Matrix3<f64>; N],
+}
+
+impl<const N: usize> RobotWorkspace<N> {
+    pub fn new(_model: &RobotModel<N>) -> Self {
+        let z3 = Vector3::zeros();
+        let zm = Matrix3::zeros();
+        Self {
+            r_loc: [Matrix3::identity(); N],
+            p_loc: [z3; N],
+            r_w: [Matrix3::identity(); N],
+            p_w: [z3; N],
+            tool_r: Matrix3::identity(),
+            tool_p: z3,
+            w: [z3; N],
+            wd: [z3; N],
+            vd: [z3; N],
+            f: [z3; N],
+            n: [z3; N],
+            c_m: [0.0; N],
+            c_h: [z3; N],
+            c_i: [zm; N],
+        }
+    }
+    /// World pose of joint frame `i` (0-based; frame i moves with joint i) after the last
+    /// kinematics call.
+    pub fn frame(&self, i: usize) -> Isometry3<f64> {
+        iso(&self.r_w[i], &self.p_w[i])
+    }
+    /// World rotation / origin of joint frame `i` after the last kinematics call.
+    pub fn frame_rotation(&self, i: usize) -> &Matrix3<f64> {
+        &self.r_w[i]
+    }
+    pub fn frame_origin(&self, i: usize) -> &Vector3<f64> {
+        &self.p_w[i]
+    }
+    /// Tool rotation (columns = tool axes in the world) after the last kinematics call.
+    pub fn tool_rotation(&self) -> &Matrix3<f64> {
+        &self.tool_r
+    }
+    /// Tool point in the world after the last kinematics call.
+    pub fn tool_position(&self) -> &Vector3<f64> {
+        &self.tool_p
+    }
+}
+
+/// Joint-local transforms for `q` (Eq. 1 in the general fixed-transform-then-z-motion form).
+#[inline]
+pub(crate) fn update_local<const N: usize>(
+    m: &RobotModel<N>,
+    ws: &mut RobotWorkspace<N>,
+    q: &JointVec<N>,
+) {
+    for i in 0..N {
+        let fr = &m.fixed_rot[i];
+        let x = q[i] + m.offset[i];
+        if m.prismatic[i] {
+            ws.r_loc[i] = *fr;
+            ws.p_loc[i] = m.fixed_pos[i] + fr.column(2) * x;
+        } else {
+            let (s, c) = sin_cos(x);
+            let c0 = fr.column(0);
+            let c1 = fr.column(1);
+            let r = &mut ws.r_loc[i];
+            r.set_column(0, &(c0 * c + c1 * s));
+            r.set_column(1, &(c1 * c - c0 * s));
+            r.set_column(2, &fr.column(2));
+            ws.p_loc[i] = m.fixed_pos[i];
+        }
+    }
+}
+
+/// World frames from the local transforms (Eq. 2).
+#[inline]
+pub(crate) fn update_world<const N: usize>(m: &RobotModel<N>, ws: &mut RobotWorkspace<N>) {
+    let mut r = m.base_rot;
+    let mut p = m.base_pos;
+    for i in 0..N {
+        p += r * ws.p_loc[i];
+        r *= ws.r_loc[i];
+        ws.r_w[i] = r;
+        ws.p_w[i] = p;
+    }
+    ws.tool_p = p + r * m.last_to_tool_pos;
+    ws.tool_r = r * m.last_to_tool_rot;
+}
+
+/// Forward kinematics: the tool pose in the world. The workspace keeps every joint frame.
+pub fn forward_kinematics<const N: usize>(
+    m: &RobotModel<N>,
+    ws: &mut RobotWorkspace<N>,
+    q: &JointVec<N>,
+) -> Isometry3<f64> {
+    update_local(m, ws, q);
+    update_world(m, ws);
+    iso(&ws.tool_r, &ws.tool_p)
+}
+
+/// Jacobian of the current workspace frames (after `update_world`).
+#[inline]
+pub(crate) fn jacobian_from_ws<const N: usize>(
+    m: &RobotModel<N>,
+    ws: &RobotWorkspace<N>,
+) -> SMatrix<f64, 6, N> {
+    let mut j = SMatrix::<f64, 6, N>::zeros();
+    for i in 0..N {
+        let z = ws.r_w[i].column(2).into_owned();
+        if m.prismatic[i] {
+            j.fixed_view_mut::<3, 1>(0, i).copy_from(&z);
+        } else {
+            let lin = z.cross(&(ws.tool_p - ws.p_w[i]));
+            j.fixed_view_mut::<3, 1>(0, i).copy_from(&lin);
+            j.fixed_view_mut::<3, 1>(3, i).copy_from(&z);
+        }
+    }
+    j
+}
+
+/// Geometric Jacobian of the tool point, world-aligned axes, linear rows first:
+/// `[ṗ_tool; ω] = J q̇`. Also updates the workspace frames (as `forward_kinematics`).
+pub fn tool_jacobian<const N: usize>(
+    m: &RobotModel<N>,
+    ws: &mut RobotWorkspace<N>,
+    q: &JointVec<N>,
+) -> SMatrix<f64, 6, N> {
+    update_local(m, ws, q);
+    update_world(m, ws);
+    jacobian_from_ws(m, ws)
+}
+
+/// `J̇(q, q̇)·q̇`: the classical acceleration of the tool point and the angular acceleration
+/// of the tool when q̈ = 0, world-aligned, `[linear; angular]`, so that
+/// `[p̈_tool; ω̇] = J q̈ + J̇ q̇`. Updates the workspace frames.
+pub fn jdot_qdot<const N: usize>(
+    m: &RobotModel<N>,
+    ws: &mut RobotWorkspace<N>,
+    q: &JointVec<N>,
+    qd: &JointVec<N>,
+) -> Vector6<f64> {
+    update_local(m, ws, q);
+    update_world(m, ws);
+    jdot_qdot_from_ws(m, ws, qd)
+}
+
+#[inline]
+pub(crate) fn jdot_qdot_from_ws<const N: usize>(
+    m: &RobotModel<N>,
+    ws: &RobotWorkspace<N>,
+    qd: &JointVec<N>,
+) -> Vector6<f64> {
+    // World-frame recursion with q̈ = 0: ω, α (angular acc.), a (acc. of the frame origin).
+    let mut w = Vector3::zeros();
+    let mut al = Vector3::zeros();
+    let mut a = Vector3::zeros();
+    let mut p_prev = m.base_pos;
+    for i in 0..N {
+        let z = ws.r_w[i].column(2).into_owned();
+        let r = ws.p_w[i] - p_prev;
+        a += al.cross(&r) + w.cross(&w.cross(&r));
+        if m.prismatic[i] {
+            a += w.cross(&z) * (2.0 * qd[i]);
+        } else {
+            al += w.cross(&z) * qd[i];
+            w += z * qd[i];
+        }
+        p_prev = ws.p_w[i];
+    }
+    let r = ws.tool_p - p_prev;
+    a += al.cross(&r) + w.cross(&w.cross(&r));
+    Vector6::new(a.x, a.y, a.z, al.x, al.y, al.z)
+}

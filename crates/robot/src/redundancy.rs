@@ -1,0 +1,347 @@
+//! Redundancy resolution at velocity level (Eq. 3) and acceleration level (Eq. 4) with the
+//! weighted least-norm objective of Eq. 5, damping that grows near singularities, the joint
+//! damping T·q̇ and the gradient of a secondary objective H(q).
+//!
+//! With W = diag(w) (Eq. 5) and A = J W⁻¹ Jᵀ + λ² I, the weighted damped pseudo-inverse is
+//! J# = W⁻¹ Jᵀ A⁻¹, and
+//!   q̇ = J# ẋ + (I − J# J) q̇₀                       (Eq. 3, q̇₀ = −K_v ∇H)
+//!   q̈ = J# (ẍ − J̇ q̇) + (I − J# J)(−T q̇ − K ∇H)      (Eq. 4)
+//! both evaluated as `u + J# (task − J u)`, which is the same expression without forming the
+//! projector. λ² = λ_min² + λ_max² (1 − w/w₀)² when the manipulability w = √det(J W⁻¹ Jᵀ) is
+//! below w₀ (Nakamura & Hanafusa), λ_min² otherwise.
+
+use nalgebra::{SMatrix, Vector6};
+use serde::{Deserialize, Serialize};
+
+use crate::error::RobotError;
+use crate::kinematics::{
+    RobotWorkspace, jacobian_from_ws, jdot_qdot_from_ws, update_local, update_world,
+};
+use crate::model::{JointVec, RobotModel};
+
+/// Parameters of the redundancy resolution. Vectors have one entry per joint.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RedundancyParams {
+    /// Eq. 5 weights w_i (> 0): a larger weight makes joint i move less. Default: the linear
+    /// axis 0.05 (it does the travel along the rail), the third joint 3 (the paper weights the
+    /// frequently moving third joint), the others 1.
+    pub weights: Vec<f64>,
+    /// Joint damping T (Eq. 4), diagonal, 1/s.
+    pub joint_damping: Vec<f64>,
+    /// Gain K on ∇H at acceleration level (Eq. 4), 1/s².
+    pub gradient_gain: f64,
+    /// Gain K_v on ∇H at velocity level (q̇₀ = −K_v ∇H in Eq. 3), 1/s.
+    pub velocity_gradient_gain: f64,
+    /// DLS damping always applied (λ_min).
+    pub damping_min: f64,
+    /// DLS damping added at a singularity (λ_max).
+    pub damping_max: f64,
+    /// Manipulability w₀ below which the damping grows.
+    pub manipulability_threshold: f64,
+    /// H(q) term: keep joints away from their limits (weight of the quadratic barrier that acts
+    /// within `limit_margin` of a limit: H = Σ ((q − (q_min + b)) / b)² below q_min + b, etc.).
+    pub limit_weight: f64,
+    /// Per joint, the band b at each end of the range in which the limit term acts, in joint
+    /// units (m, rad); at most half the range.
+    pub limit_margin: Vec<f64>,
+    /// H(q) term: keep the linear axis (joint 0, if prismatic) under the tool: weight on the
+    /// squared offset, along the axis, of the tool point from the carriage (m⁻²).
+    pub under_tool_weight: f64,
+    /// Target offset of the tool point from the carriage along the linear axis (m).
+    pub under_tool_offset: f64,
+    /// H(q) term: stay near the home posture (weight on Σ ((q − home)/range)²).
+    pub posture_weight: f64,
+}
+
+impl Default for RedundancyParams {
+    fn default() -> Self {
+        Self {
+            weights: vec![0.05, 1.0, 3.0, 1.0, 1.0, 1.0, 1.0],
+            joint_damping: vec![10.0; 7],
+            gradient_gain: 25.0,
+            velocity_gradient_gain: 5.0,
+            damping_min: 1.0e-3,
+            damping_max: 0.08,
+            manipulability_threshold: 0.02,
+            limit_weight: 1.0,
+            limit_margin: vec![0.3, 0.35, 0.35, 0.35, 0.35, 0.35, 0.35],
+            under_tool_weight: 1.0,
+            under_tool_offset: 0.0,
+            posture_weight: 0.1,
+        }
+    }
+}
+
+impl RedundancyParams {
+    /// Check the parameters against a robot with `n` joints; the error names the key.
+    pub fn validate(&self, n: usize) -> Result<(), RobotError> {
+        let err = |key: &str, value: String, allowed: &str| RobotError::Range {
+            origin: "redundancy parameters".into(),
+            key: key.into(),
+            value,
+            allowed: allowed.into(),
+        };
+        for (key, v) in [
+            ("weights", &self.weights),
+            ("joint_damping", &self.joint_damping),
+            ("limit_margin", &self.limit_margin),
+        ] {
+            if v.len() != n {
+                return Err(err(
+                    key,
+                    format!("{} values", v.len()),
+                    &format!("exactly {n} values"),
+                ));
+            }
+        }
+        for (i, w) in self.weights.iter().enumerate() {
+            if !(w.is_finite() && *w > 0.0 && *w <= 1e6) {
+                return Err(err(&format!("weights[{i}]"), format!("{w}"), "(0, 1e6]"));
+            }
+        }
+        for (i, t) in self.joint_damping.iter().enumerate() {
+            if !(t.is_finite() && *t >= 0.0 && *t <= 1e4) {
+                return Err(err(
+                    &format!("joint_damping[{i}]"),
+                    format!("{t}"),
+                    "[0, 1e4]",
+                ));
+            }
+        }
+        let scalars = [
+            ("gradient_gain", self.gradient_gain, 0.0, 1e6),
+            (
+                "velocity_gradient_gain",
+                self.velocity_gradient_gain,
+                0.0,
+                1e4,
+            ),
+            ("damping_min", self.damping_min, 0.0, 10.0),
+            ("damping_max", self.damping_max, 0.0, 10.0),
+            (
+                "manipulability_threshold",
+                self.manipulability_threshold,
+                0.0,
+                1e3,
+            ),
+            ("limit_weight", self.limit_weight, 0.0, 1e6),
+            ("under_tool_weight", self.under_tool_weight, 0.0, 1e6),
+            ("under_tool_offset", self.under_tool_offset, -100.0, 100.0),
+            ("posture_weight", self.posture_weight, 0.0, 1e6),
+        ];
+        for (key, v, lo, hi) in scalars {
+            if !(v.is_finite() && v >= lo && v <= hi) {
+                return Err(err(key, format!("{v}"), &format!("[{lo}, {hi}]")));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Diagnostics of the last solve.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ResolverStatus {
+    /// Weighted manipulability √det(J W⁻¹ Jᵀ).
+    pub manipulability: f64,
+    /// Damping λ used.
+    pub damping: f64,
+    /// Secondary objective H(q).
+    pub h: f64,
+}
+
+/// Redundancy resolver (Eqs. 3–5). Holds its parameters as fixed-size vectors; allocation-free.
+#[derive(Clone, Debug)]
+pub struct RedundancyResolver<const N: usize> {
+    params: RedundancyParams,
+    w_inv: JointVec<N>,
+    t: JointVec<N>,
+    home: JointVec<N>,
+    q_min: JointVec<N>,
+    q_max: JointVec<N>,
+    under_tool: bool,
+    status: ResolverStatus,
+}
+
+impl<const N: usize> RedundancyResolver<N> {
+    /// A resolver for `model`; the parameters are checked (weights and damping need N values).
+    pub fn new(model: &RobotModel<N>, params: RedundancyParams) -> Result<Self, RobotError> {
+        params.validate(N)?;
+        for (i, b) in params.limit_margin.iter().enumerate() {
+            let half = 0.5 * (model.q_max()[i] - model.q_min()[i]);
+            if !(b.is_finite() && *b > 0.0 && *b <= half) {
+                return Err(RobotError::Range {
+                    origin: "redundancy parameters".into(),
+                    key: format!("limit_margin[{i}]"),
+                    value: format!("{b}"),
+                    allowed: format!("(0, {half}] (half the range of joint {i})"),
+                });
+            }
+        }
+        Ok(Self {
+            w_inv: JointVec::from_iterator(params.weights.iter().map(|w| 1.0 / w)),
+            t: JointVec::from_column_slice(&params.joint_damping),
+            home: model.home(),
+            q_min: *model.q_min(),
+            q_max: *model.q_max(),
+            under_tool: N > 0 && model.is_prismatic(0),
+            params,
+            status: ResolverStatus::default(),
+        })
+    }
+
+    pub fn params(&self) -> &RedundancyParams {
+        &self.params
+    }
+
+    /// Diagnostics of the last call.
+    pub fn status(&self) -> ResolverStatus {
+        self.status
+    }
+
+    /// H(q) and ∇H(q), from the frames and Jacobian in `ws` / `j`.
+    fn objective(
+        &self,
+        ws: &RobotWorkspace<N>,
+        j: &SMatrix<f64, 6, N>,
+        q: &JointVec<N>,
+    ) -> (f64, JointVec<N>) {
+        let p = &self.params;
+        let mut h = 0.0;
+        let mut g = JointVec::<N>::zeros();
+        for i in 0..N {
+            let range = self.q_max[i] - self.q_min[i];
+            let b = p.limit_margin[i];
+            let lo = self.q_min[i] + b;
+            let hi = self.q_max[i] - b;
+            let e = if q[i] < lo {
+                (q[i] - lo) / b
+            } else if q[i] > hi {
+                (q[i] - hi) / b
+            } else {
+                0.0
+            };
+            h += p.limit_weight * e * e;
+            g[i] += p.limit_weight * 2.0 * e / b;
+            if i > 0 || !self.under_tool {
+                let d = (q[i] - self.home[i]) / range;
+                h += p.posture_weight * d * d;
+                g[i] += p.posture_weight * 2.0 * d / range;
+            }
+        }
+        if self.under_tool && p.under_tool_weight > 0.0 {
+            // e = z₀·(p_tool − p₀) − offset; p₀ moves with q₀ along z₀, z₀ is constant.
+            let z0 = ws.r_w[0].column(2);
+            let e = z0.dot(&(ws.tool_p - ws.p_w[0])) - p.under_tool_offset;
+            h += p.under_tool_weight * e * e;
+            for k in 0..N {
+                let de = z0.dot(&j.fixed_view::<3, 1>(0, k)) - if k == 0 { 1.0 } else { 0.0 };
+                g[k] += p.under_tool_weight * 2.0 * e * de;
+            }
+        }
+        (h, g)
+    }
+
+    /// `u + J# (task − J u)` with the damping schedule.
+    fn solve(
+        &mut self,
+        j: &SMatrix<f64, 6, N>,
+        task: &Vector6<f64>,
+        u: &JointVec<N>,
+    ) -> JointVec<N> {
+        let p = &self.params;
+        let mut jw = *j;
+        for c in 0..N {
+            let s = self.w_inv[c];
+            for r in 0..6 {
+                jw[(r, c)] *= s;
+            }
+        }
+        let a0 = jw * j.transpose();
+        let lmin2 = p.damping_min * p.damping_min;
+        let mut a = a0;
+        for k in 0..6 {
+            a[(k, k)] += lmin2;
+        }
+        let rhs = task - j * u;
+        let mut lambda2 = lmin2;
+        let mut chol = a.cholesky();
+        let w = match &chol {
+            Some(c) => {
+                let l = c.l_dirty();
+                let mut det_sqrt = 1.0;
+                for k in 0..6 {
+                    det_sqrt *= l[(k, k)];
+                }
+                det_sqrt
+            }
+            None => 0.0,
+        };
+        if w < p.manipulability_threshold {
+            let r = 1.0 - w / p.manipulability_threshold;
+            lambda2 = lmin2 + p.damping_max * p.damping_max * r * r;
+            a = a0;
+            for k in 0..6 {
+                a[(k, k)] += lambda2;
+            }
+            chol = a.cholesky();
+        }
+        self.status.manipulability = w;
+        self.status.damping = lambda2.sqrt();
+        match chol {
+            Some(c) => u + jw.transpose() * c.solve(&rhs),
+            None => *u,
+        }
+    }
+
+    /// Eq. 3 (+ Eq. 5): joint velocities for the tool twist `[v; ω]` (world-aligned, at the
+    /// tool point), with q̇₀ = −K_v ∇H(q) in the null space. Updates the workspace frames.
+    pub fn velocity(
+        &mut self,
+        m: &RobotModel<N>,
+        ws: &mut RobotWorkspace<N>,
+        q: &JointVec<N>,
+        twist: &Vector6<f64>,
+    ) -> JointVec<N> {
+        update_local(m, ws, q);
+        update_world(m, ws);
+        let j = jacobian_from_ws(m, ws);
+        let (h, g) = self.objective(ws, &j, q);
+        self.status.h = h;
+        let u = g * (-self.params.velocity_gradient_gain);
+        self.solve(&j, twist, &u)
+    }
+
+    /// Eq. 4 (+ Eq. 5): joint accelerations for the tool acceleration `[p̈; ω̇]` (world-aligned,
+    /// at the tool point), with −T q̇ − K ∇H(q) in the null space. Updates the workspace frames.
+    pub fn acceleration(
+        &mut self,
+        m: &RobotModel<N>,
+        ws: &mut RobotWorkspace<N>,
+        q: &JointVec<N>,
+        qd: &JointVec<N>,
+        acc: &Vector6<f64>,
+    ) -> JointVec<N> {
+        update_local(m, ws, q);
+        update_world(m, ws);
+        let j = jacobian_from_ws(m, ws);
+        let jdqd = jdot_qdot_from_ws(m, ws, qd);
+        let (h, g) = self.objective(ws, &j, q);
+        self.status.h = h;
+        let u = -self.t.component_mul(qd) - g * self.params.gradient_gain;
+        self.solve(&j, &(acc - jdqd), &u)
+    }
+
+    /// H(q) and its gradient at `q` (updates the workspace frames).
+    pub fn objective_at(
+        &self,
+        m: &RobotModel<N>,
+        ws: &mut RobotWorkspace<N>,
+        q: &JointVec<N>,
+    ) -> (f64, JointVec<N>) {
+        update_local(m, ws, q);
+        update_world(m, ws);
+        let j = jacobian_from_ws(m, ws);
+        self.objective(ws, &j, q)
+    }
+}

@@ -1,0 +1,73 @@
+//! A fast `sin_cos` for joint angles (the FK hot path computes one per revolute joint).
+//!
+//! Range reduction by k = round(x·2/π) with π/2 split in three parts (the first two with 32
+//! significant bits, so `k·part` is exact for |k| < 2^20), then Taylor polynomials on
+//! |r| ≤ π/4 (sin to r^17, cos to r^16; the first omitted terms are below 1e-17). Beyond
+//! |x| = 1e5 it falls back to the standard library. The test module checks it against
+//! `f64::sin_cos` to 4e-16 absolute.
+
+const PIO2_A: f64 = 1.570_796_326_734_125_6; // 32 significant bits of π/2
+const PIO2_B: f64 = 6.077_100_506_303_966e-11; // next 32 bits
+const PIO2_C: f64 = 2.022_266_248_795_950_6e-21; // the rest
+const TWO_OVER_PI: f64 = std::f64::consts::FRAC_2_PI;
+
+/// `(sin x, cos x)`.
+#[inline(always)]
+pub fn sin_cos(x: f64) -> (f64, f64) {
+    if x.is_nan() || x.abs() >= 1.0e5 {
+        return x.sin_cos();
+    }
+    let k = (x * TWO_OVER_PI).round();
+    let r = ((x - k * PIO2_A) - k * PIO2_B) - k * PIO2_C;
+    let r2 = r * r;
+    // sin r = r (1 - r²/3! + r⁴/5! - ...), cos r = 1 - r²/2! + r⁴/4! - ...
+    let s = r + r
+        * r2
+        * (-1.0 / 6.0
+            + r2 * (1.0 / 120.0
+                + r2 * (-1.0 / 5040.0
+                    + r2 * (1.0 / 362_880.0
+                        + r2 * (-1.0 / 39_916_800.0
+                            + r2 * (1.0 / 6_227_020_800.0
+                                + r2 * (-1.0 / 1_307_674_368_000.0
+                                    + r2 * (1.0 / 355_687_428_096_000.0))))))));
+    let c = 1.0
+        + r2 * (-0.5
+            + r2 * (1.0 / 24.0
+                + r2 * (-1.0 / 720.0
+                    + r2 * (1.0 / 40_320.0
+                        + r2 * (-1.0 / 3_628_800.0
+                            + r2 * (1.0 / 479_001_600.0
+                                + r2 * (-1.0 / 87_178_291_200.0
+                                    + r2 * (1.0 / 20_922_789_888_000.0))))))));
+    match (k as i64) & 3 {
+        0 => (s, c),
+        1 => (c, -s),
+        2 => (-s, -c),
+        _ => (-c, s),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::sin_cos;
+
+    #[test]
+    fn matches_std() {
+        let mut worst: f64 = 0.0;
+        let n = 2_000_000;
+        for i in 0..=n {
+            let x = -40.0 + 80.0 * (i as f64) / (n as f64);
+            let (s, c) = sin_cos(x);
+            let (s0, c0) = x.sin_cos();
+            worst = worst.max((s - s0).abs()).max((c - c0).abs());
+        }
+        assert!(worst < 4e-16, "worst abs error {worst:e}");
+        for x in [0.0, -0.0, 1e-300, 1e5, -2e5, 1e300, f64::NAN, f64::INFINITY] {
+            let (s, c) = sin_cos(x);
+            let (s0, c0) = x.sin_cos();
+            assert!((s - s0).abs() < 1e-15 || (s.is_nan() && s0.is_nan()), "{x}");
+            assert!((c - c0).abs() < 1e-15 || (c.is_nan() && c0.is_nan()), "{x}");
+        }
+    }
+}

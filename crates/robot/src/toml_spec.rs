@@ -1,0 +1,259 @@
+//! The TOML robot description: serde types, unknown keys rejected, every value range-checked.
+//!
+//! Units: lengths in m, masses in kg, inertia in kg·m², angles in degrees (`*_deg` keys and the
+//! joint values of revolute joints: `offset`, limits, `home`), prismatic joint values in m.
+
+use nalgebra::{Isometry3, Matrix3, Translation3, UnitQuaternion, Vector3};
+use serde::Deserialize;
+
+use crate::error::RobotError;
+use crate::model::{DhRow, Inertial, Joint, JointType, ModelParts, Tool, rpy_matrix};
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RobotFile {
+    name: String,
+    /// Gravity in the world frame, m/s².
+    gravity: [f64; 3],
+    /// Working posture, joint units (m / deg).
+    home: Vec<f64>,
+    base: BaseFile,
+    #[serde(rename = "joint")]
+    joints: Vec<JointFile>,
+    tool: ToolFile,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct BaseFile {
+    /// Pose of DH frame 0 in the world.
+    xyz: [f64; 3],
+    rpy_deg: [f64; 3],
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct JointFile {
+    name: String,
+    #[serde(rename = "type")]
+    kind: JointType,
+    /// Modified DH: a_{i-1} (m), α_{i-1} (deg), d_i (m), θ_i (deg).
+    a: f64,
+    alpha_deg: f64,
+    d: f64,
+    theta_deg: f64,
+    /// Added to the joint value (deg for revolute, m for prismatic).
+    #[serde(default)]
+    offset: f64,
+    q_min: f64,
+    q_max: f64,
+    qd_max: f64,
+    qdd_max: f64,
+    tau_max: f64,
+    mass: f64,
+    com: [f64; 3],
+    /// About the centre of mass, joint-frame axes: [ixx, iyy, izz, ixy, ixz, iyz].
+    inertia: [f64; 6],
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ToolFile {
+    mass: f64,
+    /// Flange frame.
+    com: [f64; 3],
+    inertia: [f64; 6],
+    tool_xyz: [f64; 3],
+    tool_rpy_deg: [f64; 3],
+    sensor_xyz: [f64; 3],
+    sensor_rpy_deg: [f64; 3],
+}
+
+struct Checker<'a> {
+    origin: &'a str,
+}
+
+impl Checker<'_> {
+    fn range(&self, key: &str, v: f64, lo: f64, hi: f64) -> Result<f64, RobotError> {
+        if v.is_finite() && v >= lo && v <= hi {
+            Ok(v)
+        } else {
+            Err(RobotError::Range {
+                origin: self.origin.into(),
+                key: key.into(),
+                value: format!("{v}"),
+                allowed: format!("[{lo}, {hi}]"),
+            })
+        }
+    }
+    fn positive(&self, key: &str, v: f64, hi: f64) -> Result<f64, RobotError> {
+        if v.is_finite() && v > 0.0 && v <= hi {
+            Ok(v)
+        } else {
+            Err(RobotError::Range {
+                origin: self.origin.into(),
+                key: key.into(),
+                value: format!("{v}"),
+                allowed: format!("(0, {hi}]"),
+            })
+        }
+    }
+    fn vec3(&self, key: &str, v: &[f64; 3], lim: f64) -> Result<Vector3<f64>, RobotError> {
+        for (k, x) in v.iter().enumerate() {
+            self.range(&format!("{key}[{k}]"), *x, -lim, lim)?;
+        }
+        Ok(Vector3::new(v[0], v[1], v[2]))
+    }
+    fn inertia(&self, key: &str, v: &[f64; 6]) -> Result<Matrix3<f64>, RobotError> {
+        for (k, x) in v.iter().enumerate() {
+            self.range(&format!("{key}[{k}]"), *x, -1.0e4, 1.0e4)?;
+        }
+        let [ixx, iyy, izz, ixy, ixz, iyz] = *v;
+        let m = Matrix3::new(ixx, ixy, ixz, ixy, iyy, iyz, ixz, iyz, izz);
+        let e = m.symmetric_eigenvalues();
+        let tol = 1e-9 * (ixx.abs() + iyy.abs() + izz.abs()).max(1e-12);
+        let tri = ixx + iyy + tol >= izz && iyy + izz + tol >= ixx && izz + ixx + tol >= iyy;
+        if e.min() < -tol || !tri {
+            return Err(RobotError::Range {
+                origin: self.origin.into(),
+                key: key.into(),
+                value: format!("{v:?}"),
+                allowed: "a physical inertia tensor [ixx, iyy, izz, ixy, ixz, iyz]: positive \
+                          semi-definite, each principal moment at most the sum of the other two"
+                    .into(),
+            });
+        }
+        Ok(m)
+    }
+    fn pose(
+        &self,
+        key: &str,
+        xyz: &[f64; 3],
+        rpy: &[f64; 3],
+        lim: f64,
+    ) -> Result<Isometry3<f64>, RobotError> {
+        let p = self.vec3(&format!("{key}xyz"), xyz, lim)?;
+        let r = self.vec3(&format!("{key}rpy_deg"), rpy, 360.0)?;
+        let rm = rpy_matrix(r.x.to_radians(), r.y.to_radians(), r.z.to_radians());
+        Ok(Isometry3::from_parts(
+            Translation3::from(p),
+            UnitQuaternion::from_rotation_matrix(&nalgebra::Rotation3::from_matrix_unchecked(rm)),
+        ))
+    }
+}
+
+pub(crate) fn parse(text: &str, origin: &str) -> Result<ModelParts, RobotError> {
+    let f: RobotFile = toml::from_str(text).map_err(|e| RobotError::Parse {
+        origin: origin.into(),
+        message: e.to_string(),
+    })?;
+    let c = Checker { origin };
+    if f.name.trim().is_empty() {
+        return Err(RobotError::Range {
+            origin: origin.into(),
+            key: "name".into(),
+            value: "\"\"".into(),
+            allowed: "a non-empty name".into(),
+        });
+    }
+    let gravity = c.vec3("gravity", &f.gravity, 100.0)?;
+    let world_from_base = c.pose("base.", &f.base.xyz, &f.base.rpy_deg, 1.0e4)?;
+    if f.joints.is_empty() {
+        return Err(RobotError::Range {
+            origin: origin.into(),
+            key: "joint".into(),
+            value: "none".into(),
+            allowed: "at least one [[joint]] table".into(),
+        });
+    }
+    let mut joints = Vec::with_capacity(f.joints.len());
+    let mut home = Vec::with_capacity(f.home.len());
+    if f.home.len() != f.joints.len() {
+        return Err(RobotError::Range {
+            origin: origin.into(),
+            key: "home".into(),
+            value: format!("{} values", f.home.len()),
+            allowed: format!("one value per joint ({})", f.joints.len()),
+        });
+    }
+    for (i, j) in f.joints.iter().enumerate() {
+        let k = |s: &str| format!("joint[{i}].{s}");
+        let a = c.range(&k("a"), j.a, -100.0, 100.0)?;
+        let alpha = c
+            .range(&k("alpha_deg"), j.alpha_deg, -360.0, 360.0)?
+            .to_radians();
+        let d = c.range(&k("d"), j.d, -100.0, 100.0)?;
+        let theta = c
+            .range(&k("theta_deg"), j.theta_deg, -360.0, 360.0)?
+            .to_radians();
+        let rev = j.kind == JointType::Revolute;
+        // Joint values: deg for revolute joints, m for prismatic joints.
+        let (scale, qlim, qdlim, qddlim, taulim) = if rev {
+            (1f64.to_radians(), 3600.0, 3600.0, 1.0e5, 1.0e5)
+        } else {
+            (1.0, 1000.0, 100.0, 1000.0, 1.0e6)
+        };
+        let offset = c.range(&k("offset"), j.offset, -qlim, qlim)? * scale;
+        let q_min = c.range(&k("q_min"), j.q_min, -qlim, qlim)?;
+        let q_max = c.range(&k("q_max"), j.q_max, -qlim, qlim)?;
+        if q_max <= q_min {
+            return Err(RobotError::Range {
+                origin: origin.into(),
+                key: k("q_max"),
+                value: format!("{q_max}"),
+                allowed: format!("greater than q_min = {q_min}"),
+            });
+        }
+        let qd_max = c.positive(&k("qd_max"), j.qd_max, qdlim)?;
+        let qdd_max = c.positive(&k("qdd_max"), j.qdd_max, qddlim)?;
+        let tau_max = c.positive(&k("tau_max"), j.tau_max, taulim)?;
+        let mass = c.range(&k("mass"), j.mass, 0.0, 1.0e4)?;
+        let com = c.vec3(&k("com"), &j.com, 100.0)?;
+        let inertia = c.inertia(&k("inertia"), &j.inertia)?;
+        let hv = c.range(&format!("home[{i}]"), f.home[i], q_min, q_max)?;
+        home.push(hv * scale);
+        let (sa, ca) = alpha.sin_cos();
+        let rx = Matrix3::new(1.0, 0.0, 0.0, 0.0, ca, -sa, 0.0, sa, ca);
+        let (fixed_rot, fixed_pos, joint_offset) = if rev {
+            (rx, Vector3::new(a, -sa * d, ca * d), theta + offset)
+        } else {
+            let (st, ct) = theta.sin_cos();
+            let rz = Matrix3::new(ct, -st, 0.0, st, ct, 0.0, 0.0, 0.0, 1.0);
+            (rx * rz, Vector3::new(a, 0.0, 0.0), d + offset)
+        };
+        joints.push(Joint {
+            name: j.name.clone(),
+            kind: j.kind,
+            fixed_rot,
+            fixed_pos,
+            offset: joint_offset,
+            dh: Some(DhRow { a, alpha, d, theta }),
+            link: Inertial { mass, com, inertia },
+            q_min: q_min * scale,
+            q_max: q_max * scale,
+            qd_max: qd_max * scale,
+            qdd_max: qdd_max * scale,
+            tau_max,
+        });
+    }
+    let t = &f.tool;
+    let tool = Tool {
+        inertial: Inertial {
+            mass: c.range("tool.mass", t.mass, 0.0, 1.0e3)?,
+            com: c.vec3("tool.com", &t.com, 10.0)?,
+            inertia: c.inertia("tool.inertia", &t.inertia)?,
+        },
+        flange_to_tool: c.pose("tool.tool_", &t.tool_xyz, &t.tool_rpy_deg, 10.0)?,
+        flange_to_sensor: c.pose("tool.sensor_", &t.sensor_xyz, &t.sensor_rpy_deg, 10.0)?,
+    };
+    Ok(ModelParts {
+        name: f.name,
+        origin: origin.into(),
+        joints,
+        world_from_base,
+        last_to_flange: Isometry3::identity(),
+        tool,
+        gravity,
+        home,
+    })
+}
