@@ -97,6 +97,16 @@ impl<const N: usize, R: RobotLink<N>> RobotLink<N> for Timed<R> {
 }
 impl<const N: usize, R: RobotLink<N>> CellRobot<N> for Timed<R> {}
 
+/// No sensor at all (robot-link bring-up).
+pub struct NoSensor;
+impl ForceTorqueSource for NoSensor {
+    type Error = std::convert::Infallible;
+    fn poll(&mut self) -> Result<Option<WrenchSample>, Self::Error> {
+        Ok(None)
+    }
+}
+impl CellSensor for NoSensor {}
+
 /// Any [`ForceTorqueSource`] with nothing to start or stop.
 pub struct Plain<S>(pub S);
 impl<S: ForceTorqueSource> ForceTorqueSource for Plain<S> {
@@ -228,6 +238,8 @@ pub struct LoopConfig {
     pub rt: RtOptions,
     /// Stop after this many cycles (None: until the path is done or interrupted).
     pub max_cycles: Option<u64>,
+    /// False only for a cell without a sensor (link bring-up): no stale-sensor watchdog.
+    pub sensor_watchdog: bool,
 }
 
 /// What a run did.
@@ -535,7 +547,7 @@ where
             mode_t0 = t;
             hold_qd = prev.command.qd;
         }
-        if mode == Mode::Run && stale > u64::from(wd.sensor_stale_periods) {
+        if cfg.sensor_watchdog && mode == Mode::Run && stale > u64::from(wd.sensor_stale_periods) {
             stale_events += 1;
             mode = Mode::Hold;
             mode_t0 = t;

@@ -653,6 +653,7 @@ fn rsi_robot<const N: usize, P: EmulatedPlant<N>>(
     let mut next = t0;
     let mut faulty = 0u64;
     let mut cycles = 0u64;
+    let mut attached = false;
     'run: while !stop.load(Ordering::Relaxed) {
         if cfg.max_cycles.is_some_and(|m| cycles >= m) {
             break;
@@ -744,7 +745,12 @@ fn rsi_robot<const N: usize, P: EmulatedPlant<N>>(
                     }
                 }
             }
-            if !accepted {
+            if accepted {
+                attached = true;
+            } else if attached {
+                // Deliberate divergence from a controller: cycles before the first valid
+                // answer are not counted (the emulator starts before the sensor does; a real
+                // controller only starts RSI when its program switches it on).
                 st.late += 1;
                 faulty += 1;
                 // HOLDON: the last valid correction stays applied (absolute mode: q_cmd holds)

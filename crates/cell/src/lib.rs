@@ -9,7 +9,9 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod cell;
+pub mod config;
 pub mod emulator;
+pub mod hold;
 pub mod netft;
 pub mod rdt;
 pub mod recorder;
@@ -17,6 +19,7 @@ pub mod replay;
 pub mod rsi;
 pub mod rsi_driver;
 pub mod rt;
+pub mod signals;
 pub mod xml;
 
 #[cfg(test)]

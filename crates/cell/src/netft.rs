@@ -147,6 +147,7 @@ pub struct NetFtDriver {
     kf: f64,
     kt: f64,
     buffered: bool,
+    bias_on_start: bool,
     deliver_error_status: bool,
     buf: Box<[u8; RECORD_LEN * MAX_RECORDS_PER_DATAGRAM + 1]>,
     last_seq: Option<u32>,
@@ -197,6 +198,7 @@ impl NetFtDriver {
         })?;
         let mut d = Self::from_socket(sock, peer, calib)?;
         d.buffered = cfg.buffered;
+        d.bias_on_start = cfg.bias_on_start;
         d.deliver_error_status = cfg.deliver_error_status;
         Ok(d)
     }
@@ -217,6 +219,7 @@ impl NetFtDriver {
             kf,
             kt,
             buffered: false,
+            bias_on_start: false,
             deliver_error_status: false,
             buf: Box::new([0u8; RECORD_LEN * MAX_RECORDS_PER_DATAGRAM + 1]),
             last_seq: None,
@@ -264,6 +267,9 @@ impl NetFtDriver {
         };
         self.send("start", cmd, 0)?;
         self.streaming = true;
+        if self.bias_on_start {
+            self.bias()?;
+        }
         self.last_seq = None;
         Ok(())
     }

@@ -111,6 +111,7 @@ fn loop_cfg(max_cycles: u64) -> LoopConfig {
         },
         rt: RtOptions::none(),
         max_cycles: Some(max_cycles),
+        sensor_watchdog: true,
     }
 }
 
