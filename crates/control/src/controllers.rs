@@ -282,6 +282,7 @@ impl Fdafc {
             (&mut n.v_s, tn.v_s),
             (&mut n.a_s, tn.a_s),
             (&mut n.f_s, tn.f_s),
+            (&mut n.g_max, tn.g_max),
         ] {
             mv(x, t, a);
         }

@@ -31,6 +31,8 @@ pub struct NormalCfg {
     pub v_s: f64,
     pub a_s: f64,
     pub f_s: f64,
+    /// Saturation of the normalised force error in the gradient law.
+    pub g_max: f64,
     pub adapt: bool,
 }
 
@@ -56,6 +58,7 @@ impl NormalCfg {
             v_s: n.v_scale_mm_s / 1000.0,
             a_s: n.a_scale_mm_s2 / 1000.0,
             f_s: n.force_scale_n,
+            g_max: n.gradient_error_limit_n / n.force_scale_n,
             adapt,
         }
     }
@@ -156,15 +159,23 @@ impl NormalLoop {
         let xi = self.regressor();
         self.rbf.forward(&xi);
         let id_error = self.rbf.learn(f_n / cfg.f_s);
-        // Eq. 25; ∂F_n/∂x_c ≥ 0 physically (pushing in never lowers the reaction): projected.
-        let j_n = self.rbf.jacobian(&xi).max(0.0);
-        let jacobian = j_n * cfg.f_s / cfg.x_s;
+        // Eq. 25, then projected onto the set the physics allows: in contact ∂F_n/∂x_c is at
+        // least the lowest contact stiffness expected (k_contact_min); out of contact it is 0.
+        // (A projection of the estimate onto the known parameter set, as in standard adaptive
+        // control: an identifier fed by a slowly varying operating point is not persistently
+        // excited, so its slope alone can have either sign.)
+        let j_rbf = self.rbf.jacobian(&xi) * cfg.f_s / cfg.x_s;
+        let jacobian = if in_contact { j_rbf.max(cfg.k_contact_min) } else { 0.0 };
+        let j_n = jacobian * cfg.x_s / cfg.f_s;
         let mut constrained = false;
         if cfg.adapt && in_contact {
             // Eq. 27: Δθ = −η ∂E/∂θ, ∂E/∂θ = −e_f·(∂F_n/∂x_c)·(∂x_c/∂θ) and
             // ∂x_c/∂θ = −(dt/D)[e_K, e_C, e_M] (admittance.rs); the positive factor dt/D and the
             // scales are absorbed in η (fraction of the bound range per second).
-            let g = (e_f / cfg.f_s) * j_n;
+            // The normalised error is saturated at ±g_max so that a large transient (a stiffness
+            // jump) cannot step the parameters faster than the time-scale separation the rates
+            // were designed for (a standard robustification of gradient laws).
+            let g = (e_f / cfg.f_s).clamp(-cfg.g_max, cfg.g_max) * j_n;
             self.k -= cfg.eta_k * dt * (cfg.k_hi - cfg.k_lo) * g * xi.x;
             self.c -= cfg.eta_c * dt * (cfg.c_hi - cfg.c_lo) * g * xi.y;
             self.m -= cfg.eta_m * dt * (cfg.m_hi - cfg.m_lo) * g * xi.z;

@@ -136,6 +136,8 @@ pub struct NormalParams {
     pub v_scale_mm_s: f64,
     pub a_scale_mm_s2: f64,
     pub force_scale_n: f64,
+    /// The force error enters the gradient law saturated at ± this, N.
+    pub gradient_error_limit_n: f64,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -531,6 +533,7 @@ impl ControlParams {
             ("normal.v_scale_mm_s", n.v_scale_mm_s),
             ("normal.a_scale_mm_s2", n.a_scale_mm_s2),
             ("normal.force_scale_n", n.force_scale_n),
+            ("normal.gradient_error_limit_n", n.gradient_error_limit_n),
         ] {
             c.pos(k, v)?;
         }

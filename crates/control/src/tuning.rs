@@ -10,7 +10,8 @@
 //!   so k_p = 2ζ_bω_b/k_n, k_i = ω_b²/k_n. Approach speed limit 10 mm/s.
 //! * `fdafc` normal loop: starts at the impedance's M and K with the largest damping the paper's
 //!   condition allows (ζ_max = 0.45 < 1/2 on the stiffness the condition is kept on); bounds
-//!   M ∈ [M/2, 2M], K ∈ [K/10, 4K], C ∈ [C/4, 2C_impedance]. RBF normalisation: force scale
+//!   M ∈ [M/2, 2M], K ∈ [K/10, 4K], C ∈ [C/2, 2C_impedance]; the force error enters the gradient saturated at ±5 N (the
+//!   nominal 5 % error of 100 N), so a transient cannot step faster than designed. RBF normalisation: force scale
 //!   F_s = 100 N, x_s = F_s/k_n, v_s = x_s ω_b, a_s = x_s ω_b². Adaptation rates η by time-scale
 //!   separation: the K adaptation's rate at the nominal point, λ = η ΔK F_s²/(k_n F_s²), is set to
 //!   ω_b/10 (ten times slower than the loop it tunes); η_m = η_c = η_k.
@@ -53,7 +54,7 @@ pub fn tune(t: &TuningParams, _l: &LoopParams) -> Tuned {
         k_d_n_per_m: k0,
         m_min_kg: m0 / 2.0,
         m_max_kg: 2.0 * m0,
-        c_min_ns_per_m: c0 / 4.0,
+        c_min_ns_per_m: c0 / 2.0,
         c_max_ns_per_m: 2.0 * c_imp,
         k_min_n_per_m: k_min,
         k_max_n_per_m: k_max,
@@ -67,6 +68,7 @@ pub fn tune(t: &TuningParams, _l: &LoopParams) -> Tuned {
         v_scale_mm_s: x_s * w * 1000.0,
         a_scale_mm_s2: x_s * w * w * 1000.0,
         force_scale_n: f_s,
+        gradient_error_limit_n: 5.0,
     };
     let impedance = ImpedanceParams {
         m_d_kg: m0,

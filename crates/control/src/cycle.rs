@@ -1,0 +1,322 @@
+//! One control cycle: conditioning → safety check → controller → safety supervision → path
+//! advance → desired pose → task-space PD → redundancy resolution (Eq. 4) → RNEA feed-forward.
+//! The same `step` runs in the simulator and on a real cell ([`run_cycle`]).
+
+use nalgebra::{Isometry3, Rotation3, UnitQuaternion, Vector3, Vector6};
+use railmill_robot::{JointVec, RedundancyParams, RedundancyResolver, RobotModel, RobotWorkspace, Wrench};
+
+use crate::conditioning::{ContactFrame, Conditioner, ToolLoad};
+use crate::controller::{
+    ContactWrench, ControllerInput, ControllerKind, ControllerOutput, ForceController, PathState, SafetyState,
+    ToolState,
+};
+use crate::controllers::Controller;
+use crate::hw::{ForceTorqueSource, JointCommand, JointState, RobotLink, WrenchSample};
+use crate::params::{ControlParams, MotionParams};
+use crate::path::{PathSample, TaskPath};
+use crate::safety::{SafetyCfg, SafetyInput, SafetyMonitor};
+
+/// Largest distance between the tool at `q0` and the path start that `ControlCycle::new`
+/// accepts, m.
+pub const START_TOLERANCE: f64 = 0.005;
+
+/// Errors building a cycle.
+#[derive(Debug, thiserror::Error)]
+pub enum CycleBuildError {
+    #[error(transparent)]
+    Params(#[from] crate::params::ParamError),
+    #[error(transparent)]
+    Robot(#[from] railmill_robot::RobotError),
+    #[error("q0 puts the tool {distance_mm:.2} mm from the path start (allowed ≤ {} mm)", START_TOLERANCE * 1e3)]
+    StartMismatch { distance_mm: f64 },
+    #[error("q0 is not finite")]
+    NonFiniteStart,
+}
+
+/// Errors of [`run_cycle`] (the hardware's own errors, boxed; only on the error path).
+#[derive(Debug, thiserror::Error)]
+pub enum CycleError {
+    #[error("force/torque sensor: {0}")]
+    Sensor(Box<dyn std::error::Error + Send + Sync>),
+    #[error("robot link: {0}")]
+    Robot(Box<dyn std::error::Error + Send + Sync>),
+}
+
+/// Everything one cycle produced.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CycleOutput<const N: usize> {
+    pub command: JointCommand<N>,
+    pub controller: ControllerOutput,
+    /// Arc length after this cycle's advance, m.
+    pub s: f64,
+    /// Conditioned wrench in the contact frame.
+    pub wrench: ContactWrench,
+    pub in_contact: bool,
+    /// The bias is still being measured (the cycle holds still).
+    pub taring: bool,
+    /// The path end is reached.
+    pub done: bool,
+    pub safety: SafetyState,
+    /// Desired tool pose of this cycle (world).
+    pub pose_desired: Isometry3<f64>,
+    /// Measured tool pose (world).
+    pub pose_measured: Isometry3<f64>,
+}
+
+/// The control cycle with its preallocated workspace.
+pub struct ControlCycle<const N: usize, P: TaskPath> {
+    model: RobotModel<N>,
+    ws: RobotWorkspace<N>,
+    resolver: RedundancyResolver<N>,
+    controller: Controller,
+    conditioner: Conditioner,
+    safety: SafetyMonitor,
+    motion: MotionParams,
+    path: P,
+    feed_nominal: f64,
+    flange_to_tool_inv: Isometry3<f64>,
+    sensor_in_flange: Isometry3<f64>,
+    /// Tool orientation relative to the contact frame, fixed at the start (the cutter side
+    /// stays aligned with the edge as set up at q0).
+    r_rel: Rotation3<f64>,
+    raw: Vector6<f64>,
+    s: f64,
+    last_feed: f64,
+    out: CycleOutput<N>,
+}
+
+fn frame_rotation(ps: &PathSample) -> Rotation3<f64> {
+    Rotation3::from_matrix_unchecked(nalgebra::Matrix3::from_columns(&[ps.t, ps.n, ps.b]))
+}
+
+impl<const N: usize, P: TaskPath> ControlCycle<N, P> {
+    /// A cycle with the robot crate's default redundancy parameters.
+    pub fn new(
+        model: &RobotModel<N>,
+        params: &ControlParams,
+        kind: ControllerKind,
+        path: P,
+        q0: &JointVec<N>,
+    ) -> Result<Self, CycleBuildError> {
+        Self::with_redundancy(model, params, kind, path, q0, RedundancyParams::default())
+    }
+
+    pub fn with_redundancy(
+        model: &RobotModel<N>,
+        params: &ControlParams,
+        kind: ControllerKind,
+        path: P,
+        q0: &JointVec<N>,
+        redundancy: RedundancyParams,
+    ) -> Result<Self, CycleBuildError> {
+        params.validate("controller parameters")?;
+        if !q0.iter().all(|v| v.is_finite()) {
+            return Err(CycleBuildError::NonFiniteStart);
+        }
+        let model = model.clone();
+        let mut ws = RobotWorkspace::new(&model);
+        let resolver = RedundancyResolver::new(&model, redundancy)?;
+        let tool = railmill_robot::forward_kinematics(&model, &mut ws, q0);
+        let ps = path.sample(0.0);
+        let distance = (tool.translation.vector - ps.p).norm();
+        if distance > START_TOLERANCE {
+            return Err(CycleBuildError::StartMismatch { distance_mm: distance * 1e3 });
+        }
+        let r_rel = frame_rotation(&ps).inverse() * tool.rotation.to_rotation_matrix();
+        let sensor_in_flange = model.flange_to_sensor();
+        let load = ToolLoad {
+            mass: model.tool_mass(),
+            com_sensor: sensor_in_flange.inverse_transform_point(&model.tool_com_flange().into()).coords,
+            gravity: model.gravity(),
+        };
+        let dt = params.loop_.dt_s;
+        let conditioner = Conditioner::new(&params.conditioning, load, dt);
+        let hold = JointCommand::hold(*q0);
+        Ok(Self {
+            flange_to_tool_inv: model.flange_to_tool().inverse(),
+            sensor_in_flange,
+            ws,
+            resolver,
+            controller: Controller::new(kind, params),
+            conditioner,
+            safety: SafetyMonitor::new(SafetyCfg::from_params(params)),
+            motion: params.motion.clone(),
+            path,
+            feed_nominal: params.tangential.feed_nominal_mm_s / 1000.0,
+            r_rel,
+            raw: Vector6::zeros(),
+            s: 0.0,
+            last_feed: 0.0,
+            out: CycleOutput {
+                command: hold,
+                controller: ControllerOutput::default(),
+                s: 0.0,
+                wrench: ContactWrench::default(),
+                in_contact: false,
+                taring: false,
+                done: false,
+                safety: SafetyState::Normal,
+                pose_desired: tool,
+                pose_measured: tool,
+            },
+            model,
+        })
+    }
+
+    pub fn kind(&self) -> ControllerKind {
+        self.controller.kind()
+    }
+    pub fn s(&self) -> f64 {
+        self.s
+    }
+    pub fn path(&self) -> &P {
+        &self.path
+    }
+    pub fn output(&self) -> &CycleOutput<N> {
+        &self.out
+    }
+    pub fn model(&self) -> &RobotModel<N> {
+        &self.model
+    }
+    /// Bumpless parameter change (gains slew toward the new values). Safety limits, motion gains
+    /// and conditioning settings take effect at once.
+    pub fn set_params(&mut self, params: &ControlParams) -> Result<(), crate::params::ParamError> {
+        params.validate("controller parameters")?;
+        self.controller.set_params(params);
+        self.safety.cfg = SafetyCfg::from_params(params);
+        self.motion = params.motion.clone();
+        self.feed_nominal = params.tangential.feed_nominal_mm_s / 1000.0;
+        Ok(())
+    }
+    /// Start a new tare (bias measurement) over `samples` sensor samples.
+    pub fn tare(&mut self, samples: u32) {
+        self.conditioner.tare(samples);
+    }
+    /// Clear a latched safety fault and reset the controller state.
+    pub fn reset_safety(&mut self) {
+        self.safety.reset();
+        self.controller.reset();
+    }
+
+    /// One cycle. `sample` is the newest sensor sample if one arrived since the last cycle.
+    /// Allocation-free.
+    pub fn step(&mut self, _t: f64, dt: f64, sample: Option<&WrenchSample>, state: &JointState<N>) -> &CycleOutput<N> {
+        let sample_finite =
+            sample.is_none_or(|w| w.force.iter().chain(w.torque.iter()).all(|v| v.is_finite()));
+        let state_finite = state.q.iter().chain(state.qd.iter()).all(|v| v.is_finite());
+        let mut new_sample = false;
+        if let Some(w) = sample
+            && sample_finite
+        {
+            self.raw = Vector6::new(w.force.x, w.force.y, w.force.z, w.torque.x, w.torque.y, w.torque.z);
+            new_sample = true;
+        }
+        let finite = sample_finite && state_finite && dt.is_finite() && dt > 0.0;
+        if !state_finite || !(dt.is_finite() && dt > 0.0) {
+            // Nothing below can be computed from this state: hold the last command.
+            self.safety.check(&SafetyInput { finite: false, new_sample, force_norm: 0.0 }, 1e-3);
+            let c = self.safety.supervise(None, 1e-3);
+            self.out.controller = c;
+            self.out.safety = self.safety.state();
+            self.out.command.qd = JointVec::zeros();
+            self.out.command.qdd = JointVec::zeros();
+            return &self.out;
+        }
+
+        // Measured tool and sensor poses.
+        let tool = railmill_robot::forward_kinematics(&self.model, &mut self.ws, &state.q);
+        let flange = tool * self.flange_to_tool_inv;
+        let r_ws = (flange * self.sensor_in_flange).rotation.to_rotation_matrix();
+        let ps = self.path.sample(self.s);
+        let frame = ContactFrame { t: ps.t, n: ps.n, b: ps.b };
+        let cond = self.conditioner.process(&self.raw, &r_ws, &frame, dt);
+        let j = railmill_robot::tool_jacobian(&self.model, &mut self.ws, &state.q);
+        let twist = j * state.qd;
+        let v_lin = Vector3::new(twist[0], twist[1], twist[2]);
+        let w_meas = Vector3::new(twist[3], twist[4], twist[5]);
+        let p_meas = tool.translation.vector;
+
+        let input = ControllerInput {
+            t: _t,
+            wrench: cond.wrench,
+            in_contact: cond.in_contact,
+            path: PathState { s: self.s, feed_nominal: self.feed_nominal, f_t_ref: ps.f_t_ref, f_n_ref: ps.f_n_ref },
+            tool: ToolState { x_n: ps.n.dot(&(p_meas - ps.p)), v_n: ps.n.dot(&v_lin), v_t: ps.t.dot(&v_lin) },
+        };
+        let force_norm = cond.wrench.force.norm();
+        let ok = self.safety.check(&SafetyInput { finite, new_sample, force_norm }, dt);
+        let proposed: Option<ControllerOutput> = if ok && !cond.taring {
+            Some(self.controller.update(&input, dt))
+        } else if ok {
+            // Taring: stand still.
+            Some(ControllerOutput { f_t_ref: ps.f_t_ref, f_n_ref: ps.f_n_ref, ..ControllerOutput::default() })
+        } else {
+            None
+        };
+        let c = self.safety.supervise(proposed.as_ref(), dt);
+
+        // Path advance with the corrected feed.
+        let len = self.path.length();
+        let s_new = (self.s + c.feed_speed * dt).min(len);
+        let feed_acc = (c.feed_speed - self.last_feed) / dt;
+        self.last_feed = c.feed_speed;
+        self.s = s_new;
+        let pn = self.path.sample(s_new);
+        let r_d = frame_rotation(&pn) * self.r_rel;
+        let p_d = pn.p + pn.n * c.x_c;
+        // Desired velocity/acceleration of the reference (feed along t, x_c along n).
+        let v_d = pn.t * c.feed_speed + pn.n * c.x_c_rate;
+        let a_d = pn.t * feed_acc + pn.n * c.x_c_acc;
+        // Angular reference: the rate at which the contact frame turns at this feed.
+        let ds = (c.feed_speed * dt).max(1e-9);
+        let ahead = self.path.sample((s_new + ds).min(len));
+        let w_d = if s_new + ds <= len {
+            let r_ahead = frame_rotation(&ahead) * self.r_rel;
+            (r_ahead * r_d.inverse()).scaled_axis() * (c.feed_speed / ds)
+        } else {
+            Vector3::zeros()
+        };
+        let m = &self.motion;
+        let r_meas = tool.rotation.to_rotation_matrix();
+        let e_rot = (r_d * r_meas.inverse()).scaled_axis();
+        let acc_lin = a_d + (v_d - v_lin) * m.kd_pos_per_s + (p_d - p_meas) * m.kp_pos_per_s2;
+        let acc_ang = (w_d - w_meas) * m.kd_rot_per_s + e_rot * m.kp_rot_per_s2;
+        let acc = Vector6::new(acc_lin.x, acc_lin.y, acc_lin.z, acc_ang.x, acc_ang.y, acc_ang.z);
+
+        let qdd = self.resolver.acceleration(&self.model, &mut self.ws, &state.q, &state.qd, &acc);
+        let qdd = if qdd.iter().all(|v| v.is_finite()) { qdd } else { JointVec::zeros() };
+        let qd_cmd = state.qd + qdd * dt;
+        let q_cmd = state.q + state.qd * dt + qdd * (0.5 * dt * dt);
+        let f_tool = Wrench::new(if cond.taring { Vector3::zeros() } else { cond.force_world }, Vector3::zeros());
+        let tau_ff = railmill_robot::rnea(&self.model, &mut self.ws, &state.q, &state.qd, &qdd, Some(&f_tool));
+
+        self.out = CycleOutput {
+            command: JointCommand { q: q_cmd, qd: qd_cmd, qdd, tau_ff },
+            controller: c,
+            s: s_new,
+            wrench: cond.wrench,
+            in_contact: cond.in_contact,
+            taring: cond.taring,
+            done: s_new >= len,
+            safety: self.safety.state(),
+            pose_desired: Isometry3::from_parts(p_d.into(), UnitQuaternion::from_rotation_matrix(&r_d)),
+            pose_measured: tool,
+        };
+        &self.out
+    }
+}
+
+/// The one loop body both worlds run: read the sensor and the robot, step, write the command.
+pub fn run_cycle<'c, const N: usize, P: TaskPath>(
+    cycle: &'c mut ControlCycle<N, P>,
+    sensor: &mut impl ForceTorqueSource,
+    robot: &mut impl RobotLink<N>,
+    t: f64,
+    dt: f64,
+) -> Result<&'c CycleOutput<N>, CycleError> {
+    let sample = sensor.poll().map_err(|e| CycleError::Sensor(Box::new(e)))?;
+    let state = robot.read_state().map_err(|e| CycleError::Robot(Box::new(e)))?;
+    let out = *cycle.step(t, dt, sample.as_ref(), &state);
+    robot.write_command(&out.command).map_err(|e| CycleError::Robot(Box::new(e)))?;
+    Ok(cycle.output())
+}

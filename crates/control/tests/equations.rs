@@ -1,0 +1,383 @@
+//! One test (or more) per paper equation of Section 4, and the conditioning pieces.
+use approx::assert_relative_eq;
+use nalgebra::{Rotation3, Vector3, Vector6};
+use proptest::prelude::*;
+use railmill_control::admittance::Admittance;
+use railmill_control::conditioning::*;
+use railmill_control::fdafc::{lyapunov, NormalCfg, NormalLoop};
+use railmill_control::params::*;
+use railmill_control::rbf::Rbf;
+use railmill_control::tangential::*;
+
+fn feed_cfg(mode: FeedUpdate) -> FeedLoopCfg {
+    let t = ControlParams::default().tangential;
+    FeedLoopCfg {
+        mode,
+        kappa: t.force_exponent,
+        bound: t.feed_bound,
+        time_constant: t.time_constant_s,
+        gain_proportional: t.gain_proportional,
+        rate_limit: t.rate_limit_per_s,
+        force_floor: t.force_floor_n,
+    }
+}
+
+#[test]
+fn eq10_feed_per_tooth() {
+    // 5 mm/s, 4 flutes, 24000 rpm = 400 rev/s → 5e-3 / 1600 m per tooth.
+    assert_relative_eq!(feed_per_tooth(5e-3, 4, 24000.0), 3.125e-6, max_relative = 1e-12);
+}
+
+#[test]
+fn eq11_force_ratio_power_law() {
+    assert_relative_eq!(force_ratio(2.0, 1.0, 0.75), 2f64.powf(0.75));
+    assert_relative_eq!(force_ratio(1.0, 1.0, 0.75), 1.0);
+}
+
+/// Static plant of the tangential channel: F_t = F0·(1+u)^κ.
+fn settle(mode: FeedUpdate, f0: f64, f_ref: f64) -> (f64, f64) {
+    let mut l = FeedLoop::new(feed_cfg(mode));
+    let mut u = 0.0;
+    let mut f = f0;
+    for _ in 0..20_000 {
+        f = f0 * (1.0_f64 + u).powf(0.75);
+        u = l.update(f, f_ref, true, 1e-3).u;
+    }
+    (u, f - f_ref)
+}
+
+#[test]
+fn eq12_sign_slows_feed_when_force_high() {
+    let mut l = FeedLoop::new(feed_cfg(FeedUpdate::Incremental));
+    let o = l.update(60.0, 45.0, true, 1e-3);
+    assert!(o.u < 0.0, "force above reference must slow the feed, got u = {}", o.u);
+    let mut l = FeedLoop::new(feed_cfg(FeedUpdate::Proportional));
+    assert!(l.update(60.0, 45.0, true, 1e-3).u < 0.0);
+    let mut l = FeedLoop::new(feed_cfg(FeedUpdate::Incremental));
+    assert!(l.update(30.0, 45.0, true, 1e-3).u > 0.0, "force below reference speeds up");
+}
+
+#[test]
+fn eq13_incremental_has_no_steady_error_proportional_does() {
+    // The cut at the nominal feed gives 20 % more force than wanted.
+    let (ui, ei) = settle(FeedUpdate::Incremental, 54.0, 45.0);
+    let (up, ep) = settle(FeedUpdate::Proportional, 54.0, 45.0);
+    println!("incremental: u = {ui:.4}, error {ei:.4} N; proportional: u = {up:.4}, error {ep:.4} N");
+    assert!(ei.abs() < 1e-3, "incremental steady error {ei}");
+    assert!(ep.abs() > 1.0, "proportional law keeps an error ({ep})");
+    // Exact incremental solution: (1+u)^0.75 = 45/54.
+    assert_relative_eq!(ui, (45.0f64 / 54.0).powf(1.0 / 0.75) - 1.0, epsilon = 1e-4);
+}
+
+#[test]
+fn eq13_bound_antiwindup_rate_limit() {
+    let mut l = FeedLoop::new(feed_cfg(FeedUpdate::Incremental));
+    let mut last = 0.0;
+    let mut saw_sat = false;
+    for _ in 0..10_000 {
+        let o = l.update(500.0, 45.0, true, 1e-3);
+        assert!(o.u >= -0.3 - 1e-12, "bounded to −δ_f");
+        assert!((o.u - last).abs() <= 2.0 * 1e-3 + 1e-12, "rate limit");
+        last = o.u;
+        saw_sat |= o.saturated;
+    }
+    assert!(saw_sat);
+    assert_relative_eq!(last, -0.3);
+    // No windup: the first cycle with a low force moves u up at once.
+    let o = l.update(10.0, 45.0, true, 1e-3);
+    assert!(o.u > -0.3, "integrator wound up: {}", o.u);
+    // Out of contact the correction returns to zero (speed control only).
+    for _ in 0..1000 {
+        l.update(0.0, 45.0, false, 1e-3);
+    }
+    assert_eq!(l.u(), 0.0);
+}
+
+#[test]
+fn eq14_17_slower_feed_lowers_normal_reference() {
+    for law in [ReferenceLaw::Power, ReferenceLaw::Scheduled] {
+        let slow = normal_reference(50.0, -0.2, law, 0.75, -0.25, 0.3);
+        let fast = normal_reference(50.0, 0.2, law, 0.75, -0.25, 0.3);
+        assert!(slow < 50.0 && fast > 50.0, "{law:?}: {slow} {fast}");
+        assert_eq!(normal_reference(50.0, 0.0, law, 0.75, -0.25, 0.3), 50.0);
+    }
+    // Power law exact.
+    assert_relative_eq!(normal_reference(50.0, -0.2, ReferenceLaw::Power, 0.75, 0.0, 0.3), 50.0 * 0.8f64.powf(0.75_f64));
+    // Eq. 15 as printed would give the inverse ratio: f_dd/f_dn = f̄_z/f_z > 1 for a slower feed.
+    let printed: f64 = 1.0 / 0.8;
+    assert!(printed > 1.0 && normal_reference(50.0, -0.2, ReferenceLaw::Power, 0.75, 0.0, 0.3) / 50.0 < 1.0);
+}
+
+#[test]
+fn eq16_17_scheduled_form_is_first_order_of_power_law() {
+    // γ = κ − 1 makes (1+u)(1+γu) match (1+u)^κ to first order: error O(u²) ≤ 0.2·u² on ±δ_f (the u² coefficients are −0.094 and −0.25).
+    for i in -30..=30 {
+        let u = i as f64 / 100.0;
+        let p = normal_reference(1.0, u, ReferenceLaw::Power, 0.75, -0.25, 0.3);
+        let s = normal_reference(1.0, u, ReferenceLaw::Scheduled, 0.75, -0.25, 0.3);
+        assert!((p - s).abs() <= 0.2 * u * u + 1e-12, "u = {u}: {p} vs {s}");
+    }
+    // γ = 0 recovers the linear mapping.
+    assert_relative_eq!(normal_reference(1.0, 0.2, ReferenceLaw::Scheduled, 0.75, 0.0, 0.3), 1.2);
+}
+
+#[test]
+fn eq16_gamma_bound_checked_at_load() {
+    let e = ControlParams::from_toml_str("[coupling]\ngamma = 4.0\n", "test.toml").unwrap_err().to_string();
+    assert!(e.contains("coupling.gamma") && e.contains("test.toml"), "{e}");
+    assert!(ControlParams::from_toml_str("[coupling]\ngamma = 3.0\n", "t").is_ok());
+}
+
+#[test]
+fn eq18_free_space_degenerates_to_position_control() {
+    let (m, c, k) = (64.0, 1500.0, 3158.0);
+    let mut a = Admittance::default();
+    for _ in 0..20_000 {
+        a.step(50.0, m, c, k, 1e-3, -1.0, 1.0);
+    }
+    assert_relative_eq!(a.x, 50.0 / k, max_relative = 1e-6);
+}
+
+#[test]
+fn eq18_discretisation_stable_over_whole_parameter_range() {
+    let n = NormalParams::default();
+    let mut worst: f64 = 0.0;
+    for &m in &[n.m_min_kg, n.m_d_kg, n.m_max_kg, 1e-3, 1e4] {
+        for &c in &[0.0, n.c_min_ns_per_m, n.c_max_ns_per_m, 1e5] {
+            for &k in &[n.k_min_n_per_m, n.k_max_n_per_m, 1e7] {
+                let t = Admittance::transition(m, c, k, 1e-3);
+                let r = t.complex_eigenvalues().iter().map(|z| z.norm()).fold(0.0, f64::max);
+                worst = worst.max(r);
+                assert!(r < 1.0, "spectral radius {r} at M={m} C={c} K={k}");
+            }
+        }
+    }
+    println!("worst spectral radius over the grid: {worst}");
+    // Contrast: explicit Euler is unstable at a light-inertia corner (M=1e-3, K=1e7 at 1 kHz).
+    let (m, c, k, dt) = (1e-3f64, 0.0f64, 1e7f64, 1e-3f64);
+    let expl = nalgebra::Matrix2::new(1.0, dt, -k / m * dt, 1.0 - c / m * dt);
+    assert!(expl.complex_eigenvalues().iter().any(|z| z.norm() > 1.0));
+}
+
+#[test]
+fn eq19_centres_width_weights() {
+    let r = Rbf::new(0.5, 0.5);
+    let c = r.centres();
+    assert_eq!(c.len(), 6);
+    let mean: Vector3<f64> = c.iter().sum::<Vector3<f64>>() / 6.0;
+    assert!(mean.norm() < 1e-12, "centres symmetric about the origin");
+    for i in 0..3 {
+        assert_eq!(c.iter().filter(|v| v[i].abs() > 0.0).count(), 2, "two neurons per input axis");
+    }
+    // Mean pairwise distance: 3 pairs at 2r, 12 pairs at r√2.
+    let expect = (3.0 * 1.0 + 12.0 * 0.5 * 2f64.sqrt()) / 15.0;
+    assert_relative_eq!(r.width(), expect, max_relative = 1e-12);
+    assert!(r.weights().iter().all(|w| *w == 0.0));
+}
+
+#[test]
+fn eq21_25_28_identifier_learns_and_jacobian_matches_finite_difference() {
+    let mut r = Rbf::new(0.5, 0.5);
+    // Persistently exciting input, plant y = 0.3 + 0.6 ξ1.
+    let mut err0 = 0.0;
+    let mut err_end = 0.0;
+    for k in 0..20_000 {
+        let t = k as f64 * 1e-3;
+        let xi = Vector3::new(0.5 * (7.0 * t).sin(), 0.2 * (3.0 * t).cos(), 0.1 * (11.0 * t).sin());
+        r.forward(&xi);
+        let e = r.learn(0.3 + 0.6 * xi.x).abs();
+        if k < 100 {
+            err0 += e;
+        }
+        if k >= 19_900 {
+            err_end += e;
+        }
+    }
+    assert!(err_end < 0.2 * err0, "identifier error {err0} → {err_end}");
+    let xi = Vector3::new(0.1, 0.0, 0.0);
+    let j = r.jacobian(&xi);
+    let h = 1e-6;
+    let (mut a, mut b) = (r, r);
+    let fd = (a.forward(&(xi + Vector3::new(h, 0.0, 0.0))) - b.forward(&(xi - Vector3::new(h, 0.0, 0.0)))) / (2.0 * h);
+    assert_relative_eq!(j, fd, max_relative = 1e-5);
+    // The slope itself is poorly identified at η = 0.5 (the fast normalised update tracks the
+    // current value rather than the global shape); printed, and the reason the controller
+    // projects the Jacobian onto [k_contact_min, ∞) in contact (docs/mapping/control.md).
+    println!("learned slope at ξ1 = 0.1: {j:.3} (plant: 0.6)");
+}
+
+fn normal_loop() -> NormalLoop {
+    let p = ControlParams::default();
+    NormalLoop::new(NormalCfg::from_params(&p.normal, true), Rbf::new(0.5, 0.5))
+}
+
+#[test]
+fn eq27_gradient_lowers_stiffness_while_force_too_low() {
+    let mut n = normal_loop();
+    let k0 = n.k;
+    // In contact, pushed in (x_c > 0) and the force still below the reference.
+    n.adm.x = 1e-3;
+    for _ in 0..100 {
+        let f_n = 40.0;
+        n.update(50.0 - f_n, f_n, true, 1e-3, -0.01, 0.02);
+    }
+    assert!(n.k < k0, "K {k0} → {}", n.k);
+    // No adaptation out of contact.
+    let mut n = normal_loop();
+    n.update(50.0, 0.0, false, 1e-3, -0.01, 0.02);
+    assert_eq!((n.m, n.c, n.k), (n.cfg.m0, n.cfg.c0, n.cfg.k0));
+}
+
+#[test]
+fn damping_condition_algebra() {
+    // M²K/C > MC  ⇔  MK > C²  ⇔  ζ = C/(2√(MK)) < 1/2, for M, C, K > 0.
+    proptest!(|(m in 0.01f64..1e3, c in 0.01f64..1e5, k in 0.01f64..1e6)| {
+        let lhs = m * m * k / c > m * c;
+        let zeta = c / (2.0 * (m * k).sqrt());
+        prop_assume!((zeta - 0.5).abs() > 1e-9);
+        prop_assert_eq!(lhs, zeta < 0.5);
+    });
+}
+
+#[test]
+fn damping_condition_kept_by_projection() {
+    let mut n = normal_loop();
+    n.c = 1e9;
+    n.m = 1e9;
+    n.k = -5.0;
+    n.project();
+    let c = &n.cfg;
+    let kc = c.k_condition(n.k);
+    assert!(n.m * n.m * kc / n.c > n.m * n.c, "condition M²K/C > MC on K = {kc}");
+    assert!(n.m <= c.m_hi && n.k >= c.k_lo && n.c >= c.c_lo);
+}
+
+#[test]
+fn eq29_lyapunov_positive_definite_and_decreasing() {
+    proptest!(|(m in 0.1f64..200.0, c in 1.0f64..1e4, k in 10.0f64..1e5, e in -1e-2f64..1e-2, ed in -0.1f64..0.1)| {
+        prop_assume!(e.abs() + ed.abs() > 1e-6);
+        prop_assert!(lyapunov(m, c, k, e, ed) > 0.0);
+    });
+    // Along M ë + C ė + K e = 0 (fine RK4), dV/dt = −K² e² (Eq. 31).
+    let (m, c, k) = (64.0, 1500.0, 63000.0);
+    let (mut e, mut ed) = (1e-3, 0.0);
+    let h = 1e-5;
+    let f = |e: f64, ed: f64| (ed, -(c * ed + k * e) / m);
+    for _ in 0..2000 {
+        let v0 = lyapunov(m, c, k, e, ed);
+        let expect = -k * k * e * e;
+        let (k1, l1) = f(e, ed);
+        let (k2, l2) = f(e + 0.5 * h * k1, ed + 0.5 * h * l1);
+        let (k3, l3) = f(e + 0.5 * h * k2, ed + 0.5 * h * l2);
+        let (k4, l4) = f(e + h * k3, ed + h * l3);
+        e += h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
+        ed += h / 6.0 * (l1 + 2.0 * l2 + 2.0 * l3 + l4);
+        let v1 = lyapunov(m, c, k, e, ed);
+        let dv = (v1 - v0) / h;
+        assert!(dv <= 1e-9 * v0.abs().max(1.0));
+        assert_relative_eq!(dv, expect, max_relative = 2e-2, epsilon = 1e-3 * k * k * 1e-6);
+    }
+}
+
+#[test]
+fn butterworth_dc_gain_and_cutoff() {
+    let dt = 1e-3;
+    let mut f = Butterworth6::new(40.0, dt);
+    let x = Vector6::new(1.0, 2.0, 3.0, 4.0, 5.0, 6.0);
+    let mut y = Vector6::zeros();
+    for _ in 0..100 {
+        y = f.step(&x, dt);
+    }
+    assert_relative_eq!(y, x, epsilon = 1e-9);
+    // Amplitude at the cut-off ≈ 1/√2.
+    let mut f = Butterworth6::new(40.0, dt);
+    let mut peak: f64 = 0.0;
+    for k in 0..4000 {
+        let s = (2.0 * std::f64::consts::PI * 40.0 * k as f64 * dt).sin();
+        let y = f.step(&Vector6::new(s, 0.0, 0.0, 0.0, 0.0, 0.0), dt);
+        if k > 2000 {
+            peak = peak.max(y[0].abs());
+        }
+    }
+    assert!((peak - std::f64::consts::FRAC_1_SQRT_2).abs() < 0.02, "gain at cut-off {peak}");
+}
+
+#[test]
+fn deadband_is_continuous() {
+    assert_eq!(deadband(0.1, 0.2), 0.0);
+    assert_relative_eq!(deadband(0.5, 0.2), 0.3);
+    assert_relative_eq!(deadband(-0.5, 0.2), -0.3);
+}
+
+#[test]
+fn contact_hysteresis_and_debounce() {
+    let mut d = ContactDetector::new(5.0, 2.0, 3);
+    for _ in 0..3 {
+        assert!(!d.update(6.0), "debounced");
+    }
+    assert!(d.update(6.0));
+    // Between off and on: stays in contact (hysteresis).
+    for _ in 0..10 {
+        assert!(d.update(3.0));
+    }
+    // A short dip below off is ignored.
+    d.update(1.0);
+    d.update(1.0);
+    assert!(d.update(3.0));
+    for _ in 0..3 {
+        d.update(1.0);
+    }
+    assert!(!d.update(1.0));
+}
+
+#[test]
+fn gravity_removal_makes_reading_orientation_independent() {
+    let p = ConditioningParams { lowpass_hz: 0.0, deadband_n: 0.0, tare_samples: 0, ..Default::default() };
+    let load = ToolLoad { mass: 8.0, com_sensor: Vector3::new(0.01, 0.0, 0.12), gravity: Vector3::new(0.0, 0.0, -9.81) };
+    let mut c = Conditioner::new(&p, load, 1e-3);
+    let frame = ContactFrame { t: Vector3::x(), n: Vector3::y(), b: Vector3::z() };
+    let contact_world = Vector3::new(-20.0, -50.0, 3.0);
+    for (i, ax) in [(0.0, 0.0, 0.0), (0.4, 0.0, 0.0), (0.0, -0.7, 0.2), (1.2, 0.3, -0.5)].into_iter().enumerate() {
+        let r = Rotation3::from_euler_angles(ax.0, ax.1, ax.2);
+        // What the sensor reads: (contact + weight) in the sensor frame; torque of the weight.
+        let w = load.gravity * load.mass;
+        let f_s = r.inverse() * (contact_world + w);
+        let t_s = load.com_sensor.cross(&(r.inverse() * w));
+        let raw = Vector6::new(f_s.x, f_s.y, f_s.z, t_s.x, t_s.y, t_s.z);
+        let out = c.process(&raw, &r, &frame, 1e-3);
+        assert_relative_eq!(out.wrench.force, contact_world, epsilon = 1e-9);
+        assert!(out.wrench.torque.norm() < 1e-9, "pose {i}: torque {}", out.wrench.torque);
+    }
+}
+
+#[test]
+fn tare_removes_bias_and_rotation_into_contact_frame() {
+    let p = ConditioningParams { lowpass_hz: 0.0, deadband_n: 0.0, tare_samples: 10, gravity_compensation: false, ..Default::default() };
+    let load = ToolLoad { mass: 0.0, com_sensor: Vector3::zeros(), gravity: Vector3::zeros() };
+    let mut c = Conditioner::new(&p, load, 1e-3);
+    let bias = Vector6::new(3.0, -2.0, 1.0, 0.1, 0.2, 0.3);
+    let r = Rotation3::identity();
+    // Contact frame rotated 90° about z: t = y_world, n = −x_world.
+    let frame = ContactFrame { t: Vector3::y(), n: -Vector3::x(), b: Vector3::z() };
+    for _ in 0..10 {
+        assert!(c.process(&bias, &r, &frame, 1e-3).taring);
+    }
+    let f = Vector3::new(40.0, -10.0, 0.0); // world: pushes the tool along +x = −n.
+    let raw = bias + Vector6::new(f.x, f.y, f.z, 0.0, 0.0, 0.0);
+    let out = c.process(&raw, &r, &frame, 1e-3);
+    assert_relative_eq!(out.wrench.normal(), 40.0, epsilon = 1e-9);
+    assert_relative_eq!(out.wrench.tangential(), 10.0, epsilon = 1e-9);
+}
+
+#[test]
+fn params_errors_name_key_and_range() {
+    let e = ControlParams::from_toml_str("[normal]\nzeta_max = 0.6\n", "mine.toml").unwrap_err().to_string();
+    assert!(e.contains("normal.zeta_max") && e.contains("0.6") && e.contains("(0, 0.5)"), "{e}");
+    let e = ControlParams::from_toml_str("[safety]\nbogus = 1\n", "mine.toml").unwrap_err().to_string();
+    assert!(e.contains("bogus") && e.contains("mine.toml"), "{e}");
+    let e = ControlParams::from_toml_str("[tangential]\nfeed_bound = 1.5\n", "x").unwrap_err().to_string();
+    assert!(e.contains("tangential.feed_bound"), "{e}");
+    // The damping condition is checked at load too.
+    let e = ControlParams::from_toml_str("[normal]\nc_d_ns_per_m = 5000.0\n", "x").unwrap_err().to_string();
+    assert!(e.contains("normal.c_d_ns_per_m"), "{e}");
+}
