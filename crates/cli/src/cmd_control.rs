@@ -131,8 +131,44 @@ fn show(ctx: Ctx, a: ShowArgs) -> anyhow::Result<()> {
     }
 }
 
-pub fn bench(_ctx: Ctx, _a: BenchArgs) -> anyhow::Result<()> {
-    anyhow::bail!(
-        "bench control: needs railmill-robot on main (the cycle runs redundancy resolution and RNEA)"
-    )
+pub fn bench(ctx: Ctx, a: BenchArgs) -> anyhow::Result<()> {
+    let kind: ControllerKind = a.controller.parse()?;
+    anyhow::ensure!(
+        a.cycles > 0 && a.samples > 0,
+        "--cycles and --samples must be > 0"
+    );
+    let mut b =
+        railmill_control::bench::BenchCycle::new(kind).context("building the benchmark cycle")?;
+    for _ in 0..a.cycles {
+        std::hint::black_box(b.step());
+    }
+    let mut per_cycle = Vec::with_capacity(a.samples);
+    for _ in 0..a.samples {
+        let t0 = std::time::Instant::now();
+        for _ in 0..a.cycles {
+            std::hint::black_box(b.step());
+        }
+        per_cycle.push(t0.elapsed().as_nanos() as f64 / a.cycles as f64);
+    }
+    per_cycle.sort_by(f64::total_cmp);
+    let median = per_cycle[per_cycle.len() / 2];
+    if ctx.json {
+        crate::output::print_json(&serde_json::json!({
+            "cycle_ns": median,
+            "controller": kind.to_string(),
+            "cycles_per_sample": a.cycles,
+            "samples": a.samples,
+            "min_ns": per_cycle[0],
+            "max_ns": per_cycle[per_cycle.len() - 1],
+        }))
+    } else {
+        println!(
+            "control cycle ({kind}): median {median:.0} ns per cycle (min {:.0}, max {:.0}; {} samples × {} cycles)",
+            per_cycle[0],
+            per_cycle[per_cycle.len() - 1],
+            a.samples,
+            a.cycles
+        );
+        Ok(())
+    }
 }

@@ -158,6 +158,9 @@ pub struct Conditioned {
     /// Force in the world frame after tare, gravity removal and low-pass, N.
     pub force_world: Vector3<f64>,
     pub in_contact: bool,
+    /// |F| after tare and gravity removal but before the low-pass (for the hard force limit,
+    /// which must not wait for the filter), N.
+    pub force_raw_norm: f64,
     /// Still collecting the tare samples (output is zero, contact false).
     pub taring: bool,
 }
@@ -237,7 +240,9 @@ impl Conditioner {
                 ..Conditioned::default()
             };
         }
-        let y = self.filter.step(&(compensated - self.bias), dt);
+        let unfiltered = compensated - self.bias;
+        let force_raw_norm = Vector3::new(unfiltered[0], unfiltered[1], unfiltered[2]).norm();
+        let y = self.filter.step(&unfiltered, dt);
         let f_w = r_ws * Vector3::new(y[0], y[1], y[2]);
         let t_w = r_ws * Vector3::new(y[3], y[4], y[5]);
         let d = self.deadband;
@@ -253,6 +258,7 @@ impl Conditioner {
             wrench,
             force_world: f_w,
             in_contact,
+            force_raw_norm,
             taring: false,
         }
     }

@@ -3,12 +3,14 @@
 //! The same `step` runs in the simulator and on a real cell ([`run_cycle`]).
 
 use nalgebra::{Isometry3, Rotation3, UnitQuaternion, Vector3, Vector6};
-use railmill_robot::{JointVec, RedundancyParams, RedundancyResolver, RobotModel, RobotWorkspace, Wrench};
+use railmill_robot::{
+    JointVec, RedundancyParams, RedundancyResolver, RobotModel, RobotWorkspace, Wrench,
+};
 
-use crate::conditioning::{ContactFrame, Conditioner, ToolLoad};
+use crate::conditioning::{Conditioner, ContactFrame, ToolLoad};
 use crate::controller::{
-    ContactWrench, ControllerInput, ControllerKind, ControllerOutput, ForceController, PathState, SafetyState,
-    ToolState,
+    ContactWrench, ControllerInput, ControllerKind, ControllerOutput, ForceController, PathState,
+    SafetyState, ToolState,
 };
 use crate::controllers::Controller;
 use crate::hw::{ForceTorqueSource, JointCommand, JointState, RobotLink, WrenchSample};
@@ -82,6 +84,7 @@ pub struct ControlCycle<const N: usize, P: TaskPath> {
     raw: Vector6<f64>,
     s: f64,
     last_feed: f64,
+    dt_nominal: f64,
     out: CycleOutput<N>,
 }
 
@@ -120,13 +123,17 @@ impl<const N: usize, P: TaskPath> ControlCycle<N, P> {
         let ps = path.sample(0.0);
         let distance = (tool.translation.vector - ps.p).norm();
         if distance > START_TOLERANCE {
-            return Err(CycleBuildError::StartMismatch { distance_mm: distance * 1e3 });
+            return Err(CycleBuildError::StartMismatch {
+                distance_mm: distance * 1e3,
+            });
         }
         let r_rel = frame_rotation(&ps).inverse() * tool.rotation.to_rotation_matrix();
         let sensor_in_flange = model.flange_to_sensor();
         let load = ToolLoad {
             mass: model.tool_mass(),
-            com_sensor: sensor_in_flange.inverse_transform_point(&model.tool_com_flange().into()).coords,
+            com_sensor: sensor_in_flange
+                .inverse_transform_point(&model.tool_com_flange().into())
+                .coords,
             gravity: model.gravity(),
         };
         let dt = params.loop_.dt_s;
@@ -147,6 +154,7 @@ impl<const N: usize, P: TaskPath> ControlCycle<N, P> {
             raw: Vector6::zeros(),
             s: 0.0,
             last_feed: 0.0,
+            dt_nominal: dt,
             out: CycleOutput {
                 command: hold,
                 controller: ControllerOutput::default(),
@@ -200,7 +208,13 @@ impl<const N: usize, P: TaskPath> ControlCycle<N, P> {
 
     /// One cycle. `sample` is the newest sensor sample if one arrived since the last cycle.
     /// Allocation-free.
-    pub fn step(&mut self, _t: f64, dt: f64, sample: Option<&WrenchSample>, state: &JointState<N>) -> &CycleOutput<N> {
+    pub fn step(
+        &mut self,
+        _t: f64,
+        dt: f64,
+        sample: Option<&WrenchSample>,
+        state: &JointState<N>,
+    ) -> &CycleOutput<N> {
         let sample_finite =
             sample.is_none_or(|w| w.force.iter().chain(w.torque.iter()).all(|v| v.is_finite()));
         let state_finite = state.q.iter().chain(state.qd.iter()).all(|v| v.is_finite());
@@ -208,14 +222,28 @@ impl<const N: usize, P: TaskPath> ControlCycle<N, P> {
         if let Some(w) = sample
             && sample_finite
         {
-            self.raw = Vector6::new(w.force.x, w.force.y, w.force.z, w.torque.x, w.torque.y, w.torque.z);
+            self.raw = Vector6::new(
+                w.force.x, w.force.y, w.force.z, w.torque.x, w.torque.y, w.torque.z,
+            );
             new_sample = true;
         }
         let finite = sample_finite && state_finite && dt.is_finite() && dt > 0.0;
-        if !state_finite || !(dt.is_finite() && dt > 0.0) {
+        if !(state_finite && dt.is_finite() && dt > 0.0) {
             // Nothing below can be computed from this state: hold the last command.
-            self.safety.check(&SafetyInput { finite: false, new_sample, force_norm: 0.0 }, 1e-3);
-            let c = self.safety.supervise(None, 1e-3);
+            let dt_safe = if dt.is_finite() && dt > 0.0 {
+                dt
+            } else {
+                self.dt_nominal
+            };
+            self.safety.check(
+                &SafetyInput {
+                    finite: false,
+                    new_sample,
+                    force_norm: 0.0,
+                },
+                dt_safe,
+            );
+            let c = self.safety.supervise(None, dt_safe);
             self.out.controller = c;
             self.out.safety = self.safety.state();
             self.out.command.qd = JointVec::zeros();
@@ -226,9 +254,15 @@ impl<const N: usize, P: TaskPath> ControlCycle<N, P> {
         // Measured tool and sensor poses.
         let tool = railmill_robot::forward_kinematics(&self.model, &mut self.ws, &state.q);
         let flange = tool * self.flange_to_tool_inv;
-        let r_ws = (flange * self.sensor_in_flange).rotation.to_rotation_matrix();
+        let r_ws = (flange * self.sensor_in_flange)
+            .rotation
+            .to_rotation_matrix();
         let ps = self.path.sample(self.s);
-        let frame = ContactFrame { t: ps.t, n: ps.n, b: ps.b };
+        let frame = ContactFrame {
+            t: ps.t,
+            n: ps.n,
+            b: ps.b,
+        };
         let cond = self.conditioner.process(&self.raw, &r_ws, &frame, dt);
         let j = railmill_robot::tool_jacobian(&self.model, &mut self.ws, &state.q);
         let twist = j * state.qd;
@@ -240,16 +274,36 @@ impl<const N: usize, P: TaskPath> ControlCycle<N, P> {
             t: _t,
             wrench: cond.wrench,
             in_contact: cond.in_contact,
-            path: PathState { s: self.s, feed_nominal: self.feed_nominal, f_t_ref: ps.f_t_ref, f_n_ref: ps.f_n_ref },
-            tool: ToolState { x_n: ps.n.dot(&(p_meas - ps.p)), v_n: ps.n.dot(&v_lin), v_t: ps.t.dot(&v_lin) },
+            path: PathState {
+                s: self.s,
+                feed_nominal: self.feed_nominal,
+                f_t_ref: ps.f_t_ref,
+                f_n_ref: ps.f_n_ref,
+            },
+            tool: ToolState {
+                x_n: ps.n.dot(&(p_meas - ps.p)),
+                v_n: ps.n.dot(&v_lin),
+                v_t: ps.t.dot(&v_lin),
+            },
         };
-        let force_norm = cond.wrench.force.norm();
-        let ok = self.safety.check(&SafetyInput { finite, new_sample, force_norm }, dt);
+        let force_norm = cond.wrench.force.norm().max(cond.force_raw_norm);
+        let ok = self.safety.check(
+            &SafetyInput {
+                finite,
+                new_sample,
+                force_norm,
+            },
+            dt,
+        );
         let proposed: Option<ControllerOutput> = if ok && !cond.taring {
             Some(self.controller.update(&input, dt))
         } else if ok {
             // Taring: stand still.
-            Some(ControllerOutput { f_t_ref: ps.f_t_ref, f_n_ref: ps.f_n_ref, ..ControllerOutput::default() })
+            Some(ControllerOutput {
+                f_t_ref: ps.f_t_ref,
+                f_n_ref: ps.f_n_ref,
+                ..ControllerOutput::default()
+            })
         } else {
             None
         };
@@ -281,17 +335,44 @@ impl<const N: usize, P: TaskPath> ControlCycle<N, P> {
         let e_rot = (r_d * r_meas.inverse()).scaled_axis();
         let acc_lin = a_d + (v_d - v_lin) * m.kd_pos_per_s + (p_d - p_meas) * m.kp_pos_per_s2;
         let acc_ang = (w_d - w_meas) * m.kd_rot_per_s + e_rot * m.kp_rot_per_s2;
-        let acc = Vector6::new(acc_lin.x, acc_lin.y, acc_lin.z, acc_ang.x, acc_ang.y, acc_ang.z);
+        let acc = Vector6::new(
+            acc_lin.x, acc_lin.y, acc_lin.z, acc_ang.x, acc_ang.y, acc_ang.z,
+        );
 
-        let qdd = self.resolver.acceleration(&self.model, &mut self.ws, &state.q, &state.qd, &acc);
-        let qdd = if qdd.iter().all(|v| v.is_finite()) { qdd } else { JointVec::zeros() };
+        let qdd = self
+            .resolver
+            .acceleration(&self.model, &mut self.ws, &state.q, &state.qd, &acc);
+        let qdd = if qdd.iter().all(|v| v.is_finite()) {
+            qdd
+        } else {
+            JointVec::zeros()
+        };
         let qd_cmd = state.qd + qdd * dt;
         let q_cmd = state.q + state.qd * dt + qdd * (0.5 * dt * dt);
-        let f_tool = Wrench::new(if cond.taring { Vector3::zeros() } else { cond.force_world }, Vector3::zeros());
-        let tau_ff = railmill_robot::rnea(&self.model, &mut self.ws, &state.q, &state.qd, &qdd, Some(&f_tool));
+        let f_tool = Wrench::new(
+            if cond.taring {
+                Vector3::zeros()
+            } else {
+                cond.force_world
+            },
+            Vector3::zeros(),
+        );
+        let tau_ff = railmill_robot::rnea(
+            &self.model,
+            &mut self.ws,
+            &state.q,
+            &state.qd,
+            &qdd,
+            Some(&f_tool),
+        );
 
         self.out = CycleOutput {
-            command: JointCommand { q: q_cmd, qd: qd_cmd, qdd, tau_ff },
+            command: JointCommand {
+                q: q_cmd,
+                qd: qd_cmd,
+                qdd,
+                tau_ff,
+            },
             controller: c,
             s: s_new,
             wrench: cond.wrench,
@@ -299,7 +380,10 @@ impl<const N: usize, P: TaskPath> ControlCycle<N, P> {
             taring: cond.taring,
             done: s_new >= len,
             safety: self.safety.state(),
-            pose_desired: Isometry3::from_parts(p_d.into(), UnitQuaternion::from_rotation_matrix(&r_d)),
+            pose_desired: Isometry3::from_parts(
+                p_d.into(),
+                UnitQuaternion::from_rotation_matrix(&r_d),
+            ),
             pose_measured: tool,
         };
         &self.out
@@ -315,8 +399,12 @@ pub fn run_cycle<'c, const N: usize, P: TaskPath>(
     dt: f64,
 ) -> Result<&'c CycleOutput<N>, CycleError> {
     let sample = sensor.poll().map_err(|e| CycleError::Sensor(Box::new(e)))?;
-    let state = robot.read_state().map_err(|e| CycleError::Robot(Box::new(e)))?;
+    let state = robot
+        .read_state()
+        .map_err(|e| CycleError::Robot(Box::new(e)))?;
     let out = *cycle.step(t, dt, sample.as_ref(), &state);
-    robot.write_command(&out.command).map_err(|e| CycleError::Robot(Box::new(e)))?;
+    robot
+        .write_command(&out.command)
+        .map_err(|e| CycleError::Robot(Box::new(e)))?;
     Ok(cycle.output())
 }

@@ -165,7 +165,11 @@ impl NormalLoop {
         // control: an identifier fed by a slowly varying operating point is not persistently
         // excited, so its slope alone can have either sign.)
         let j_rbf = self.rbf.jacobian(&xi) * cfg.f_s / cfg.x_s;
-        let jacobian = if in_contact { j_rbf.max(cfg.k_contact_min) } else { 0.0 };
+        let jacobian = if in_contact {
+            j_rbf.max(cfg.k_contact_min)
+        } else {
+            0.0
+        };
         let j_n = jacobian * cfg.x_s / cfg.f_s;
         let mut constrained = false;
         if cfg.adapt && in_contact {

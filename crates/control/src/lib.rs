@@ -5,9 +5,11 @@
 //! The paper's equations and the readings taken are listed in `docs/mapping/control.md`.
 
 pub mod admittance;
+pub mod bench;
 pub mod conditioning;
 pub mod controller;
 pub mod controllers;
+pub mod cycle;
 pub mod fdafc;
 pub mod hw;
 pub mod params;
@@ -22,4 +24,5 @@ pub use controller::{
     PathState, SafetyState, ToolState, UnknownController,
 };
 pub use controllers::Controller;
+pub use cycle::{ControlCycle, CycleBuildError, CycleError, CycleOutput, run_cycle};
 pub use params::{ControlParams, ParamError};

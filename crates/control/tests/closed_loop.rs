@@ -39,13 +39,27 @@ fn compare_controllers_100hz_sensor() {
 #[ignore]
 fn debug_trace() {
     let p = ControlParams::preset("paper").unwrap();
-    let kind: ControllerKind = std::env::var("K").unwrap_or("fdafc-normal".into()).parse().unwrap();
-    let per: f64 = std::env::var("SP").ok().and_then(|s| s.parse().ok()).unwrap_or(0.001);
+    let kind: ControllerKind = std::env::var("K")
+        .unwrap_or("fdafc-normal".into())
+        .parse()
+        .unwrap();
+    let per: f64 = std::env::var("SP")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(0.001);
     let m = common::run(kind, &p, &common::standard(per));
     for (t, f_n, f_t, o) in m.samples.iter().step_by(20) {
         println!(
             "{t:6.2} Fn {f_n:7.2} Fdd {:7.2} Ft {f_t:6.2} v {:6.3} x {:7.4} M {:6.1} C {:7.1} K {:7.1} J {:9.0} V {:.3e} sat {}",
-            o.f_n_ref, o.feed_speed * 1e3, o.x_c * 1e3, o.diag.m_d, o.diag.c_d, o.diag.k_d, o.diag.jacobian, o.diag.lyapunov, o.diag.x_c_saturated
+            o.f_n_ref,
+            o.feed_speed * 1e3,
+            o.x_c * 1e3,
+            o.diag.m_d,
+            o.diag.c_d,
+            o.diag.k_d,
+            o.diag.jacobian,
+            o.diag.lyapunov,
+            o.diag.x_c_saturated
         );
     }
 }

@@ -4,7 +4,7 @@ use nalgebra::{Rotation3, Vector3, Vector6};
 use proptest::prelude::*;
 use railmill_control::admittance::Admittance;
 use railmill_control::conditioning::*;
-use railmill_control::fdafc::{lyapunov, NormalCfg, NormalLoop};
+use railmill_control::fdafc::{NormalCfg, NormalLoop, lyapunov};
 use railmill_control::params::*;
 use railmill_control::rbf::Rbf;
 use railmill_control::tangential::*;
@@ -25,7 +25,11 @@ fn feed_cfg(mode: FeedUpdate) -> FeedLoopCfg {
 #[test]
 fn eq10_feed_per_tooth() {
     // 5 mm/s, 4 flutes, 24000 rpm = 400 rev/s → 5e-3 / 1600 m per tooth.
-    assert_relative_eq!(feed_per_tooth(5e-3, 4, 24000.0), 3.125e-6, max_relative = 1e-12);
+    assert_relative_eq!(
+        feed_per_tooth(5e-3, 4, 24000.0),
+        3.125e-6,
+        max_relative = 1e-12
+    );
 }
 
 #[test]
@@ -50,11 +54,18 @@ fn settle(mode: FeedUpdate, f0: f64, f_ref: f64) -> (f64, f64) {
 fn eq12_sign_slows_feed_when_force_high() {
     let mut l = FeedLoop::new(feed_cfg(FeedUpdate::Incremental));
     let o = l.update(60.0, 45.0, true, 1e-3);
-    assert!(o.u < 0.0, "force above reference must slow the feed, got u = {}", o.u);
+    assert!(
+        o.u < 0.0,
+        "force above reference must slow the feed, got u = {}",
+        o.u
+    );
     let mut l = FeedLoop::new(feed_cfg(FeedUpdate::Proportional));
     assert!(l.update(60.0, 45.0, true, 1e-3).u < 0.0);
     let mut l = FeedLoop::new(feed_cfg(FeedUpdate::Incremental));
-    assert!(l.update(30.0, 45.0, true, 1e-3).u > 0.0, "force below reference speeds up");
+    assert!(
+        l.update(30.0, 45.0, true, 1e-3).u > 0.0,
+        "force below reference speeds up"
+    );
 }
 
 #[test]
@@ -62,7 +73,9 @@ fn eq13_incremental_has_no_steady_error_proportional_does() {
     // The cut at the nominal feed gives 20 % more force than wanted.
     let (ui, ei) = settle(FeedUpdate::Incremental, 54.0, 45.0);
     let (up, ep) = settle(FeedUpdate::Proportional, 54.0, 45.0);
-    println!("incremental: u = {ui:.4}, error {ei:.4} N; proportional: u = {up:.4}, error {ep:.4} N");
+    println!(
+        "incremental: u = {ui:.4}, error {ei:.4} N; proportional: u = {up:.4}, error {ep:.4} N"
+    );
     assert!(ei.abs() < 1e-3, "incremental steady error {ei}");
     assert!(ep.abs() > 1.0, "proportional law keeps an error ({ep})");
     // Exact incremental solution: (1+u)^0.75 = 45/54.
@@ -102,10 +115,16 @@ fn eq14_17_slower_feed_lowers_normal_reference() {
         assert_eq!(normal_reference(50.0, 0.0, law, 0.75, -0.25, 0.3), 50.0);
     }
     // Power law exact.
-    assert_relative_eq!(normal_reference(50.0, -0.2, ReferenceLaw::Power, 0.75, 0.0, 0.3), 50.0 * 0.8f64.powf(0.75_f64));
+    assert_relative_eq!(
+        normal_reference(50.0, -0.2, ReferenceLaw::Power, 0.75, 0.0, 0.3),
+        50.0 * 0.8f64.powf(0.75_f64)
+    );
     // Eq. 15 as printed would give the inverse ratio: f_dd/f_dn = f̄_z/f_z > 1 for a slower feed.
     let printed: f64 = 1.0 / 0.8;
-    assert!(printed > 1.0 && normal_reference(50.0, -0.2, ReferenceLaw::Power, 0.75, 0.0, 0.3) / 50.0 < 1.0);
+    assert!(
+        printed > 1.0
+            && normal_reference(50.0, -0.2, ReferenceLaw::Power, 0.75, 0.0, 0.3) / 50.0 < 1.0
+    );
 }
 
 #[test]
@@ -118,13 +137,21 @@ fn eq16_17_scheduled_form_is_first_order_of_power_law() {
         assert!((p - s).abs() <= 0.2 * u * u + 1e-12, "u = {u}: {p} vs {s}");
     }
     // γ = 0 recovers the linear mapping.
-    assert_relative_eq!(normal_reference(1.0, 0.2, ReferenceLaw::Scheduled, 0.75, 0.0, 0.3), 1.2);
+    assert_relative_eq!(
+        normal_reference(1.0, 0.2, ReferenceLaw::Scheduled, 0.75, 0.0, 0.3),
+        1.2
+    );
 }
 
 #[test]
 fn eq16_gamma_bound_checked_at_load() {
-    let e = ControlParams::from_toml_str("[coupling]\ngamma = 4.0\n", "test.toml").unwrap_err().to_string();
-    assert!(e.contains("coupling.gamma") && e.contains("test.toml"), "{e}");
+    let e = ControlParams::from_toml_str("[coupling]\ngamma = 4.0\n", "test.toml")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("coupling.gamma") && e.contains("test.toml"),
+        "{e}"
+    );
     assert!(ControlParams::from_toml_str("[coupling]\ngamma = 3.0\n", "t").is_ok());
 }
 
@@ -146,7 +173,11 @@ fn eq18_discretisation_stable_over_whole_parameter_range() {
         for &c in &[0.0, n.c_min_ns_per_m, n.c_max_ns_per_m, 1e5] {
             for &k in &[n.k_min_n_per_m, n.k_max_n_per_m, 1e7] {
                 let t = Admittance::transition(m, c, k, 1e-3);
-                let r = t.complex_eigenvalues().iter().map(|z| z.norm()).fold(0.0, f64::max);
+                let r = t
+                    .complex_eigenvalues()
+                    .iter()
+                    .map(|z| z.norm())
+                    .fold(0.0, f64::max);
                 worst = worst.max(r);
                 assert!(r < 1.0, "spectral radius {r} at M={m} C={c} K={k}");
             }
@@ -167,7 +198,11 @@ fn eq19_centres_width_weights() {
     let mean: Vector3<f64> = c.iter().sum::<Vector3<f64>>() / 6.0;
     assert!(mean.norm() < 1e-12, "centres symmetric about the origin");
     for i in 0..3 {
-        assert_eq!(c.iter().filter(|v| v[i].abs() > 0.0).count(), 2, "two neurons per input axis");
+        assert_eq!(
+            c.iter().filter(|v| v[i].abs() > 0.0).count(),
+            2,
+            "two neurons per input axis"
+        );
     }
     // Mean pairwise distance: 3 pairs at 2r, 12 pairs at r√2.
     let expect = (3.0 * 1.0 + 12.0 * 0.5 * 2f64.sqrt()) / 15.0;
@@ -183,7 +218,11 @@ fn eq21_25_28_identifier_learns_and_jacobian_matches_finite_difference() {
     let mut err_end = 0.0;
     for k in 0..20_000 {
         let t = k as f64 * 1e-3;
-        let xi = Vector3::new(0.5 * (7.0 * t).sin(), 0.2 * (3.0 * t).cos(), 0.1 * (11.0 * t).sin());
+        let xi = Vector3::new(
+            0.5 * (7.0 * t).sin(),
+            0.2 * (3.0 * t).cos(),
+            0.1 * (11.0 * t).sin(),
+        );
         r.forward(&xi);
         let e = r.learn(0.3 + 0.6 * xi.x).abs();
         if k < 100 {
@@ -198,7 +237,9 @@ fn eq21_25_28_identifier_learns_and_jacobian_matches_finite_difference() {
     let j = r.jacobian(&xi);
     let h = 1e-6;
     let (mut a, mut b) = (r, r);
-    let fd = (a.forward(&(xi + Vector3::new(h, 0.0, 0.0))) - b.forward(&(xi - Vector3::new(h, 0.0, 0.0)))) / (2.0 * h);
+    let fd = (a.forward(&(xi + Vector3::new(h, 0.0, 0.0)))
+        - b.forward(&(xi - Vector3::new(h, 0.0, 0.0))))
+        / (2.0 * h);
     assert_relative_eq!(j, fd, max_relative = 1e-5);
     // The slope itself is poorly identified at η = 0.5 (the fast normalised update tracks the
     // current value rather than the global shape); printed, and the reason the controller
@@ -248,7 +289,10 @@ fn damping_condition_kept_by_projection() {
     n.project();
     let c = &n.cfg;
     let kc = c.k_condition(n.k);
-    assert!(n.m * n.m * kc / n.c > n.m * n.c, "condition M²K/C > MC on K = {kc}");
+    assert!(
+        n.m * n.m * kc / n.c > n.m * n.c,
+        "condition M²K/C > MC on K = {kc}"
+    );
     assert!(n.m <= c.m_hi && n.k >= c.k_lo && n.c >= c.c_lo);
 }
 
@@ -275,7 +319,12 @@ fn eq29_lyapunov_positive_definite_and_decreasing() {
         let v1 = lyapunov(m, c, k, e, ed);
         let dv = (v1 - v0) / h;
         assert!(dv <= 1e-9 * v0.abs().max(1.0));
-        assert_relative_eq!(dv, expect, max_relative = 2e-2, epsilon = 1e-3 * k * k * 1e-6);
+        assert_relative_eq!(
+            dv,
+            expect,
+            max_relative = 2e-2,
+            epsilon = 1e-3 * k * k * 1e-6
+        );
     }
 }
 
@@ -299,7 +348,10 @@ fn butterworth_dc_gain_and_cutoff() {
             peak = peak.max(y[0].abs());
         }
     }
-    assert!((peak - std::f64::consts::FRAC_1_SQRT_2).abs() < 0.02, "gain at cut-off {peak}");
+    assert!(
+        (peak - std::f64::consts::FRAC_1_SQRT_2).abs() < 0.02,
+        "gain at cut-off {peak}"
+    );
 }
 
 #[test]
@@ -332,12 +384,33 @@ fn contact_hysteresis_and_debounce() {
 
 #[test]
 fn gravity_removal_makes_reading_orientation_independent() {
-    let p = ConditioningParams { lowpass_hz: 0.0, deadband_n: 0.0, tare_samples: 0, ..Default::default() };
-    let load = ToolLoad { mass: 8.0, com_sensor: Vector3::new(0.01, 0.0, 0.12), gravity: Vector3::new(0.0, 0.0, -9.81) };
+    let p = ConditioningParams {
+        lowpass_hz: 0.0,
+        deadband_n: 0.0,
+        tare_samples: 0,
+        ..Default::default()
+    };
+    let load = ToolLoad {
+        mass: 8.0,
+        com_sensor: Vector3::new(0.01, 0.0, 0.12),
+        gravity: Vector3::new(0.0, 0.0, -9.81),
+    };
     let mut c = Conditioner::new(&p, load, 1e-3);
-    let frame = ContactFrame { t: Vector3::x(), n: Vector3::y(), b: Vector3::z() };
+    let frame = ContactFrame {
+        t: Vector3::x(),
+        n: Vector3::y(),
+        b: Vector3::z(),
+    };
     let contact_world = Vector3::new(-20.0, -50.0, 3.0);
-    for (i, ax) in [(0.0, 0.0, 0.0), (0.4, 0.0, 0.0), (0.0, -0.7, 0.2), (1.2, 0.3, -0.5)].into_iter().enumerate() {
+    for (i, ax) in [
+        (0.0, 0.0, 0.0),
+        (0.4, 0.0, 0.0),
+        (0.0, -0.7, 0.2),
+        (1.2, 0.3, -0.5),
+    ]
+    .into_iter()
+    .enumerate()
+    {
         let r = Rotation3::from_euler_angles(ax.0, ax.1, ax.2);
         // What the sensor reads: (contact + weight) in the sensor frame; torque of the weight.
         let w = load.gravity * load.mass;
@@ -346,19 +419,37 @@ fn gravity_removal_makes_reading_orientation_independent() {
         let raw = Vector6::new(f_s.x, f_s.y, f_s.z, t_s.x, t_s.y, t_s.z);
         let out = c.process(&raw, &r, &frame, 1e-3);
         assert_relative_eq!(out.wrench.force, contact_world, epsilon = 1e-9);
-        assert!(out.wrench.torque.norm() < 1e-9, "pose {i}: torque {}", out.wrench.torque);
+        assert!(
+            out.wrench.torque.norm() < 1e-9,
+            "pose {i}: torque {}",
+            out.wrench.torque
+        );
     }
 }
 
 #[test]
 fn tare_removes_bias_and_rotation_into_contact_frame() {
-    let p = ConditioningParams { lowpass_hz: 0.0, deadband_n: 0.0, tare_samples: 10, gravity_compensation: false, ..Default::default() };
-    let load = ToolLoad { mass: 0.0, com_sensor: Vector3::zeros(), gravity: Vector3::zeros() };
+    let p = ConditioningParams {
+        lowpass_hz: 0.0,
+        deadband_n: 0.0,
+        tare_samples: 10,
+        gravity_compensation: false,
+        ..Default::default()
+    };
+    let load = ToolLoad {
+        mass: 0.0,
+        com_sensor: Vector3::zeros(),
+        gravity: Vector3::zeros(),
+    };
     let mut c = Conditioner::new(&p, load, 1e-3);
     let bias = Vector6::new(3.0, -2.0, 1.0, 0.1, 0.2, 0.3);
     let r = Rotation3::identity();
     // Contact frame rotated 90° about z: t = y_world, n = −x_world.
-    let frame = ContactFrame { t: Vector3::y(), n: -Vector3::x(), b: Vector3::z() };
+    let frame = ContactFrame {
+        t: Vector3::y(),
+        n: -Vector3::x(),
+        b: Vector3::z(),
+    };
     for _ in 0..10 {
         assert!(c.process(&bias, &r, &frame, 1e-3).taring);
     }
@@ -371,13 +462,24 @@ fn tare_removes_bias_and_rotation_into_contact_frame() {
 
 #[test]
 fn params_errors_name_key_and_range() {
-    let e = ControlParams::from_toml_str("[normal]\nzeta_max = 0.6\n", "mine.toml").unwrap_err().to_string();
-    assert!(e.contains("normal.zeta_max") && e.contains("0.6") && e.contains("(0, 0.5)"), "{e}");
-    let e = ControlParams::from_toml_str("[safety]\nbogus = 1\n", "mine.toml").unwrap_err().to_string();
+    let e = ControlParams::from_toml_str("[normal]\nzeta_max = 0.6\n", "mine.toml")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("normal.zeta_max") && e.contains("0.6") && e.contains("(0, 0.5)"),
+        "{e}"
+    );
+    let e = ControlParams::from_toml_str("[safety]\nbogus = 1\n", "mine.toml")
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("bogus") && e.contains("mine.toml"), "{e}");
-    let e = ControlParams::from_toml_str("[tangential]\nfeed_bound = 1.5\n", "x").unwrap_err().to_string();
+    let e = ControlParams::from_toml_str("[tangential]\nfeed_bound = 1.5\n", "x")
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("tangential.feed_bound"), "{e}");
     // The damping condition is checked at load too.
-    let e = ControlParams::from_toml_str("[normal]\nc_d_ns_per_m = 5000.0\n", "x").unwrap_err().to_string();
+    let e = ControlParams::from_toml_str("[normal]\nc_d_ns_per_m = 5000.0\n", "x")
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("normal.c_d_ns_per_m"), "{e}");
 }

@@ -4,10 +4,12 @@
 //! force follows Eq. 11's feed law F_t = F_t0·(v/v_d)^0.75 while in contact.
 #![allow(dead_code)]
 
+pub mod cell;
+
 use railmill_control::conditioning::{Butterworth6, ContactDetector};
 use railmill_control::{
-    ContactWrench, ControlParams, Controller, ControllerInput, ControllerKind, ControllerOutput, ForceController,
-    PathState,
+    ContactWrench, ControlParams, Controller, ControllerInput, ControllerKind, ControllerOutput,
+    ForceController, PathState,
 };
 
 pub struct Scenario {
@@ -92,7 +94,11 @@ pub fn run_with(ctl: &mut Controller, p: &ControlParams, sc: &Scenario) -> Metri
     let mut held = (0.0f64, 0.0f64);
     let mut next_sample = 0.0;
     let mut out = ControllerOutput::default();
-    let mut m = Metrics { mck_in_bounds: true, first_contact: f64::NAN, ..Default::default() };
+    let mut m = Metrics {
+        mck_in_bounds: true,
+        first_contact: f64::NAN,
+        ..Default::default()
+    };
     let (mut err_sum, mut terr_sum, mut count) = (0.0, 0.0, 0usize);
     let v_d = p.tangential.feed_nominal_mm_s / 1000.0;
     let n = &p.normal;
@@ -104,20 +110,36 @@ pub fn run_with(ctl: &mut Controller, p: &ControlParams, sc: &Scenario) -> Metri
         let xd = (x_new - x) / dt;
         x = x_new;
         let pen = x - sc.x_surface;
-        let f_n = if pen > 0.0 { ((sc.k_env)(t) * pen + sc.c_env * xd).max(0.0) } else { 0.0 };
-        let f_t = if f_n > 0.0 { (sc.f_t0)(t) * (out.feed_speed.max(0.0) / v_d).powf(0.75) } else { 0.0 };
+        let f_n = if pen > 0.0 {
+            ((sc.k_env)(t) * pen + sc.c_env * xd).max(0.0)
+        } else {
+            0.0
+        };
+        let f_t = if f_n > 0.0 {
+            (sc.f_t0)(t) * (out.feed_speed.max(0.0) / v_d).powf(0.75)
+        } else {
+            0.0
+        };
         if t + 1e-12 >= next_sample {
             held = (f_t + noise.next(sc.noise_n), f_n + noise.next(sc.noise_n));
             next_sample += sc.sensor_period;
         }
-        let y = lp.step(&nalgebra::Vector6::new(held.0, held.1, 0.0, 0.0, 0.0, 0.0), dt);
+        let y = lp.step(
+            &nalgebra::Vector6::new(held.0, held.1, 0.0, 0.0, 0.0, 0.0),
+            dt,
+        );
         let wrench = ContactWrench::from_magnitudes(y[0], y[1]);
         let in_contact = contact.update(wrench.normal());
         let input = ControllerInput {
             t,
             wrench,
             in_contact,
-            path: PathState { s: 0.0, feed_nominal: v_d, f_t_ref: sc.f_t_ref, f_n_ref: (sc.f_ref)(t) },
+            path: PathState {
+                s: 0.0,
+                feed_nominal: v_d,
+                f_t_ref: sc.f_t_ref,
+                f_n_ref: (sc.f_ref)(t),
+            },
             tool: Default::default(),
         };
         out = ctl.update(&input, dt);

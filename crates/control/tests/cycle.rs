@@ -1,0 +1,176 @@
+mod common;
+use assert_no_alloc::{AllocDisabler, assert_no_alloc};
+use common::cell::*;
+use nalgebra::Vector3;
+use railmill_control::*;
+use railmill_robot::{RobotWorkspace, forward_kinematics};
+
+#[cfg(debug_assertions)]
+#[global_allocator]
+static A: AllocDisabler = AllocDisabler;
+
+/// Run the cycle on the kinematic cell; surface at depth `depth` along n (m) below the path.
+fn run(
+    kind: ControllerKind,
+    steps: usize,
+    depth: f64,
+    mut tamper: impl FnMut(usize, &mut Option<railmill_control::hw::WrenchSample>),
+) -> (Vec<CycleOutput<7>>, f64) {
+    let m = robot();
+    let path = line(&m);
+    let p = ControlParams::default();
+    let mut cyc = ControlCycle::new(&m, &p, kind, path, &m.home()).unwrap();
+    let mut ws = RobotWorkspace::new(&m);
+    let (mut q, mut qd) = (m.home(), nalgebra::SVector::<f64, 7>::zeros());
+    let dt = p.loop_.dt_s;
+    let mut outs = Vec::with_capacity(steps);
+    let mut max_pose_err: f64 = 0.0;
+    for i in 0..steps {
+        let t = i as f64 * dt;
+        let tool = forward_kinematics(&m, &mut ws, &q);
+        let x_n = (-Vector3::z()).dot(&(tool.translation.vector - path.p0));
+        let f_n = if x_n > depth {
+            60_000.0 * (x_n - depth)
+        } else {
+            0.0
+        };
+        // Force on the tool: −n·F_n (pushes out of the material) and −t·F_t.
+        let f_world = Vector3::z() * f_n - Vector3::x() * (0.5 * f_n);
+        let mut sample = if i % 10 == 0 {
+            Some(sensor_reading(&m, &mut ws, &q, f_world, i as u64, t))
+        } else {
+            None
+        };
+        tamper(i, &mut sample);
+        let st = state(q, qd, t);
+        let out = *cyc.step(t, dt, sample.as_ref(), &st);
+        q = out.command.q;
+        qd = out.command.qd;
+        if i > 200 {
+            let e =
+                (out.pose_desired.translation.vector - out.pose_measured.translation.vector).norm();
+            max_pose_err = max_pose_err.max(e);
+        }
+        outs.push(out);
+    }
+    (outs, max_pose_err)
+}
+
+#[test]
+fn cycle_advances_path_follows_pose_and_makes_contact() {
+    let (outs, err) = run(ControllerKind::Fdafc, 3000, 0.5e-3, |_, _| {});
+    let last = outs.last().unwrap();
+    println!(
+        "s = {:.4} m, x_c = {:.3} mm, F_n = {:.2} N, pose error max {:.3} mm",
+        last.s,
+        last.controller.x_c * 1e3,
+        last.wrench.normal(),
+        err * 1e3
+    );
+    assert!(last.s > 0.005, "path advanced: {}", last.s);
+    assert!(
+        err < 1e-3,
+        "task-space PD keeps the tool on the desired pose (max error {err})"
+    );
+    assert!(outs.iter().any(|o| o.in_contact), "reached the surface");
+    assert_eq!(last.safety, SafetyState::Normal);
+    assert!(
+        outs.iter()
+            .all(|o| o.command.tau_ff.iter().all(|v| v.is_finite()))
+    );
+}
+
+#[test]
+fn step_does_not_allocate() {
+    let m = robot();
+    let path = line(&m);
+    let p = ControlParams::default();
+    let mut ws = RobotWorkspace::new(&m);
+    for kind in ControllerKind::ALL {
+        let mut cyc = ControlCycle::new(&m, &p, kind, path, &m.home()).unwrap();
+        let (mut q, mut qd) = (m.home(), nalgebra::SVector::<f64, 7>::zeros());
+        let samples: Vec<_> = (0..500)
+            .map(|i| sensor_reading(&m, &mut ws, &q, Vector3::z() * 40.0, i, 0.0))
+            .collect();
+        assert_no_alloc(|| {
+            for (i, smp) in samples.iter().enumerate() {
+                let st = state(q, qd, i as f64 * 1e-3);
+                let out = cyc.step(
+                    i as f64 * 1e-3,
+                    1e-3,
+                    if i % 10 == 0 { Some(smp) } else { None },
+                    &st,
+                );
+                q = out.command.q;
+                qd = out.command.qd;
+            }
+        });
+    }
+}
+
+#[test]
+fn nan_input_holds() {
+    let (outs, _) = run(ControllerKind::Fdafc, 1500, 0.5e-3, |i, s| {
+        if i == 1000 {
+            if let Some(w) = s.as_mut() {
+                w.force.x = f64::NAN;
+            }
+        }
+    });
+    let before = outs[999].controller;
+    for o in &outs[1000..] {
+        assert_eq!(o.safety, SafetyState::Hold);
+        assert!((o.controller.x_c - before.x_c).abs() < 1e-12, "x_c frozen");
+        assert!(o.command.q.iter().all(|v| v.is_finite()));
+    }
+    assert!(
+        outs.last().unwrap().controller.feed_speed == 0.0,
+        "feed ramped to zero"
+    );
+}
+
+#[test]
+fn stale_sensor_ramps_feed_and_retracts() {
+    let (outs, _) = run(ControllerKind::Fdafc, 2500, 0.5e-3, |i, s| {
+        if i >= 1000 {
+            *s = None;
+        }
+    });
+    // The last sample arrives at cycle 990; stale after stale_periods (5) × 10 ms.
+    let k = outs
+        .iter()
+        .position(|o| o.safety == SafetyState::StaleRetract)
+        .expect("stale detected");
+    println!("stale detected at cycle {k}");
+    assert!((1039..=1042).contains(&k), "{k}");
+    let x0 = outs[k - 1].controller.x_c;
+    let xe = outs.last().unwrap().controller.x_c;
+    assert!(xe < x0 - 1e-3, "retracted along −n: {x0} → {xe}");
+    let f = |j: usize| outs[j].controller.feed_speed;
+    assert!(
+        f(k + 1) > 0.0 || f(k) == 0.0,
+        "feed ramps rather than jumps"
+    );
+    assert_eq!(f(outs.len() - 1), 0.0);
+}
+
+#[test]
+fn force_limit_retracts_at_once() {
+    let (outs, _) = run(ControllerKind::Impedance, 2000, 0.5e-3, |i, s| {
+        if i == 1000 {
+            if let Some(w) = s.as_mut() {
+                w.force *= 50.0;
+            }
+        }
+    });
+    let k = outs
+        .iter()
+        .position(|o| o.safety == SafetyState::ForceRetract)
+        .expect("force limit tripped");
+    assert_eq!(k, 1000, "the raw reading trips the limit in the same cycle");
+    assert_eq!(outs[k].controller.feed_speed, 0.0, "feed stops at once");
+    assert!(
+        outs[k + 1].controller.x_c < outs[k - 1].controller.x_c,
+        "retracting"
+    );
+}
