@@ -108,7 +108,7 @@ fn show(ctx: Ctx, a: ShowArgs) -> anyhow::Result<()> {
     let mut table = value.as_table().cloned().unwrap_or_default();
     if let Some(k) = kind {
         let keep = sections(k);
-        table.retain(|name, _| keep.contains(&name.as_str()));
+        table.retain(|name, _| keep.iter().any(|k| **k == name[..]));
     }
     if ctx.json {
         let mut obj = serde_json::to_value(&table)?;
