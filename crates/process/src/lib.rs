@@ -1,1 +1,32 @@
-//! railmill-process
+//! railmill-process: the physics of milling a switch blade's thin top edge.
+//!
+//! - [`geometry`]: the blade's top edge along its length (width taper, lowering, included
+//!   angle, lead curve), as a curve in the world frame with its contact frame (t, n, b).
+//! - [`field`]: seeded random fields (burr height and root thickness, hard spots, edge error).
+//! - [`law`]: the two cutting-force laws behind [`law::ForceLaw`]: the paper's empirical Eq. 11
+//!   (in its own units, N with mm inputs) and a mechanistic tooth-by-tooth law integrated over
+//!   the time step.
+//! - [`process`]: the model ([`MillingProcess`], immutable) and its state ([`ProcessState`],
+//!   preallocated): engagement from geometry, penalty contact with edge yield and friction,
+//!   material removal; [`MillingProcess::step`] is allocation-free and deterministic.
+//! - [`sensor`]: the six-axis force/torque sensor model.
+//! - [`openloop`]: the process-only check (rigid tool on the nominal path, no force control).
+//!
+//! SI units inside (m, s, N, rad). Forces are those the workpiece exerts on the tool.
+
+pub mod config;
+pub mod error;
+pub mod field;
+pub mod geometry;
+pub mod law;
+pub mod openloop;
+pub mod process;
+pub mod sensor;
+
+pub use config::{LawKind, ProcessConfig};
+pub use error::ProcessError;
+pub use geometry::{CrossSection, EdgeFrame, RailEdge};
+pub use law::{CutForce, CutKinematics, EmpiricalLaw, Engagement, ForceLaw, MechanisticLaw};
+pub use openloop::{OpenLoopOptions, OpenLoopReport, SegmentStats, open_loop};
+pub use process::{Milling, MillingProcess, ProcessOutput, ProcessState, TaskSample, ToolState};
+pub use sensor::{ForceSensor, SensorInput, SensorSample};

@@ -1,0 +1,756 @@
+//! Typed configuration of the process model (one TOML file per rail preset).
+//!
+//! Units are in the key names (`_mm`, `_m`, `_deg`, `_n_mm` …) because people think in them;
+//! the model converts to SI once, when it is built. Every section has defaults (the paper's
+//! No. 9 blade and cell), so a user file only lists what differs. Unknown keys are errors.
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{ProcessError, range};
+
+/// The built-in rail presets: (name, TOML text).
+pub const PRESETS: &[(&str, &str)] = &[
+    (
+        "paper-sim",
+        include_str!("../../../presets/rail/paper-sim.toml"),
+    ),
+    (
+        "paper-experiment",
+        include_str!("../../../presets/rail/paper-experiment.toml"),
+    ),
+    (
+        "full-blade",
+        include_str!("../../../presets/rail/full-blade.toml"),
+    ),
+];
+
+/// Names of the built-in presets.
+pub fn preset_names() -> Vec<&'static str> {
+    PRESETS.iter().map(|(n, _)| *n).collect()
+}
+
+/// The TOML text of a built-in preset.
+pub fn preset_text(name: &str) -> Result<&'static str, ProcessError> {
+    PRESETS
+        .iter()
+        .find(|(n, _)| *n == name)
+        .map(|(_, t)| *t)
+        .ok_or_else(|| ProcessError::UnknownPreset {
+            name: name.to_string(),
+            known: preset_names().join(", "),
+        })
+}
+
+/// The whole process configuration.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ProcessConfig {
+    /// Preset or user name.
+    pub name: String,
+    #[serde(default)]
+    pub description: String,
+    /// Seed of every random field (burrs, hard spots, edge error, sensor).
+    #[serde(default = "default_seed")]
+    pub seed: u64,
+    #[serde(default)]
+    pub blade: BladeConfig,
+    pub pass: PassConfig,
+    #[serde(default)]
+    pub placement: PlacementConfig,
+    #[serde(default)]
+    pub burr: BurrConfig,
+    #[serde(default)]
+    pub edge_error: EdgeErrorConfig,
+    #[serde(default)]
+    pub cut: CutConfig,
+    #[serde(default)]
+    pub cutter: CutterConfig,
+    #[serde(default)]
+    pub material: MaterialConfig,
+    #[serde(default)]
+    pub empirical: EmpiricalConfig,
+    #[serde(default)]
+    pub mechanistic: MechanisticConfig,
+    #[serde(default)]
+    pub contact: ContactConfig,
+    #[serde(default)]
+    pub sensor: SensorConfig,
+}
+
+fn default_seed() -> u64 {
+    20260527
+}
+
+/// The switch blade's top edge along its arc length σ from the tip.
+///
+/// Top width: a straight planing taper `w = taper_slope·σ` up to `taper_end_m`, then a
+/// quadratic (value and slope continuous at the taper end) up to `head_width_mm` at
+/// `head_start_m`, constant after. Defaults: the paper's Chinese No. 9 blade, taken as the
+/// 60 kg/m 1:18 blade data (1:193 taper to 27.4 mm at 5.277 m, 72.2 mm at 10.96 m) with all
+/// lengths scaled by 0.6 (assumption: a No. 9 blade is shorter; the paper gives no drawing).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct BladeConfig {
+    pub taper_slope_mm_per_m: f64,
+    pub taper_end_m: f64,
+    pub head_start_m: f64,
+    pub head_width_mm: f64,
+    /// Lowering below the stock-rail top: h(w) = lowering_amp·exp(−w/lowering_scale).
+    pub lowering_amp_mm: f64,
+    pub lowering_scale_mm: f64,
+    /// Included angle of the edge: linear in width from `angle_tip_deg` (w = 0) to
+    /// `angle_head_deg` (w = head width).
+    pub angle_tip_deg: f64,
+    pub angle_head_deg: f64,
+    /// Lean of the machined side face from vertical.
+    pub side_lean_deg: f64,
+    /// Radius of the lead curve in plan (0 = straight). About 180 m for a No. 9 turnout
+    /// (assumption).
+    pub lead_radius_m: f64,
+}
+
+impl Default for BladeConfig {
+    fn default() -> Self {
+        Self {
+            taper_slope_mm_per_m: 5.0 / 0.963 / 0.6,
+            taper_end_m: 5.277 * 0.6,
+            head_start_m: 10.96 * 0.6,
+            head_width_mm: 72.2,
+            lowering_amp_mm: 22.4,
+            lowering_scale_mm: 9.4,
+            angle_tip_deg: 40.0,
+            angle_head_deg: 100.0,
+            side_lean_deg: 14.0,
+            lead_radius_m: 180.0,
+        }
+    }
+}
+
+/// A named stretch of the pass.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct SegmentConfig {
+    pub name: String,
+    pub from_mm: f64,
+    pub to_mm: f64,
+    #[serde(default)]
+    pub what: String,
+}
+
+/// The milled pass: a stretch of the blade.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct PassConfig {
+    /// Pass length (0 < L ≤ 40 000 mm).
+    pub length_mm: f64,
+    /// Blade arc length at pass s = 0 (negative: the pass starts in free space before the tip).
+    pub blade_start_mm: f64,
+    /// Resolution of the removed-material record, mm.
+    #[serde(default = "default_grid")]
+    pub grid_mm: f64,
+    #[serde(default)]
+    pub segments: Vec<SegmentConfig>,
+}
+
+fn default_grid() -> f64 {
+    0.1
+}
+
+/// Where the rail sits in the world frame.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct PlacementConfig {
+    /// World position of the blade tip's edge point at stock-rail-top height (σ = 0, h = 0), m.
+    /// The rail runs along +x; the machined (gauge) side faces +y; the lead curve bends to −y.
+    pub origin_m: [f64; 3],
+}
+
+impl Default for PlacementConfig {
+    fn default() -> Self {
+        Self {
+            origin_m: [0.0, 0.0, 0.0],
+        }
+    }
+}
+
+/// The burr field along the edge and the hard spots.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct BurrConfig {
+    pub height_mean_mm: f64,
+    pub height_sd_mm: f64,
+    pub height_min_mm: f64,
+    pub height_max_mm: f64,
+    pub root_mean_mm: f64,
+    pub root_sd_mm: f64,
+    pub root_min_mm: f64,
+    pub root_max_mm: f64,
+    /// Correlation length of the (exponentially correlated) height and root fields.
+    pub corr_length_mm: f64,
+    /// Mean number of hard spots per metre (Poisson).
+    pub hard_spot_rate_per_m: f64,
+    /// Length of one hard spot (raised-cosine bump).
+    pub hard_spot_length_mm: f64,
+    /// Peak factor on the cutting coefficients inside a hard spot (e.g. 370/280 HB).
+    pub hard_spot_factor: f64,
+}
+
+impl Default for BurrConfig {
+    fn default() -> Self {
+        Self {
+            height_mean_mm: 0.5,
+            height_sd_mm: 0.25,
+            height_min_mm: 0.1,
+            height_max_mm: 1.0,
+            root_mean_mm: 1.0,
+            root_sd_mm: 0.35,
+            root_min_mm: 0.1,
+            root_max_mm: 2.0,
+            corr_length_mm: 30.0,
+            hard_spot_rate_per_m: 3.0,
+            hard_spot_length_mm: 15.0,
+            hard_spot_factor: 1.35,
+        }
+    }
+}
+
+/// Deviation of the real edge from the nominal (CAD) edge along the in-material normal: the
+/// rail's straightness and placement error as the nominal path sees it.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct EdgeErrorConfig {
+    pub sd_mm: f64,
+    pub corr_length_mm: f64,
+}
+
+impl Default for EdgeErrorConfig {
+    fn default() -> Self {
+        Self {
+            sd_mm: 0.15,
+            corr_length_mm: 40.0,
+        }
+    }
+}
+
+/// The force law in use.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum LawKind {
+    Empirical,
+    Mechanistic,
+}
+
+impl std::str::FromStr for LawKind {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "empirical" => Ok(Self::Empirical),
+            "mechanistic" => Ok(Self::Mechanistic),
+            other => Err(format!(
+                "unknown force law `{other}` (empirical, mechanistic)"
+            )),
+        }
+    }
+}
+
+impl std::fmt::Display for LawKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Self::Empirical => "empirical",
+            Self::Mechanistic => "mechanistic",
+        })
+    }
+}
+
+/// Milling direction of the peripheral cut.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum MillingMode {
+    /// Conventional: the chip starts at zero thickness; the feed-direction force resists the feed.
+    Up,
+    /// Climb: the chip starts at its thickest; the cutter is pulled along the feed.
+    Down,
+}
+
+/// The nominal cut.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct CutConfig {
+    pub feed_mm_s: f64,
+    pub spindle_rpm: f64,
+    /// Chamfer leg along each face the nominal path cuts (standard: at least 1 mm × 45°).
+    pub chamfer_leg_mm: f64,
+    /// Smallest chamfer leg that is acceptable (for the overcut/undercut report).
+    pub chamfer_min_mm: f64,
+    pub law: LawKind,
+}
+
+impl Default for CutConfig {
+    fn default() -> Self {
+        Self {
+            feed_mm_s: 5.0,
+            spindle_rpm: 24000.0,
+            chamfer_leg_mm: 1.5,
+            chamfer_min_mm: 1.0,
+            law: LawKind::Mechanistic,
+        }
+    }
+}
+
+/// The cutter.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct CutterConfig {
+    pub diameter_mm: f64,
+    pub flutes: u32,
+    pub helix_deg: f64,
+    /// Radial run-out amplitude of the tooth tips.
+    pub runout_um: f64,
+    pub runout_phase_deg: f64,
+    /// Fluted length, centred on the tool point along the cutter axis.
+    pub flute_length_mm: f64,
+    pub mode: MillingMode,
+}
+
+impl Default for CutterConfig {
+    fn default() -> Self {
+        Self {
+            diameter_mm: 6.0,
+            flutes: 4,
+            helix_deg: 30.0,
+            runout_um: 2.0,
+            runout_phase_deg: 0.0,
+            flute_length_mm: 16.0,
+            mode: MillingMode::Up,
+        }
+    }
+}
+
+/// The rail steel.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct MaterialConfig {
+    /// U71Mn or U75V (informative).
+    pub grade: String,
+    /// Brinell hardness (260–300 HB; head-hardened 340–390 HB). Cutting coefficients are
+    /// given at 280 HB and scale with HB/280.
+    pub hardness_hb: f64,
+}
+
+impl Default for MaterialConfig {
+    fn default() -> Self {
+        Self {
+            grade: "U71Mn".into(),
+            hardness_hb: 280.0,
+        }
+    }
+}
+
+/// The paper's empirical law, Eq. 11, in its own units (N with mm inputs), with the split of
+/// Eq. 14 into tangential, normal and axial parts.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct EmpiricalConfig {
+    /// Correction factor K_F of Eq. 11 (calibrated to the mechanistic law).
+    pub k_f: f64,
+    pub exp_ae: f64,
+    pub exp_fz: f64,
+    pub exp_d: f64,
+    /// Shares of the resultant: tangential (C_t), normal (C_1 of Eq. 14), axial; the three
+    /// must satisfy C_t² + C_n² + C_b² = 1 so that Eq. 11 is the resultant.
+    pub c_t: f64,
+    pub c_n: f64,
+    pub c_b: f64,
+}
+
+impl Default for EmpiricalConfig {
+    fn default() -> Self {
+        Self {
+            k_f: 405.5,
+            exp_ae: 0.88,
+            exp_fz: 0.75,
+            exp_d: 0.86,
+            c_t: 0.7588,
+            c_n: 0.6437,
+            c_b: 0.0997,
+        }
+    }
+}
+
+/// The mechanistic tooth-by-tooth law (Kienzle cutting term + edge terms).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct MechanisticConfig {
+    /// Kienzle specific cutting force at h = 1 mm, b = 1 mm (rail steel ≈ 1700–1900 N/mm²).
+    pub kc11_n_mm2: f64,
+    pub mc: f64,
+    /// Radial and axial cutting coefficients as ratios of the tangential one.
+    pub radial_ratio: f64,
+    pub axial_ratio: f64,
+    /// Edge (rubbing/ploughing) coefficients per unit engaged edge length.
+    pub k_te_n_mm: f64,
+    pub k_re_n_mm: f64,
+    pub k_ae_n_mm: f64,
+    /// Axial slices of the engagement (4–32).
+    pub slices: u32,
+}
+
+impl Default for MechanisticConfig {
+    fn default() -> Self {
+        Self {
+            kc11_n_mm2: 1800.0,
+            mc: 0.24,
+            radial_ratio: 0.45,
+            axial_ratio: 0.3,
+            k_te_n_mm: 14.0,
+            k_re_n_mm: 120.0,
+            k_ae_n_mm: 6.0,
+            slices: 16,
+        }
+    }
+}
+
+/// Penalty contact between tool and edge, and friction.
+///
+/// The edge (and the tool, spindle and sensor behind it) yields elastically by u under the
+/// normal force: k_edge·u + c_edge·u̇ = F_n. The cutter removes material only to its
+/// periphery minus u. k_edge grows with the top width (the thin tip is compliant).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct ContactConfig {
+    pub k_edge_n_mm: f64,
+    pub k_edge_per_width_n_mm2: f64,
+    pub c_edge_n_s_mm: f64,
+    /// Regularised Coulomb friction on the flank: μ·F_n·tanh(|v|/v_reg), plus viscous c_v·|v|.
+    pub mu: f64,
+    pub v_reg_mm_s: f64,
+    pub viscous_n_s_mm: f64,
+}
+
+impl Default for ContactConfig {
+    fn default() -> Self {
+        Self {
+            k_edge_n_mm: 300.0,
+            k_edge_per_width_n_mm2: 20.0,
+            c_edge_n_s_mm: 0.05,
+            mu: 0.1,
+            v_reg_mm_s: 0.5,
+            viscous_n_s_mm: 0.02,
+        }
+    }
+}
+
+/// The six-axis force/torque sensor.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct SensorConfig {
+    pub rate_hz: f64,
+    pub noise_force_n: f64,
+    pub noise_torque_nm: f64,
+    /// SD of the random constant bias per axis (drawn once from the seed).
+    pub bias_force_n: f64,
+    pub bias_torque_nm: f64,
+    /// Random-walk drift of the force bias, N/√s.
+    pub drift_force_n_sqrt_s: f64,
+    pub resolution_force_n: f64,
+    pub resolution_torque_nm: f64,
+    /// Transport delay from measurement to delivery.
+    pub delay_s: f64,
+    /// Anti-alias filter (2nd-order Butterworth) cut-off; 0 = none.
+    pub cutoff_hz: f64,
+}
+
+impl Default for SensorConfig {
+    fn default() -> Self {
+        Self {
+            rate_hz: 100.0,
+            noise_force_n: 0.2,
+            noise_torque_nm: 0.005,
+            bias_force_n: 0.5,
+            bias_torque_nm: 0.02,
+            drift_force_n_sqrt_s: 0.01,
+            resolution_force_n: 0.025,
+            resolution_torque_nm: 0.000_5,
+            delay_s: 0.002,
+            cutoff_hz: 30.0,
+        }
+    }
+}
+
+impl ProcessConfig {
+    /// Parse and validate TOML; `origin` names the file in errors.
+    pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, ProcessError> {
+        let cfg: ProcessConfig = toml::from_str(text).map_err(|e| ProcessError::Parse {
+            origin: origin.to_string(),
+            message: e.to_string().trim_end().to_string(),
+        })?;
+        cfg.validate(origin)?;
+        Ok(cfg)
+    }
+
+    /// A built-in preset.
+    pub fn preset(name: &str) -> Result<Self, ProcessError> {
+        Self::from_toml_str(preset_text(name)?, &format!("preset rail/{name}"))
+    }
+
+    /// A preset name or a path to a `.toml` file.
+    pub fn load(name_or_path: &str) -> Result<Self, ProcessError> {
+        if preset_text(name_or_path).is_ok() {
+            return Self::preset(name_or_path);
+        }
+        if name_or_path.ends_with(".toml") || std::path::Path::new(name_or_path).exists() {
+            let text = std::fs::read_to_string(name_or_path).map_err(|e| ProcessError::Io {
+                path: name_or_path.to_string(),
+                message: e.to_string(),
+            })?;
+            return Self::from_toml_str(&text, name_or_path);
+        }
+        Err(ProcessError::UnknownPreset {
+            name: name_or_path.to_string(),
+            known: preset_names().join(", "),
+        })
+    }
+
+    /// Range checks; every message names the key, the value and the allowed range.
+    pub fn validate(&self, o: &str) -> Result<(), ProcessError> {
+        let b = &self.blade;
+        range(
+            o,
+            "blade.taper_slope_mm_per_m",
+            b.taper_slope_mm_per_m,
+            0.1,
+            100.0,
+        )?;
+        range(o, "blade.taper_end_m", b.taper_end_m, 0.01, 40.0)?;
+        range(o, "blade.head_start_m", b.head_start_m, b.taper_end_m, 40.0)?;
+        range(o, "blade.head_width_mm", b.head_width_mm, 1.0, 200.0)?;
+        let w1 = b.taper_slope_mm_per_m * b.taper_end_m;
+        if w1 >= b.head_width_mm {
+            return Err(ProcessError::Invalid {
+                origin: o.into(),
+                message: format!(
+                    "blade: width at the taper end ({w1:.2} mm) must be below head_width_mm ({})",
+                    b.head_width_mm
+                ),
+            });
+        }
+        // The quadratic zone must keep the width growing.
+        let d = b.head_start_m - b.taper_end_m;
+        if d > 0.0 {
+            let c = (b.head_width_mm - w1 - b.taper_slope_mm_per_m * d) / (d * d);
+            let end_slope = b.taper_slope_mm_per_m + 2.0 * c * d;
+            if end_slope < 0.0 {
+                return Err(ProcessError::Invalid {
+                    origin: o.into(),
+                    message: format!(
+                        "blade: the curved zone would make the width shrink (end slope {end_slope:.3} mm/m); \
+                         raise head_width_mm or shorten head_start_m"
+                    ),
+                });
+            }
+        }
+        range(o, "blade.lowering_amp_mm", b.lowering_amp_mm, 0.0, 100.0)?;
+        range(
+            o,
+            "blade.lowering_scale_mm",
+            b.lowering_scale_mm,
+            0.1,
+            1000.0,
+        )?;
+        range(o, "blade.angle_tip_deg", b.angle_tip_deg, 10.0, 170.0)?;
+        range(o, "blade.angle_head_deg", b.angle_head_deg, 10.0, 170.0)?;
+        range(o, "blade.side_lean_deg", b.side_lean_deg, -45.0, 45.0)?;
+        if b.lead_radius_m != 0.0 {
+            range(o, "blade.lead_radius_m", b.lead_radius_m, 10.0, 1.0e6)?;
+        }
+        let p = &self.pass;
+        range(o, "pass.length_mm", p.length_mm, 1.0, 40_000.0)?;
+        range(
+            o,
+            "pass.blade_start_mm",
+            p.blade_start_mm,
+            -1000.0,
+            40_000.0,
+        )?;
+        range(o, "pass.grid_mm", p.grid_mm, 0.01, 10.0)?;
+        for (i, s) in p.segments.iter().enumerate() {
+            let key = format!("pass.segments[{i}] ({})", s.name);
+            range(o, &format!("{key}.from_mm"), s.from_mm, 0.0, p.length_mm)?;
+            range(o, &format!("{key}.to_mm"), s.to_mm, s.from_mm, p.length_mm)?;
+        }
+        for (i, v) in self.placement.origin_m.iter().enumerate() {
+            range(o, &format!("placement.origin_m[{i}]"), *v, -1.0e3, 1.0e3)?;
+        }
+        let r = &self.burr;
+        range(o, "burr.height_min_mm", r.height_min_mm, 0.0, 5.0)?;
+        range(
+            o,
+            "burr.height_max_mm",
+            r.height_max_mm,
+            r.height_min_mm,
+            5.0,
+        )?;
+        range(
+            o,
+            "burr.height_mean_mm",
+            r.height_mean_mm,
+            r.height_min_mm,
+            r.height_max_mm,
+        )?;
+        range(o, "burr.height_sd_mm", r.height_sd_mm, 0.0, 5.0)?;
+        range(o, "burr.root_min_mm", r.root_min_mm, 0.0, 5.0)?;
+        range(o, "burr.root_max_mm", r.root_max_mm, r.root_min_mm, 5.0)?;
+        range(
+            o,
+            "burr.root_mean_mm",
+            r.root_mean_mm,
+            r.root_min_mm,
+            r.root_max_mm,
+        )?;
+        range(o, "burr.root_sd_mm", r.root_sd_mm, 0.0, 5.0)?;
+        range(o, "burr.corr_length_mm", r.corr_length_mm, 0.1, 10_000.0)?;
+        range(
+            o,
+            "burr.hard_spot_rate_per_m",
+            r.hard_spot_rate_per_m,
+            0.0,
+            1000.0,
+        )?;
+        range(
+            o,
+            "burr.hard_spot_length_mm",
+            r.hard_spot_length_mm,
+            0.1,
+            1000.0,
+        )?;
+        range(o, "burr.hard_spot_factor", r.hard_spot_factor, 1.0, 3.0)?;
+        range(o, "edge_error.sd_mm", self.edge_error.sd_mm, 0.0, 2.0)?;
+        range(
+            o,
+            "edge_error.corr_length_mm",
+            self.edge_error.corr_length_mm,
+            0.1,
+            100_000.0,
+        )?;
+        let c = &self.cut;
+        range(o, "cut.feed_mm_s", c.feed_mm_s, 0.01, 500.0)?;
+        range(o, "cut.spindle_rpm", c.spindle_rpm, 100.0, 100_000.0)?;
+        range(o, "cut.chamfer_leg_mm", c.chamfer_leg_mm, 0.05, 10.0)?;
+        range(
+            o,
+            "cut.chamfer_min_mm",
+            c.chamfer_min_mm,
+            0.0,
+            c.chamfer_leg_mm,
+        )?;
+        let t = &self.cutter;
+        range(o, "cutter.diameter_mm", t.diameter_mm, 0.5, 50.0)?;
+        range(o, "cutter.flutes", f64::from(t.flutes), 1.0, 12.0)?;
+        range(o, "cutter.helix_deg", t.helix_deg, 0.0, 60.0)?;
+        range(o, "cutter.runout_um", t.runout_um, 0.0, 100.0)?;
+        range(
+            o,
+            "cutter.runout_phase_deg",
+            t.runout_phase_deg,
+            -360.0,
+            360.0,
+        )?;
+        range(o, "cutter.flute_length_mm", t.flute_length_mm, 1.0, 100.0)?;
+        if c.chamfer_leg_mm * 2.0 > t.diameter_mm {
+            return Err(ProcessError::Invalid {
+                origin: o.into(),
+                message: format!(
+                    "cut.chamfer_leg_mm = {} needs a cutter of at least twice that diameter (cutter.diameter_mm = {})",
+                    c.chamfer_leg_mm, t.diameter_mm
+                ),
+            });
+        }
+        range(
+            o,
+            "material.hardness_hb",
+            self.material.hardness_hb,
+            150.0,
+            450.0,
+        )?;
+        let e = &self.empirical;
+        range(o, "empirical.k_f", e.k_f, 0.0, 1.0e5)?;
+        range(o, "empirical.exp_ae", e.exp_ae, 0.1, 2.0)?;
+        range(o, "empirical.exp_fz", e.exp_fz, 0.1, 2.0)?;
+        range(o, "empirical.exp_d", e.exp_d, 0.0, 2.0)?;
+        range(o, "empirical.c_t", e.c_t, 0.0, 1.0)?;
+        range(o, "empirical.c_n", e.c_n, 0.0, 1.0)?;
+        range(o, "empirical.c_b", e.c_b, 0.0, 1.0)?;
+        let norm = (e.c_t * e.c_t + e.c_n * e.c_n + e.c_b * e.c_b).sqrt();
+        if (norm - 1.0).abs() > 0.01 {
+            return Err(ProcessError::Invalid {
+                origin: o.into(),
+                message: format!(
+                    "empirical: c_t² + c_n² + c_b² must be 1 (Eq. 11 is the resultant); got |c| = {norm:.4}"
+                ),
+            });
+        }
+        let m = &self.mechanistic;
+        range(o, "mechanistic.kc11_n_mm2", m.kc11_n_mm2, 0.0, 10_000.0)?;
+        range(o, "mechanistic.mc", m.mc, 0.0, 0.9)?;
+        range(o, "mechanistic.radial_ratio", m.radial_ratio, 0.0, 5.0)?;
+        range(o, "mechanistic.axial_ratio", m.axial_ratio, 0.0, 5.0)?;
+        range(o, "mechanistic.k_te_n_mm", m.k_te_n_mm, 0.0, 1000.0)?;
+        range(o, "mechanistic.k_re_n_mm", m.k_re_n_mm, 0.0, 1000.0)?;
+        range(o, "mechanistic.k_ae_n_mm", m.k_ae_n_mm, 0.0, 1000.0)?;
+        range(
+            o,
+            "mechanistic.slices",
+            f64::from(m.slices),
+            4.0,
+            crate::law::MAX_SLICES as f64,
+        )?;
+        let k = &self.contact;
+        range(o, "contact.k_edge_n_mm", k.k_edge_n_mm, 1.0, 1.0e6)?;
+        range(
+            o,
+            "contact.k_edge_per_width_n_mm2",
+            k.k_edge_per_width_n_mm2,
+            0.0,
+            1.0e5,
+        )?;
+        range(o, "contact.c_edge_n_s_mm", k.c_edge_n_s_mm, 0.0, 1.0e3)?;
+        range(o, "contact.mu", k.mu, 0.0, 2.0)?;
+        range(o, "contact.v_reg_mm_s", k.v_reg_mm_s, 1.0e-4, 1.0e3)?;
+        range(o, "contact.viscous_n_s_mm", k.viscous_n_s_mm, 0.0, 1.0e3)?;
+        let s = &self.sensor;
+        range(o, "sensor.rate_hz", s.rate_hz, 1.0, 100_000.0)?;
+        range(o, "sensor.noise_force_n", s.noise_force_n, 0.0, 100.0)?;
+        range(o, "sensor.noise_torque_nm", s.noise_torque_nm, 0.0, 10.0)?;
+        range(o, "sensor.bias_force_n", s.bias_force_n, 0.0, 100.0)?;
+        range(o, "sensor.bias_torque_nm", s.bias_torque_nm, 0.0, 10.0)?;
+        range(
+            o,
+            "sensor.drift_force_n_sqrt_s",
+            s.drift_force_n_sqrt_s,
+            0.0,
+            10.0,
+        )?;
+        range(
+            o,
+            "sensor.resolution_force_n",
+            s.resolution_force_n,
+            0.0,
+            10.0,
+        )?;
+        range(
+            o,
+            "sensor.resolution_torque_nm",
+            s.resolution_torque_nm,
+            0.0,
+            1.0,
+        )?;
+        range(o, "sensor.delay_s", s.delay_s, 0.0, 1.0)?;
+        range(o, "sensor.cutoff_hz", s.cutoff_hz, 0.0, s.rate_hz / 2.0)?;
+        Ok(())
+    }
+
+    /// Serialize back to TOML (for `presets print`-style output).
+    pub fn to_toml_string(&self) -> String {
+        toml::to_string(self).unwrap_or_default()
+    }
+}

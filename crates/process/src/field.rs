@@ -1,0 +1,113 @@
+//! Reproducible random fields along the edge (seeded, precomputed on a grid, interpolated).
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Exp, StandardNormal};
+
+/// A scalar field on a uniform grid along the pass coordinate, linearly interpolated
+/// (continuous in s), held at its end values outside the grid.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Field1D {
+    x0: f64,
+    dx: f64,
+    values: Vec<f64>,
+}
+
+impl Field1D {
+    /// A constant field.
+    pub fn constant(value: f64) -> Self {
+        Self {
+            x0: 0.0,
+            dx: 1.0,
+            values: vec![value, value],
+        }
+    }
+
+    /// A Gaussian field with exponential correlation `exp(−|Δx|/corr)` (a discretely sampled
+    /// Ornstein–Uhlenbeck process, exact on the grid), mean `mean`, SD `sd`, clamped to
+    /// `[lo, hi]` (the physical bounds the configuration gives).
+    #[allow(clippy::too_many_arguments)]
+    pub fn gaussian(
+        seed: u64,
+        stream: u64,
+        x0: f64,
+        x1: f64,
+        corr: f64,
+        mean: f64,
+        sd: f64,
+        lo: f64,
+        hi: f64,
+    ) -> Self {
+        let dx = (corr / 8.0).clamp(1.0e-5, 1.0e-3);
+        let n = (((x1 - x0) / dx).ceil() as usize).max(1) + 1;
+        let mut rng = ChaCha8Rng::seed_from_u64(seed ^ stream.wrapping_mul(0x9E37_79B9_7F4A_7C15));
+        let rho = (-dx / corr).exp();
+        let q = (1.0 - rho * rho).sqrt();
+        let mut z: f64 = StandardNormal.sample(&mut rng);
+        let mut values = Vec::with_capacity(n);
+        for _ in 0..n {
+            values.push((mean + sd * z).clamp(lo, hi));
+            let e: f64 = StandardNormal.sample(&mut rng);
+            z = rho * z + q * e;
+        }
+        Self { x0, dx, values }
+    }
+
+    /// Hard spots: Poisson-placed raised-cosine bumps of length `len` (m) with peak factor
+    /// `peak`, on a base of 1. Overlapping bumps multiply.
+    pub fn hard_spots(
+        seed: u64,
+        stream: u64,
+        x0: f64,
+        x1: f64,
+        rate_per_m: f64,
+        len: f64,
+        peak: f64,
+    ) -> Self {
+        let dx = (len / 16.0).clamp(1.0e-5, 1.0e-3);
+        let n = (((x1 - x0) / dx).ceil() as usize).max(1) + 1;
+        let mut values = vec![1.0; n];
+        if rate_per_m > 0.0 && peak > 1.0 {
+            let mut rng =
+                ChaCha8Rng::seed_from_u64(seed ^ stream.wrapping_mul(0x9E37_79B9_7F4A_7C15));
+            let gap = Exp::new(rate_per_m).expect("rate > 0 checked");
+            let mut c = x0 - len + gap.sample(&mut rng);
+            while c < x1 + len {
+                // Peak factor varies a little from spot to spot (±20 % of the excess).
+                let p = 1.0 + (peak - 1.0) * rng.random_range(0.8..1.2);
+                let i0 = (((c - len / 2.0 - x0) / dx).floor().max(0.0)) as usize;
+                let i1 = ((((c + len / 2.0 - x0) / dx).ceil()).max(0.0) as usize).min(n - 1);
+                for (i, v) in values.iter_mut().enumerate().take(i1 + 1).skip(i0) {
+                    let x = x0 + i as f64 * dx;
+                    let u = (x - c) / len;
+                    if u.abs() < 0.5 {
+                        let bump = 0.5 * (1.0 + (2.0 * std::f64::consts::PI * u).cos());
+                        *v *= 1.0 + (p - 1.0) * bump;
+                    }
+                }
+                c += gap.sample(&mut rng);
+            }
+        }
+        Self { x0, dx, values }
+    }
+
+    /// Value at x (allocation-free).
+    #[inline]
+    pub fn at(&self, x: f64) -> f64 {
+        let u = (x - self.x0) / self.dx;
+        if u <= 0.0 || !u.is_finite() {
+            return self.values[0];
+        }
+        let i = u.floor() as usize;
+        if i + 1 >= self.values.len() {
+            return self.values[self.values.len() - 1];
+        }
+        let f = u - i as f64;
+        self.values[i] * (1.0 - f) + self.values[i + 1] * f
+    }
+
+    /// Grid spacing, m.
+    pub fn spacing(&self) -> f64 {
+        self.dx
+    }
+}

@@ -1,0 +1,213 @@
+//! The process-only check: a rigid tool following the nominal path at a constant feed (no
+//! force control), the resultant force sampled by the sensor model, statistics per segment.
+
+use nalgebra::{Isometry3, Vector3};
+use serde::Serialize;
+
+use crate::config::LawKind;
+use crate::process::MillingProcess;
+use crate::sensor::{ForceSensor, SensorInput};
+
+/// Options of the open-loop run.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OpenLoopOptions {
+    pub law: LawKind,
+    /// Physics step, s.
+    pub dt: f64,
+    /// Feed, m/s (None: the nominal feed).
+    pub feed: Option<f64>,
+}
+
+impl OpenLoopOptions {
+    pub fn new(law: LawKind) -> Self {
+        Self {
+            law,
+            dt: 1.0e-3,
+            feed: None,
+        }
+    }
+}
+
+/// Statistics of one segment.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct SegmentStats {
+    pub name: String,
+    pub from_mm: f64,
+    pub to_mm: f64,
+    pub samples: usize,
+    /// Resultant force (sensor samples, tared): mean, standard deviation, peak-to-peak, N.
+    pub mean_n: f64,
+    pub sd_n: f64,
+    pub p2p_n: f64,
+    /// Means of the feed resistance and normal force of the process (unfiltered), N.
+    pub mean_ft_n: f64,
+    pub mean_fn_n: f64,
+    /// Mean reference forces (f_dt, f_dn) over the segment, N.
+    pub mean_ft_ref_n: f64,
+    pub mean_fn_ref_n: f64,
+    /// Mean absolute tracking errors |f_t − f_dt|, |f_n − f_dn| of the uncontrolled tool
+    /// (sensor-rate samples, force rotated into t, n), N.
+    pub err_t_n: f64,
+    pub err_n_n: f64,
+    /// Chamfer leg left by the pass: min and mean, mm.
+    pub chamfer_min_mm: f64,
+    pub chamfer_mean_mm: f64,
+}
+
+/// The whole run.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct OpenLoopReport {
+    pub rail: String,
+    pub law: String,
+    pub feed_mm_s: f64,
+    pub spindle_rpm: f64,
+    pub dt_s: f64,
+    pub sample_rate_hz: f64,
+    pub segments: Vec<SegmentStats>,
+}
+
+struct Acc {
+    n: usize,
+    sum: f64,
+    sum2: f64,
+    min: f64,
+    max: f64,
+    ft: f64,
+    fnv: f64,
+    np: usize,
+    ft_ref: f64,
+    fn_ref: f64,
+    et: f64,
+    en: f64,
+}
+
+/// Run the open-loop check. Allocates its report; not for hot loops.
+pub fn open_loop(model: &MillingProcess, opts: &OpenLoopOptions) -> OpenLoopReport {
+    let model = model.clone().with_law(opts.law);
+    let cfg = model.config().clone();
+    let feed = opts.feed.unwrap_or_else(|| model.nominal_feed());
+    let len = model.length();
+    let mut segs: Vec<(String, f64, f64)> = cfg
+        .pass
+        .segments
+        .iter()
+        .map(|s| (s.name.clone(), s.from_mm * 1e-3, s.to_mm * 1e-3))
+        .collect();
+    if segs.is_empty() {
+        segs.push(("all".into(), 0.0, len));
+    }
+    let mut acc: Vec<Acc> = segs
+        .iter()
+        .map(|_| Acc {
+            n: 0,
+            sum: 0.0,
+            sum2: 0.0,
+            min: f64::INFINITY,
+            max: f64::NEG_INFINITY,
+            ft: 0.0,
+            fnv: 0.0,
+            np: 0,
+            ft_ref: 0.0,
+            fn_ref: 0.0,
+            et: 0.0,
+            en: 0.0,
+        })
+        .collect();
+    let mut state = model.new_state();
+    let mut sensor = ForceSensor::new(&cfg.sensor, cfg.seed);
+    let bias = sensor.bias();
+    let dt = opts.dt;
+    let steps = (len / (feed * dt)).floor() as usize;
+    for i in 0..=steps {
+        let s = (i as f64 * feed * dt).min(len);
+        let tool = model.nominal_tool(s, feed);
+        let out = model.step(&mut state, &tool, dt);
+        let ts = model.task_sample(s);
+        // the sensor frame is taken aligned with the tool frame at the tool point (tared, no
+        // weight): the open-loop figure is the milling force alone
+        let input = SensorInput {
+            force_world: out.force_world,
+            torque_world: out.torque_world,
+            tool_point: tool.pose.translation.vector,
+            sensor_pose: Isometry3::from_parts(tool.pose.translation, tool.pose.rotation),
+            tool_mass: 0.0,
+            tool_com: tool.pose.translation.vector,
+            gravity: Vector3::zeros(),
+        };
+        let sample = sensor.step(&input, dt);
+        for (k, (_, a, b)) in segs.iter().enumerate() {
+            if s >= *a && s < *b {
+                let c = &mut acc[k];
+                c.np += 1;
+                c.ft += out.f_t;
+                c.fnv += out.f_n;
+                c.ft_ref += ts.f_t_ref;
+                c.fn_ref += ts.f_n_ref;
+                if let Some(smp) = sample {
+                    let f = smp.force - Vector3::new(bias[0], bias[1], bias[2]);
+                    let fw = tool.pose.rotation * f;
+                    let r = f.norm();
+                    c.n += 1;
+                    c.sum += r;
+                    c.sum2 += r * r;
+                    c.min = c.min.min(r);
+                    c.max = c.max.max(r);
+                    c.et += (-fw.dot(&ts.t) - ts.f_t_ref).abs();
+                    c.en += (-fw.dot(&ts.n) - ts.f_n_ref).abs();
+                }
+            }
+        }
+    }
+    let segments = segs
+        .iter()
+        .zip(acc.iter())
+        .map(|((name, a, b), c)| {
+            let n = c.n.max(1) as f64;
+            let mean = c.sum / n;
+            let var = (c.sum2 / n - mean * mean).max(0.0);
+            let np = c.np.max(1) as f64;
+            // chamfer leg left along the segment
+            let mut cmin = f64::INFINITY;
+            let mut csum = 0.0;
+            let mut cn = 0usize;
+            let mut x = *a;
+            while x < *b {
+                let d = model.cut_depth(&state, x);
+                if d.is_finite() && model.edge().section(x).width > 0.0 {
+                    let half = 0.5 * model.edge().section(x).included_angle;
+                    let leg = d / half.cos() * 1e3;
+                    cmin = cmin.min(leg);
+                    csum += leg;
+                    cn += 1;
+                }
+                x += 1.0e-3;
+            }
+            SegmentStats {
+                name: name.clone(),
+                from_mm: a * 1e3,
+                to_mm: b * 1e3,
+                samples: c.n,
+                mean_n: mean,
+                sd_n: var.sqrt(),
+                p2p_n: if c.n > 0 { c.max - c.min } else { 0.0 },
+                mean_ft_n: c.ft / np,
+                mean_fn_n: c.fnv / np,
+                mean_ft_ref_n: c.ft_ref / np,
+                mean_fn_ref_n: c.fn_ref / np,
+                err_t_n: c.et / n,
+                err_n_n: c.en / n,
+                chamfer_min_mm: if cn > 0 { cmin } else { f64::NAN },
+                chamfer_mean_mm: if cn > 0 { csum / cn as f64 } else { f64::NAN },
+            }
+        })
+        .collect();
+    OpenLoopReport {
+        rail: cfg.name.clone(),
+        law: opts.law.to_string(),
+        feed_mm_s: feed * 1e3,
+        spindle_rpm: model.nominal_rpm(),
+        dt_s: dt,
+        sample_rate_hz: cfg.sensor.rate_hz,
+        segments,
+    }
+}

@@ -1,0 +1,297 @@
+//! Unit and property tests of the process model.
+use nalgebra::{Isometry3, Translation3, Vector3};
+use proptest::prelude::*;
+use railmill_process::*;
+
+fn model() -> MillingProcess {
+    MillingProcess::preset("paper-experiment").unwrap()
+}
+
+fn kin(fz: f64) -> CutKinematics {
+    CutKinematics {
+        feed_per_tooth: fz,
+        plunge_per_tooth: 0.0,
+        angle: 0.0,
+        omega: 2513.27,
+        dt: 2.0 * std::f64::consts::PI / 2513.27,
+    }
+}
+
+#[test]
+fn presets_load_and_unknown_is_error() {
+    for n in ["paper-sim", "paper-experiment", "full-blade"] {
+        let m = MillingProcess::preset(n).unwrap();
+        assert!(m.length() > 0.9);
+    }
+    let e = MillingProcess::preset("nope").unwrap_err().to_string();
+    assert!(e.contains("unknown rail preset `nope`"), "{e}");
+}
+
+#[test]
+fn bad_key_and_range_are_named() {
+    let text = railmill_process::config::preset_text("paper-sim").unwrap();
+    let bad = format!("{text}\n[cutter]\nflutez = 3\n");
+    let e = ProcessConfig::from_toml_str(&bad, "my.toml")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("my.toml") && e.contains("flutez"), "{e}");
+    let bad = format!("{text}\n[cutter]\ndiameter_mm = -6.0\n");
+    let e = ProcessConfig::from_toml_str(&bad, "my.toml")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("cutter.diameter_mm") && e.contains("-6"), "{e}");
+    let bad = text.replace("length_mm = 2098.0", "length_mm = 50000.0");
+    let e = ProcessConfig::from_toml_str(&bad, "x.toml")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("pass.length_mm"), "{e}");
+}
+
+#[test]
+fn forty_metres_accepted() {
+    let text = railmill_process::config::preset_text("full-blade").unwrap();
+    let long = text
+        .replace("length_mm = 7500.0", "length_mm = 40000.0")
+        .replace("grid_mm = 0.2", "grid_mm = 1.0");
+    let cfg = ProcessConfig::from_toml_str(&long, "long").unwrap();
+    let m = MillingProcess::new(cfg).unwrap();
+    assert!((m.length() - 40.0).abs() < 1e-9);
+    assert!(m.task_sample_checked(39.9).is_ok());
+}
+
+#[test]
+fn s_out_of_range_is_error() {
+    let m = model();
+    let e = m.edge().frame_checked(1.5).unwrap_err().to_string();
+    assert!(e.contains("outside the pass"), "{e}");
+    assert!(m.task_sample_checked(-0.1).is_err());
+}
+
+#[test]
+fn zero_force_out_of_contact() {
+    let m = model();
+    let mut st = m.new_state();
+    let mut tool = m.nominal_tool(0.3, 0.005);
+    // 2 mm back from the edge along −n
+    let n = m.task_sample(0.3).n;
+    tool.pose.translation.vector -= n * 2.0e-3;
+    let out = m.step(&mut st, &tool, 1e-3);
+    assert!(!out.in_contact);
+    assert_eq!(out.force_world, Vector3::zeros());
+    assert_eq!(out.torque_world, Vector3::zeros());
+    // and far away from the rail
+    let far = ToolState {
+        pose: Isometry3::from_parts(Translation3::new(0.0, 5.0, 5.0), Default::default()),
+        velocity: Vector3::zeros(),
+        spindle_rpm: 24000.0,
+    };
+    let out = m.step(&mut st, &far, 1e-3);
+    assert_eq!(out.force_world, Vector3::zeros());
+}
+
+#[test]
+fn pushing_50um_further_cuts_more_and_pushes_back_harder() {
+    for law in [LawKind::Empirical, LawKind::Mechanistic] {
+        let m = model().with_law(law);
+        let mean_fn = |extra: f64| {
+            let mut st = m.new_state();
+            let mut acc = 0.0;
+            let mut ae = 0.0;
+            let n = 400;
+            for i in 0..n {
+                let s = 0.4 + i as f64 * 5e-6;
+                let mut tool = m.nominal_tool(s, 0.005);
+                tool.pose.translation.vector += m.task_sample(s).n * extra;
+                let o = m.step(&mut st, &tool, 1e-3);
+                acc += o.f_n;
+                ae += o.a_e;
+            }
+            (acc / n as f64, ae / n as f64)
+        };
+        let (f0, a0) = mean_fn(0.0);
+        let (f1, a1) = mean_fn(50e-6);
+        assert!(a1 > a0 + 20e-6, "{law}: a_e {a0} -> {a1}");
+        assert!(f1 > f0 + 1.0, "{law}: f_n {f0} -> {f1}");
+        // the effective stiffness (force per displacement) is in the paper's 40–90 N/mm band
+        // within a factor of 1.5 either way (the band itself is the segment range)
+        let k = (f1 - f0) / 0.05;
+        assert!(k > 25.0 && k < 140.0, "{law}: effective stiffness {k} N/mm");
+    }
+}
+
+#[test]
+fn laws_grow_with_ae_ap_fz() {
+    let m = model();
+    let emp = m.empirical_law();
+    let mech = m.mechanistic_law();
+    let laws: [&dyn ForceLaw; 2] = [emp, mech];
+    for law in laws {
+        let f = |ae: f64, ap: f64, fz: f64| {
+            law.force(&Engagement::rectangle(ae, ap, 16), &kin(fz))
+                .tnb
+                .norm()
+        };
+        let base = f(1.0e-3, 1.0e-3, 3.125e-6);
+        assert!(base > 0.0);
+        assert!(f(1.2e-3, 1.0e-3, 3.125e-6) > base, "{} a_e", law.name());
+        assert!(f(1.0e-3, 1.2e-3, 3.125e-6) > base, "{} a_p", law.name());
+        assert!(f(1.0e-3, 1.0e-3, 4.0e-6) > base, "{} f_z", law.name());
+        // not engaged (the periphery 10 µm short of the surface, beyond the 2 µm run-out)
+        assert_eq!(
+            law.force(&Engagement::rectangle(-10.0e-6, 1.0e-3, 16), &kin(3e-6))
+                .tnb,
+            Vector3::zeros()
+        );
+    }
+    // Eq. 11 exponents exactly (paper units: N with mm)
+    let r = emp.resultant_mm(1.0, 0.003125, 1.0);
+    assert!((emp.resultant_mm(2.0, 0.003125, 1.0) / r - 2f64.powf(0.88)).abs() < 1e-12);
+    assert!((emp.resultant_mm(1.0, 0.00625, 1.0) / r - 2f64.powf(0.75)).abs() < 1e-12);
+    assert!((emp.resultant_mm(1.0, 0.003125, 2.0) / r - 2.0).abs() < 1e-12);
+    // the sliced integration equals Eq. 11 for a rectangle
+    let fr = emp
+        .force(&Engagement::rectangle(1e-3, 1e-3, 8), &kin(0.003125e-3))
+        .tnb
+        .norm();
+    assert!((fr - r).abs() < 1e-9 * r, "{fr} vs {r}");
+}
+
+#[test]
+fn laws_agree_on_mean_force_over_operating_range() {
+    // Calibrated to each other at the nominal point; over f_z ±30 % and a_e 0.8–1.6 mm,
+    // a_p 0.8–1.6 mm the resultant mean forces agree within 25 %.
+    let m = model();
+    let emp = m.empirical_law();
+    let mech = m.mechanistic_law();
+    let mut worst: f64 = 0.0;
+    for fz in [0.7, 1.0, 1.3] {
+        for ae in [0.8e-3, 1.2e-3, 1.6e-3] {
+            for ap in [0.8e-3, 1.6e-3] {
+                let k = kin(3.125e-6 * fz);
+                let e = Engagement::rectangle(ae, ap, 16);
+                let a = emp.force(&e, &k).tnb.norm();
+                let b = mech.force(&e, &k).tnb.norm();
+                worst = worst.max((a / b - 1.0).abs());
+            }
+        }
+    }
+    assert!(worst < 0.25, "worst relative disagreement {worst}");
+}
+
+#[test]
+fn mechanistic_step_average_is_exact_time_average() {
+    // Averaging over one full revolution in one step equals the mean of many short steps.
+    let mech = model().mechanistic_law().clone();
+    let e = Engagement::rectangle(1.2e-3, 1.0e-3, 16);
+    let omega = 2513.27;
+    let rev = 2.0 * std::f64::consts::PI / omega;
+    let one = mech
+        .force(
+            &e,
+            &CutKinematics {
+                dt: rev,
+                ..kin(3.125e-6)
+            },
+        )
+        .tnb;
+    let n = 1000;
+    let mut acc = Vector3::zeros();
+    for i in 0..n {
+        let k = CutKinematics {
+            angle: omega * rev * i as f64 / n as f64,
+            dt: rev / n as f64,
+            ..kin(3.125e-6)
+        };
+        acc += mech.force(&e, &k).tnb;
+    }
+    acc /= n as f64;
+    assert!((acc - one).norm() < 1e-6 * one.norm(), "{acc} vs {one}");
+    // a 1 kHz step still sees tooth forces: successive 1 ms averages differ (1600 Hz teeth,
+    // 400 Hz run-out)
+    let a = mech
+        .force(
+            &e,
+            &CutKinematics {
+                dt: 1e-3,
+                ..kin(3.125e-6)
+            },
+        )
+        .tnb;
+    let b = mech
+        .force(
+            &e,
+            &CutKinematics {
+                angle: omega * 1e-3,
+                dt: 1e-3,
+                ..kin(3.125e-6)
+            },
+        )
+        .tnb;
+    assert!((a - b).norm() > 1e-3 * a.norm());
+}
+
+#[test]
+fn burr_field_reproducible_by_seed() {
+    let a = model();
+    let b = model();
+    let mut cfg = a.config().clone();
+    cfg.seed += 1;
+    let c = MillingProcess::new(cfg).unwrap();
+    let mut differ = 0;
+    for i in 0..1000 {
+        let s = i as f64 * 1e-3;
+        assert_eq!(a.burr_height(s), b.burr_height(s));
+        assert_eq!(a.edge_error(s), b.edge_error(s));
+        if (a.burr_height(s) - c.burr_height(s)).abs() > 1e-6 {
+            differ += 1;
+        }
+    }
+    assert!(differ > 900, "{differ}");
+    // statistics near the configuration
+    let cfg = a.config();
+    let n = 1000;
+    let hs: Vec<f64> = (0..n)
+        .map(|i| a.burr_height(i as f64 * 1e-3) * 1e3)
+        .collect();
+    let mean = hs.iter().sum::<f64>() / n as f64;
+    assert!((mean - cfg.burr.height_mean_mm).abs() < 0.1, "{mean}");
+    assert!(
+        hs.iter()
+            .all(|&h| h >= cfg.burr.height_min_mm - 1e-12 && h <= cfg.burr.height_max_mm + 1e-12)
+    );
+}
+
+proptest! {
+    #[test]
+    fn geometry_continuous_in_s(s in 0.0f64..7.49) {
+        static M: std::sync::OnceLock<MillingProcess> = std::sync::OnceLock::new();
+        let m = M.get_or_init(|| MillingProcess::preset("full-blade").unwrap());
+        let e = m.edge();
+        let ds = 1e-4;
+        let a = e.frame_at(s);
+        let b = e.frame_at(s + ds);
+        prop_assert!((b.section.width - a.section.width).abs() < 0.05 * ds + 1e-12);
+        prop_assert!((b.n - a.n).norm() < 0.05 * ds / 1e-3 * 1e-3 + 1e-4);
+        prop_assert!((b.section.included_angle - a.section.included_angle).abs() < 1e-4);
+        prop_assert!((b.point - a.point).norm() < 1.01 * ds);
+        // frame orthonormal, b = t × n
+        prop_assert!((a.t.norm() - 1.0).abs() < 1e-12 && (a.n.norm() - 1.0).abs() < 1e-12);
+        prop_assert!(a.t.dot(&a.n).abs() < 1e-12);
+        prop_assert!((a.t.cross(&a.n) - a.b).norm() < 1e-12);
+    }
+}
+
+#[test]
+fn width_matches_blade_data() {
+    // the No. 9 default: 1:18 data with lengths scaled by 0.6
+    let m = MillingProcess::preset("full-blade").unwrap();
+    let e = m.edge();
+    let w = |sigma: f64| e.section(sigma + 0.020).width * 1e3; // blade_start = −20 mm
+    assert!((w(0.963 * 0.6) - 5.0).abs() < 0.01);
+    assert!((w(5.277 * 0.6) - 27.4).abs() < 0.01);
+    assert!((w(10.96 * 0.6) - 72.2).abs() < 0.01);
+    let h = e.section(3.0).lowering * 1e3;
+    let ww = e.section(3.0).width * 1e3;
+    assert!((h - 22.4 * (-ww / 9.4).exp()).abs() < 1e-9);
+    assert!(w(-0.01) == 0.0);
+}
