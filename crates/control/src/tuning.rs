@@ -14,7 +14,11 @@
 //!   nominal 5 % error of 100 N), so a transient cannot step faster than designed. RBF normalisation: force scale
 //!   F_s = 100 N, x_s = F_s/k_n, v_s = x_s ω_b, a_s = x_s ω_b². Adaptation rates η by time-scale
 //!   separation: the K adaptation's rate at the nominal point, λ = η ΔK F_s²/(k_n F_s²), is set to
-//!   ω_b/10 (ten times slower than the loop it tunes); η_m = η_c = η_k.
+//!   ω_b/10 (ten times slower than the loop it tunes); η_m = η_k. η_c = 0 by default:
+//!   with the paper's 100 Hz held sensor the gradient on C (regressor ė, the signal the sensor
+//!   delay corrupts most) drives the damping down until the contact loop limit-cycles (measured
+//!   on the spring–damper plant of `tests/closed_loop.rs`, see docs/mapping/control.md);
+//!   set `normal.eta_c_per_s` > 0 to adapt C as well when the force is sampled at 1 kHz.
 use crate::params::{
     DampingCondition, ImpedanceParams, LoopParams, NormalParams, PiAdmittanceParams, TuningParams,
 };
@@ -62,7 +66,7 @@ pub fn tune(t: &TuningParams, _l: &LoopParams) -> Tuned {
         zeta_max,
         k_contact_min_n_per_mm,
         eta_m_per_s: eta,
-        eta_c_per_s: eta,
+        eta_c_per_s: 0.0,
         eta_k_per_s: eta,
         x_scale_mm: x_s * 1000.0,
         v_scale_mm_s: x_s * w * 1000.0,

@@ -1,0 +1,206 @@
+use railmill_control::controller::*;
+use railmill_control::safety::*;
+use railmill_control::{ControlParams, Controller};
+
+fn monitor() -> SafetyMonitor {
+    SafetyMonitor::new(SafetyCfg::from_params(&ControlParams::default()))
+}
+const OK: SafetyInput = SafetyInput {
+    finite: true,
+    new_sample: true,
+    force_norm: 10.0,
+};
+
+#[test]
+fn max_offset_and_max_feed_never_exceeded() {
+    let mut s = monitor();
+    let c = s.cfg;
+    for (feed, x) in [
+        (1.0, 1.0),
+        (-1.0, -1.0),
+        (0.004, 0.001),
+        (f64::MAX, f64::MAX),
+    ] {
+        assert!(s.check(&OK, 1e-3));
+        let p = ControllerOutput {
+            feed_speed: feed,
+            x_c: x,
+            ..Default::default()
+        };
+        let o = s.supervise(Some(&p), 1e-3);
+        assert!(
+            o.feed_speed >= 0.0 && o.feed_speed <= c.max_feed,
+            "feed {}",
+            o.feed_speed
+        );
+        assert!(o.x_c >= c.x_min && o.x_c <= c.x_max, "x_c {}", o.x_c);
+        assert_eq!(o.diag.x_c_saturated, x != 0.001);
+    }
+}
+
+#[test]
+fn nan_holds_and_latches() {
+    let mut s = monitor();
+    s.check(&OK, 1e-3);
+    s.supervise(
+        Some(&ControllerOutput {
+            feed_speed: 0.005,
+            x_c: 0.001,
+            ..Default::default()
+        }),
+        1e-3,
+    );
+    assert!(!s.check(
+        &SafetyInput {
+            finite: false,
+            ..OK
+        },
+        1e-3
+    ));
+    let o = s.supervise(None, 1e-3);
+    assert_eq!(o.diag.safety, SafetyState::Hold);
+    assert_eq!(o.x_c, 0.001);
+    assert!(
+        o.feed_speed < 0.005 && o.feed_speed > 0.0,
+        "feed ramps: {}",
+        o.feed_speed
+    );
+    // Latched even when the input is fine again, until reset.
+    assert!(!s.check(&OK, 1e-3));
+    s.reset();
+    assert!(s.check(&OK, 1e-3));
+    // A non-finite controller output is caught too.
+    let o = s.supervise(
+        Some(&ControllerOutput {
+            x_c: f64::NAN,
+            ..Default::default()
+        }),
+        1e-3,
+    );
+    assert_eq!(o.diag.safety, SafetyState::Hold);
+    assert!(o.x_c.is_finite());
+}
+
+#[test]
+fn stale_and_force_limit() {
+    let mut s = monitor();
+    let stale = s.cfg.stale_time;
+    s.check(&OK, 1e-3);
+    s.supervise(
+        Some(&ControllerOutput {
+            feed_speed: 0.005,
+            x_c: 0.002,
+            ..Default::default()
+        }),
+        1e-3,
+    );
+    let mut k = 0;
+    while s.check(
+        &SafetyInput {
+            new_sample: false,
+            ..OK
+        },
+        1e-3,
+    ) {
+        k += 1;
+        s.supervise(
+            Some(&ControllerOutput {
+                feed_speed: 0.005,
+                x_c: 0.002,
+                ..Default::default()
+            }),
+            1e-3,
+        );
+    }
+    assert_eq!(k, (stale / 1e-3).round() as usize);
+    let o = s.supervise(None, 1e-3);
+    assert_eq!(o.diag.safety, SafetyState::StaleRetract);
+    assert!(o.x_c < 0.002 && o.feed_speed > 0.0 && o.feed_speed < 0.005);
+    // Force limit wins over stale and stops the feed at once.
+    let mut s = monitor();
+    s.check(&OK, 1e-3);
+    s.supervise(
+        Some(&ControllerOutput {
+            feed_speed: 0.005,
+            x_c: 0.002,
+            ..Default::default()
+        }),
+        1e-3,
+    );
+    assert!(!s.check(
+        &SafetyInput {
+            force_norm: 1e4,
+            ..OK
+        },
+        1e-3
+    ));
+    let o = s.supervise(None, 1e-3);
+    assert_eq!(
+        (o.diag.safety, o.feed_speed),
+        (SafetyState::ForceRetract, 0.0)
+    );
+    assert!(o.x_c < 0.002);
+}
+
+/// Max per-cycle change of the command (|Δx_c| + |Δfeed|) after a parameter change at cycle 1000.
+fn max_step_after_change(
+    kind: ControllerKind,
+    p: &ControlParams,
+    q: &ControlParams,
+) -> (f64, ControllerOutput) {
+    let mut c = Controller::new(kind, p);
+    let input = ControllerInput {
+        wrench: ContactWrench::from_magnitudes(30.0, 45.0),
+        in_contact: true,
+        path: PathState {
+            s: 0.0,
+            feed_nominal: 0.005,
+            f_t_ref: 30.0,
+            f_n_ref: 50.0,
+        },
+        ..Default::default()
+    };
+    let mut last = c.update(&input, 1e-3);
+    let mut max_step: f64 = 0.0;
+    for i in 0..3000 {
+        if i == 1000 {
+            c.set_params(q);
+        }
+        let o = c.update(&input, 1e-3);
+        if i >= 1000 {
+            max_step =
+                max_step.max((o.x_c - last.x_c).abs() + (o.feed_speed - last.feed_speed).abs());
+        }
+        last = o;
+    }
+    (max_step, last)
+}
+
+#[test]
+fn parameter_change_is_bumpless() {
+    let p = ControlParams::default();
+    let mut q = p.clone();
+    q.impedance.k_d_n_per_m *= 3.0;
+    q.impedance.c_d_ns_per_m *= 0.5;
+    q.pi_admittance.kp_m_per_s_n *= 3.0;
+    q.tangential.time_constant_s *= 0.3;
+    q.normal.eta_k_per_s *= 2.0;
+    let mut abrupt = q.clone();
+    abrupt.slew.time_constant_s = 0.0;
+    for kind in ControllerKind::ALL {
+        let (slewed, last) = max_step_after_change(kind, &p, &q);
+        let (jump, _) = max_step_after_change(kind, &p, &abrupt);
+        println!(
+            "{kind}: max command step after the change {slewed:.3e} (abrupt switch: {jump:.3e})"
+        );
+        // Never faster than 10 mm/s of command motion per cycle, and never worse than switching.
+        assert!(slewed <= 1e-5 + 1e-12, "{kind}: {slewed}");
+        assert!(slewed <= jump + 1e-12, "{kind}: {slewed} vs {jump}");
+        if kind == ControllerKind::Impedance {
+            // The gains did reach the new values.
+            assert!(
+                (last.diag.k_d - q.impedance.k_d_n_per_m).abs() < 1e-3 * q.impedance.k_d_n_per_m
+            );
+        }
+    }
+}
