@@ -217,6 +217,8 @@ pub struct Fdafc {
     pub law: ReferenceLaw,
     pub gamma: f64,
     target: (Common, FeedLoopCfg, NormalCfg, f64),
+    /// Time left of a parameter change in progress, s (slewing stops once settled).
+    slewing: f64,
 }
 
 impl Fdafc {
@@ -242,6 +244,7 @@ impl Fdafc {
             law: p.coupling.law,
             gamma: p.coupling.gamma,
             target: (common, fcfg, ncfg, p.coupling.gamma),
+            slewing: 0.0,
         }
     }
     fn set_target(&mut self, p: &ControlParams) {
@@ -249,9 +252,19 @@ impl Fdafc {
         self.target = (t.common, t.feed.cfg, t.normal.cfg, t.gamma);
         self.law = t.law;
         self.normal.rbf.eta = t.normal.rbf.eta;
+        // Slew for 20 time constants (residual e^-20), then snap to the target.
+        self.slewing = 20.0 * self.common.slew_tau + 1e-12;
     }
     fn slew(&mut self, dt: f64) {
-        let a = self.common.alpha(dt);
+        if self.slewing <= 0.0 {
+            return;
+        }
+        self.slewing -= dt;
+        let a = if self.slewing <= 0.0 {
+            1.0
+        } else {
+            self.common.alpha(dt)
+        };
         let (tc, tf, tn, tg) = self.target;
         self.common.slew(&tc, a);
         let f = &mut self.feed.cfg;

@@ -252,7 +252,14 @@ impl<const N: usize, P: TaskPath> ControlCycle<N, P> {
         }
 
         // Measured tool and sensor poses.
-        let tool = railmill_robot::forward_kinematics(&self.model, &mut self.ws, &state.q);
+        // One kinematics pass gives the Jacobian and (in the workspace) the tool pose.
+        let j = railmill_robot::tool_jacobian(&self.model, &mut self.ws, &state.q);
+        let tool = Isometry3::from_parts(
+            (*self.ws.tool_position()).into(),
+            UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(
+                *self.ws.tool_rotation(),
+            )),
+        );
         let flange = tool * self.flange_to_tool_inv;
         let r_ws = (flange * self.sensor_in_flange)
             .rotation
@@ -264,7 +271,6 @@ impl<const N: usize, P: TaskPath> ControlCycle<N, P> {
             b: ps.b,
         };
         let cond = self.conditioner.process(&self.raw, &r_ws, &frame, dt);
-        let j = railmill_robot::tool_jacobian(&self.model, &mut self.ws, &state.q);
         let twist = j * state.qd;
         let v_lin = Vector3::new(twist[0], twist[1], twist[2]);
         let w_meas = Vector3::new(twist[3], twist[4], twist[5]);

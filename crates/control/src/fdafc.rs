@@ -164,7 +164,7 @@ impl NormalLoop {
         // (A projection of the estimate onto the known parameter set, as in standard adaptive
         // control: an identifier fed by a slowly varying operating point is not persistently
         // excited, so its slope alone can have either sign.)
-        let j_rbf = self.rbf.jacobian(&xi) * cfg.f_s / cfg.x_s;
+        let j_rbf = self.rbf.jacobian_at_last(&xi) * cfg.f_s / cfg.x_s;
         let jacobian = if in_contact {
             j_rbf.max(cfg.k_contact_min)
         } else {

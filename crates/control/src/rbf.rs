@@ -84,6 +84,14 @@ impl Rbf {
         }
         err
     }
+    /// Eq. 25 at the last `forward` point (reuses its hidden layer; current weights).
+    pub fn jacobian_at_last(&self, xi: &Vector3<f64>) -> f64 {
+        let mut s = 0.0;
+        for j in 0..NEURONS {
+            s += self.w[j] * self.r[j] * (self.centres[j].x - xi.x) / self.b2;
+        }
+        s
+    }
     /// Eq. 25 at `xi` (uses the current weights): ∂y_m/∂ξ₁.
     pub fn jacobian(&self, xi: &Vector3<f64>) -> f64 {
         let mut s = 0.0;

@@ -174,3 +174,71 @@ fn force_limit_retracts_at_once() {
         "retracting"
     );
 }
+
+#[test]
+#[ignore]
+fn timing_breakdown() {
+    use std::time::Instant;
+    let m = robot();
+    let mut ws = RobotWorkspace::new(&m);
+    let q = m.home();
+    let qd = nalgebra::SVector::<f64, 7>::repeat(0.01);
+    let n = 20000;
+    let mut res = railmill_robot::RedundancyResolver::new(&m, Default::default()).unwrap();
+    let acc = nalgebra::Vector6::new(0.1, 0.0, 0.0, 0.0, 0.0, 0.0);
+    let t0 = Instant::now();
+    for _ in 0..n {
+        std::hint::black_box(forward_kinematics(&m, &mut ws, &q));
+    }
+    println!("fk {:.0} ns", t0.elapsed().as_nanos() as f64 / n as f64);
+    let t0 = Instant::now();
+    for _ in 0..n {
+        std::hint::black_box(railmill_robot::tool_jacobian(&m, &mut ws, &q));
+    }
+    println!("jac {:.0} ns", t0.elapsed().as_nanos() as f64 / n as f64);
+    let t0 = Instant::now();
+    for _ in 0..n {
+        std::hint::black_box(res.acceleration(&m, &mut ws, &q, &qd, &acc));
+    }
+    println!(
+        "resolver.acceleration {:.0} ns",
+        t0.elapsed().as_nanos() as f64 / n as f64
+    );
+    let t0 = Instant::now();
+    for _ in 0..n {
+        std::hint::black_box(railmill_robot::rnea(&m, &mut ws, &q, &qd, &qd, None));
+    }
+    println!("rnea {:.0} ns", t0.elapsed().as_nanos() as f64 / n as f64);
+    let p = ControlParams::default();
+    for kind in [ControllerKind::Impedance, ControllerKind::Fdafc] {
+        let mut c = Controller::new(kind, &p);
+        let input = ControllerInput {
+            wrench: ContactWrench::from_magnitudes(30.0, 45.0),
+            in_contact: true,
+            path: PathState {
+                s: 0.0,
+                feed_nominal: 0.005,
+                f_t_ref: 30.0,
+                f_n_ref: 50.0,
+            },
+            ..Default::default()
+        };
+        let t0 = Instant::now();
+        for _ in 0..n {
+            std::hint::black_box(c.update(&input, 1e-3));
+        }
+        println!(
+            "{kind} update {:.0} ns",
+            t0.elapsed().as_nanos() as f64 / n as f64
+        );
+    }
+    let mut b = railmill_control::bench::BenchCycle::new(ControllerKind::Fdafc).unwrap();
+    let t0 = Instant::now();
+    for _ in 0..n {
+        std::hint::black_box(b.step());
+    }
+    println!(
+        "full cycle {:.0} ns",
+        t0.elapsed().as_nanos() as f64 / n as f64
+    );
+}
