@@ -1,7 +1,7 @@
 //! Inverse kinematics of a tool pose: iterative damped least squares from a seed, inside the
 //! joint limits.
 
-use nalgebra::{Isometry3, Rotation3, SMatrix, Vector6};
+use nalgebra::{Isometry3, Rotation3, SMatrix, UnitQuaternion, Vector6};
 
 use crate::error::RobotError;
 use crate::kinematics::{RobotWorkspace, jacobian_from_ws, update_local, update_world};
@@ -34,11 +34,23 @@ impl Default for IkOptions {
 }
 
 /// Tool pose error `[p_target − p; log(R_target Rᵀ)]` in the world, from the frames in `ws`.
+/// The rotation log is taken from the quaternion with `2·atan2(|v|, w)`, accurate for small
+/// angles (unlike `acos` of the trace).
 fn pose_error<const N: usize>(ws: &RobotWorkspace<N>, target: &Isometry3<f64>) -> Vector6<f64> {
     let ep = target.translation.vector - ws.tool_p;
-    let rt = target.rotation.to_rotation_matrix();
-    let re = rt * Rotation3::from_matrix_unchecked(ws.tool_r.transpose());
-    let er = re.scaled_axis();
+    let cur = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(ws.tool_r));
+    let d = target.rotation * cur.inverse();
+    let (mut w, mut v) = (d.w, d.imag());
+    if w < 0.0 {
+        w = -w;
+        v = -v;
+    }
+    let n = v.norm();
+    let er = if n < 1e-300 {
+        v * 2.0
+    } else {
+        v * (2.0 * n.atan2(w) / n)
+    };
     Vector6::new(ep.x, ep.y, ep.z, er.x, er.y, er.z)
 }
 

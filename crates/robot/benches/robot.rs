@@ -1,0 +1,86 @@
+//! `cargo bench -p railmill-robot`: the paper robot's kinematics and dynamics, ns per call.
+use std::hint::black_box;
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use nalgebra::Vector6;
+use railmill_robot::*;
+
+fn states(m: &Robot7) -> Vec<(JointVec<7>, JointVec<7>, JointVec<7>)> {
+    (0..16)
+        .map(|k| {
+            let s = k as f64 / 16.0;
+            let q = m.home() + JointVec::from_fn(|i, _| 0.05 * (s * 6.0 + i as f64).sin());
+            let qd = JointVec::from_fn(|i, _| 0.3 * (s * 5.0 + 2.0 * i as f64).cos());
+            let x = JointVec::from_fn(|i, _| 2.0 * (s * 3.0 + 0.7 * i as f64).sin());
+            (q, qd, x)
+        })
+        .collect()
+}
+
+fn bench(c: &mut Criterion) {
+    let m = Robot7::preset("paper-7dof").unwrap();
+    let mut ws = RobotWorkspace::new(&m);
+    let st = states(&m);
+    let mut k = 0usize;
+    let mut next = || {
+        k = (k + 1) & 15;
+        k
+    };
+    c.bench_function("fk", |b| {
+        b.iter(|| black_box(forward_kinematics(&m, &mut ws, black_box(&st[next()].0))))
+    });
+    c.bench_function("fk_jacobian", |b| {
+        b.iter(|| black_box(tool_jacobian(&m, &mut ws, black_box(&st[next()].0))))
+    });
+    c.bench_function("jdot_qdot", |b| {
+        b.iter(|| {
+            let s = &st[next()];
+            black_box(jdot_qdot(&m, &mut ws, black_box(&s.0), &s.1))
+        })
+    });
+    c.bench_function("rnea", |b| {
+        b.iter(|| {
+            let s = &st[next()];
+            black_box(rnea(&m, &mut ws, black_box(&s.0), &s.1, &s.2, None))
+        })
+    });
+    c.bench_function("gravity_torques", |b| {
+        b.iter(|| black_box(gravity_torques(&m, &mut ws, black_box(&st[next()].0))))
+    });
+    c.bench_function("crba", |b| {
+        b.iter(|| black_box(crba(&m, &mut ws, black_box(&st[next()].0))))
+    });
+    c.bench_function("forward_dynamics", |b| {
+        b.iter(|| {
+            let s = &st[next()];
+            black_box(forward_dynamics(
+                &m,
+                &mut ws,
+                black_box(&s.0),
+                &s.1,
+                &s.2,
+                None,
+            ))
+        })
+    });
+    let mut res = RedundancyResolver::new(&m, RedundancyParams::default()).unwrap();
+    let twist = Vector6::new(0.01, 0.002, -0.003, 0.0, 0.01, 0.0);
+    c.bench_function("dls_velocity", |b| {
+        b.iter(|| black_box(res.velocity(&m, &mut ws, black_box(&st[next()].0), &twist)))
+    });
+    c.bench_function("dls_acceleration", |b| {
+        b.iter(|| {
+            let s = &st[next()];
+            black_box(res.acceleration(&m, &mut ws, black_box(&s.0), &s.1, &twist))
+        })
+    });
+}
+
+criterion_group! {
+    name = benches;
+    config = Criterion::default()
+        .warm_up_time(std::time::Duration::from_millis(500))
+        .measurement_time(std::time::Duration::from_secs(2));
+    targets = bench
+}
+criterion_main!(benches);
