@@ -313,7 +313,13 @@ impl<const N: usize, P: TaskPath> ControlCycle<N, P> {
         } else {
             None
         };
-        let c = self.safety.supervise(proposed.as_ref(), dt);
+        let mut c = self.safety.supervise(proposed.as_ref(), dt);
+        // The feed changes no faster than `safety.feed_decel_mm_s2` (a start from rest or a
+        // feed step must not jolt the arm), except that the hard force limit stops it at once.
+        if self.safety.state() != SafetyState::ForceRetract {
+            let dv = self.safety.cfg.feed_decel * dt;
+            c.feed_speed = c.feed_speed.clamp(self.last_feed - dv, self.last_feed + dv);
+        }
 
         // Path advance with the corrected feed.
         let len = self.path.length();
