@@ -43,6 +43,7 @@ fn sections(kind: ControllerKind) -> &'static [&'static str] {
             "safety",
             "slew",
             "motion",
+            "redundancy",
         ],
         ControllerKind::Impedance => &[
             "loop",
@@ -53,6 +54,7 @@ fn sections(kind: ControllerKind) -> &'static [&'static str] {
             "safety",
             "slew",
             "motion",
+            "redundancy",
         ],
         ControllerKind::PiAdmittance => &[
             "loop",
@@ -63,6 +65,7 @@ fn sections(kind: ControllerKind) -> &'static [&'static str] {
             "safety",
             "slew",
             "motion",
+            "redundancy",
         ],
         ControllerKind::FdafcNormal => &[
             "loop",
@@ -74,6 +77,7 @@ fn sections(kind: ControllerKind) -> &'static [&'static str] {
             "safety",
             "slew",
             "motion",
+            "redundancy",
         ],
         ControllerKind::Fdafc => &[
             "loop",
@@ -86,6 +90,7 @@ fn sections(kind: ControllerKind) -> &'static [&'static str] {
             "safety",
             "slew",
             "motion",
+            "redundancy",
         ],
     }
 }
@@ -104,6 +109,9 @@ fn show(ctx: Ctx, a: ShowArgs) -> anyhow::Result<()> {
         .as_deref()
         .map(str::parse::<ControllerKind>)
         .transpose()?;
+    let mut p = p;
+    // Show the redundancy section too (absent in a file = the robot crate's defaults).
+    p.redundancy.get_or_insert_with(Default::default);
     let value = toml::Value::try_from(&p).context("serialising the parameters")?;
     let mut table = value.as_table().cloned().unwrap_or_default();
     if let Some(k) = kind {

@@ -93,7 +93,7 @@ fn frame_rotation(ps: &PathSample) -> Rotation3<f64> {
 }
 
 impl<const N: usize, P: TaskPath> ControlCycle<N, P> {
-    /// A cycle with the robot crate's default redundancy parameters.
+    /// A cycle with the redundancy parameters of `params.redundancy` (default: the robot crate's).
     pub fn new(
         model: &RobotModel<N>,
         params: &ControlParams,
@@ -101,7 +101,14 @@ impl<const N: usize, P: TaskPath> ControlCycle<N, P> {
         path: P,
         q0: &JointVec<N>,
     ) -> Result<Self, CycleBuildError> {
-        Self::with_redundancy(model, params, kind, path, q0, RedundancyParams::default())
+        Self::with_redundancy(
+            model,
+            params,
+            kind,
+            path,
+            q0,
+            params.redundancy.clone().unwrap_or_default(),
+        )
     }
 
     pub fn with_redundancy(

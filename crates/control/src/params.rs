@@ -255,6 +255,10 @@ pub struct ControlParams {
     pub safety: SafetyParams,
     pub slew: SlewParams,
     pub motion: MotionParams,
+    /// Redundancy resolution (Eqs. 3–5) of `railmill-robot`; absent = the robot crate's
+    /// defaults. Checked against the robot's joint count when a `ControlCycle` is built.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub redundancy: Option<railmill_robot::RedundancyParams>,
 }
 
 /// The embedded paper preset.
