@@ -219,18 +219,23 @@ impl Conditioner {
         Vector6::new(g_s.x, g_s.y, g_s.z, t.x, t.y, t.z)
     }
     /// One cycle: `raw` = [force; torque] in the sensor frame (held sample), `r_ws` the sensor
-    /// orientation in the world (from FK), `frame` the contact frame.
+    /// orientation in the world (from FK), `frame` the contact frame, `new_sample` whether `raw`
+    /// is a sample that arrived this cycle.
     pub fn process(
         &mut self,
         raw: &Vector6<f64>,
         r_ws: &Rotation3<f64>,
         frame: &ContactFrame,
+        new_sample: bool,
         dt: f64,
     ) -> Conditioned {
         let compensated = raw - self.tool_weight(r_ws);
         if self.tare_count < self.tare_target {
-            self.tare_sum += compensated;
-            self.tare_count += 1;
+            // The bias is the mean over distinct sensor samples (held copies do not count).
+            if new_sample {
+                self.tare_sum += compensated;
+                self.tare_count += 1;
+            }
             if self.tare_count == self.tare_target {
                 self.bias = self.tare_sum / self.tare_target as f64;
                 self.filter.reset();

@@ -3,9 +3,7 @@
 //! The same `step` runs in the simulator and on a real cell ([`run_cycle`]).
 
 use nalgebra::{Isometry3, Rotation3, UnitQuaternion, Vector3, Vector6};
-use railmill_robot::{
-    JointVec, RedundancyParams, RedundancyResolver, RobotModel, RobotWorkspace, Wrench,
-};
+use railmill_robot::{JointVec, RedundancyParams, RedundancyResolver, RobotModel, RobotWorkspace};
 
 use crate::conditioning::{Conditioner, ContactFrame, ToolLoad};
 use crate::controller::{
@@ -277,7 +275,9 @@ impl<const N: usize, P: TaskPath> ControlCycle<N, P> {
             n: ps.n,
             b: ps.b,
         };
-        let cond = self.conditioner.process(&self.raw, &r_ws, &frame, dt);
+        let cond = self
+            .conditioner
+            .process(&self.raw, &r_ws, &frame, new_sample, dt);
         let twist = j * state.qd;
         let v_lin = Vector3::new(twist[0], twist[1], twist[2]);
         let w_meas = Vector3::new(twist[3], twist[4], twist[5]);
@@ -368,22 +368,17 @@ impl<const N: usize, P: TaskPath> ControlCycle<N, P> {
         };
         let qd_cmd = state.qd + qdd * dt;
         let q_cmd = state.q + state.qd * dt + qdd * (0.5 * dt * dt);
-        let f_tool = Wrench::new(
-            if cond.taring {
-                Vector3::zeros()
-            } else {
-                cond.force_world
-            },
-            Vector3::zeros(),
-        );
-        let tau_ff = railmill_robot::rnea(
-            &self.model,
-            &mut self.ws,
-            &state.q,
-            &state.qd,
-            &qdd,
-            Some(&f_tool),
-        );
+        // RNEA feed-forward with the measured contact force: τ = rnea(q, q̇, q̈) − Jᵀ[f; 0]
+        // (the robot crate's `f_tool` convention, using the Jacobian already computed).
+        let f_w = if cond.taring {
+            Vector3::zeros()
+        } else {
+            cond.force_world
+        };
+        let wrench = Vector6::new(f_w.x, f_w.y, f_w.z, 0.0, 0.0, 0.0);
+        let tau_ff =
+            railmill_robot::rnea(&self.model, &mut self.ws, &state.q, &state.qd, &qdd, None)
+                - j.transpose() * wrench;
 
         self.out = CycleOutput {
             command: JointCommand {

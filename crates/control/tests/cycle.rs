@@ -242,3 +242,34 @@ fn timing_breakdown() {
         t0.elapsed().as_nanos() as f64 / n as f64
     );
 }
+
+/// The feed-forward equals the robot crate's RNEA with the contact wrench passed in.
+#[test]
+fn feed_forward_matches_rnea_with_contact_wrench() {
+    let m = robot();
+    let path = line(&m);
+    let p = ControlParams::default();
+    let mut cyc = ControlCycle::new(&m, &p, ControllerKind::Impedance, path, &m.home()).unwrap();
+    let mut ws = RobotWorkspace::new(&m);
+    let q = m.home();
+    let qd = nalgebra::SVector::<f64, 7>::repeat(0.02);
+    let f = Vector3::new(-10.0, 4.0, 40.0);
+    let mut out = None;
+    for i in 0..200 {
+        // The first tare_samples (20) samples are the bias: no contact then.
+        let smp = sensor_reading(&m, &mut ws, &q, if i < 30 { Vector3::zeros() } else { f }, i, 0.0);
+        out = Some(*cyc.step(i as f64 * 1e-3, 1e-3, Some(&smp), &state(q, qd, 0.0)));
+    }
+    let out = out.unwrap();
+    let fw = out.wrench; // contact frame; rebuild the world force the cycle used
+    assert!(fw.force.norm() > 30.0);
+    let f_used =
+        Vector3::x() * fw.force.x + (-Vector3::z()) * fw.force.y + Vector3::y() * fw.force.z;
+    let w = railmill_robot::Wrench::new(f_used, Vector3::zeros());
+    let tau = railmill_robot::rnea(&m, &mut ws, &q, &qd, &out.command.qdd, Some(&w));
+    assert!(
+        (tau - out.command.tau_ff).norm() < 1e-3 * tau.norm().max(1.0),
+        "{tau} vs {}",
+        out.command.tau_ff
+    );
+}

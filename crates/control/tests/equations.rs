@@ -417,7 +417,7 @@ fn gravity_removal_makes_reading_orientation_independent() {
         let f_s = r.inverse() * (contact_world + w);
         let t_s = load.com_sensor.cross(&(r.inverse() * w));
         let raw = Vector6::new(f_s.x, f_s.y, f_s.z, t_s.x, t_s.y, t_s.z);
-        let out = c.process(&raw, &r, &frame, 1e-3);
+        let out = c.process(&raw, &r, &frame, true, 1e-3);
         assert_relative_eq!(out.wrench.force, contact_world, epsilon = 1e-9);
         assert!(
             out.wrench.torque.norm() < 1e-9,
@@ -451,11 +451,13 @@ fn tare_removes_bias_and_rotation_into_contact_frame() {
         b: Vector3::z(),
     };
     for _ in 0..10 {
-        assert!(c.process(&bias, &r, &frame, 1e-3).taring);
+        // Held copies between samples do not count toward the tare.
+        assert!(c.process(&(bias * 5.0), &r, &frame, false, 1e-3).taring);
+        assert!(c.process(&bias, &r, &frame, true, 1e-3).taring);
     }
     let f = Vector3::new(40.0, -10.0, 0.0); // world: pushes the tool along +x = −n.
     let raw = bias + Vector6::new(f.x, f.y, f.z, 0.0, 0.0, 0.0);
-    let out = c.process(&raw, &r, &frame, 1e-3);
+    let out = c.process(&raw, &r, &frame, true, 1e-3);
     assert_relative_eq!(out.wrench.normal(), 40.0, epsilon = 1e-9);
     assert_relative_eq!(out.wrench.tangential(), 10.0, epsilon = 1e-9);
 }
