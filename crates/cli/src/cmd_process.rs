@@ -1,20 +1,381 @@
-//! `railmill rail …` and `railmill process …` (owned by the process work; placeholder).
+//! `railmill rail …` (edge geometry samples and plots) and `railmill process …` (open-loop
+//! cutting forces).
+use std::path::PathBuf;
+
+use anyhow::Context;
+use clap::{Args, Subcommand};
+use railmill_process::{LawKind, MillingProcess, OpenLoopOptions, open_loop};
+use serde::Serialize;
+
 use crate::Ctx;
-use clap::Subcommand;
+use crate::output::print_json;
 
 #[derive(Subcommand)]
 pub enum RailCmd {
-    /// Geometry samples.
-    Show,
+    /// Geometry samples of the edge along the pass (or at one arc length).
+    Show(ShowArgs),
+    /// Plot width, lowering, edge angle and burr height along the pass (PNG and SVG).
+    Plot(PlotArgs),
 }
+
+#[derive(Args)]
+pub struct ShowArgs {
+    /// Rail preset (paper-sim, paper-experiment, full-blade) or a .toml file.
+    #[arg(long, default_value = "paper-sim")]
+    rail: String,
+    /// Arc length along the pass, mm (one sample only).
+    #[arg(long, value_name = "S_MM")]
+    at: Option<f64>,
+    /// Spacing of the samples along the pass, mm (when --at is not given).
+    #[arg(long, default_value_t = 100.0)]
+    step_mm: f64,
+}
+
+#[derive(Args)]
+pub struct PlotArgs {
+    /// Rail preset or a .toml file.
+    #[arg(long, default_value = "paper-sim")]
+    rail: String,
+    /// Output path without extension; writes OUT.png and OUT.svg.
+    #[arg(long, default_value = "rail")]
+    out: PathBuf,
+    /// Samples along the pass.
+    #[arg(long, default_value_t = 2000)]
+    samples: usize,
+}
+
 #[derive(Subcommand)]
 pub enum ProcessCmd {
-    /// Open-loop force statistics.
-    Forces,
+    /// Open-loop force statistics per segment: a rigid tool on the nominal path at the
+    /// nominal feed, no force control, resultant force sampled by the sensor model.
+    Forces(ForcesArgs),
 }
-pub fn run_rail(_ctx: Ctx, _c: RailCmd) -> anyhow::Result<()> {
-    anyhow::bail!("rail: not built yet")
+
+#[derive(Args)]
+pub struct ForcesArgs {
+    /// Rail preset or a .toml file.
+    #[arg(long, default_value = "paper-experiment")]
+    rail: String,
+    /// Force law (default: the one the rail file names).
+    #[arg(long)]
+    law: Option<LawKind>,
+    /// Physics step, ms.
+    #[arg(long, default_value_t = 1.0)]
+    dt_ms: f64,
+    /// Feed, mm/s (default: the nominal feed of the rail file).
+    #[arg(long)]
+    feed_mm_s: Option<f64>,
 }
-pub fn run_process(_ctx: Ctx, _c: ProcessCmd) -> anyhow::Result<()> {
-    anyhow::bail!("process: not built yet")
+
+#[derive(Serialize)]
+struct Sample {
+    s_mm: f64,
+    blade_mm: f64,
+    width_mm: f64,
+    lowering_mm: f64,
+    edge_angle_deg: f64,
+    side_lean_deg: f64,
+    burr_height_mm: f64,
+    burr_root_mm: f64,
+    edge_error_mm: f64,
+    hard_spot_factor: f64,
+    nominal_depth_mm: f64,
+    point_m: [f64; 3],
+    t: [f64; 3],
+    n: [f64; 3],
+    b: [f64; 3],
+    tool_point_m: [f64; 3],
+    f_t_ref_n: f64,
+    f_n_ref_n: f64,
+}
+
+#[derive(Serialize)]
+struct ShowReport {
+    rail: String,
+    length_mm: f64,
+    law: String,
+    samples: Vec<Sample>,
+}
+
+fn arr(v: &nalgebra::Vector3<f64>) -> [f64; 3] {
+    [v.x, v.y, v.z]
+}
+
+fn sample(m: &MillingProcess, s: f64) -> anyhow::Result<Sample> {
+    let f = m.edge().frame_checked(s)?;
+    let ts = m.task_sample_checked(s)?;
+    Ok(Sample {
+        s_mm: s * 1e3,
+        blade_mm: f.sigma * 1e3,
+        width_mm: f.section.width * 1e3,
+        lowering_mm: f.section.lowering * 1e3,
+        edge_angle_deg: f.section.included_angle.to_degrees(),
+        side_lean_deg: f.section.side_lean.to_degrees(),
+        burr_height_mm: m.burr_height(s) * 1e3,
+        burr_root_mm: m.burr_root(s) * 1e3,
+        edge_error_mm: m.edge_error(s) * 1e3,
+        hard_spot_factor: m.hard_spot_factor(s),
+        nominal_depth_mm: m.nominal_depth(s) * 1e3,
+        point_m: arr(&f.point),
+        t: arr(&f.t),
+        n: arr(&f.n),
+        b: arr(&f.b),
+        tool_point_m: arr(&ts.p),
+        f_t_ref_n: ts.f_t_ref,
+        f_n_ref_n: ts.f_n_ref,
+    })
+}
+
+pub fn run_rail(ctx: Ctx, c: RailCmd) -> anyhow::Result<()> {
+    match c {
+        RailCmd::Show(a) => show(ctx, a),
+        RailCmd::Plot(a) => plot(ctx, a),
+    }
+}
+
+fn show(ctx: Ctx, a: ShowArgs) -> anyhow::Result<()> {
+    let m = MillingProcess::load(&a.rail)?;
+    let len = m.length();
+    let mut samples = Vec::new();
+    if let Some(at) = a.at {
+        samples.push(sample(&m, at * 1e-3)?);
+    } else {
+        if !(a.step_mm.is_finite() && a.step_mm > 0.0) {
+            anyhow::bail!("--step-mm must be > 0 (got {})", a.step_mm);
+        }
+        let n = ((len * 1e3) / a.step_mm).floor() as usize;
+        for i in 0..=n {
+            samples.push(sample(&m, (i as f64 * a.step_mm * 1e-3).min(len))?);
+        }
+    }
+    let rep = ShowReport {
+        rail: m.config().name.clone(),
+        length_mm: len * 1e3,
+        law: m.law().to_string(),
+        samples,
+    };
+    if ctx.json {
+        return print_json(&rep);
+    }
+    println!(
+        "rail {} (pass {:.1} mm, reference forces: {} law)",
+        rep.rail, rep.length_mm, rep.law
+    );
+    println!(
+        "{:>9} {:>9} {:>8} {:>8} {:>7} {:>7} {:>7} {:>8} {:>8}",
+        "s_mm", "blade_mm", "w_mm", "h_mm", "angle°", "burr", "e_mm", "f_t_ref", "f_n_ref"
+    );
+    for s in &rep.samples {
+        println!(
+            "{:9.1} {:9.1} {:8.3} {:8.3} {:7.2} {:7.3} {:7.3} {:8.2} {:8.2}",
+            s.s_mm,
+            s.blade_mm,
+            s.width_mm,
+            s.lowering_mm,
+            s.edge_angle_deg,
+            s.burr_height_mm,
+            s.edge_error_mm,
+            s.f_t_ref_n,
+            s.f_n_ref_n
+        );
+    }
+    Ok(())
+}
+
+fn plot(ctx: Ctx, a: PlotArgs) -> anyhow::Result<()> {
+    let m = MillingProcess::load(&a.rail)?;
+    if a.samples < 2 || a.samples > 1_000_000 {
+        anyhow::bail!("--samples must be in 2 ..= 1000000 (got {})", a.samples);
+    }
+    let len = m.length();
+    let mut cols: [Vec<(f64, f64)>; 4] = Default::default();
+    for i in 0..a.samples {
+        let s = len * i as f64 / (a.samples - 1) as f64;
+        let sec = m.edge().section(s);
+        let x = s * 1e3;
+        cols[0].push((x, sec.width * 1e3));
+        cols[1].push((x, sec.lowering * 1e3));
+        cols[2].push((x, sec.included_angle.to_degrees()));
+        cols[3].push((x, m.burr_height(s) * 1e3));
+    }
+    let png = a.out.with_extension("png");
+    let svg = a.out.with_extension("svg");
+    let title = format!("rail {}", m.config().name);
+    {
+        let root = plotters::prelude::SVGBackend::new(&svg, (1000, 900));
+        draw(root, &title, &cols, true).with_context(|| format!("writing {}", svg.display()))?;
+    }
+    // PNG text needs a system font (fontconfig); without one, the PNG is drawn without labels.
+    let labelled = {
+        let root = plotters::prelude::BitMapBackend::new(&png, (1000, 900));
+        draw(root, &title, &cols, true).is_ok()
+    };
+    if !labelled {
+        let root = plotters::prelude::BitMapBackend::new(&png, (1000, 900));
+        draw(root, &title, &cols, false).with_context(|| format!("writing {}", png.display()))?;
+    }
+    #[derive(Serialize)]
+    struct Written {
+        png: String,
+        svg: String,
+        png_labelled: bool,
+    }
+    let w = Written {
+        png: png.display().to_string(),
+        svg: svg.display().to_string(),
+        png_labelled: labelled,
+    };
+    if ctx.json {
+        print_json(&w)
+    } else {
+        println!(
+            "wrote {} and {}{}",
+            w.png,
+            w.svg,
+            if labelled {
+                ""
+            } else {
+                " (PNG without labels: no font)"
+            }
+        );
+        Ok(())
+    }
+}
+
+fn draw<DB: plotters::prelude::DrawingBackend>(
+    backend: DB,
+    title: &str,
+    cols: &[Vec<(f64, f64)>; 4],
+    text: bool,
+) -> anyhow::Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    use plotters::prelude::*;
+    let root = backend.into_drawing_area();
+    root.fill(&WHITE).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let root = if text {
+        root.titled(title, ("sans-serif", 24))
+            .map_err(|e| anyhow::anyhow!("{e}"))?
+    } else {
+        root
+    };
+    let areas = root.split_evenly((4, 1));
+    let names = [
+        "top width w (mm)",
+        "lowering h (mm)",
+        "edge angle (deg)",
+        "burr height (mm)",
+    ];
+    let colours = [BLUE, RED, GREEN, MAGENTA];
+    for (k, area) in areas.iter().enumerate() {
+        let d = &cols[k];
+        let x1 = d.last().map(|p| p.0).unwrap_or(1.0).max(1e-9);
+        let (mut lo, mut hi) = d
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| {
+                (a.min(p.1), b.max(p.1))
+            });
+        if hi - lo < 1e-9 {
+            lo -= 1.0;
+            hi += 1.0;
+        }
+        let pad = 0.05 * (hi - lo);
+        let mut b = ChartBuilder::on(area);
+        b.margin(8);
+        if text {
+            b.x_label_area_size(28).y_label_area_size(56);
+        }
+        let mut chart = b
+            .build_cartesian_2d(0.0..x1, (lo - pad)..(hi + pad))
+            .map_err(|e| anyhow::anyhow!("{e}"))?;
+        if text {
+            chart
+                .configure_mesh()
+                .x_desc("s (mm)")
+                .y_desc(names[k])
+                .draw()
+                .map_err(|e| anyhow::anyhow!("{e}"))?;
+        } else {
+            chart
+                .configure_mesh()
+                .disable_x_mesh()
+                .disable_y_mesh()
+                .x_labels(0)
+                .y_labels(0)
+                .draw()
+                .map_err(|e| anyhow::anyhow!("{e}"))?;
+        }
+        chart
+            .draw_series(LineSeries::new(d.iter().copied(), &colours[k]))
+            .map_err(|e| anyhow::anyhow!("{e}"))?;
+    }
+    root.present().map_err(|e| anyhow::anyhow!("{e}"))?;
+    Ok(())
+}
+
+pub fn run_process(ctx: Ctx, c: ProcessCmd) -> anyhow::Result<()> {
+    match c {
+        ProcessCmd::Forces(a) => forces(ctx, a),
+    }
+}
+
+fn forces(ctx: Ctx, a: ForcesArgs) -> anyhow::Result<()> {
+    let m = MillingProcess::load(&a.rail)?;
+    if !(a.dt_ms.is_finite() && a.dt_ms > 0.0 && a.dt_ms <= 10.0) {
+        anyhow::bail!("--dt-ms must be in (0, 10] ms (got {})", a.dt_ms);
+    }
+    if let Some(f) = a.feed_mm_s
+        && !(f.is_finite() && f > 0.0 && f <= 500.0)
+    {
+        anyhow::bail!("--feed-mm-s must be in (0, 500] mm/s (got {f})");
+    }
+    let law = a.law.unwrap_or(m.law());
+    let opts = OpenLoopOptions {
+        law,
+        dt: a.dt_ms * 1e-3,
+        feed: a.feed_mm_s.map(|f| f * 1e-3),
+    };
+    let rep = open_loop(&m, &opts);
+    if ctx.json {
+        return print_json(&rep);
+    }
+    println!(
+        "rail {} · {} law · {:.2} mm/s · {:.0} rpm · dt {:.3} ms · sensor {:.0} Hz (resultant, tared)",
+        rep.rail,
+        rep.law,
+        rep.feed_mm_s,
+        rep.spindle_rpm,
+        rep.dt_s * 1e3,
+        rep.sample_rate_hz
+    );
+    println!(
+        "{:>8} {:>9} {:>9} {:>8} {:>8} {:>8} {:>8} {:>8} {:>8} {:>10}",
+        "segment",
+        "from_mm",
+        "to_mm",
+        "mean_N",
+        "sd_N",
+        "p2p_N",
+        "f_t",
+        "f_n",
+        "f_t_ref",
+        "chamfer_min"
+    );
+    for s in &rep.segments {
+        println!(
+            "{:>8} {:9.1} {:9.1} {:8.2} {:8.2} {:8.2} {:8.2} {:8.2} {:8.2} {:10.3}",
+            s.name,
+            s.from_mm,
+            s.to_mm,
+            s.mean_n,
+            s.sd_n,
+            s.p2p_n,
+            s.mean_ft_n,
+            s.mean_fn_n,
+            s.mean_ft_ref_n,
+            s.chamfer_min_mm
+        );
+    }
+    Ok(())
 }

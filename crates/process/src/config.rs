@@ -198,12 +198,12 @@ pub struct BurrConfig {
 impl Default for BurrConfig {
     fn default() -> Self {
         Self {
-            height_mean_mm: 0.5,
-            height_sd_mm: 0.25,
+            height_mean_mm: 0.55,
+            height_sd_mm: 0.3,
             height_min_mm: 0.1,
             height_max_mm: 1.0,
-            root_mean_mm: 1.0,
-            root_sd_mm: 0.35,
+            root_mean_mm: 1.2,
+            root_sd_mm: 0.4,
             root_min_mm: 0.1,
             root_max_mm: 2.0,
             corr_length_mm: 30.0,
@@ -366,13 +366,13 @@ pub struct EmpiricalConfig {
 impl Default for EmpiricalConfig {
     fn default() -> Self {
         Self {
-            k_f: 405.5,
+            k_f: 460.3,
             exp_ae: 0.88,
             exp_fz: 0.75,
             exp_d: 0.86,
-            c_t: 0.7588,
-            c_n: 0.6437,
-            c_b: 0.0997,
+            c_t: 0.7426,
+            c_n: 0.6647,
+            c_b: 0.0818,
         }
     }
 }
@@ -402,8 +402,8 @@ impl Default for MechanisticConfig {
             mc: 0.24,
             radial_ratio: 0.45,
             axial_ratio: 0.3,
-            k_te_n_mm: 14.0,
-            k_re_n_mm: 120.0,
+            k_te_n_mm: 18.0,
+            k_re_n_mm: 150.0,
             k_ae_n_mm: 6.0,
             slices: 16,
         }

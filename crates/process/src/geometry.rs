@@ -216,7 +216,8 @@ impl RailEdge {
 
 /// Local material surface depth ξ (m, along n from the nominal corner) at binormal coordinate
 /// `b` of an intact wedge whose real corner sits at ξ = −e, with a triangular burr fin of
-/// height `hb` and root thickness `tb` on the corner. `f64::INFINITY` where there is no
+/// height `hb` (above the corner) and root thickness `tb` (where its flanks meet the wedge
+/// faces) on the corner. `f64::INFINITY` where there is no
 /// material at that b.
 #[inline]
 pub fn surface_depth(b: f64, e: f64, section: &CrossSection, hb: f64, tb: f64) -> f64 {
@@ -226,8 +227,11 @@ pub fn surface_depth(b: f64, e: f64, section: &CrossSection, hb: f64, tb: f64) -
     } else {
         -e + b.abs() / half.tan()
     };
+    // the fin's flanks run from its tip (b = 0, ξ = −e − hb) down to the wedge faces at
+    // |b| = tb/2, so the outline is continuous in b
     let fin = if hb > 0.0 && tb > 0.0 && b.abs() < 0.5 * tb && section.width > 0.0 {
-        -e - hb * (1.0 - 2.0 * b.abs() / tb)
+        let foot = -e + 0.5 * tb / half.tan();
+        -e - hb + (b.abs() / (0.5 * tb)) * (foot + e + hb)
     } else {
         f64::INFINITY
     };
