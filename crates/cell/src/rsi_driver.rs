@@ -228,6 +228,10 @@ impl RsiDriver {
     pub fn reference(&self) -> Option<Q> {
         self.q_ref
     }
+    /// The last commanded joint position sent to the robot.
+    pub fn last_command(&self) -> Q {
+        self.last_cmd
+    }
     /// True when a telegram is waiting for its answer.
     pub fn has_unanswered(&self) -> bool {
         self.frame.is_some() && !self.answered

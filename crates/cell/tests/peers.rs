@@ -1,0 +1,325 @@
+//! Independent peers on loopback: pynetft==2.1.3 and netft==2.0.1 read the Net F/T emulator;
+//! rsipi==0.3.0's EchoServer (a KUKA-side RSI emulator written by someone else) drives the
+//! RSI driver in the cell loop for a few thousand cycles.
+//!
+//! The peers live in scripts/peers/.venv, made by scripts/peers/setup.sh (pinned versions).
+//! If the venv is missing, the test runs the setup script itself (needs python3 and PyPI).
+//! If that fails: under CI (env CI set) the test fails; elsewhere it is skipped with a loud
+//! message on stderr, so `cargo test --workspace` passes on a machine without network.
+//! Every peer is a child process bounded in time and killed on drop.
+
+mod common;
+
+use common::{TestForceController, tmp};
+use nalgebra::{SVector, Vector3};
+use railmill_cell::cell::{LoopConfig, NoSensor, Watchdogs, run_cell};
+use railmill_cell::emulator::{FnFeed, FtEmulator, FtEmulatorConfig};
+use railmill_cell::rsi_driver::{RsiConfig, RsiDriver};
+use railmill_cell::rt::RtOptions;
+use std::io::{BufRead, BufReader, Read};
+use std::path::PathBuf;
+use std::process::{Child, Command, Stdio};
+use std::sync::Mutex;
+use std::sync::atomic::AtomicBool;
+use std::time::{Duration, Instant};
+
+static SETUP: Mutex<Option<Result<PathBuf, String>>> = Mutex::new(None);
+
+fn peers_dir() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../scripts/peers")
+}
+
+/// The venv's python, installing the peers first if needed; None = skip (not under CI).
+fn python() -> Option<PathBuf> {
+    let mut g = SETUP.lock().unwrap_or_else(|e| e.into_inner());
+    if g.is_none() {
+        let dir = peers_dir();
+        let out = Command::new("bash").arg(dir.join("setup.sh")).output();
+        *g = Some(match out {
+            Ok(o) if o.status.success() => Ok(dir.join(".venv/bin/python")),
+            Ok(o) => Err(format!(
+                "setup.sh failed: {}",
+                String::from_utf8_lossy(&o.stderr)
+            )),
+            Err(e) => Err(format!("cannot run setup.sh: {e}")),
+        });
+    }
+    match g.as_ref().unwrap() {
+        Ok(p) => Some(p.clone()),
+        Err(e) => {
+            if std::env::var_os("CI").is_some() {
+                panic!("peer venv unavailable under CI: {e}");
+            }
+            eprintln!(
+                "\n!!!!! SKIPPING PEER TEST: the pinned peers could not be installed ({e}).\n!!!!! Run scripts/peers/setup.sh (needs python3 + PyPI). CI never skips this.\n"
+            );
+            None
+        }
+    }
+}
+
+struct Peer(Child);
+impl Drop for Peer {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+fn spawn(py: &PathBuf, script: &str, args: &[String]) -> Peer {
+    let cwd = tmp(&format!("peer-{script}"));
+    std::fs::create_dir_all(&cwd).unwrap();
+    Peer(
+        Command::new(py)
+            .arg(peers_dir().join(script))
+            .args(args)
+            .current_dir(&cwd) // rsipi writes logs/ into its working directory
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap(),
+    )
+}
+
+/// Waits (bounded) for the peer to exit; returns its JSON lines (stdout lines starting '{').
+fn finish(mut p: Peer, limit: Duration) -> Vec<serde_json::Value> {
+    let end = Instant::now() + limit;
+    loop {
+        if let Some(st) = p.0.try_wait().unwrap() {
+            let mut out = String::new();
+            p.0.stdout.take().unwrap().read_to_string(&mut out).unwrap();
+            let mut err = String::new();
+            p.0.stderr.take().unwrap().read_to_string(&mut err).unwrap();
+            assert!(
+                st.success(),
+                "peer failed: {st}\nstdout:\n{out}\nstderr:\n{err}"
+            );
+            return out
+                .lines()
+                .filter(|l| l.starts_with('{'))
+                .map(|l| serde_json::from_str(l).unwrap())
+                .collect();
+        }
+        assert!(
+            Instant::now() < end,
+            "peer did not finish within {limit:?} (killed)"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+fn feed(t: f64) -> (Vector3<f64>, Vector3<f64>) {
+    (
+        Vector3::new(3.0, -4.0, -20.0 - t),
+        Vector3::new(0.1, 0.2, -0.3),
+    )
+}
+
+#[test]
+fn pynetft_reads_calibration_and_a_lossless_stream_then_stops() {
+    let Some(py) = python() else { return };
+    let emu = FtEmulator::spawn(FtEmulatorConfig::loopback(1000.0), FnFeed(feed)).unwrap();
+    let n = 2000;
+    let args = [
+        "127.0.0.1".to_string(),
+        emu.rdt_addr.port().to_string(),
+        emu.http_addr.unwrap().port().to_string(),
+        n.to_string(),
+    ];
+    let out = finish(
+        spawn(&py, "pynetft_check.py", &args),
+        Duration::from_secs(30),
+    );
+    std::thread::sleep(Duration::from_millis(50));
+    let st = emu.shutdown();
+    let r = &out[0];
+    assert_eq!(r["samples"], n);
+    assert_eq!(r["gaps"], 0, "{r}");
+    assert_eq!(
+        (
+            r["lost"].as_u64(),
+            r["malformed"].as_u64(),
+            r["duplicates"].as_u64()
+        ),
+        (Some(0), Some(0), Some(0)),
+        "{r}"
+    );
+    assert_eq!(
+        (r["cpf"].as_f64(), r["cpt"].as_f64()),
+        (Some(1e6), Some(1e6)),
+        "{r}"
+    );
+    assert_eq!(
+        (
+            r["force_unit"].as_str(),
+            r["torque_unit"].as_str(),
+            r["source"].as_str()
+        ),
+        (Some("N"), Some("N-m"), Some("sensor"))
+    );
+    let w = r["last_wrench"].as_array().unwrap();
+    assert!(
+        (w[0].as_f64().unwrap() - 3.0).abs() < 1e-6 && (w[5].as_f64().unwrap() + 0.3).abs() < 1e-6,
+        "{r}"
+    );
+    assert_eq!((st.http_served, st.starts), (1, 1), "{st:?}");
+    assert!(st.stops >= 1, "pynetft sent RDT stop: {st:?}");
+}
+
+#[test]
+fn netft_reads_counted_and_endless_streams_then_stops() {
+    let Some(py) = python() else { return };
+    let emu = FtEmulator::spawn(FtEmulatorConfig::loopback(1000.0), FnFeed(feed)).unwrap();
+    let n = 500;
+    let args = [
+        "127.0.0.1".to_string(),
+        emu.rdt_addr.port().to_string(),
+        n.to_string(),
+    ];
+    let out = finish(spawn(&py, "netft_check.py", &args), Duration::from_secs(30));
+    std::thread::sleep(Duration::from_millis(150));
+    let st = emu.shutdown();
+    let r = &out[0];
+    assert_eq!(
+        (
+            r["counted"].as_u64(),
+            r["extra_after_count"].as_u64(),
+            r["streamed"].as_u64()
+        ),
+        (Some(n), Some(0), Some(n)),
+        "{r}"
+    );
+    // NetFT returns raw counts: 1e6 counts per N and per N·m in the emulator's calibration
+    let c = r["last_counts"].as_array().unwrap();
+    assert_eq!(
+        (c[0].as_i64(), c[1].as_i64(), c[3].as_i64()),
+        (Some(3_000_000), Some(-4_000_000), Some(100_000)),
+        "{r}"
+    );
+    assert_eq!(st.starts, 2, "{st:?}");
+    assert!(st.stops >= 1, "{st:?}");
+    // the counted request: exactly n records; the endless one at least n
+    assert!(st.records_sent >= 2 * n as u64, "{st:?}");
+}
+
+const RSI_CONFIG: &str = r#"<ROOT>
+   <CONFIG>
+      <IP_NUMBER>127.0.0.1</IP_NUMBER>
+      <PORT>{PORT}</PORT>
+      <SENTYPE>ImFree</SENTYPE>
+      <ONLYSEND>FALSE</ONLYSEND>
+   </CONFIG>
+   <SEND>
+      <ELEMENTS>
+         <ELEMENT TAG="DEF_AIPos" TYPE="DOUBLE" INDX="INTERNAL" />
+         <ELEMENT TAG="DEF_ASPos" TYPE="DOUBLE" INDX="INTERNAL" />
+         <ELEMENT TAG="DEF_EIPos" TYPE="DOUBLE" INDX="INTERNAL" />
+         <ELEMENT TAG="DEF_Delay" TYPE="LONG" INDX="INTERNAL" />
+      </ELEMENTS>
+   </SEND>
+   <RECEIVE>
+      <ELEMENTS>
+         <ELEMENT TAG="AKorr.A1" TYPE="DOUBLE" INDX="1" HOLDON="1" />
+         <ELEMENT TAG="AKorr.A2" TYPE="DOUBLE" INDX="2" HOLDON="1" />
+         <ELEMENT TAG="AKorr.A3" TYPE="DOUBLE" INDX="3" HOLDON="1" />
+         <ELEMENT TAG="AKorr.A4" TYPE="DOUBLE" INDX="4" HOLDON="1" />
+         <ELEMENT TAG="AKorr.A5" TYPE="DOUBLE" INDX="5" HOLDON="1" />
+         <ELEMENT TAG="AKorr.A6" TYPE="DOUBLE" INDX="6" HOLDON="1" />
+         <ELEMENT TAG="EKorr.E1" TYPE="DOUBLE" INDX="7" HOLDON="1" />
+      </ELEMENTS>
+   </RECEIVE>
+</ROOT>
+"#;
+
+#[test]
+fn rsipi_echo_server_drives_the_rsi_driver_for_thousands_of_cycles_without_a_rejected_packet() {
+    let Some(py) = python() else { return };
+    let mut robot = RsiDriver::bind(&RsiConfig {
+        listen: "127.0.0.1:0".into(),
+        robot_address: Some("127.0.0.1".into()),
+        max_step_rad: 0.01,
+        ..RsiConfig::default()
+    })
+    .unwrap();
+    let cfg_path = tmp("rsipi_config.xml");
+    std::fs::write(
+        &cfg_path,
+        RSI_CONFIG.replace("{PORT}", &robot.local_addr().unwrap().port().to_string()),
+    )
+    .unwrap();
+    let cycles = 2500u64;
+    let mut peer = spawn(
+        &py,
+        "rsipi_drive.py",
+        &[cfg_path.display().to_string(), cycles.to_string()],
+    );
+    // its first line: the port it bound (loopback)
+    let mut first = String::new();
+    let mut out = BufReader::new(peer.0.stdout.take().unwrap());
+    while !first.starts_with('{') {
+        first.clear();
+        assert!(out.read_line(&mut first).unwrap() > 0, "rsipi exited early");
+    }
+    // the controller: feed on the track (E1) and a slow integral motion on A2
+    let mut ctrl = TestForceController::new(SVector::zeros(), 2);
+    ctrl.feed = 0.01;
+    ctrl.ki = 2e-4;
+    let lc = LoopConfig {
+        period_s: 0.004,
+        watchdogs: Watchdogs {
+            robot_late_budget_ms: 100.0,
+            ..Watchdogs::default()
+        },
+        rt: RtOptions::none(),
+        max_cycles: Some(cycles - 150),
+        sensor_watchdog: false,
+    };
+    let rep = run_cell(
+        &mut NoSensor,
+        &mut robot,
+        &mut ctrl,
+        &lc,
+        None,
+        &AtomicBool::new(false),
+    )
+    .unwrap();
+    let st = *robot.stats();
+    // hand stdout back for finish()
+    peer.0.stdout = Some(reattach(out));
+    let res = finish(peer, Duration::from_secs(60));
+    let r = res.last().unwrap();
+    assert!(rep.cycles >= cycles - 150, "{rep:?}");
+    assert_eq!(r["faulty_packets"], 0, "rsipi rejected packets: {r}");
+    assert_eq!(r["broke_off"], false, "{r}");
+    assert!(r["cycles"].as_u64().unwrap() >= cycles, "{r}");
+    assert_eq!(
+        (st.malformed, st.foreign, st.incomplete),
+        (0, 0, 0),
+        "{st:?}"
+    );
+    assert!(st.replies >= cycles - 150, "{st:?}");
+    // the corrections arrived: rsipi's robot is where the driver last commanded it (the
+    // safe stop after the last controller step moved it a little further than ctrl.s)
+    let last = robot.last_command();
+    let e1 = r["eipos"]["E1"].as_f64().unwrap();
+    assert!(
+        (e1 - last[0] * 1e3).abs() < 0.01,
+        "E1 {e1} mm vs commanded {} mm",
+        last[0] * 1e3
+    );
+    assert!(last[0] > 0.09, "the track moved: {}", last[0]);
+    let a2 = r["aipos"]["A2"].as_f64().unwrap();
+    assert!(
+        (a2 - last[2].to_degrees()).abs() < 0.01,
+        "A2 {a2} deg vs commanded {}",
+        last[2].to_degrees()
+    );
+}
+
+/// Puts the buffered reader's remaining bytes and pipe back as a ChildStdout-like reader.
+fn reattach(r: BufReader<std::process::ChildStdout>) -> std::process::ChildStdout {
+    // Nothing is buffered past the first JSON line until the peer exits (it prints its
+    // result at the end), so dropping the buffer loses nothing the test reads.
+    assert!(r.buffer().is_empty(), "unexpected buffered output");
+    r.into_inner()
+}
