@@ -199,7 +199,7 @@ fn netft_reads_counted_and_endless_streams_then_stops() {
     assert_eq!(st.starts, 2, "{st:?}");
     assert!(st.stops >= 1, "{st:?}");
     // the counted request: exactly n records; the endless one at least n
-    assert!(st.records_sent >= 2 * n as u64, "{st:?}");
+    assert!(st.records_sent >= 2 * n, "{st:?}");
 }
 
 const RSI_CONFIG: &str = r#"<ROOT>
