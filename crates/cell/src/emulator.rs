@@ -385,6 +385,12 @@ fn rdt_server(
     let mut out = vec![0u8; RECORD_LEN * MAX_RECORDS_PER_DATAGRAM];
     let mut pending = 0usize;
     let per_dgram = cfg.buffer_records.clamp(1, MAX_RECORDS_PER_DATAGRAM);
+    // A sensor box streams in real time: SCHED_FIFO where permitted (else as is).
+    let _ = crate::rt::apply(&crate::rt::RtOptions {
+        lock_memory: false,
+        fifo_priority: Some(60),
+        cpu: None,
+    });
     let _ = udp.set_nonblocking(true);
     while !stop.load(Ordering::Relaxed) {
         // SO_RCVTIMEO is jiffy-grained; poll the socket and sleep with nanosleep instead
@@ -642,6 +648,12 @@ fn rsi_robot<const N: usize, P: EmulatedPlant<N>>(
     stop: &AtomicBool,
     live: &Mutex<RsiEmuStats>,
 ) -> RsiEmuStats {
+    // A robot controller is a real-time system: SCHED_FIFO where permitted (else as is).
+    let _ = crate::rt::apply(&crate::rt::RtOptions {
+        lock_memory: false,
+        fifo_priority: Some(60),
+        cpu: None,
+    });
     let mut st = RsiEmuStats::default();
     let cycle = Duration::from_secs_f64(cfg.cycle_s);
     let mut out = Vec::with_capacity(TELEGRAM_CAPACITY);
@@ -690,6 +702,9 @@ fn rsi_robot<const N: usize, P: EmulatedPlant<N>>(
             };
             rsi::write_rob(&mut out, &cfg.tags, &frame);
             let _ = sock.send_to(&out, cfg.sensor);
+            // The answer is due one cycle after the telegram left (if this thread was
+            // scheduled late, the sensor still gets its cycle; the grid re-anchors below).
+            let deadline = deadline.max(Instant::now() + cycle.mul_f64(0.9));
             // wait for the answer within this cycle
             let mut accepted = false;
             loop {

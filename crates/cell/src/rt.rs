@@ -160,6 +160,11 @@ impl DeadlineTimer {
         Duration::from_nanos(self.period_ns)
     }
 
+    /// The next absolute deadline, ns on CLOCK_MONOTONIC.
+    pub fn next_deadline_ns(&self) -> u64 {
+        self.next_ns
+    }
+
     /// Sleeps until the next deadline; returns how late it woke, ns (the wake-up latency
     /// against the ideal grid). Does not allocate.
     pub fn wait(&mut self) -> u64 {
@@ -320,15 +325,27 @@ mod tests {
     #[test]
     fn deadline_timer_keeps_an_absolute_grid() {
         let mut t = DeadlineTimer::new(Duration::from_millis(2));
+        let first = t.next_deadline_ns();
         let start = now_ns();
-        for _ in 0..25 {
+        for _ in 0..10 {
             t.wait();
+            // a slow cycle body does not shift the grid (a relative sleep would)
+            std::thread::sleep(Duration::from_micros(500));
         }
-        let elapsed = now_ns() - start;
-        // 25 deadlines 2 ms apart, the first 2 ms after creation: ≥ 50 ms and not drifting
-        // by the sum of the wake-up latencies (a relative sleep would accumulate them).
-        assert!(elapsed >= 49_000_000, "{elapsed}");
-        assert!(elapsed < 50_000_000 + 20_000_000, "{elapsed}");
+        assert!(
+            now_ns() - start >= 19_000_000,
+            "never wakes before its deadlines"
+        );
+        if t.overruns == 0 {
+            assert_eq!(
+                t.next_deadline_ns(),
+                first + 10 * 2_000_000,
+                "deadlines exactly one period apart"
+            );
+        } else {
+            // a loaded machine missed a whole period: the grid was re-anchored later, never earlier
+            assert!(t.next_deadline_ns() > first + 10 * 2_000_000);
+        }
     }
 
     #[test]

@@ -65,6 +65,9 @@ struct Rig {
     plant: Arc<Mutex<SpringPlant<7>>>,
 }
 
+/// The loop tests are timing-sensitive (robot-clocked at 4 ms on a shared machine): one at a time.
+static SERIAL: Mutex<()> = Mutex::new(());
+
 fn rig(
     ft_cfg: impl FnOnce(&mut FtEmulatorConfig),
     rsi_cfg: impl FnOnce(&mut RsiEmulatorConfig),
@@ -109,7 +112,12 @@ fn loop_cfg(max_cycles: u64) -> LoopConfig {
             retract_m: 0.002,
             ..Watchdogs::default()
         },
-        rt: RtOptions::none(),
+        // SCHED_FIFO where permitted (as in production), normal scheduling otherwise
+        rt: RtOptions {
+            lock_memory: false,
+            fifo_priority: Some(50),
+            cpu: None,
+        },
         max_cycles: Some(max_cycles),
         sensor_watchdog: true,
     }
@@ -150,6 +158,7 @@ fn finish(rig: Rig) -> (FtEmuStats, RsiEmuStats) {
 
 #[test]
 fn a_pass_through_both_protocols_tracks_force_records_and_replays_bit_identically() {
+    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let mut r = rig(|_| {}, |_| {});
     let mut ctrl = controller();
     ctrl.on_step = Some(count_allocs);
@@ -240,6 +249,7 @@ fn ctrl_names() -> [&'static str; 8] {
 
 #[test]
 fn stale_sensor_holds_ramps_retracts_and_reports() {
+    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let mut r = rig(|f| f.faults.stall_after_s = Some(0.5), |_| {});
     let mut ctrl = controller();
     let bin = tmp("stale.bin");
@@ -282,6 +292,7 @@ fn stale_sensor_holds_ramps_retracts_and_reports() {
 
 #[test]
 fn late_robot_stops_commanding_and_reports() {
+    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let mut r = rig(
         |_| {},
         |c| {
@@ -311,6 +322,7 @@ fn late_robot_stops_commanding_and_reports() {
 
 #[test]
 fn interrupt_finishes_the_cycle_safe_stops_sends_rdt_stop_and_flushes() {
+    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let mut r = rig(|_| {}, |_| {});
     let mut ctrl = controller();
     let bin = tmp("sigint.bin");
