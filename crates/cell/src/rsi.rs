@@ -532,7 +532,7 @@ mod tests {
             write_rob(&mut out, &tags, &f);
             let g = parse_rob(&out, &tags).unwrap();
             prop_assert_eq!(g.ipoc, ipoc);
-            for i in 0..6 { prop_assert!((g.axis_actual.unwrap().v[i] - a[i]).abs() <= 5e-7); }
+            for i in 0..6 { prop_assert!((g.axis_actual.unwrap().v[i] - a[i]).abs() <= 5.1e-7, "6 decimals written"); }
         }
     }
 }

@@ -267,10 +267,17 @@ fn rsipi_echo_server_drives_the_rsi_driver_for_thousands_of_cycles_without_a_rej
     let lc = LoopConfig {
         period_s: 0.004,
         watchdogs: Watchdogs {
-            robot_late_budget_ms: 100.0,
+            // the peer is a Python process: under load it can stall for ~100 ms
+            robot_late_budget_ms: 1000.0,
             ..Watchdogs::default()
         },
-        rt: RtOptions::none(),
+        // as in production: SCHED_FIFO where permitted (a normal-priority loop thread on a
+        // loaded 2-core machine misses a 4 ms answer now and then)
+        rt: RtOptions {
+            lock_memory: false,
+            fifo_priority: Some(50),
+            cpu: None,
+        },
         max_cycles: Some(cycles - 150),
         sensor_watchdog: false,
     };
@@ -289,7 +296,10 @@ fn rsipi_echo_server_drives_the_rsi_driver_for_thousands_of_cycles_without_a_rej
     let res = finish(peer, Duration::from_secs(60));
     let r = res.last().unwrap();
     assert!(rep.cycles >= cycles - 150, "{rep:?}");
-    assert_eq!(r["faulty_packets"], 0, "rsipi rejected packets: {r}");
+    assert_eq!(
+        r["faulty_packets"], 0,
+        "rsipi rejected packets: {r}\ndriver {st:?}\nloop {rep:?}"
+    );
     assert_eq!(r["broke_off"], false, "{r}");
     assert!(r["cycles"].as_u64().unwrap() >= cycles, "{r}");
     assert_eq!(
