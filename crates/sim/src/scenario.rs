@@ -99,6 +99,24 @@ pub struct RailSection {
     pub length_mm: f64,
     /// Free-space approach before the edge begins, mm (the tool starts this far before it).
     pub approach_mm: f64,
+    /// Engaged thin-edge thickness at the start of the machined length, as a fraction of
+    /// `process.axial_depth_mm` (the blade tip is thin).
+    pub tip_thickness_fraction: f64,
+    /// Length over which the thin edge grows to its full thickness (and the included angle
+    /// to its full value), mm.
+    pub ramp_mm: f64,
+    /// Where the real edge lies relative to the programmed path along n (+ = more material):
+    /// the long-travel straightness/registration error, as knots `[s_mm, offset_mm]`,
+    /// piecewise linear, held beyond the ends. Empty = the edge is where it was programmed.
+    #[serde(default)]
+    pub misalignment_mm: Vec<[f64; 2]>,
+    /// The thin edge's normal stiffness grows from `process.normal_factor_tip` to full between
+    /// these two places, mm (the edge thickens and its included angle opens).
+    pub stiffening_from_mm: f64,
+    pub stiffening_to_mm: f64,
+    /// Where the real blade's profile features (thin-edge growth) lie along the rail relative
+    /// to the program, mm (+ = later): the longitudinal registration error.
+    pub registration_mm: f64,
 }
 
 /// The tool–rail interaction (the plant's process parameters; calibrated, see docs).
@@ -117,8 +135,12 @@ pub struct ProcessSection {
     pub k_f: f64,
     /// Nominal radial depth of cut a_e (stock to remove beyond the burr), mm.
     pub radial_depth_mm: f64,
-    /// Axial depth of cut a_p, mm.
+    /// Axial depth of cut a_p at the full thin-edge thickness, mm.
     pub axial_depth_mm: f64,
+    /// Normal contact stiffness of the thin edge relative to the full edge (the weak thin
+    /// edge with its small included angle yields more); grows to 1 over
+    /// `rail.stiffening_from_mm ..= rail.stiffening_to_mm`.
+    pub normal_factor_tip: f64,
 }
 
 /// The burr field along the edge.
@@ -324,6 +346,42 @@ impl Scenario {
         }
         c.range("rail.length_mm", self.rail.length_mm, 1.0, 1.0e5)?;
         c.range("rail.approach_mm", self.rail.approach_mm, 0.0, 100.0)?;
+        c.range(
+            "rail.tip_thickness_fraction",
+            self.rail.tip_thickness_fraction,
+            0.01,
+            1.0,
+        )?;
+        c.range("rail.ramp_mm", self.rail.ramp_mm, 1.0, 1.0e5)?;
+        let mut last = f64::NEG_INFINITY;
+        for (i, [s, d]) in self.rail.misalignment_mm.iter().enumerate() {
+            c.range(
+                &format!("rail.misalignment_mm[{i}][0]"),
+                *s,
+                last.max(-1e5),
+                1e5,
+            )?;
+            c.range(&format!("rail.misalignment_mm[{i}][1]"), *d, -10.0, 10.0)?;
+            last = *s;
+        }
+        c.range(
+            "rail.stiffening_from_mm",
+            self.rail.stiffening_from_mm,
+            0.0,
+            1e5,
+        )?;
+        c.range(
+            "rail.stiffening_to_mm",
+            self.rail.stiffening_to_mm,
+            self.rail.stiffening_from_mm + 1.0,
+            1e5,
+        )?;
+        c.range(
+            "rail.registration_mm",
+            self.rail.registration_mm,
+            -500.0,
+            500.0,
+        )?;
         let p = &self.process;
         if !["penalty", "kienzle"].contains(&p.force_law.as_str()) {
             return Err(c.invalid(
@@ -347,6 +405,7 @@ impl Scenario {
         c.range("process.k_f", p.k_f, 1e-3, 1e3)?;
         c.range("process.radial_depth_mm", p.radial_depth_mm, 0.0, 10.0)?;
         c.range("process.axial_depth_mm", p.axial_depth_mm, 0.01, 50.0)?;
+        c.range("process.normal_factor_tip", p.normal_factor_tip, 0.01, 1.0)?;
         let b = &self.burrs;
         c.range("burrs.mean_height_mm", b.mean_height_mm, 0.0, 5.0)?;
         c.range("burrs.sd_height_mm", b.sd_height_mm, 0.0, 5.0)?;

@@ -63,9 +63,17 @@ pub struct EdgeParams {
     pub a_p_tip: f64,
     pub a_p_full: f64,
     pub ramp_length: f64,
+    /// Normal stiffness factor of the thin edge (→ 1 over `stiffening`).
+    pub normal_factor_tip: f64,
+    /// Real edge vs programmed path along n: knots [s, offset], m.
+    pub misalignment: Vec<[f64; 2]>,
+    /// Where the normal stiffness grows from the tip factor to full, m.
+    pub stiffening: [f64; 2],
+    /// Longitudinal shift of the real profile relative to the program, m.
+    pub registration: f64,
     /// Nominal radial depth beyond the burr, m.
     pub radial_depth: f64,
-    /// Penalty stiffness per unit of the full engaged thickness, N/m (scaled by a_p/a_p_full).
+    /// Penalty stiffness of the full edge, N/m.
     pub contact_stiffness: f64,
     pub contact_damping: f64,
     /// Friction coefficient adding μ·F_n to the tangential force.
@@ -96,20 +104,25 @@ const BURR_DX: f64 = 0.5e-3;
 impl EdgeWorkpiece {
     /// Build the edge of a scenario, starting at `origin` (world).
     pub fn from_scenario(sc: &Scenario, origin: Vector3<f64>) -> Self {
-        // (plan-curve radius, thin-edge thickness at the start, growth length), m. The
-        // paper-sim edge starts at the blade tip: the thin edge grows over the first 250 mm
-        // (segments A and B); the experiment's 1000 mm section is cut from further back.
-        let (curve_radius, a_p_tip, ramp) = match sc.rail.edge.as_str() {
-            "paper-experiment" => (180.0, 0.5 * sc.process.axial_depth_mm * 1e-3, 0.05),
-            _ => (180.0, 0.1 * sc.process.axial_depth_mm * 1e-3, 0.25),
-        };
         let params = EdgeParams {
             length: sc.rail.length_mm * 1e-3,
             origin,
-            curve_radius,
-            a_p_tip,
+            curve_radius: 180.0,
+            a_p_tip: sc.rail.tip_thickness_fraction * sc.process.axial_depth_mm * 1e-3,
             a_p_full: sc.process.axial_depth_mm * 1e-3,
-            ramp_length: ramp,
+            ramp_length: sc.rail.ramp_mm * 1e-3,
+            normal_factor_tip: sc.process.normal_factor_tip,
+            misalignment: sc
+                .rail
+                .misalignment_mm
+                .iter()
+                .map(|[s, d]| [s * 1e-3, d * 1e-3])
+                .collect(),
+            stiffening: [
+                sc.rail.stiffening_from_mm * 1e-3,
+                sc.rail.stiffening_to_mm * 1e-3,
+            ],
+            registration: sc.rail.registration_mm * 1e-3,
             radial_depth: sc.process.radial_depth_mm * 1e-3,
             contact_stiffness: sc.process.contact_stiffness_n_per_um * 1e6,
             contact_damping: sc.process.contact_damping_n_s_per_m,
@@ -163,11 +176,62 @@ impl EdgeWorkpiece {
         self.burr[i] * (1.0 - w) + self.burr[i + 1] * w
     }
 
-    /// Engaged thin-edge thickness a_p at s, m.
-    pub fn a_p(&self, s: f64) -> f64 {
+    fn ramp(&self, s: f64) -> f64 {
         let u = (s / self.p.ramp_length).clamp(0.0, 1.0);
-        let smooth = u * u * (3.0 - 2.0 * u);
-        self.p.a_p_tip + (self.p.a_p_full - self.p.a_p_tip) * smooth
+        u * u * (3.0 - 2.0 * u)
+    }
+
+    /// Engaged thin-edge thickness a_p at s on the programmed (nominal) blade, m.
+    pub fn a_p_nominal(&self, s: f64) -> f64 {
+        self.p.a_p_tip + (self.p.a_p_full - self.p.a_p_tip) * self.ramp(s)
+    }
+
+    /// Engaged thin-edge thickness a_p at s on the real blade (profile shifted by the
+    /// registration error), m.
+    pub fn a_p(&self, s: f64) -> f64 {
+        self.a_p_nominal(s - self.p.registration)
+    }
+
+    fn stiffness_at(&self, u: f64) -> f64 {
+        let [a, b] = self.p.stiffening;
+        let v = ((u - a) / (b - a)).clamp(0.0, 1.0);
+        let grow = v * v * (3.0 - 2.0 * v);
+        self.p.contact_stiffness
+            * (self.p.normal_factor_tip + (1.0 - self.p.normal_factor_tip) * grow)
+    }
+
+    /// Normal penalty stiffness at s on the real blade, N/m: the full-edge value scaled by
+    /// the thin-edge factor.
+    pub fn normal_stiffness(&self, s: f64) -> f64 {
+        self.stiffness_at(s - self.p.registration)
+    }
+
+    /// The real edge's offset from the programmed path along n at s, m (+ = more material).
+    pub fn misalignment(&self, s: f64) -> f64 {
+        let k = &self.p.misalignment;
+        match k.len() {
+            0 => 0.0,
+            _ if s <= k[0][0] => k[0][1],
+            n if s >= k[n - 1][0] => k[n - 1][1],
+            _ => {
+                let i = k.partition_point(|x| x[0] <= s);
+                let ([s0, d0], [s1, d1]) = (k[i - 1], k[i]);
+                d0 + (d1 - d0) * (s - s0) / (s1 - s0).max(1e-12)
+            }
+        }
+    }
+
+    /// The contact force where the profile coordinate (programmed-blade arc length) is `u`.
+    fn force_at(&self, u: f64, depth: f64, depth_rate: f64, fz: f64) -> MillingForce {
+        if depth <= 0.0 {
+            return MillingForce::default();
+        }
+        let a_p = self.a_p_nominal(u);
+        let k = self.stiffness_at(u);
+        // Penalty contact with damping that only pushes (no sticking pull-back).
+        let f_n = (k * depth + self.p.contact_damping * depth_rate).max(0.0);
+        let f_t = self.eq11(depth, fz, a_p) + self.p.friction * f_n;
+        MillingForce { f_t, f_n, f_b: 0.0 }
     }
 
     /// Eq. 11 in its own units (lengths in mm, result in N): F = K_F·9.81·a_e^0.88·f_z^0.75·a_p·Z·d^−0.86.
@@ -207,7 +271,7 @@ impl Workpiece for EdgeWorkpiece {
 
     fn stock(&self, s: f64) -> f64 {
         if (0.0..=self.p.length).contains(&s) {
-            self.p.radial_depth + self.burr(s)
+            self.p.radial_depth + self.burr(s) + self.misalignment(s)
         } else {
             0.0
         }
@@ -217,20 +281,15 @@ impl Workpiece for EdgeWorkpiece {
         if depth <= 0.0 || !(0.0..=self.p.length).contains(&s) {
             return MillingForce::default();
         }
-        let a_p = self.a_p(s);
-        let k = self.p.contact_stiffness * a_p / self.p.a_p_full;
-        // Penalty contact with damping that only pushes (no sticking pull-back).
-        let f_n = (k * depth + self.p.contact_damping * depth_rate).max(0.0);
-        let f_t = self.eq11(depth, fz, a_p) + self.p.friction * f_n;
-        MillingForce { f_t, f_n, f_b: 0.0 }
+        self.force_at(s - self.p.registration, depth, depth_rate, fz)
     }
 
     fn reference(&self, s: f64) -> (f64, f64) {
         // The desired forces at the nominal engagement (nominal radial depth plus the mean
-        // burr, no deflection) and the nominal feed per tooth.
+        // burr, the edge where it was programmed, no deflection) and the nominal feed.
         let s = s.clamp(0.0, self.p.length);
         let a_e = self.p.radial_depth + self.p.burr_mean;
-        let f = self.force(s, a_e, 0.0, self.p.fz_nominal);
+        let f = self.force_at(s, a_e, 0.0, self.p.fz_nominal);
         (f.f_t, f.f_n)
     }
 }
@@ -270,6 +329,7 @@ mod tests {
     #[test]
     fn force_grows_with_depth_and_feed_and_reference_grows_into_c() {
         let w = wp();
+        assert!(w.p.normal_factor_tip < 1.0);
         let fz = w.p.fz_nominal;
         let a = w.force(1.0, 50e-6, 0.0, fz);
         let b = w.force(1.0, 100e-6, 0.0, fz);
@@ -283,8 +343,13 @@ mod tests {
         let ratio = (c.f_t - w.p.friction * c.f_n) / (a.f_t - w.p.friction * a.f_n);
         assert!((ratio - 1.3f64.powf(0.75)).abs() < 1e-9);
         assert_eq!(w.force(1.0, -1e-6, 0.0, fz), MillingForce::default());
+        // the thin edge is softer along n than the full edge; the tangential law is the same
         let (ta, na) = w.reference(0.01);
         let (tc, nc) = w.reference(1.0);
-        assert!(tc > ta && nc > na);
+        assert!(nc > 2.0 * na && tc > ta);
+        assert!((w.normal_stiffness(1.0) - w.p.contact_stiffness).abs() < 1e-9);
+        // the real edge lies where the misalignment knots put it (piecewise linear, held)
+        assert!((w.misalignment(0.07) - 0.5 * (1.55e-3 + 2.82e-3)).abs() < 1e-12);
+        assert_eq!(w.misalignment(5.0), 1.45e-3);
     }
 }
