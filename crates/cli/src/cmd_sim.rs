@@ -1,29 +1,454 @@
-//! `railmill simulate|reproduce|scenarios|sweep` and `railmill bench sim` (owned by the sim work; placeholder).
-use crate::Ctx;
+//! `railmill simulate|reproduce|scenarios|sweep` and `railmill bench sim`.
+
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::Instant;
+
+use anyhow::Context;
 use clap::Args;
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use rayon::prelude::*;
+use serde_json::{Map, Value, json};
+
+use railmill_sim::run::{RunOptions, simulate as run_sim};
+use railmill_sim::scenario::{CONTROLLERS, PRESETS};
+use railmill_sim::sweep::{Vary, grid};
+use railmill_sim::{RunResult, Scenario, SegmentMetrics};
+
+use crate::Ctx;
+use crate::report;
 
 #[derive(Args)]
-pub struct SimulateArgs {}
+pub struct SimulateArgs {
+    /// Scenario preset name or TOML file.
+    #[arg(long, default_value = "paper-sim")]
+    pub scenario: String,
+    /// Controller: none, impedance, pi-admittance, fdafc-normal, fdafc (default: the scenario's).
+    #[arg(long)]
+    pub controller: Option<String>,
+    /// Write metrics.csv, the trace CSV and summary.json into this directory.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
 #[derive(Args)]
-pub struct ReproduceArgs {}
+pub struct ReproduceArgs {
+    /// Report directory.
+    #[arg(long, default_value = "railmill-report")]
+    pub out: PathBuf,
+    /// Skip the PNG/SVG figures (tables and CSV only).
+    #[arg(long)]
+    pub no_figures: bool,
+}
+
 #[derive(Args)]
 pub struct ScenariosArgs {}
+
 #[derive(Args)]
-pub struct SweepArgs {}
+pub struct SweepArgs {
+    /// Scenario preset name or TOML file.
+    #[arg(long, default_value = "paper-sim")]
+    pub scenario: String,
+    /// Controller (default: the scenario's).
+    #[arg(long)]
+    pub controller: Option<String>,
+    /// KEY=LO:HI:N (absolute) or KEY*=LO:HI:N (times the scenario's value); repeat for a grid.
+    #[arg(long, required = true)]
+    pub vary: Vec<String>,
+    /// Shorten the machined length to this many mm (segments are clipped), for quick studies.
+    #[arg(long)]
+    pub length_mm: Option<f64>,
+}
+
 #[derive(Args)]
-pub struct BenchArgs {}
-pub fn simulate(_ctx: Ctx, _a: SimulateArgs) -> anyhow::Result<()> {
-    anyhow::bail!("simulate: not built yet")
+pub struct BenchArgs {
+    /// Controller for the paper-sim pass.
+    #[arg(long, default_value = "fdafc")]
+    pub controller: String,
+    /// Number of timed passes (the median is reported).
+    #[arg(long, default_value_t = 3)]
+    pub runs: usize,
 }
-pub fn reproduce(_ctx: Ctx, _a: ReproduceArgs) -> anyhow::Result<()> {
-    anyhow::bail!("reproduce: not built yet")
+
+fn check_controller(c: &str) -> anyhow::Result<()> {
+    if CONTROLLERS.contains(&c) {
+        Ok(())
+    } else {
+        anyhow::bail!(
+            "unknown controller `{c}` (one of {})",
+            CONTROLLERS.join(", ")
+        )
+    }
 }
-pub fn scenarios(_ctx: Ctx, _a: ScenariosArgs) -> anyhow::Result<()> {
-    anyhow::bail!("scenarios: not built yet")
+
+fn segment_json(m: &SegmentMetrics) -> Value {
+    json!({
+        "tangential_error_n": m.tangential_error_n,
+        "normal_error_n": m.normal_error_n,
+        "max_tangential_error_n": m.max_tangential_error_n,
+        "max_normal_error_n": m.max_normal_error_n,
+        "mean_n": m.mean_n,
+        "sd_n": m.sd_n,
+        "p2p_n": m.p2p_n,
+        "overcut_um": m.overcut_um,
+        "roughness_ra_um": m.roughness_ra_um,
+        "feed_mean_mm_s": m.feed_mean_mm_s,
+        "feed_min_mm_s": m.feed_min_mm_s,
+        "feed_max_mm_s": m.feed_max_mm_s,
+        "machining_time_s": m.machining_time_s,
+        "contact_fraction": m.contact_fraction,
+    })
 }
-pub fn sweep(_ctx: Ctx, _a: SweepArgs) -> anyhow::Result<()> {
-    anyhow::bail!("sweep: not built yet")
+
+fn segments_json(r: &RunResult) -> Value {
+    let mut m = Map::new();
+    for s in &r.segments {
+        m.insert(s.name.clone(), segment_json(s));
+    }
+    Value::Object(m)
 }
-pub fn bench(_ctx: Ctx, _a: BenchArgs) -> anyhow::Result<()> {
-    anyhow::bail!("bench sim: not built yet")
+
+fn progress_bar(ctx: Ctx, len: u64, what: &str) -> ProgressBar {
+    let pb = ProgressBar::with_draw_target(
+        Some(len),
+        if ctx.json {
+            ProgressDrawTarget::hidden()
+        } else {
+            ProgressDrawTarget::stderr()
+        },
+    );
+    pb.set_style(
+        ProgressStyle::with_template(
+            "{msg} [{bar:40}] {percent:>3}% {elapsed_precise} (eta {eta})",
+        )
+        .unwrap_or_else(|_| ProgressStyle::default_bar())
+        .progress_chars("=> "),
+    );
+    pb.set_message(what.to_string());
+    pb
+}
+
+pub fn simulate(ctx: Ctx, a: SimulateArgs) -> anyhow::Result<()> {
+    let sc = Scenario::load(&a.scenario)?;
+    let controller = a
+        .controller
+        .clone()
+        .unwrap_or_else(|| sc.control.controller.clone());
+    check_controller(&controller)?;
+    let pb = progress_bar(ctx, 1000, &format!("{} / {controller}", sc.name));
+    let cb = |f: f64| pb.set_position((f * 1000.0) as u64);
+    let t0 = Instant::now();
+    let r = run_sim(
+        &sc,
+        &controller,
+        &RunOptions {
+            trace: a.out.is_some(),
+            progress: Some(&cb),
+        },
+    )?;
+    let wall = t0.elapsed().as_secs_f64();
+    pb.finish_and_clear();
+    let summary = json!({
+        "scenario": r.scenario,
+        "controller": r.controller,
+        "completed": r.completed,
+        "sim_time_s": r.sim_time_s,
+        "reached_mm": r.reached_mm,
+        "wall_s": wall,
+        "segments": segments_json(&r),
+    });
+    if let Some(dir) = &a.out {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        report::write_trace_csv(
+            &dir.join(format!("{}-{}.csv", r.scenario, r.controller)),
+            &r.trace,
+        )?;
+        report::write_metrics_csv(&dir.join("metrics.csv"), std::slice::from_ref(&r))?;
+        std::fs::write(
+            dir.join("summary.json"),
+            serde_json::to_string_pretty(&summary)?,
+        )?;
+    }
+    if ctx.json {
+        return crate::output::print_json(&summary);
+    }
+    println!(
+        "{} with `{}`: {:.1} s simulated ({}), {:.0} mm reached, {:.2} s wall",
+        r.scenario,
+        r.controller,
+        r.sim_time_s,
+        if r.completed {
+            "path done"
+        } else {
+            "cut off by duration_s"
+        },
+        r.reached_mm,
+        wall
+    );
+    print!("{}", report::peer_table(std::slice::from_ref(&r)));
+    if let Some(dir) = &a.out {
+        println!("wrote {}", dir.display());
+    }
+    Ok(())
+}
+
+pub fn reproduce(ctx: Ctx, a: ReproduceArgs) -> anyhow::Result<()> {
+    let sim_sc = Scenario::preset("paper-sim")?;
+    let exp_sc = Scenario::preset("paper-experiment")?;
+    let jobs: Vec<(&Scenario, &str)> = [&sim_sc, &exp_sc]
+        .into_iter()
+        .flat_map(|s| CONTROLLERS.iter().map(move |c| (s, *c)))
+        .collect();
+    let pb = progress_bar(ctx, 1000 * jobs.len() as u64, "reproduce");
+    let done: Vec<AtomicU64> = jobs.iter().map(|_| AtomicU64::new(0)).collect();
+    let t0 = Instant::now();
+    let results: Vec<anyhow::Result<RunResult>> = jobs
+        .par_iter()
+        .enumerate()
+        .map(|(i, (sc, c))| {
+            let cb = |f: f64| {
+                done[i].store((f * 1000.0) as u64, Ordering::Relaxed);
+                pb.set_position(done.iter().map(|d| d.load(Ordering::Relaxed)).sum());
+            };
+            run_sim(
+                sc,
+                c,
+                &RunOptions {
+                    trace: true,
+                    progress: Some(&cb),
+                },
+            )
+            .with_context(|| format!("{} with `{c}`", sc.name))
+        })
+        .collect();
+    pb.finish_and_clear();
+    let wall = t0.elapsed().as_secs_f64();
+    let mut sim = Vec::new();
+    let mut exp = Vec::new();
+    for r in results {
+        let r = r?;
+        if r.scenario == "paper-sim" {
+            sim.push(r)
+        } else {
+            exp.push(r)
+        }
+    }
+    let header = format!(
+        "Generated by `railmill reproduce` in {wall:.1} s wall ({} runs on {} threads). Scenarios: `paper-sim` ({} mm at {} mm/s, {} Hz control, sensor {} Hz) and `paper-experiment` ({} mm, sensor {} Hz). The plant and its calibration: docs/mapping/sim.md.\n",
+        jobs.len(),
+        rayon::current_num_threads(),
+        sim_sc.rail.length_mm,
+        sim_sc.feed.initial_mm_s,
+        sim_sc.control.rate_hz,
+        sim_sc.sensor.rate_hz,
+        exp_sc.rail.length_mm,
+        exp_sc.sensor.rate_hz
+    );
+    let report_path = if a.no_figures {
+        std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+        let p = a.out.join("report.md");
+        std::fs::write(
+            &p,
+            format!("{header}\n{}", report::paper_tables(&sim, &exp)?),
+        )?;
+        p
+    } else {
+        report::write_report(&a.out, &sim, &exp, &header)?
+    };
+    if ctx.json {
+        return crate::output::print_json(&report::reproduce_json(&sim, &exp));
+    }
+    println!("{header}");
+    print!("{}", report::paper_tables(&sim, &exp)?);
+    println!(
+        "\n## All controllers: paper-sim\n\n{}",
+        report::peer_table(&sim)
+    );
+    println!(
+        "## All controllers: paper-experiment\n\n{}",
+        report::peer_table(&exp)
+    );
+    println!("report: {}", report_path.display());
+    Ok(())
+}
+
+pub fn scenarios(ctx: Ctx, _a: ScenariosArgs) -> anyhow::Result<()> {
+    let mut list = Vec::new();
+    for p in PRESETS {
+        let s = Scenario::preset(p.name)?;
+        list.push(json!({
+            "name": s.name,
+            "description": s.description,
+            "rail_edge": s.rail.edge,
+            "length_mm": s.rail.length_mm,
+            "feed_mm_s": s.feed.initial_mm_s,
+            "control_rate_hz": s.control.rate_hz,
+            "sensor_rate_hz": s.sensor.rate_hz,
+            "controller": s.control.controller,
+            "segments": s.segments.iter().map(|g| json!({"name": g.name, "from_mm": g.from_mm, "to_mm": g.to_mm})).collect::<Vec<_>>(),
+        }));
+    }
+    if ctx.json {
+        return crate::output::print_json(&list);
+    }
+    for (p, v) in PRESETS.iter().zip(&list) {
+        let segs: Vec<String> = v["segments"]
+            .as_array()
+            .into_iter()
+            .flatten()
+            .map(|g| {
+                format!(
+                    "{} {}–{}",
+                    g["name"].as_str().unwrap_or(""),
+                    g["from_mm"],
+                    g["to_mm"]
+                )
+            })
+            .collect();
+        println!(
+            "{:<18} {}\n{:<18} segments (mm): {}   (railmill presets print scenario/{})",
+            p.name,
+            v["description"].as_str().unwrap_or(""),
+            "",
+            segs.join(", "),
+            p.name
+        );
+    }
+    Ok(())
+}
+
+pub fn sweep(ctx: Ctx, a: SweepArgs) -> anyhow::Result<()> {
+    let mut sc = Scenario::load(&a.scenario)?;
+    if let Some(l) = a.length_mm {
+        if !(l.is_finite() && l >= 1.0 && l <= sc.rail.length_mm) {
+            anyhow::bail!(
+                "--length-mm {l} is out of range (allowed 1 ..= {})",
+                sc.rail.length_mm
+            );
+        }
+        sc.rail.length_mm = l;
+        sc.segments.retain(|g| g.from_mm < l);
+        for g in &mut sc.segments {
+            g.to_mm = g.to_mm.min(l);
+        }
+        sc.validate("--length-mm")?;
+    }
+    let controller = a
+        .controller
+        .clone()
+        .unwrap_or_else(|| sc.control.controller.clone());
+    check_controller(&controller)?;
+    let vary: Vec<Vary> = a
+        .vary
+        .iter()
+        .map(|v| Vary::parse(v))
+        .collect::<Result<_, _>>()?;
+    let points = grid(&sc, &vary)?;
+    let pb = progress_bar(ctx, points.len() as u64, "sweep");
+    let results: Vec<anyhow::Result<RunResult>> = points
+        .par_iter()
+        .map(|(set, s)| {
+            let r =
+                run_sim(s, &controller, &RunOptions::default()).with_context(|| format!("{set:?}"));
+            pb.inc(1);
+            r
+        })
+        .collect();
+    pb.finish_and_clear();
+    let mut rows = Vec::new();
+    for ((set, _), r) in points.iter().zip(results) {
+        let r = r?;
+        let mut setm = Map::new();
+        for (k, v) in set {
+            setm.insert(k.clone(), json!(v));
+        }
+        rows.push((set.clone(), r, setm));
+    }
+    if ctx.json {
+        let out: Vec<Value> = rows.iter().map(|(_, r, setm)| json!({"set": setm, "completed": r.completed, "segments": segments_json(r)})).collect();
+        return crate::output::print_json(
+            &json!({"scenario": sc.name, "controller": controller, "points": out}),
+        );
+    }
+    let keys: Vec<String> = rows
+        .first()
+        .map(|(set, _, _)| set.iter().map(|(k, _)| k.clone()).collect())
+        .unwrap_or_default();
+    println!(
+        "sweep of {} with `{controller}`: {} points",
+        sc.name,
+        rows.len()
+    );
+    println!(
+        "| {} | segment | tangential err (N) | normal err (N) | mean (N) | SD (N) | p2p (N) | overcut (µm) | Ra (µm) |",
+        keys.join(" | ")
+    );
+    println!(
+        "|{}---|---|---|---|---|---|---|---|",
+        "---|".repeat(keys.len())
+    );
+    for (set, r, _) in &rows {
+        let vals: Vec<String> = set.iter().map(|(_, v)| format!("{v:.4}")).collect();
+        for m in &r.segments {
+            println!(
+                "| {} | {} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.1} | {:.2} |",
+                vals.join(" | "),
+                m.name,
+                m.tangential_error_n,
+                m.normal_error_n,
+                m.mean_n,
+                m.sd_n,
+                m.p2p_n,
+                m.overcut_um,
+                m.roughness_ra_um
+            );
+        }
+    }
+    Ok(())
+}
+
+pub fn bench(ctx: Ctx, a: BenchArgs) -> anyhow::Result<()> {
+    check_controller(&a.controller)?;
+    if a.runs == 0 {
+        anyhow::bail!("--runs must be at least 1");
+    }
+    let sc = Scenario::preset("paper-sim")?;
+    let mut walls = Vec::with_capacity(a.runs);
+    let mut last = None;
+    for _ in 0..a.runs {
+        let t0 = Instant::now();
+        let r = run_sim(&sc, &a.controller, &RunOptions::default())?;
+        walls.push(t0.elapsed().as_secs_f64());
+        last = Some(r);
+    }
+    walls.sort_by(f64::total_cmp);
+    let wall = walls[walls.len() / 2];
+    let r = last.expect("runs ≥ 1");
+    let out = json!({
+        "scenario": "paper-sim",
+        "controller": a.controller,
+        "runs": a.runs,
+        "paper_sim_wall_s": wall,
+        "realtime_factor": r.sim_time_s / wall,
+        "physics_step_ns": wall / r.physics_steps as f64 * 1e9,
+        "sim_time_s": r.sim_time_s,
+        "control_cycles": r.control_cycles,
+        "physics_steps": r.physics_steps,
+        "completed": r.completed,
+    });
+    if ctx.json {
+        return crate::output::print_json(&out);
+    }
+    println!(
+        "paper-sim with `{}` ({:.0} s simulated, {} control cycles, {} physics steps): median {:.3} s wall over {} runs; {:.0}× real time; {:.0} ns per physics step",
+        a.controller,
+        r.sim_time_s,
+        r.control_cycles,
+        r.physics_steps,
+        wall,
+        a.runs,
+        r.sim_time_s / wall,
+        wall / r.physics_steps as f64 * 1e9
+    );
+    Ok(())
 }

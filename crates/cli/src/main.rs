@@ -7,6 +7,7 @@ mod cmd_process;
 mod cmd_robot;
 mod cmd_sim;
 mod output;
+mod report;
 
 use clap::{Parser, Subcommand};
 

@@ -1,8 +1,11 @@
 //! railmill-sim: the simulated milling cell (the replacement for the paper's ADAMS–Simulink
 //! co-simulation, Section 5), its scenarios, and the metrics of Tables 2–5.
 
+pub mod cycle;
 pub mod metrics;
+pub mod plant;
 pub mod result;
+pub mod run;
 pub mod scenario;
 pub mod sensor;
 pub mod sweep;

@@ -203,12 +203,20 @@ pub struct ControlSection {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PlantSection {
-    /// Physics sub-steps per control period (fixed step = control period / sub-steps).
+    /// Physics sub-steps per control period (fixed step = control period / sub-steps): the
+    /// tool body, its contact and the sensor filter run at this step.
     pub substeps: u32,
+    /// Arm-dynamics steps per control period (the 7-DOF forward dynamics with the servo);
+    /// `substeps` must be a multiple of it.
+    pub arm_substeps: u32,
     /// Joint-servo bandwidth (PD on top of RNEA feed-forward), Hz.
     pub servo_bandwidth_hz: f64,
     /// Joint-servo damping ratio.
     pub servo_damping_ratio: f64,
+    /// Stiffness each joint's servo gives at the tool point, N/µm (K_p,i gets k·|J_i|² on top
+    /// of M_ii ω²): the position loops of an industrial arm are stiff; the ~1 N/µm compliance
+    /// at the tool is the structure's (`tool_stiffness_n_per_um`).
+    pub servo_stiffness_n_per_um: f64,
     /// Tool-point compliance of the arm, as a Cartesian spring between the rigid-arm tool point
     /// and the tool, N/µm.
     pub tool_stiffness_n_per_um: f64,
@@ -440,6 +448,21 @@ impl Scenario {
         }
         let pl = &self.plant;
         c.range("plant.substeps", pl.substeps as f64, 1.0, 1000.0)?;
+        c.range(
+            "plant.arm_substeps",
+            pl.arm_substeps as f64,
+            1.0,
+            pl.substeps as f64,
+        )?;
+        if pl.substeps % pl.arm_substeps != 0 {
+            return Err(c.invalid(
+                "plant.arm_substeps",
+                format!(
+                    "{} does not divide plant.substeps = {}",
+                    pl.arm_substeps, pl.substeps
+                ),
+            ));
+        }
         c.range(
             "plant.servo_bandwidth_hz",
             pl.servo_bandwidth_hz,

@@ -48,6 +48,11 @@ pub trait Workpiece: Send + Sync {
     fn force(&self, s: f64, depth: f64, depth_rate: f64, fz: f64) -> MillingForce;
     /// The desired (reference) forces at s at the nominal feed: (f_dt, f_dn), N.
     fn reference(&self, s: f64) -> (f64, f64);
+    /// Where the intended finished surface lies along n at s (x_n from the programmed path
+    /// point), m: cutting beyond it is overcut. Default: at the programmed point.
+    fn intended_surface(&self, _s: f64) -> f64 {
+        0.0
+    }
 }
 
 /// Parameters of [`EdgeWorkpiece`], all SI.
@@ -100,6 +105,8 @@ pub struct EdgeWorkpiece {
 }
 
 const BURR_DX: f64 = 0.5e-3;
+/// Length of the lead-in chamfer at the start of the edge, m.
+pub const ENTRY_CHAMFER: f64 = 0.2e-3;
 
 impl EdgeWorkpiece {
     /// Build the edge of a scenario, starting at `origin` (world).
@@ -243,7 +250,11 @@ impl EdgeWorkpiece {
         self.p.k_f
             * 9.81
             * (a_e * 1e3).powf(0.88)
-            * (fz * 1e3).powf(0.75)
+            * {
+                // f_z^0.75 = √f·√√f (two square roots instead of a pow)
+                let f = (fz * 1e3).sqrt();
+                f * f.sqrt()
+            }
             * (a_p * 1e3)
             * self.p.flutes as f64
             * (self.p.diameter * 1e3).powf(-0.86)
@@ -260,7 +271,7 @@ impl Workpiece for EdgeWorkpiece {
         let sc = s.clamp(0.0, self.p.length);
         let r = self.p.curve_radius;
         let phi = sc / r;
-        let (sp, cp) = phi.sin_cos();
+        let (sp, cp) = railmill_robot::sincos::sin_cos(phi);
         let p_c = Vector3::new(r * sp, -r * (1.0 - cp), 0.0);
         let t = Vector3::new(cp, -sp, 0.0);
         let p = self.p.origin + p_c + t * (s - sc);
@@ -271,7 +282,10 @@ impl Workpiece for EdgeWorkpiece {
 
     fn stock(&self, s: f64) -> f64 {
         if (0.0..=self.p.length).contains(&s) {
-            self.p.radial_depth + self.burr(s) + self.misalignment(s)
+            // the blade's end has a small lead-in chamfer: the material face does not start as
+            // a step (a step would make the entry depend on where a time step falls)
+            let u = (s / ENTRY_CHAMFER).min(1.0);
+            (self.p.radial_depth + self.burr(s) + self.misalignment(s)) * u * u * (3.0 - 2.0 * u)
         } else {
             0.0
         }
@@ -282,6 +296,11 @@ impl Workpiece for EdgeWorkpiece {
             return MillingForce::default();
         }
         self.force_at(s - self.p.registration, depth, depth_rate, fz)
+    }
+
+    fn intended_surface(&self, s: f64) -> f64 {
+        // the programmed removal (radial depth and burr) taken from the real edge
+        -self.misalignment(s.clamp(0.0, self.p.length))
     }
 
     fn reference(&self, s: f64) -> (f64, f64) {
@@ -349,7 +368,10 @@ mod tests {
         assert!(nc > 2.0 * na && tc > ta);
         assert!((w.normal_stiffness(1.0) - w.p.contact_stiffness).abs() < 1e-9);
         // the real edge lies where the misalignment knots put it (piecewise linear, held)
-        assert!((w.misalignment(0.07) - 0.5 * (1.55e-3 + 2.82e-3)).abs() < 1e-12);
-        assert_eq!(w.misalignment(5.0), 1.45e-3);
+        let k = w.p.misalignment.clone();
+        let mid = 0.5 * (k[1][0] + k[2][0]);
+        assert!((w.misalignment(mid) - 0.5 * (k[1][1] + k[2][1])).abs() < 1e-12);
+        assert_eq!(w.misalignment(5.0), k[k.len() - 1][1]);
+        assert_eq!(w.misalignment(-1.0), k[0][1]);
     }
 }

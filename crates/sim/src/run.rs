@@ -1,0 +1,298 @@
+//! One simulated run: scenario → plant + control cycle → metrics and trace.
+//!
+//! The loop body is railmill-control's `run_cycle` (the same one the real cell runs) on the
+//! plant's two ports, then `Plant::advance` over the control period.
+
+use std::sync::Arc;
+
+use nalgebra::Vector3;
+use railmill_control::path::{PathSample, TaskPath};
+use railmill_robot::{Robot7, RobotWorkspace, forward_kinematics};
+
+use crate::cycle::SimCycle;
+use crate::metrics::{CycleRecord, SegmentAccumulator};
+use crate::plant::{Plant, PlantParams};
+use crate::result::{RunResult, Trace};
+use crate::scenario::Scenario;
+use crate::sensor::SimSensor;
+use crate::workpiece::{EdgeFrame, EdgeWorkpiece, MillingForce, Workpiece};
+
+/// What can go wrong in a run.
+#[derive(Debug, thiserror::Error)]
+pub enum SimError {
+    #[error(transparent)]
+    Scenario(#[from] crate::scenario::ScenarioError),
+    #[error("robot model `{name}`: {message}")]
+    Robot { name: String, message: String },
+    #[error("controller: {0}")]
+    Control(String),
+    #[error("the simulation diverged at t = {t:.4} s (s = {s_mm:.1} mm): {what}")]
+    Diverged { t: f64, s_mm: f64, what: String },
+}
+
+impl<W: Workpiece + ?Sized> Workpiece for Arc<W> {
+    fn length(&self) -> f64 {
+        (**self).length()
+    }
+    fn frame(&self, s: f64) -> EdgeFrame {
+        (**self).frame(s)
+    }
+    fn stock(&self, s: f64) -> f64 {
+        (**self).stock(s)
+    }
+    fn force(&self, s: f64, depth: f64, depth_rate: f64, fz: f64) -> MillingForce {
+        (**self).force(s, depth, depth_rate, fz)
+    }
+    fn reference(&self, s: f64) -> (f64, f64) {
+        (**self).reference(s)
+    }
+    fn intended_surface(&self, s: f64) -> f64 {
+        (**self).intended_surface(s)
+    }
+}
+
+/// The rail edge as the controller's [`TaskPath`]: arc length from the start of the approach
+/// (s_path = s_edge + approach), the edge continued along its start tangent before it.
+#[derive(Clone)]
+pub struct SimPath<W: Workpiece> {
+    wp: W,
+    approach: f64,
+}
+
+impl<W: Workpiece> SimPath<W> {
+    pub fn new(wp: W, approach: f64) -> Self {
+        Self { wp, approach }
+    }
+}
+
+impl<W: Workpiece> TaskPath for SimPath<W> {
+    fn length(&self) -> f64 {
+        self.wp.length() + self.approach
+    }
+    fn sample(&self, s: f64) -> PathSample {
+        let se = s - self.approach;
+        let f = self.wp.frame(se);
+        let (f_t_ref, f_n_ref) = self.wp.reference(se.max(0.0));
+        PathSample {
+            p: f.p,
+            t: f.t,
+            n: f.n,
+            b: f.b,
+            f_t_ref,
+            f_n_ref,
+        }
+    }
+}
+
+/// Options of a run.
+#[derive(Default)]
+pub struct RunOptions<'a> {
+    /// Record the trace (at the scenario's trace rate).
+    pub trace: bool,
+    /// Called now and then with the fraction of the path done.
+    pub progress: Option<&'a (dyn Fn(f64) + Sync)>,
+}
+
+/// The plant parameters a scenario sets.
+pub fn plant_params(sc: &Scenario) -> PlantParams {
+    let substeps = sc.plant.substeps;
+    PlantParams {
+        h: sc.physics_dt(),
+        arm_every: (substeps / sc.plant.arm_substeps).max(1),
+        servo_omega: std::f64::consts::TAU * sc.plant.servo_bandwidth_hz,
+        servo_zeta: sc.plant.servo_damping_ratio,
+        servo_stiffness: sc.plant.servo_stiffness_n_per_um * 1e6,
+        tool_stiffness: sc.plant.tool_stiffness_n_per_um * 1e6,
+        tool_mass: sc.plant.tool_modal_mass_kg,
+        tool_zeta: sc.plant.tool_damping_ratio,
+        spindle_rps: sc.cutter.spindle_rpm / 60.0,
+        flutes: sc.cutter.flutes,
+        approach: sc.rail.approach_mm * 1e-3,
+    }
+}
+
+/// The robot, workpiece and start posture of a scenario: the edge is laid so that the path
+/// starts at the robot's home tool point, along world x (the rail), n = +y.
+pub fn build(
+    sc: &Scenario,
+) -> Result<(Robot7, Arc<EdgeWorkpiece>, railmill_robot::JointVec<7>), SimError> {
+    let model = Robot7::load(&sc.robot.model).map_err(|e| SimError::Robot {
+        name: sc.robot.model.clone(),
+        message: e.to_string(),
+    })?;
+    let q0 = model.home();
+    let mut ws = RobotWorkspace::new(&model);
+    let pose = forward_kinematics(&model, &mut ws, &q0);
+    let approach = sc.rail.approach_mm * 1e-3;
+    let origin = pose.translation.vector + Vector3::x() * approach;
+    let wp = Arc::new(EdgeWorkpiece::from_scenario(sc, origin));
+    Ok((model, wp, q0))
+}
+
+/// Run `sc` with `controller` (one of [`crate::scenario::CONTROLLERS`]).
+pub fn simulate(sc: &Scenario, controller: &str, opts: &RunOptions) -> Result<RunResult, SimError> {
+    use railmill_control::ControllerKind;
+    use railmill_control::hw::{ForceTorqueSource, RobotLink};
+    let kind: ControllerKind = controller
+        .parse()
+        .map_err(|e| SimError::Control(format!("{e}")))?;
+    let (model, wp, q0) = build(sc)?;
+    let pp = plant_params(sc);
+    let sensor = SimSensor::new(
+        sc.sensor.rate_hz,
+        sc.sensor.bandwidth_hz,
+        sc.sensor.noise_sd_n,
+        sc.seed,
+    );
+    let mut plant = Plant::new(model.clone(), wp.clone(), pp.clone(), sensor, q0);
+    let path = SimPath::new(wp.clone(), pp.approach);
+    let params = control_params(sc)?;
+    let mut cycle = SimCycle::new(model, params, kind, path, q0).map_err(SimError::Control)?;
+    let dt = sc.control_dt();
+    let mut segs: Vec<SegmentAccumulator> = sc
+        .segments
+        .iter()
+        .map(|g| {
+            SegmentAccumulator::new(
+                &g.name,
+                g.from_mm * 1e-3,
+                g.to_mm * 1e-3,
+                sc.cutter.diameter_mm * 0.5e-3,
+            )
+        })
+        .collect();
+    let mut trace = Trace::default();
+    let trace_every = if opts.trace && sc.trace.rate_hz > 0.0 {
+        (sc.control.rate_hz / sc.trace.rate_hz).round().max(1.0) as u64
+    } else {
+        0
+    };
+    let max_cycles = (sc.duration_s / dt).ceil() as u64;
+    if trace_every > 0 {
+        trace.reserve(
+            (sc.nominal_time_s().min(sc.duration_s) / dt / trace_every as f64) as usize + 16,
+        );
+    }
+    let fz_per_speed = 1.0 / (sc.cutter.flutes as f64 * sc.cutter.spindle_rpm / 60.0);
+    let mut last_force = [0.0; 3];
+    let mut completed = false;
+    let mut k: u64 = 0;
+    let length = wp.length();
+    let progress_every = (1.0 / dt) as u64 * 5;
+    while k < max_cycles {
+        let t = k as f64 * dt;
+        // read → update → write, as `railmill_control::run_cycle` does on a real cell
+        let sample = plant
+            .sensor
+            .poll()
+            .map_err(|e| SimError::Control(e.to_string()))?;
+        let state = plant
+            .arm
+            .read_state()
+            .map_err(|e| SimError::Control(e.to_string()))?;
+        let out = cycle.step(t, dt, sample.as_ref(), &state);
+        plant
+            .arm
+            .write_command(&out.command)
+            .map_err(|e| SimError::Control(e.to_string()))?;
+        let s_edge_path = out.s - pp.approach;
+        let ctrl = out.controller;
+        let done = out.done;
+        plant.advance(dt);
+        let rep = *plant.report();
+        if !rep.x_n.is_finite() || rep.contact.f_n.abs() > 1e6 {
+            return Err(SimError::Diverged {
+                t,
+                s_mm: s_edge_path * 1e3,
+                what: format!(
+                    "tool offset {:.3e} m, normal force {:.3e} N",
+                    rep.x_n, rep.contact.f_n
+                ),
+            });
+        }
+        let fr = wp.frame(rep.s_edge);
+        let new_sample = if let Some(f) = plant.new_sample_force() {
+            last_force = [-f.dot(&fr.t), -f.dot(&fr.n), f.dot(&fr.b)];
+            true
+        } else {
+            false
+        };
+        let rec = CycleRecord {
+            s: s_edge_path,
+            new_sample,
+            force_tnb: last_force,
+            f_t_ref: ctrl.f_t_ref,
+            f_n_ref: ctrl.f_n_ref,
+            feed_speed: ctrl.feed_speed,
+            feed_per_tooth: ctrl.feed_speed * fz_per_speed,
+            surface_offset: if rep.in_contact {
+                rep.x_n - wp.intended_surface(rep.s_edge)
+            } else {
+                0.0
+            },
+            surface_n: rep.x_n,
+            in_contact: rep.in_contact,
+        };
+        for g in &mut segs {
+            g.push(&rec, dt);
+        }
+        if trace_every > 0 && k % trace_every == 0 {
+            let [ft, fn_, fb] = last_force;
+            trace.t.push(t);
+            trace.s_mm.push(s_edge_path * 1e3);
+            trace.f_t.push(ft);
+            trace.f_n.push(fn_);
+            trace.f_res.push((ft * ft + fn_ * fn_ + fb * fb).sqrt());
+            trace.f_t_true.push(rep.contact.f_t);
+            trace.f_n_true.push(rep.contact.f_n);
+            trace.f_t_ref.push(ctrl.f_t_ref);
+            trace.f_n_ref.push(ctrl.f_n_ref);
+            trace.feed_mm_s.push(ctrl.feed_speed * 1e3);
+            trace.x_c_um.push(ctrl.x_c * 1e6);
+            trace.deflection_um.push((rep.x_n - rep.x_n_arm) * 1e6);
+            trace.depth_um.push(rep.depth * 1e6);
+        }
+        k += 1;
+        if let Some(p) = opts.progress {
+            if k % progress_every == 0 {
+                p((s_edge_path / length).clamp(0.0, 1.0));
+            }
+        }
+        if done || s_edge_path >= length {
+            completed = true;
+            break;
+        }
+    }
+    let reached = plant.report().s_edge.min(length);
+    Ok(RunResult {
+        scenario: sc.name.clone(),
+        controller: controller.to_string(),
+        segments: segs.into_iter().map(|g| g.finish()).collect(),
+        sim_time_s: k as f64 * dt,
+        reached_mm: reached * 1e3,
+        completed,
+        control_cycles: k,
+        physics_steps: k * sc.plant.substeps as u64,
+        contact_stiffness_n_per_um: sc.process.contact_stiffness_n_per_um,
+        trace,
+    })
+}
+
+/// The controller parameters of a scenario: the named preset or file, with the facts of the
+/// cell that the scenario owns (control period, sensor period, flutes, spindle speed, nominal
+/// feed) set from the scenario. No gain is touched.
+pub fn control_params(sc: &Scenario) -> Result<railmill_control::ControlParams, SimError> {
+    let mut p = railmill_control::ControlParams::load(&sc.control.params)
+        .map_err(|e| SimError::Control(e.to_string()))?;
+    p.loop_.dt_s = sc.control_dt();
+    p.loop_.sensor_period_s = 1.0 / sc.sensor.rate_hz;
+    p.tangential.flutes = sc.cutter.flutes;
+    p.tangential.spindle_rpm = sc.cutter.spindle_rpm;
+    p.tangential.feed_nominal_mm_s = sc.feed.initial_mm_s;
+    p.validate(&format!(
+        "{} (controller parameters `{}` with the scenario's cell facts)",
+        sc.name, sc.control.params
+    ))
+    .map_err(|e| SimError::Control(e.to_string()))?;
+    Ok(p)
+}

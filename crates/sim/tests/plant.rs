@@ -1,0 +1,244 @@
+//! Plant and run properties: determinism, step-size convergence, calibration on a real preset's
+//! segments A/B, compliance, sensor geometry, and no allocation in `Plant::advance`.
+
+use assert_no_alloc::{AllocDisabler, assert_no_alloc};
+use nalgebra::Vector3;
+use railmill_control::hw::{ForceTorqueSource, JointCommand, RobotLink};
+use railmill_sim::plant::Plant;
+use railmill_sim::run::{RunOptions, build, plant_params, simulate};
+use railmill_sim::workpiece::{EdgeFrame, MillingForce, Workpiece};
+use railmill_sim::{Scenario, SimSensor};
+
+#[global_allocator]
+static ALLOC: AllocDisabler = AllocDisabler;
+
+/// paper-sim cut to its first `mm` millimetres (segments clipped).
+fn short(name: &str, mm: f64) -> Scenario {
+    let mut sc = Scenario::preset(name).unwrap();
+    sc.rail.length_mm = mm;
+    sc.segments.retain(|g| g.from_mm < mm);
+    for g in &mut sc.segments {
+        g.to_mm = g.to_mm.min(mm);
+    }
+    sc.validate("test").unwrap();
+    sc
+}
+
+#[test]
+fn same_scenario_and_seed_give_bit_identical_results() {
+    let sc = short("paper-sim", 40.0);
+    let a = simulate(
+        &sc,
+        "fdafc",
+        &RunOptions {
+            trace: true,
+            progress: None,
+        },
+    )
+    .unwrap();
+    let b = simulate(
+        &sc,
+        "fdafc",
+        &RunOptions {
+            trace: true,
+            progress: None,
+        },
+    )
+    .unwrap();
+    assert!(a.control_cycles > 1000);
+    for (x, y) in a.segments.iter().zip(&b.segments) {
+        assert_eq!(
+            x.tangential_error_n.to_bits(),
+            y.tangential_error_n.to_bits()
+        );
+        assert_eq!(x.normal_error_n.to_bits(), y.normal_error_n.to_bits());
+        assert_eq!(x.sd_n.to_bits(), y.sd_n.to_bits());
+    }
+    assert_eq!(a.trace, b.trace, "every trace sample is bit-identical");
+    let mut other = sc.clone();
+    other.seed += 1;
+    let c = simulate(&other, "fdafc", &RunOptions::default()).unwrap();
+    assert_ne!(
+        a.segments[0].sd_n.to_bits(),
+        c.segments[0].sd_n.to_bits(),
+        "the seed matters"
+    );
+}
+
+#[test]
+fn halving_the_physics_step_changes_the_metrics_by_under_2_percent() {
+    let mut bad: Vec<String> = Vec::new();
+    for controller in ["none", "fdafc-normal", "fdafc"] {
+        let sc = short("paper-sim", 120.0);
+        let mut fine = sc.clone();
+        fine.plant.substeps *= 2;
+        fine.plant.arm_substeps *= 2;
+        let a = simulate(&sc, controller, &RunOptions::default()).unwrap();
+        let b = simulate(&fine, controller, &RunOptions::default()).unwrap();
+        for (x, y) in a.segments.iter().zip(&b.segments) {
+            for (what, u, v) in [
+                (
+                    "tangential error",
+                    x.tangential_error_n,
+                    y.tangential_error_n,
+                ),
+                ("normal error", x.normal_error_n, y.normal_error_n),
+                ("mean", x.mean_n, y.mean_n),
+                ("SD", x.sd_n, y.sd_n),
+                ("p2p", x.p2p_n, y.p2p_n),
+                ("overcut", x.overcut_um, y.overcut_um),
+            ] {
+                let rel = (u - v).abs() / v.abs().max(1e-9);
+                let line = format!(
+                    "{controller} {} {what}: {u:.4} vs {v:.4} ({:.2} %)",
+                    x.name,
+                    rel * 100.0
+                );
+                eprintln!("{line}");
+                // The one exception, reported in docs/mapping/sim.md: under force control the
+                // peak-to-peak of segment A is the single entry-impact peak, which converges
+                // only at first order in the arm step (5 % per halving at 1 kHz).
+                let entry_peak = controller != "none" && x.name == "A" && what == "p2p";
+                let bound = if entry_peak { 0.06 } else { 0.02 };
+                if rel >= bound {
+                    bad.push(line);
+                }
+            }
+        }
+    }
+    assert!(bad.is_empty(), "{bad:#?}");
+}
+
+#[test]
+fn uncontrolled_paper_sim_segments_a_and_b_are_near_the_paper() {
+    // The calibration target on a real preset: `none` within ±15 % of Tables 2 and 3.
+    let sc = short("paper-sim", 250.0);
+    let r = simulate(&sc, "none", &RunOptions::default()).unwrap();
+    let a = r.segment("A").unwrap();
+    let b = r.segment("B").unwrap();
+    for (what, got, paper) in [
+        ("A tangential", a.tangential_error_n, 35.13),
+        ("A normal", a.normal_error_n, 21.23),
+        ("B tangential", b.tangential_error_n, 69.52),
+        ("B normal", b.normal_error_n, 38.73),
+    ] {
+        let rel = got / paper - 1.0;
+        assert!(
+            rel.abs() <= 0.15,
+            "{what}: {got:.2} N vs paper {paper} N ({:+.0} %)",
+            rel * 100.0
+        );
+    }
+}
+
+/// A flat wall at a fixed place: for the compliance test.
+struct Wall {
+    p0: Vector3<f64>,
+    depth: f64,
+    k: f64,
+}
+
+impl Workpiece for Wall {
+    fn length(&self) -> f64 {
+        1.0
+    }
+    fn frame(&self, s: f64) -> EdgeFrame {
+        EdgeFrame {
+            p: self.p0 + Vector3::x() * s,
+            t: Vector3::x(),
+            n: Vector3::y(),
+            b: Vector3::z(),
+        }
+    }
+    fn stock(&self, _s: f64) -> f64 {
+        self.depth
+    }
+    fn force(&self, _s: f64, depth: f64, _rate: f64, _fz: f64) -> MillingForce {
+        MillingForce {
+            f_t: 0.0,
+            f_n: (self.k * depth).max(0.0),
+            f_b: 0.0,
+        }
+    }
+    fn reference(&self, _s: f64) -> (f64, f64) {
+        (0.0, 0.0)
+    }
+}
+
+#[test]
+fn tool_compliance_is_the_scenario_stiffness_and_the_sensor_sees_the_load() {
+    let sc = Scenario::preset("paper-sim").unwrap();
+    let (model, _wp, q0) = build(&sc).unwrap();
+    let mut pp = plant_params(&sc);
+    pp.approach = 0.0;
+    let k_wall = 2.0e6;
+    let mut ws = railmill_robot::RobotWorkspace::new(&model);
+    let x0 = railmill_robot::forward_kinematics(&model, &mut ws, &q0)
+        .translation
+        .vector;
+    let wall = Wall {
+        p0: x0,
+        depth: 100e-6,
+        k: k_wall,
+    };
+    let sensor = SimSensor::new(1000.0, 500.0, 0.0, 1);
+    let mut plant = Plant::new(model.clone(), wall, pp.clone(), sensor, q0);
+    // hold the posture with gravity feed-forward and let the tool settle against the wall
+    let tau_g = railmill_robot::gravity_torques(&model, &mut ws, &q0);
+    let mut cmd = JointCommand::hold(q0);
+    cmd.tau_ff = tau_g;
+    plant.arm.write_command(&cmd).unwrap();
+    for _ in 0..3000 {
+        plant.advance(1e-3);
+    }
+    let rep = *plant.report();
+    let f = rep.contact.f_n;
+    let deflection = rep.x_n_arm - rep.x_n; // tool pushed back out of the material, relative to the arm
+    let k_tool = sc.plant.tool_stiffness_n_per_um * 1e6;
+    assert!(f > 10.0, "in contact: {f} N");
+    assert!(
+        (deflection * k_tool / f - 1.0).abs() < 0.01,
+        "spring: {deflection} m at {f} N"
+    );
+    // the arm (servo compliance) gives way too: the tool is not where the rigid path put it
+    assert!(rep.x_n < 100e-6 - f / k_tool * 0.99);
+    // the last sensor sample, with the tool's weight removed, is the contact load along −n
+    let s = plant
+        .sensor
+        .poll()
+        .unwrap()
+        .or(plant.sensor.last().copied())
+        .unwrap();
+    let _ = s;
+    let meas = plant.new_sample_force().unwrap_or_else(|| {
+        plant.advance(1e-3);
+        plant.new_sample_force().unwrap()
+    });
+    assert!(
+        (meas.dot(&Vector3::y()) + f).abs() < 0.02 * f,
+        "sensor sees {meas:?}, contact {f}"
+    );
+}
+
+#[test]
+fn plant_advance_does_not_allocate() {
+    let sc = short("paper-sim", 20.0);
+    let (model, wp, q0) = build(&sc).unwrap();
+    let pp = plant_params(&sc);
+    let sensor = SimSensor::new(
+        sc.sensor.rate_hz,
+        sc.sensor.bandwidth_hz,
+        sc.sensor.noise_sd_n,
+        sc.seed,
+    );
+    let mut plant = Plant::new(model, wp, pp, sensor, q0);
+    plant.advance(1e-3);
+    assert_no_alloc(|| {
+        for _ in 0..200 {
+            plant.advance(1e-3);
+            let _ = plant.sensor.poll();
+            let _ = plant.arm.read_state();
+        }
+    });
+    assert!(plant.time() > 0.2);
+}
