@@ -130,7 +130,7 @@ impl<P: TaskPath> SimCycle<P> {
         };
         let (wrench, in_contact) = match &self.raw {
             Some(raw) => {
-                let c = self.cond.process(raw, &r_ws, &frame, dt);
+                let c = self.cond.process(raw, &r_ws, &frame, sample.is_some(), dt);
                 (c.wrench, c.in_contact)
             }
             None => (ContactWrench::default(), false),
