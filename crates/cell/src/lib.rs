@@ -10,6 +10,7 @@
 
 pub mod cell;
 pub mod config;
+pub mod control_adapter;
 pub mod emulator;
 pub mod hold;
 pub mod netft;

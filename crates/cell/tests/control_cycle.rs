@@ -1,0 +1,125 @@
+//! railmill-control's ControlCycle (FDAFC) inside the cell loop, through both real protocols
+//! against the emulators; its log replays bit-identically and the loop does not allocate.
+//! (The emulated plant here is the joint-spring test plant, not the simulated milling cell:
+//! this checks the wiring, timing, recording and replay of the real controller, not its
+//! force tracking.)
+
+mod common;
+
+use railmill_cell::cell::{
+    CellController, EndReason, LoopConfig, Watchdogs, log_columns, run_cell,
+};
+use railmill_cell::control_adapter::CycleController;
+use railmill_cell::emulator::{
+    FtEmulator, FtEmulatorConfig, PlantFeed, RsiEmulator, RsiEmulatorConfig, SpringPlant,
+};
+use railmill_cell::netft::{NetFtConfig, NetFtDriver};
+use railmill_cell::recorder::{Log, LogFormat, Recorder};
+use railmill_cell::replay::replay;
+use railmill_cell::rsi_driver::{RsiConfig, RsiDriver};
+use railmill_cell::rt::RtOptions;
+use railmill_control::bench::StraightEdge;
+use railmill_control::{ControlCycle, ControlParams, ControllerKind};
+use railmill_robot::{Robot7, RobotWorkspace, forward_kinematics};
+use std::sync::atomic::AtomicBool;
+use std::sync::{Arc, Mutex};
+
+fn controller(m: &Robot7) -> CycleController<7, StraightEdge> {
+    let q = m.home();
+    let mut ws = RobotWorkspace::new(m);
+    let tool = forward_kinematics(m, &mut ws, &q);
+    let path = StraightEdge {
+        p0: tool.translation.vector,
+        length: 1.0,
+    };
+    let cycle = ControlCycle::new(
+        m,
+        &ControlParams::default(),
+        ControllerKind::Fdafc,
+        path,
+        &q,
+    )
+    .unwrap();
+    CycleController::new(cycle, m)
+}
+
+#[test]
+fn fdafc_cycle_runs_through_both_protocols_and_replays_bit_identically() {
+    let m = Robot7::preset("paper-7dof").unwrap();
+    let q0 = m.home();
+    // a spring on joint 3 pushing back 2e4 N/rad beyond the start posture
+    let plant = Arc::new(Mutex::new(SpringPlant::new(q0, 2, q0[2] - 1e-4, 2e4)));
+    let ft = FtEmulator::spawn(
+        FtEmulatorConfig::loopback(100.0),
+        PlantFeed::<7, _>(plant.clone()),
+    )
+    .unwrap();
+    let mut sensor = NetFtDriver::connect(&NetFtConfig {
+        address: "127.0.0.1".into(),
+        rdt_port: ft.rdt_addr.port(),
+        calib_port: ft.calib_addr.unwrap().port(),
+        bind: "127.0.0.1:0".into(),
+        ..NetFtConfig::default()
+    })
+    .unwrap();
+    let mut robot = RsiDriver::bind(&RsiConfig {
+        listen: "127.0.0.1:0".into(),
+        robot_address: Some("127.0.0.1".into()),
+        ..RsiConfig::default()
+    })
+    .unwrap();
+    let rsi = RsiEmulator::spawn::<7, _>(
+        RsiEmulatorConfig::loopback(robot.local_addr().unwrap()),
+        plant.clone(),
+    )
+    .unwrap();
+    let mut ctrl = controller(&m);
+    let bin = common::tmp("fdafc.bin");
+    let mut rec = Recorder::create(
+        &bin,
+        LogFormat::Bin,
+        7,
+        "",
+        &log_columns::<7>(&ctrl.diag_names()),
+        50,
+    )
+    .unwrap();
+    let lc = LoopConfig {
+        period_s: 0.004,
+        // a 100 Hz sensor in a 250 Hz loop: 2-3 cycles between samples
+        watchdogs: Watchdogs {
+            sensor_stale_periods: 10,
+            ..Watchdogs::default()
+        },
+        rt: RtOptions {
+            lock_memory: false,
+            fifo_priority: Some(50),
+            cpu: None,
+        },
+        max_cycles: Some(300),
+        sensor_watchdog: true,
+    };
+    let rep = run_cell(
+        &mut sensor,
+        &mut robot,
+        &mut ctrl,
+        &lc,
+        Some(&mut rec),
+        &AtomicBool::new(false),
+    )
+    .unwrap();
+    drop(rec);
+    let rs = rsi.stats();
+    drop(rsi);
+    drop(ft);
+    assert_eq!(rep.reason, EndReason::CycleLimit, "{rep:?}");
+    assert!(rs.late <= 1 && rs.invalid == 0, "{rs:?}");
+    assert_eq!(rep.stale_events, 0, "{rep:?}");
+    let log = Log::read(&bin).unwrap();
+    let r = replay::<7, _>(&log, &mut controller(&m)).unwrap();
+    assert!(r.bit_identical, "{r:?}");
+    assert_eq!(r.stepped as u64, rep.run_cycles);
+    // the controller really ran: the path advanced
+    let s = log.col("s").unwrap();
+    assert!(log.row(log.rows() - 1)[s] > 0.0, "path did not advance");
+}
