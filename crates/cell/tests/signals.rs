@@ -1,0 +1,100 @@
+//! A real SIGTERM (and SIGINT) to the process while the loop runs through both protocols:
+//! the cycle finishes, the loop safe-stops, RDT stop reaches the sensor, the log is complete.
+//! (Own test binary: the handlers are process-wide.)
+
+mod common;
+
+use common::{TestForceController, q0, tmp};
+use railmill_cell::cell::{
+    CellController, EndReason, LoopConfig, Mode, Watchdogs, log_columns, run_cell,
+};
+use railmill_cell::emulator::{
+    FtEmulator, FtEmulatorConfig, PlantFeed, RsiEmulator, RsiEmulatorConfig, SpringPlant,
+};
+use railmill_cell::netft::{NetFtConfig, NetFtDriver};
+use railmill_cell::recorder::{Log, LogFormat, Recorder};
+use railmill_cell::rsi_driver::{RsiConfig, RsiDriver};
+use railmill_cell::rt::RtOptions;
+use std::sync::atomic::Ordering;
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+#[test]
+fn sigterm_and_sigint_stop_the_loop_safely() {
+    let flag = railmill_cell::signals::stop_on_signals().unwrap();
+    for sig in [libc::SIGTERM, libc::SIGINT] {
+        flag.store(false, Ordering::SeqCst);
+        let plant = Arc::new(Mutex::new(SpringPlant::new(q0(), 2, q0()[2], 1e4)));
+        let ft = FtEmulator::spawn(
+            FtEmulatorConfig::loopback(1000.0),
+            PlantFeed::<7, _>(plant.clone()),
+        )
+        .unwrap();
+        let mut sensor = NetFtDriver::connect(&NetFtConfig {
+            address: "127.0.0.1".into(),
+            rdt_port: ft.rdt_addr.port(),
+            calib_port: ft.calib_addr.unwrap().port(),
+            bind: "127.0.0.1:0".into(),
+            ..NetFtConfig::default()
+        })
+        .unwrap();
+        let mut robot = RsiDriver::bind(&RsiConfig {
+            listen: "127.0.0.1:0".into(),
+            robot_address: Some("127.0.0.1".into()),
+            ..RsiConfig::default()
+        })
+        .unwrap();
+        let rsi = RsiEmulator::spawn::<7, _>(
+            RsiEmulatorConfig::loopback(robot.local_addr().unwrap()),
+            plant,
+        )
+        .unwrap();
+        let mut ctrl = TestForceController::new(q0(), 2);
+        let bin = tmp(&format!("signal-{sig}.bin"));
+        let mut rec = Recorder::create(
+            &bin,
+            LogFormat::Bin,
+            7,
+            "",
+            &log_columns::<7>(&ctrl.diag_names()),
+            10_000,
+        )
+        .unwrap();
+        let killer = std::thread::spawn(move || {
+            std::thread::sleep(Duration::from_millis(300));
+            // SAFETY: raise() sends a signal to this process; the handler only sets a flag.
+            unsafe { libc::raise(sig) };
+        });
+        let lc = LoopConfig {
+            period_s: 0.004,
+            watchdogs: Watchdogs::default(),
+            rt: RtOptions::none(),
+            max_cycles: Some(10_000),
+            sensor_watchdog: true,
+        };
+        let rep = run_cell(
+            &mut sensor,
+            &mut robot,
+            &mut ctrl,
+            &lc,
+            Some(&mut rec),
+            &flag,
+        )
+        .unwrap();
+        killer.join().unwrap();
+        let rows = rec.rows();
+        drop(rec);
+        std::thread::sleep(Duration::from_millis(20));
+        let fs = ft.shutdown();
+        drop(rsi);
+        assert_eq!(rep.reason, EndReason::Interrupted, "signal {sig}: {rep:?}");
+        assert_eq!(rep.final_mode, Mode::Stopped);
+        assert!(
+            rep.cycles < 200,
+            "stopped within the safe-stop ramp: {rep:?}"
+        );
+        assert_eq!(fs.stops, 1, "RDT stop: {fs:?}");
+        assert_eq!(Log::read(&bin).unwrap().rows() as u64, rows);
+        assert_eq!(rows, rep.cycles, "log flushed on the way out");
+    }
+}
