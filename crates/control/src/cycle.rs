@@ -331,6 +331,10 @@ impl<const N: usize, P: TaskPath> ControlCycle<N, P> {
         // Path advance with the corrected feed.
         let len = self.path.length();
         let s_new = (self.s + c.feed_speed * dt).min(len);
+        if s_new >= len {
+            // The end of the edge: the feed stops there (the caller sees `done`).
+            c.feed_speed = 0.0;
+        }
         let feed_acc = (c.feed_speed - self.last_feed) / dt;
         self.last_feed = c.feed_speed;
         self.s = s_new;

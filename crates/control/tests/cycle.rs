@@ -257,7 +257,14 @@ fn feed_forward_matches_rnea_with_contact_wrench() {
     let mut out = None;
     for i in 0..200 {
         // The first tare_samples (20) samples are the bias: no contact then.
-        let smp = sensor_reading(&m, &mut ws, &q, if i < 30 { Vector3::zeros() } else { f }, i, 0.0);
+        let smp = sensor_reading(
+            &m,
+            &mut ws,
+            &q,
+            if i < 30 { Vector3::zeros() } else { f },
+            i,
+            0.0,
+        );
         out = Some(*cyc.step(i as f64 * 1e-3, 1e-3, Some(&smp), &state(q, qd, 0.0)));
     }
     let out = out.unwrap();
@@ -271,5 +278,32 @@ fn feed_forward_matches_rnea_with_contact_wrench() {
         (tau - out.command.tau_ff).norm() < 1e-3 * tau.norm().max(1.0),
         "{tau} vs {}",
         out.command.tau_ff
+    );
+}
+
+#[test]
+fn path_end_sets_done_and_stops_feed() {
+    let m = robot();
+    let mut path = line(&m);
+    path.len = 0.001;
+    let p = ControlParams::default();
+    let mut cyc = ControlCycle::new(&m, &p, ControllerKind::None, path, &m.home()).unwrap();
+    let (mut q, mut qd) = (m.home(), nalgebra::SVector::<f64, 7>::zeros());
+    let mut done_at = None;
+    let mut ws = RobotWorkspace::new(&m);
+    for i in 0..2000 {
+        let smp = sensor_reading(&m, &mut ws, &q, Vector3::zeros(), i, 0.0);
+        let out = *cyc.step(i as f64 * 1e-3, 1e-3, Some(&smp), &state(q, qd, 0.0));
+        q = out.command.q;
+        qd = out.command.qd;
+        if out.done && done_at.is_none() {
+            done_at = Some(i);
+            assert_eq!(out.controller.feed_speed, 0.0);
+            assert!((out.s - 0.001).abs() < 1e-12);
+        }
+    }
+    assert!(
+        done_at.is_some(),
+        "reached the end of a 1 mm edge at 5 mm/s"
     );
 }
