@@ -97,6 +97,7 @@ fn compare_controllers_100hz_sensor() {
     compare(0.01, &[ControllerKind::FdafcNormal]);
 }
 
+/// Trace of one run (`K=<controller> SP=<sensor period>`), for looking at the loop.
 #[test]
 #[ignore]
 fn debug_trace() {
@@ -126,9 +127,13 @@ fn debug_trace() {
     }
 }
 
+/// Diagnostic behind the `eta_c_per_s = 0` default (docs/mapping/control.md): which adapted
+/// parameters keep the loop stable at each sensor rate. `CFLOOR=1` also raises c_min to the
+/// largest value the damping condition allows.
+/// `cargo test -p railmill-control --test closed_loop diagnose_adaptation_variants -- --ignored --nocapture`
 #[test]
 #[ignore]
-fn debug_variants() {
+fn diagnose_adaptation_variants() {
     for sp in [0.001, 0.01] {
         for (name, em, ec, ek) in [
             ("all", 1.0, 1.0, 1.0),
@@ -139,7 +144,7 @@ fn debug_variants() {
         ] {
             let mut p = ControlParams::preset("paper").unwrap();
             p.normal.eta_m_per_s *= em;
-            p.normal.eta_c_per_s *= ec;
+            p.normal.eta_c_per_s = p.normal.eta_k_per_s * ec;
             p.normal.eta_k_per_s *= ek;
             if std::env::var("CFLOOR").is_ok() {
                 let n = &mut p.normal;
