@@ -74,8 +74,8 @@ pub struct ControlCycle<const N: usize, P: TaskPath> {
     motion: MotionParams,
     path: P,
     feed_nominal: f64,
-    flange_to_tool_inv: Isometry3<f64>,
-    sensor_in_flange: Isometry3<f64>,
+    /// Sensor orientation in the tool frame (R_ws = R_wt · this).
+    r_tool_sensor: Rotation3<f64>,
     /// Tool orientation relative to the contact frame, fixed at the start (the cutter side
     /// stays aligned with the edge as set up at q0).
     r_rel: Rotation3<f64>,
@@ -145,8 +145,9 @@ impl<const N: usize, P: TaskPath> ControlCycle<N, P> {
         let conditioner = Conditioner::new(&params.conditioning, load, dt);
         let hold = JointCommand::hold(*q0);
         Ok(Self {
-            flange_to_tool_inv: model.flange_to_tool().inverse(),
-            sensor_in_flange,
+            r_tool_sensor: (model.flange_to_tool().inverse() * sensor_in_flange)
+                .rotation
+                .to_rotation_matrix(),
             ws,
             resolver,
             controller: Controller::new(kind, params),
@@ -259,16 +260,12 @@ impl<const N: usize, P: TaskPath> ControlCycle<N, P> {
         // Measured tool and sensor poses.
         // One kinematics pass gives the Jacobian and (in the workspace) the tool pose.
         let j = railmill_robot::tool_jacobian(&self.model, &mut self.ws, &state.q);
+        let r_meas = Rotation3::from_matrix_unchecked(*self.ws.tool_rotation());
         let tool = Isometry3::from_parts(
             (*self.ws.tool_position()).into(),
-            UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(
-                *self.ws.tool_rotation(),
-            )),
+            UnitQuaternion::from_rotation_matrix(&r_meas),
         );
-        let flange = tool * self.flange_to_tool_inv;
-        let r_ws = (flange * self.sensor_in_flange)
-            .rotation
-            .to_rotation_matrix();
+        let r_ws = r_meas * self.r_tool_sensor;
         let ps = self.path.sample(self.s);
         let frame = ContactFrame {
             t: ps.t,
@@ -354,7 +351,6 @@ impl<const N: usize, P: TaskPath> ControlCycle<N, P> {
             Vector3::zeros()
         };
         let m = &self.motion;
-        let r_meas = tool.rotation.to_rotation_matrix();
         let e_rot = (r_d * r_meas.inverse()).scaled_axis();
         let acc_lin = a_d + (v_d - v_lin) * m.kd_pos_per_s + (p_d - p_meas) * m.kp_pos_per_s2;
         let acc_ang = (w_d - w_meas) * m.kd_rot_per_s + e_rot * m.kp_rot_per_s2;

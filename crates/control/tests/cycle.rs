@@ -269,7 +269,14 @@ fn feed_forward_matches_rnea_with_contact_wrench() {
     }
     let out = out.unwrap();
     let fw = out.wrench; // contact frame; rebuild the world force the cycle used
-    assert!(fw.force.norm() > 30.0);
+    // Tool weight removed with the FK orientation: what is left is the contact force
+    // (F_n = 40 N along −n, F_t = 10 N against t), less the 0.2 N deadband.
+    assert!((fw.normal() - 39.8).abs() < 0.05, "F_n {}", fw.normal());
+    assert!(
+        (fw.tangential() - 9.8).abs() < 0.05,
+        "F_t {}",
+        fw.tangential()
+    );
     let f_used =
         Vector3::x() * fw.force.x + (-Vector3::z()) * fw.force.y + Vector3::y() * fw.force.z;
     let w = railmill_robot::Wrench::new(f_used, Vector3::zeros());
