@@ -135,6 +135,12 @@ pub struct Plant<W: Workpiece> {
     com_in_flange: Vector3<f64>,
     weight: Vector3<f64>,
     sensor_sample: Option<Vector3<f64>>,
+    // servo set-point interpolation over the control period
+    q_from: JointVec<7>,
+    q_to: JointVec<7>,
+    seen_commands: u64,
+    period_step: u64,
+    period_steps: u64,
     /// The sensor port.
     pub sensor: SimSensor,
     /// The arm port.
@@ -191,6 +197,11 @@ impl<W: Workpiece> Plant<W> {
             com_in_flange,
             weight,
             sensor_sample: None,
+            q_from: q0,
+            q_to: q0,
+            seen_commands: 0,
+            period_step: 0,
+            period_steps: 1,
             sensor,
             arm: SimArm {
                 state,
@@ -250,7 +261,17 @@ impl<W: Workpiece> Plant<W> {
     pub fn advance(&mut self, dt: f64) {
         let n = (dt / self.p.h).round().max(1.0) as u64;
         self.sensor_sample = None;
+        // the servo interpolates from the previous set-point to the new one over the period
+        // (first-order hold, as drives do between controller set-points)
+        if self.arm.commands != self.seen_commands {
+            self.seen_commands = self.arm.commands;
+            self.q_from = self.q_to;
+            self.q_to = self.arm.command.q;
+        }
+        self.period_steps = n;
+        self.period_step = 0;
         for _ in 0..n {
+            self.period_step += 1;
             self.physics_step();
         }
         self.arm.state = JointState {
@@ -313,6 +334,8 @@ impl<W: Workpiece> Plant<W> {
             let ha = arm_every as f64 * h;
             self.f_arm = self.f_arm_sum / self.f_arm_n as f64;
             let c = &self.arm.command;
+            let frac = (self.period_step as f64 / self.period_steps.max(1) as f64).min(1.0);
+            let q_ref = self.q_from + (self.q_to - self.q_from) * frac;
             // Forward dynamics M q̈ = τ − b(q, q̇) − (−Jᵀ f) with the servo's PD taken at the end
             // of the step (linearly implicit: "stable PD"), so stiff servo gains on light joints
             // stay stable at the arm step: (M + h K_d + h² K_p) q̈ = τ_ff + K_p (q_ref − q − h q̇)
@@ -334,7 +357,7 @@ impl<W: Workpiece> Plant<W> {
                 mm[(i, i)] += ha * self.kd[i] + ha * ha * self.kp[i];
             }
             let rhs = c.tau_ff
-                + self.kp.component_mul(&(c.q - self.q - self.qd * ha))
+                + self.kp.component_mul(&(q_ref - self.q - self.qd * ha))
                 + self.kd.component_mul(&(c.qd - self.qd))
                 - bias;
             let qdd = match mm.cholesky() {

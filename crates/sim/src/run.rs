@@ -9,7 +9,6 @@ use nalgebra::Vector3;
 use railmill_control::path::{PathSample, TaskPath};
 use railmill_robot::{Robot7, RobotWorkspace, forward_kinematics};
 
-use crate::cycle::SimCycle;
 use crate::metrics::{CycleRecord, SegmentAccumulator};
 use crate::plant::{Plant, PlantParams};
 use crate::result::{RunResult, Trace};
@@ -131,8 +130,7 @@ pub fn build(
 
 /// Run `sc` with `controller` (one of [`crate::scenario::CONTROLLERS`]).
 pub fn simulate(sc: &Scenario, controller: &str, opts: &RunOptions) -> Result<RunResult, SimError> {
-    use railmill_control::ControllerKind;
-    use railmill_control::hw::{ForceTorqueSource, RobotLink};
+    use railmill_control::{ControlCycle, ControllerKind, run_cycle};
     let kind: ControllerKind = controller
         .parse()
         .map_err(|e| SimError::Control(format!("{e}")))?;
@@ -147,7 +145,8 @@ pub fn simulate(sc: &Scenario, controller: &str, opts: &RunOptions) -> Result<Ru
     let mut plant = Plant::new(model.clone(), wp.clone(), pp.clone(), sensor, q0);
     let path = SimPath::new(wp.clone(), pp.approach);
     let params = control_params(sc)?;
-    let mut cycle = SimCycle::new(model, params, kind, path, q0).map_err(SimError::Control)?;
+    let mut cycle = ControlCycle::new(&model, &params, kind, path, &q0)
+        .map_err(|e| SimError::Control(e.to_string()))?;
     let dt = sc.control_dt();
     let mut segs: Vec<SegmentAccumulator> = sc
         .segments
@@ -181,19 +180,8 @@ pub fn simulate(sc: &Scenario, controller: &str, opts: &RunOptions) -> Result<Ru
     let progress_every = (1.0 / dt) as u64 * 5;
     while k < max_cycles {
         let t = k as f64 * dt;
-        // read → update → write, as `railmill_control::run_cycle` does on a real cell
-        let sample = plant
-            .sensor
-            .poll()
-            .map_err(|e| SimError::Control(e.to_string()))?;
-        let state = plant
-            .arm
-            .read_state()
-            .map_err(|e| SimError::Control(e.to_string()))?;
-        let out = cycle.step(t, dt, sample.as_ref(), &state);
-        plant
-            .arm
-            .write_command(&out.command)
+        // the one loop body both worlds run: read → update → write
+        let out = run_cycle(&mut cycle, &mut plant.sensor, &mut plant.arm, t, dt)
             .map_err(|e| SimError::Control(e.to_string()))?;
         let s_edge_path = out.s - pp.approach;
         let ctrl = out.controller;
