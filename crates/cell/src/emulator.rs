@@ -388,7 +388,7 @@ fn rdt_server(
     // A sensor box streams in real time: SCHED_FIFO where permitted (else as is).
     let _ = crate::rt::apply(&crate::rt::RtOptions {
         lock_memory: false,
-        fifo_priority: Some(60),
+        fifo_priority: Some(40),
         cpu: None,
     });
     let _ = udp.set_nonblocking(true);
@@ -651,7 +651,7 @@ fn rsi_robot<const N: usize, P: EmulatedPlant<N>>(
     // A robot controller is a real-time system: SCHED_FIFO where permitted (else as is).
     let _ = crate::rt::apply(&crate::rt::RtOptions {
         lock_memory: false,
-        fifo_priority: Some(60),
+        fifo_priority: Some(40),
         cpu: None,
     });
     let mut st = RsiEmuStats::default();

@@ -24,6 +24,8 @@ use std::sync::atomic::AtomicBool;
 use std::time::{Duration, Instant};
 
 static SETUP: Mutex<Option<Result<PathBuf, String>>> = Mutex::new(None);
+/// One peer at a time: they are timing-sensitive on a shared 2-core machine.
+static SERIAL: Mutex<()> = Mutex::new(());
 
 fn peers_dir() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../scripts/peers")
@@ -66,12 +68,36 @@ impl Drop for Peer {
     }
 }
 
+/// The RSI peer plays a robot controller, a real-time system: run it under SCHED_FIFO
+/// (`chrt -f 45`, below the loop's 50) where permitted. Its receive loop gives up on a cycle whose deadline passed
+/// while it was descheduled, even with the answer already queued, so a normal-priority
+/// Python process on a loaded machine rejects a packet now and then through no fault of the
+/// driver. Where chrt is missing or not permitted it runs normally.
+fn realtime_prefix() -> Option<Vec<String>> {
+    let ok = Command::new("chrt")
+        .args(["-f", "45", "true"])
+        .status()
+        .is_ok_and(|s| s.success());
+    ok.then(|| vec!["-f".to_string(), "45".to_string()])
+}
+
 fn spawn(py: &PathBuf, script: &str, args: &[String]) -> Peer {
+    spawn_with(py, script, args, None)
+}
+
+fn spawn_with(py: &PathBuf, script: &str, args: &[String], chrt: Option<Vec<String>>) -> Peer {
     let cwd = tmp(&format!("peer-{script}"));
     std::fs::create_dir_all(&cwd).unwrap();
+    let mut cmd = match &chrt {
+        Some(a) => {
+            let mut c = Command::new("chrt");
+            c.args(a).arg(py);
+            c
+        }
+        None => Command::new(py),
+    };
     Peer(
-        Command::new(py)
-            .arg(peers_dir().join(script))
+        cmd.arg(peers_dir().join(script))
             .args(args)
             .current_dir(&cwd) // rsipi writes logs/ into its working directory
             .stdout(Stdio::piped())
@@ -117,6 +143,7 @@ fn feed(t: f64) -> (Vector3<f64>, Vector3<f64>) {
 
 #[test]
 fn pynetft_reads_calibration_and_a_lossless_stream_then_stops() {
+    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let Some(py) = python() else { return };
     let emu = FtEmulator::spawn(FtEmulatorConfig::loopback(1000.0), FnFeed(feed)).unwrap();
     let n = 2000;
@@ -168,6 +195,7 @@ fn pynetft_reads_calibration_and_a_lossless_stream_then_stops() {
 
 #[test]
 fn netft_reads_counted_and_endless_streams_then_stops() {
+    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let Some(py) = python() else { return };
     let emu = FtEmulator::spawn(FtEmulatorConfig::loopback(1000.0), FnFeed(feed)).unwrap();
     let n = 500;
@@ -233,6 +261,7 @@ const RSI_CONFIG: &str = r#"<ROOT>
 
 #[test]
 fn rsipi_echo_server_drives_the_rsi_driver_for_thousands_of_cycles_without_a_rejected_packet() {
+    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let Some(py) = python() else { return };
     let mut robot = RsiDriver::bind(&RsiConfig {
         listen: "127.0.0.1:0".into(),
