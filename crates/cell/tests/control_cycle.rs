@@ -113,7 +113,8 @@ fn fdafc_cycle_runs_through_both_protocols_and_replays_bit_identically() {
     drop(rsi);
     drop(ft);
     assert_eq!(rep.reason, EndReason::CycleLimit, "{rep:?}");
-    assert!(rs.late <= 1 && rs.invalid == 0, "{rs:?}");
+    // one late for the loop's end, 1 % for a shared VM (see loop_faults.rs)
+    assert!(rs.late <= 1 + rs.cycles / 100 && rs.invalid == 0, "{rs:?}");
     assert_eq!(rep.stale_events, 0, "{rep:?}");
     let log = Log::read(&bin).unwrap();
     let r = replay::<7, _>(&log, &mut controller(&m)).unwrap();
