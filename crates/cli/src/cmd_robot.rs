@@ -1,6 +1,5 @@
 //! `railmill robot …` and `railmill bench robot`.
 use std::hint::black_box;
-use std::time::Instant;
 
 use anyhow::{Context, bail};
 use clap::{Args, Subcommand};
@@ -397,18 +396,20 @@ pub fn run(ctx: Ctx, c: RobotCmd) -> anyhow::Result<()> {
     }
 }
 
-/// Median over `samples` batches of the mean time per call, ns.
+/// Median over `samples` batches of the mean thread-CPU time per call, ns (the thread's own CPU
+/// clock, so time spent descheduled on a shared machine does not count).
 fn time_ns(samples: usize, iters: usize, mut f: impl FnMut(usize)) -> f64 {
+    use railmill_robot::timing::thread_cpu_ns;
     for k in 0..iters.min(1000) {
         f(k);
     }
     let mut t: Vec<f64> = (0..samples)
         .map(|_| {
-            let t0 = Instant::now();
+            let t0 = thread_cpu_ns();
             for k in 0..iters {
                 f(k);
             }
-            t0.elapsed().as_nanos() as f64 / iters as f64
+            (thread_cpu_ns() - t0) as f64 / iters as f64
         })
         .collect();
     t.sort_by(f64::total_cmp);
@@ -469,7 +470,7 @@ pub fn bench(ctx: Ctx, a: BenchArgs) -> anyhow::Result<()> {
         return print_json(&json!({
             "robot": m.name(),
             "fk_ns": fk, "fk_jacobian_ns": fkj, "rnea_ns": rn, "crba_ns": cr, "fd_ns": fd, "dls_ns": dls,
-            "samples": s, "iters": n,
+            "samples": s, "iters": n, "clock": "thread_cpu",
         }));
     }
     println!(

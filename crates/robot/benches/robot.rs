@@ -1,7 +1,8 @@
 //! `cargo bench -p railmill-robot`: the paper robot's kinematics and dynamics, ns per call.
 use std::hint::black_box;
 
-use criterion::{Criterion, criterion_group, criterion_main};
+use criterion::measurement::{Measurement, ValueFormatter};
+use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use nalgebra::Vector6;
 use railmill_robot::*;
 
@@ -17,7 +18,45 @@ fn states(m: &Robot7) -> Vec<(JointVec<7>, JointVec<7>, JointVec<7>)> {
         .collect()
 }
 
-fn bench(c: &mut Criterion) {
+/// Criterion measurement: the thread's CPU time (the machine is shared; wall time would count
+/// the time this thread is descheduled).
+struct ThreadCpu;
+struct Ns;
+impl ValueFormatter for Ns {
+    fn scale_values(&self, _typical: f64, _values: &mut [f64]) -> &'static str {
+        "ns"
+    }
+    fn scale_throughputs(&self, _t: f64, _th: &Throughput, _v: &mut [f64]) -> &'static str {
+        "ns"
+    }
+    fn scale_for_machines(&self, _values: &mut [f64]) -> &'static str {
+        "ns"
+    }
+}
+impl Measurement for ThreadCpu {
+    type Intermediate = u64;
+    type Value = u64;
+    fn start(&self) -> u64 {
+        railmill_robot::timing::thread_cpu_ns()
+    }
+    fn end(&self, i: u64) -> u64 {
+        railmill_robot::timing::thread_cpu_ns() - i
+    }
+    fn add(&self, a: &u64, b: &u64) -> u64 {
+        a + b
+    }
+    fn zero(&self) -> u64 {
+        0
+    }
+    fn to_f64(&self, v: &u64) -> f64 {
+        *v as f64
+    }
+    fn formatter(&self) -> &dyn ValueFormatter {
+        &Ns
+    }
+}
+
+fn bench(c: &mut Criterion<ThreadCpu>) {
     let m = Robot7::preset("paper-7dof").unwrap();
     let mut ws = RobotWorkspace::new(&m);
     let st = states(&m);
@@ -26,6 +65,39 @@ fn bench(c: &mut Criterion) {
         k = (k + 1) & 15;
         k
     };
+    let xs: Vec<f64> = (0..64).map(|i| -3.0 + 0.1 * i as f64).collect();
+    let mut kk = 0usize;
+    c.bench_function("calib_sincos_fast_x6", |b| {
+        b.iter(|| {
+            kk = (kk + 1) & 31;
+            let mut acc = 0.0;
+            for x in &xs[kk..kk + 6] {
+                let (s, c) = railmill_robot::sincos::sin_cos(black_box(*x));
+                acc += s + c;
+            }
+            black_box(acc)
+        })
+    });
+    c.bench_function("calib_sincos_std_x6", |b| {
+        b.iter(|| {
+            kk = (kk + 1) & 31;
+            let mut acc = 0.0;
+            for x in &xs[kk..kk + 6] {
+                let (s, c) = black_box(*x).sin_cos();
+                acc += s + c;
+            }
+            black_box(acc)
+        })
+    });
+    c.bench_function("calib_1000_dependent_adds", |b| {
+        b.iter(|| {
+            let mut a = black_box(1.0f64);
+            for _ in 0..1000 {
+                a = black_box(a + 1.0);
+            }
+            a
+        })
+    });
     c.bench_function("fk", |b| {
         b.iter(|| black_box(forward_kinematics(&m, &mut ws, black_box(&st[next()].0))))
     });
@@ -79,6 +151,7 @@ fn bench(c: &mut Criterion) {
 criterion_group! {
     name = benches;
     config = Criterion::default()
+        .with_measurement(ThreadCpu)
         .warm_up_time(std::time::Duration::from_millis(500))
         .measurement_time(std::time::Duration::from_secs(2));
     targets = bench

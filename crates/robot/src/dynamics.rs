@@ -144,6 +144,16 @@ pub fn gravity_torques<const N: usize>(
     tau
 }
 
+/// R·I·Rᵀ for a symmetric I, computing the six distinct entries only.
+#[inline(always)]
+fn rot_sym(r: &Matrix3<f64>, i: &Matrix3<f64>) -> Matrix3<f64> {
+    let a = r * i; // 27 mul
+    let e =
+        |p: usize, q: usize| a[(p, 0)] * r[(q, 0)] + a[(p, 1)] * r[(q, 1)] + a[(p, 2)] * r[(q, 2)];
+    let (xx, yy, zz, xy, xz, yz) = (e(0, 0), e(1, 1), e(2, 2), e(0, 1), e(0, 2), e(1, 2));
+    Matrix3::new(xx, xy, xz, xy, yy, yz, xz, yz, zz)
+}
+
 /// Mass matrix on the local transforms already in `ws` (composite rigid bodies).
 #[inline]
 pub(crate) fn crba_local<const N: usize>(
@@ -158,7 +168,7 @@ pub(crate) fn crba_local<const N: usize>(
         let p = ws.p_loc[i];
         let mi = ws.c_m[i];
         let hr = r * ws.c_h[i];
-        let ir = r * ws.c_i[i] * r.transpose();
+        let ir = rot_sym(r, &ws.c_i[i]);
         // Inertia about the parent origin: R I Rᵀ + (2 p·h + m|p|²) 1 − (p hᵀ + h pᵀ + m p pᵀ).
         let ph = p * hr.transpose();
         let shift = Matrix3::from_diagonal_element(2.0 * p.dot(&hr) + mi * p.dot(&p))

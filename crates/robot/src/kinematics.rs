@@ -15,6 +15,8 @@ pub struct RobotWorkspace<const N: usize> {
     /// Rotation / origin of joint frame i in the world.
     pub(crate) r_w: [Matrix3<f64>; N],
     pub(crate) p_w: [Vector3<f64>; N],
+    /// (sin, cos) of each revolute joint's angle (unused for prismatic joints).
+    pub(crate) sc: [(f64, f64); N],
     pub(crate) tool_r: Matrix3<f64>,
     pub(crate) tool_p: Vector3<f64>,
     // Newton–Euler scratch (joint frames).
@@ -38,6 +40,7 @@ impl<const N: usize> RobotWorkspace<N> {
             p_loc: [z3; N],
             r_w: [Matrix3::identity(); N],
             p_w: [z3; N],
+            sc: [(0.0, 1.0); N],
             tool_r: Matrix3::identity(),
             tool_p: z3,
             w: [z3; N],
@@ -87,6 +90,7 @@ pub(crate) fn update_local<const N: usize>(
             ws.p_loc[i] = m.fixed_pos[i] + fr.column(2) * x;
         } else {
             let (s, c) = sin_cos(x);
+            ws.sc[i] = (s, c);
             let c0 = fr.column(0);
             let c1 = fr.column(1);
             let r = &mut ws.r_loc[i];
@@ -98,14 +102,35 @@ pub(crate) fn update_local<const N: usize>(
     }
 }
 
-/// World frames from the local transforms (Eq. 2).
+/// World frames from the local transforms (Eq. 2). A joint whose fixed rotation is Rx(α)
+/// (every DH joint) is applied by column combinations: R·Rx(α) mixes columns 1 and 2 with
+/// (cos α, sin α), then ·Rz(θ) mixes columns 0 and 1 with (cos θ, sin θ) — 24 multiplications
+/// instead of the 27 + 12 of forming Rx(α)Rz(θ) and a general 3×3 product.
 #[inline]
 pub(crate) fn update_world<const N: usize>(m: &RobotModel<N>, ws: &mut RobotWorkspace<N>) {
     let mut r = m.base_rot;
     let mut p = m.base_pos;
     for i in 0..N {
         p += r * ws.p_loc[i];
-        r *= ws.r_loc[i];
+        match m.rx[i] {
+            Some((ca, sa)) => {
+                let c0 = r.column(0).into_owned();
+                let c1 = r.column(1).into_owned();
+                let c2 = r.column(2).into_owned();
+                let d1 = c1 * ca + c2 * sa;
+                let d2 = c2 * ca - c1 * sa;
+                if m.prismatic[i] {
+                    r.set_column(1, &d1);
+                    r.set_column(2, &d2);
+                } else {
+                    let (s, c) = ws.sc[i];
+                    r.set_column(0, &(c0 * c + d1 * s));
+                    r.set_column(1, &(d1 * c - c0 * s));
+                    r.set_column(2, &d2);
+                }
+            }
+            None => r *= ws.r_loc[i],
+        }
         ws.r_w[i] = r;
         ws.p_w[i] = p;
     }

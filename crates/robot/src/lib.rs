@@ -13,6 +13,7 @@ mod kinematics;
 mod model;
 mod redundancy;
 pub mod sincos;
+pub mod timing;
 mod toml_spec;
 mod urdf;
 

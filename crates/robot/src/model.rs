@@ -154,6 +154,9 @@ pub struct RobotModel<const N: usize> {
     pub(crate) fixed_rot: [Matrix3<f64>; N],
     pub(crate) fixed_pos: [Vector3<f64>; N],
     pub(crate) offset: [f64; N],
+    /// `Some((cos α, sin α))` when the joint's fixed rotation is a pure Rx(α) (every DH joint
+    /// with θ = 0 for prismatic ones): the kinematics then skip the general 3×3 products.
+    pub(crate) rx: [Option<(f64, f64)>; N],
     /// Link mass properties used by the dynamics (the tool is added to the last link).
     pub(crate) mass: [f64; N],
     pub(crate) first_moment: [Vector3<f64>; N],
@@ -278,6 +281,7 @@ impl<const N: usize> RobotModel<N> {
             fixed_rot: [Matrix3::identity(); N],
             fixed_pos: [Vector3::zeros(); N],
             offset: [0.0; N],
+            rx: [None; N],
             mass: [0.0; N],
             first_moment: [Vector3::zeros(); N],
             inertia_o: [Matrix3::zeros(); N],
@@ -301,6 +305,17 @@ impl<const N: usize> RobotModel<N> {
             m.fixed_rot[i] = j.fixed_rot;
             m.fixed_pos[i] = j.fixed_pos;
             m.offset[i] = j.offset;
+            let f = &j.fixed_rot;
+            let is_rx = f[(0, 0)] == 1.0
+                && f[(0, 1)] == 0.0
+                && f[(0, 2)] == 0.0
+                && f[(1, 0)] == 0.0
+                && f[(2, 0)] == 0.0
+                && f[(1, 1)] == f[(2, 2)]
+                && f[(1, 2)] == -f[(2, 1)];
+            if is_rx {
+                m.rx[i] = Some((f[(1, 1)], f[(2, 1)]));
+            }
             let mut body = j.link;
             if i == N - 1 {
                 body = body.combined(&p.tool.inertial.transformed(&p.last_to_flange));

@@ -17,7 +17,10 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
     if x.is_nan() || x.abs() >= 1.0e5 {
         return x.sin_cos();
     }
-    let k = (x * TWO_OVER_PI).round();
+    // Round to nearest by the 1.5·2^52 trick (no libm call on the x86-64 baseline, where
+    // `f64::round` is a function call); exact for |x·2/π| < 2^51.
+    const MAGIC: f64 = 6_755_399_441_055_744.0;
+    let k = (x * TWO_OVER_PI + MAGIC) - MAGIC;
     let r = ((x - k * PIO2_A) - k * PIO2_B) - k * PIO2_C;
     let r2 = r * r;
     // sin r = r (1 - r²/3! + r⁴/5! - ...), cos r = 1 - r²/2! + r⁴/4! - ...
@@ -40,12 +43,13 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
                             + r2 * (1.0 / 479_001_600.0
                                 + r2 * (-1.0 / 87_178_291_200.0
                                     + r2 * (1.0 / 20_922_789_888_000.0))))))));
-    match (k as i64) & 3 {
-        0 => (s, c),
-        1 => (c, -s),
-        2 => (-s, -c),
-        _ => (-c, s),
-    }
+    // Quadrant without branches: swap on odd k, sign flips from bits of k.
+    let ki = k as i64 as u64;
+    let odd = ki & 1 == 1;
+    let (a, b) = if odd { (c, s) } else { (s, c) };
+    let sin = f64::from_bits(a.to_bits() ^ ((ki & 2) << 62));
+    let cos = f64::from_bits(b.to_bits() ^ ((ki.wrapping_add(1) & 2) << 62));
+    (sin, cos)
 }
 
 #[cfg(test)]
