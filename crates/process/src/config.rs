@@ -206,8 +206,8 @@ impl Default for BurrConfig {
             root_sd_mm: 0.4,
             root_min_mm: 0.1,
             root_max_mm: 2.0,
-            corr_length_mm: 30.0,
-            hard_spot_rate_per_m: 3.0,
+            corr_length_mm: 15.0,
+            hard_spot_rate_per_m: 5.0,
             hard_spot_length_mm: 15.0,
             hard_spot_factor: 1.35,
         }
@@ -405,7 +405,7 @@ impl Default for MechanisticConfig {
             k_te_n_mm: 18.0,
             k_re_n_mm: 150.0,
             k_ae_n_mm: 6.0,
-            slices: 16,
+            slices: 12,
         }
     }
 }

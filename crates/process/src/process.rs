@@ -685,16 +685,21 @@ impl MillingProcess {
             if !(x2 >= lo && x2 <= hi) {
                 x2 = 0.5 * (lo + hi);
             }
-            let (g2, cf2) = g(x2);
-            // keep the best of the three evaluations
-            let (u, cf) = if g2.abs() <= g1.abs() && g2.abs() <= g0.abs() {
-                (x2, cf2)
-            } else if g1.abs() <= g0.abs() {
-                (x1, cf1)
+            if (x2 - x1).abs() < 1.0e-9 {
+                // converged: the secant step is below a nanometre
+                (x1, cf1, (-cf1.tnb.y).max(0.0))
             } else {
-                (x0, cf0)
-            };
-            (u, cf, (-cf.tnb.y).max(0.0))
+                let (g2, cf2) = g(x2);
+                // keep the best of the three evaluations
+                let (u, cf) = if g2.abs() <= g1.abs() && g2.abs() <= g0.abs() {
+                    (x2, cf2)
+                } else if g1.abs() <= g0.abs() {
+                    (x1, cf1)
+                } else {
+                    (x0, cf0)
+                };
+                (u, cf, (-cf.tnb.y).max(0.0))
+            }
         };
         state.deflection = u;
         let eng = eng0.shifted(u);

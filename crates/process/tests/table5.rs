@@ -4,8 +4,8 @@
 //! for mean/SD/peak-to-peak).
 //!
 //! What the calibrated defaults give (seed 20260527, mechanistic law, 1 ms steps) is printed
-//! by the test (`-- --nocapture`): means 55.8/63.8/69.6 N (within 12 % of the paper), SD
-//! 7.2/10.2/12.6 N (0.38–0.58 of the paper's) and peak-to-peak 79/46/62 N (0.54–0.97; X's
+//! by the test (`-- --nocapture`): means 57.0/64.9/70.5 N (within 10 % of the paper), SD
+//! 7.6/11.7/12.5 N (0.40–0.57 of the paper's) and peak-to-peak 82/51/55 N (0.60–1.01; X's
 //! includes the first-contact transient at the pass start). The SD shortfall is a known gap of
 //! the variability model, asserted here only to the bands it actually meets.
 use railmill_process::{LawKind, MillingProcess, OpenLoopOptions, open_loop};
