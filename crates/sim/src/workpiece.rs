@@ -105,6 +105,8 @@ pub struct EdgeWorkpiece {
 }
 
 const BURR_DX: f64 = 0.5e-3;
+/// Soft bound of the burr field, in SDs of the underlying Gaussian.
+pub const BURR_BOUND: f64 = 1.7;
 /// Length of the lead-in chamfer at the start of the edge, m.
 pub const ENTRY_CHAMFER: f64 = 0.2e-3;
 
@@ -155,12 +157,23 @@ impl EdgeWorkpiece {
         // AR(1) along s: correlation exp(-Δs/ℓ), stationary SD burr_sd.
         let rho = (-BURR_DX / p.burr_corr).exp();
         let innov = (1.0 - rho * rho).sqrt();
+        // Burr heights are bounded (the preceding planing pass leaves no arbitrarily tall
+        // burr): the Gaussian AR(1) value is softly bounded at ±BURR_BOUND SD by tanh and the
+        // result rescaled to unit variance, so `sd_height_mm` is the field's SD.
         let mut x = white.sample(&mut rng);
-        let mut burr = Vec::with_capacity(n);
+        let mut z = Vec::with_capacity(n);
         for _ in 0..n {
-            burr.push((p.burr_mean + p.burr_sd * x).max(0.0));
+            z.push(BURR_BOUND * (x / BURR_BOUND).tanh());
             x = rho * x + innov * white.sample(&mut rng);
         }
+        let m = z.iter().sum::<f64>() / n as f64;
+        let sd = (z.iter().map(|v| (v - m) * (v - m)).sum::<f64>() / n as f64)
+            .sqrt()
+            .max(1e-12);
+        let burr = z
+            .iter()
+            .map(|v| (p.burr_mean + p.burr_sd * (v - m) / sd).max(0.0))
+            .collect();
         Self {
             p,
             burr,
