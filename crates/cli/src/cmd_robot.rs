@@ -474,7 +474,7 @@ pub fn bench(ctx: Ctx, a: BenchArgs) -> anyhow::Result<()> {
         }));
     }
     println!(
-        "robot {} — median ns per call ({s} batches of {n} calls)",
+        "robot {} — median thread-CPU ns per call ({s} batches of {n} calls)",
         m.name()
     );
     for (k, v) in [
