@@ -32,7 +32,7 @@ pub enum ParamError {
     },
 }
 
-/// Tangential loop update law (Eqs. 12–13): see `docs/mapping/control.md`.
+/// Tangential loop update law (Eqs. 12–13): see `docs/paper-mapping.md (control chapter)`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum FeedUpdate {

@@ -127,7 +127,7 @@ fn debug_trace() {
     }
 }
 
-/// Diagnostic behind the `eta_c_per_s = 0` default (docs/mapping/control.md): which adapted
+/// Diagnostic behind the `eta_c_per_s = 0` default (docs/paper-mapping.md (control chapter)): which adapted
 /// parameters keep the loop stable at each sensor rate. `CFLOOR=1` also raises c_min to the
 /// largest value the damping condition allows.
 /// `cargo test -p railmill-control --test closed_loop diagnose_adaptation_variants -- --ignored --nocapture`

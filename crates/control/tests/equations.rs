@@ -243,7 +243,7 @@ fn eq21_25_28_identifier_learns_and_jacobian_matches_finite_difference() {
     assert_relative_eq!(j, fd, max_relative = 1e-5);
     // The slope itself is poorly identified at η = 0.5 (the fast normalised update tracks the
     // current value rather than the global shape); printed, and the reason the controller
-    // projects the Jacobian onto [k_contact_min, ∞) in contact (docs/mapping/control.md).
+    // projects the Jacobian onto [k_contact_min, ∞) in contact (docs/paper-mapping.md (control chapter)).
     println!("learned slope at ξ1 = 0.1: {j:.3} (plant: 0.6)");
 }
 

@@ -95,7 +95,7 @@ fn halving_the_physics_step_changes_the_metrics_by_under_2_percent() {
                     rel * 100.0
                 );
                 eprintln!("{line}");
-                // The one exception, reported in docs/mapping/sim.md: under force control the
+                // The one exception, reported in docs/paper-mapping.md (sim chapter): under force control the
                 // peak-to-peak of segment A is the single entry-impact peak, which converges
                 // only at first order in the arm step (5 % per halving at 1 kHz).
                 let entry_peak = controller != "none" && x.name == "A" && what == "p2p";
