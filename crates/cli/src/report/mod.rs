@@ -11,6 +11,7 @@ use railmill_sim::{RunResult, Trace};
 use serde_json::{Map, Value, json};
 
 use figures::{C_CTRL, C_NONE, C_REF, Panel, Series};
+use plotters::style::RGBColor;
 
 /// The paper's figures (a copy of shared/paper/tables.toml kept in the repository).
 pub const PAPER_TABLES: &str = include_str!("../../../../presets/paper/tables.toml");
@@ -457,6 +458,22 @@ fn window(trace: &Trace, from_mm: f64, to_mm: f64) -> std::ops::Range<usize> {
     a..b.max(a)
 }
 
+/// One curve of a figure: `y` against the trace's arc length, over the window `w`.
+fn series<'a>(
+    label: &'a str,
+    trace: &'a Trace,
+    y: &'a [f64],
+    w: &std::ops::Range<usize>,
+    color: RGBColor,
+) -> Series<'a> {
+    Series {
+        label,
+        x: &trace.s_mm[w.clone()],
+        y: &y[w.clone()],
+        color,
+    }
+}
+
 /// Figures 5–10 (simulation) and 12 (experiment).
 pub fn write_figures(
     dir: &Path,
@@ -487,18 +504,8 @@ pub fn write_figures(
                     x_label: "s (mm)",
                     y_label: "F_n (N)",
                     series: vec![
-                        Series {
-                            label: "measured",
-                            x: &n.trace.s_mm[wn.clone()],
-                            y: &n.trace.f_n[wn.clone()],
-                            color: C_NONE,
-                        },
-                        Series {
-                            label: "reference",
-                            x: &n.trace.s_mm[wn.clone()],
-                            y: &n.trace.f_n_ref[wn.clone()],
-                            color: C_REF,
-                        },
+                        series("measured", &n.trace, &n.trace.f_n, &wn, C_NONE),
+                        series("reference", &n.trace, &n.trace.f_n_ref, &wn, C_REF),
                     ],
                 },
                 Panel {
@@ -508,18 +515,8 @@ pub fn write_figures(
                     x_label: "s (mm)",
                     y_label: "F_n (N)",
                     series: vec![
-                        Series {
-                            label: "measured",
-                            x: &c.trace.s_mm[wc.clone()],
-                            y: &c.trace.f_n[wc.clone()],
-                            color: C_CTRL,
-                        },
-                        Series {
-                            label: "reference",
-                            x: &c.trace.s_mm[wc.clone()],
-                            y: &c.trace.f_n_ref[wc.clone()],
-                            color: C_REF,
-                        },
+                        series("measured", &c.trace, &c.trace.f_n, &wc, C_CTRL),
+                        series("reference", &c.trace, &c.trace.f_n_ref, &wc, C_REF),
                     ],
                 },
             ];
@@ -542,18 +539,8 @@ pub fn write_figures(
                     x_label: "s (mm)",
                     y_label: "F_t (N)",
                     series: vec![
-                        Series {
-                            label: "measured",
-                            x: &n.trace.s_mm[wn.clone()],
-                            y: &n.trace.f_t[wn.clone()],
-                            color: C_NONE,
-                        },
-                        Series {
-                            label: "reference",
-                            x: &n.trace.s_mm[wn.clone()],
-                            y: &n.trace.f_t_ref[wn.clone()],
-                            color: C_REF,
-                        },
+                        series("measured", &n.trace, &n.trace.f_t, &wn, C_NONE),
+                        series("reference", &n.trace, &n.trace.f_t_ref, &wn, C_REF),
                     ],
                 },
                 Panel {
@@ -561,48 +548,23 @@ pub fn write_figures(
                     x_label: "s (mm)",
                     y_label: "F_t (N)",
                     series: vec![
-                        Series {
-                            label: "measured",
-                            x: &c.trace.s_mm[wc.clone()],
-                            y: &c.trace.f_t[wc.clone()],
-                            color: C_CTRL,
-                        },
-                        Series {
-                            label: "reference",
-                            x: &c.trace.s_mm[wc.clone()],
-                            y: &c.trace.f_t_ref[wc.clone()],
-                            color: C_REF,
-                        },
+                        series("measured", &c.trace, &c.trace.f_t, &wc, C_CTRL),
+                        series("reference", &c.trace, &c.trace.f_t_ref, &wc, C_REF),
                     ],
                 },
                 Panel {
                     title: "(c) tangential force control: expected normal force F_dd".into(),
                     x_label: "s (mm)",
                     y_label: "F_dd (N)",
-                    series: vec![Series {
-                        label: "F_dd",
-                        x: &c.trace.s_mm[wc.clone()],
-                        y: &c.trace.f_n_ref[wc.clone()],
-                        color: C_REF,
-                    }],
+                    series: vec![series("F_dd", &c.trace, &c.trace.f_n_ref, &wc, C_REF)],
                 },
                 Panel {
                     title: "(d) force control (fdafc): normal force".into(),
                     x_label: "s (mm)",
                     y_label: "F_n (N)",
                     series: vec![
-                        Series {
-                            label: "measured",
-                            x: &c.trace.s_mm[wc.clone()],
-                            y: &c.trace.f_n[wc.clone()],
-                            color: C_CTRL,
-                        },
-                        Series {
-                            label: "reference F_dd",
-                            x: &c.trace.s_mm[wc.clone()],
-                            y: &c.trace.f_n_ref[wc.clone()],
-                            color: C_REF,
-                        },
+                        series("measured", &c.trace, &c.trace.f_n, &wc, C_CTRL),
+                        series("reference F_dd", &c.trace, &c.trace.f_n_ref, &wc, C_REF),
                     ],
                 },
             ];
@@ -631,18 +593,20 @@ pub fn write_figures(
                 x_label: "s (mm)",
                 y_label: "|F| (N)",
                 series: vec![
-                    Series {
-                        label: "without force control",
-                        x: &n.trace.s_mm[wn.clone()],
-                        y: &n.trace.f_res[wn.clone()],
-                        color: C_NONE,
-                    },
-                    Series {
-                        label: "compound force control (fdafc)",
-                        x: &c.trace.s_mm[wc.clone()],
-                        y: &c.trace.f_res[wc.clone()],
-                        color: C_CTRL,
-                    },
+                    series(
+                        "without force control",
+                        &n.trace,
+                        &n.trace.f_res,
+                        &wn,
+                        C_NONE,
+                    ),
+                    series(
+                        "compound force control (fdafc)",
+                        &c.trace,
+                        &c.trace.f_res,
+                        &wc,
+                        C_CTRL,
+                    ),
                 ],
             });
         }
