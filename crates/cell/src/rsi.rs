@@ -169,46 +169,37 @@ fn set_once(slot: &mut Option<Six>, v: Six) -> Result<(), RsiDecodeError> {
     Ok(())
 }
 
-/// Parses a robot telegram.
-pub fn parse_rob(buf: &[u8], tags: &RsiTags) -> Result<RobFrame, RsiDecodeError> {
-    let mut f = RobFrame::default();
+/// Walks one telegram: checks the root element's name and `Type`, reads the `IPOC` (exactly
+/// once), and hands every other top-level element's name and attributes to `on_elem`.
+/// Returns the IPOC. Shared by both sides of the protocol.
+fn walk_telegram<'a>(
+    buf: &'a [u8],
+    root_name: &[u8],
+    root_type: &str,
+    ipoc_tag: &str,
+    mut on_elem: impl FnMut(&'a [u8], &'a [u8]) -> Result<(), RsiDecodeError>,
+) -> Result<u64, RsiDecodeError> {
     let mut ipoc: Option<u64> = None;
     let mut type_ok = false;
     let mut inner: Result<(), RsiDecodeError> = Ok(());
     let root = xml::walk(buf, |depth, name, attrs, text| {
         let r = (|| {
             if depth == 0 {
-                type_ok = name == b"Rob" && root_type_matches(attrs, &tags.rob_type)?;
+                type_ok = name == root_name && root_type_matches(attrs, root_type)?;
                 return Ok(());
             }
             if depth != 1 {
                 return Ok(());
             }
-            let n = name;
-            if n == tags.ipoc.as_bytes() {
+            if name == ipoc_tag.as_bytes() {
                 if ipoc.is_some() {
                     return Err(RsiDecodeError::Duplicate);
                 }
                 ipoc = Some(parse_u64(text)?);
-            } else if n == tags.cart_actual.as_bytes() {
-                set_once(&mut f.cart_actual, parse_six(attrs, &CART_NAMES)?)?;
-            } else if n == tags.cart_setpoint.as_bytes() {
-                set_once(&mut f.cart_setpoint, parse_six(attrs, &CART_NAMES)?)?;
-            } else if n == tags.axis_actual.as_bytes() {
-                set_once(&mut f.axis_actual, parse_six(attrs, &AXIS_NAMES)?)?;
-            } else if n == tags.axis_setpoint.as_bytes() {
-                set_once(&mut f.axis_setpoint, parse_six(attrs, &AXIS_NAMES)?)?;
-            } else if n == tags.ext_actual.as_bytes() {
-                set_once(&mut f.ext_actual, parse_six(attrs, &EXT_NAMES)?)?;
-            } else if n == tags.delay.as_bytes() {
-                for a in Attrs::new(attrs) {
-                    let (k, v) = a?;
-                    if k == b"D" {
-                        f.delay = Some(parse_f64(v)?.max(0.0) as u64);
-                    }
-                }
+                Ok(())
+            } else {
+                on_elem(name, attrs)
             }
-            Ok(())
         })();
         if let Err(e) = r {
             inner = Err(e);
@@ -218,60 +209,55 @@ pub fn parse_rob(buf: &[u8], tags: &RsiTags) -> Result<RobFrame, RsiDecodeError>
     });
     inner?;
     let root = root?;
-    if root != b"Rob" {
+    if root != root_name {
         return Err(RsiDecodeError::WrongRoot);
     }
     if !type_ok {
         return Err(RsiDecodeError::WrongType);
     }
-    f.ipoc = ipoc.ok_or(RsiDecodeError::NoIpoc)?;
+    ipoc.ok_or(RsiDecodeError::NoIpoc)
+}
+
+/// Parses a robot telegram.
+pub fn parse_rob(buf: &[u8], tags: &RsiTags) -> Result<RobFrame, RsiDecodeError> {
+    let mut f = RobFrame::default();
+    f.ipoc = walk_telegram(buf, b"Rob", &tags.rob_type, &tags.ipoc, |n, attrs| {
+        if n == tags.cart_actual.as_bytes() {
+            set_once(&mut f.cart_actual, parse_six(attrs, &CART_NAMES)?)?;
+        } else if n == tags.cart_setpoint.as_bytes() {
+            set_once(&mut f.cart_setpoint, parse_six(attrs, &CART_NAMES)?)?;
+        } else if n == tags.axis_actual.as_bytes() {
+            set_once(&mut f.axis_actual, parse_six(attrs, &AXIS_NAMES)?)?;
+        } else if n == tags.axis_setpoint.as_bytes() {
+            set_once(&mut f.axis_setpoint, parse_six(attrs, &AXIS_NAMES)?)?;
+        } else if n == tags.ext_actual.as_bytes() {
+            set_once(&mut f.ext_actual, parse_six(attrs, &EXT_NAMES)?)?;
+        } else if n == tags.delay.as_bytes() {
+            for a in Attrs::new(attrs) {
+                let (k, v) = a?;
+                if k == b"D" {
+                    f.delay = Some(parse_f64(v)?.max(0.0) as u64);
+                }
+            }
+        }
+        Ok(())
+    })?;
     Ok(f)
 }
 
 /// Parses a sensor telegram (the emulator's side).
 pub fn parse_sen(buf: &[u8], tags: &RsiTags) -> Result<SenFrame, RsiDecodeError> {
     let mut f = SenFrame::default();
-    let mut ipoc: Option<u64> = None;
-    let mut type_ok = false;
-    let mut inner: Result<(), RsiDecodeError> = Ok(());
-    let root = xml::walk(buf, |depth, name, attrs, text| {
-        let r = (|| {
-            if depth == 0 {
-                type_ok = name == b"Sen" && root_type_matches(attrs, &tags.sen_type)?;
-                return Ok(());
-            }
-            if depth != 1 {
-                return Ok(());
-            }
-            if name == tags.ipoc.as_bytes() {
-                if ipoc.is_some() {
-                    return Err(RsiDecodeError::Duplicate);
-                }
-                ipoc = Some(parse_u64(text)?);
-            } else if name == tags.cart_corr.as_bytes() {
-                set_once(&mut f.cart_corr, parse_six(attrs, &CART_NAMES)?)?;
-            } else if name == tags.axis_corr.as_bytes() {
-                set_once(&mut f.axis_corr, parse_six(attrs, &AXIS_NAMES)?)?;
-            } else if name == tags.ext_corr.as_bytes() {
-                set_once(&mut f.ext_corr, parse_six(attrs, &EXT_NAMES)?)?;
-            }
-            Ok(())
-        })();
-        if let Err(e) = r {
-            inner = Err(e);
-            return Err(XmlError::Malformed(0));
+    f.ipoc = walk_telegram(buf, b"Sen", &tags.sen_type, &tags.ipoc, |n, attrs| {
+        if n == tags.cart_corr.as_bytes() {
+            set_once(&mut f.cart_corr, parse_six(attrs, &CART_NAMES)?)?;
+        } else if n == tags.axis_corr.as_bytes() {
+            set_once(&mut f.axis_corr, parse_six(attrs, &AXIS_NAMES)?)?;
+        } else if n == tags.ext_corr.as_bytes() {
+            set_once(&mut f.ext_corr, parse_six(attrs, &EXT_NAMES)?)?;
         }
         Ok(())
-    });
-    inner?;
-    let root = root?;
-    if root != b"Sen" {
-        return Err(RsiDecodeError::WrongRoot);
-    }
-    if !type_ok {
-        return Err(RsiDecodeError::WrongType);
-    }
-    f.ipoc = ipoc.ok_or(RsiDecodeError::NoIpoc)?;
+    })?;
     Ok(f)
 }
 
