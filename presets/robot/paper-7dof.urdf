@@ -33,7 +33,7 @@
   <joint name="joint2" type="revolute">
     <parent link="link1"/>
     <child link="link2"/>
-    <origin xyz="0.0 0.49 3.0003846579110155e-17" rpy="-1.5707963267948963 0.0 0.0"/>
+    <origin xyz="0.0 0.49 0.0" rpy="-1.5707963267948963 0.0 0.0"/>
     <axis xyz="0 0 1"/>
     <limit lower="-2.9670597283903604" upper="2.9670597283903604" velocity="3.141592653589793" effort="1800.0"/>
   </joint>
@@ -75,7 +75,7 @@
   <joint name="joint5" type="revolute">
     <parent link="link4"/>
     <child link="link5"/>
-    <origin xyz="0.15 0.66 4.041334437186266e-17" rpy="-1.5707963267948963 0.0 0.0"/>
+    <origin xyz="0.15 0.66 0.0" rpy="-1.5707963267948963 0.0 0.0"/>
     <axis xyz="0 0 1"/>
     <limit lower="-3.2288591161895095" upper="3.2288591161895095" velocity="5.759586531581287" effort="120.0"/>
   </joint>
@@ -103,7 +103,7 @@
   <joint name="joint7" type="revolute">
     <parent link="link6"/>
     <child link="flange"/>
-    <origin xyz="0.0 0.11 6.735557395310442e-18" rpy="-1.5707963267948963 0.0 0.0"/>
+    <origin xyz="0.0 0.11 0.0" rpy="-1.5707963267948963 0.0 0.0"/>
     <axis xyz="0 0 1"/>
     <limit lower="-6.1086523819801535" upper="6.1086523819801535" velocity="8.726646259971648" effort="60.0"/>
   </joint>

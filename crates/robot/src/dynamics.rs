@@ -112,7 +112,7 @@ pub fn rnea<const N: usize>(
 ) -> JointVec<N> {
     update_local(m, ws, q);
     if f_tool.is_some() {
-        update_world(m, ws);
+        update_world(m, ws, q);
     }
     rnea_local(m, ws, qd, qdd, f_tool, true)
 }
@@ -226,7 +226,7 @@ pub fn forward_dynamics<const N: usize>(
 ) -> JointVec<N> {
     update_local(m, ws, q);
     if f_tool.is_some() {
-        update_world(m, ws);
+        update_world(m, ws, q);
     }
     let bias = rnea_local(m, ws, qd, &JointVec::zeros(), f_tool, true);
     let mm = crba_local(m, ws);

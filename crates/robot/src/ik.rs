@@ -4,7 +4,7 @@
 use nalgebra::{Isometry3, Rotation3, SMatrix, UnitQuaternion, Vector6};
 
 use crate::error::RobotError;
-use crate::kinematics::{RobotWorkspace, jacobian_from_ws, update_local, update_world};
+use crate::kinematics::{RobotWorkspace, jacobian_from_ws, update_frames};
 use crate::model::{JointVec, RobotModel};
 
 /// Options of [`inverse_kinematics`].
@@ -82,8 +82,7 @@ pub fn inverse_kinematics<const N: usize>(
     let lambda2 = opts.damping * opts.damping;
     let mut e = Vector6::zeros();
     for _ in 0..opts.max_iterations {
-        update_local(m, ws, &q);
-        update_world(m, ws);
+        update_frames(m, ws, &q);
         e = pose_error(ws, target);
         let ep = e.fixed_rows::<3>(0).norm();
         let er = e.fixed_rows::<3>(3).norm();

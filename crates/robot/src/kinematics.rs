@@ -2,7 +2,7 @@
 
 use nalgebra::{Isometry3, Matrix3, SMatrix, Vector3, Vector6};
 
-use crate::model::{JointVec, RobotModel, iso};
+use crate::model::{JointFrame, JointVec, RobotModel, Twist, iso};
 use crate::sincos::sin_cos;
 
 /// Preallocated scratch for every algorithm of this crate. One per thread / control loop.
@@ -102,34 +102,79 @@ pub(crate) fn update_local<const N: usize>(
     }
 }
 
-/// World frames from the local transforms (Eq. 2). A joint whose fixed rotation is Rx(α)
-/// (every DH joint) is applied by column combinations: R·Rx(α) mixes columns 1 and 2 with
-/// (cos α, sin α), then ·Rz(θ) mixes columns 0 and 1 with (cos θ, sin θ) — 24 multiplications
-/// instead of the 27 + 12 of forming Rx(α)Rz(θ) and a general 3×3 product.
+/// (sin, cos) of every revolute joint angle into `ws.sc` (all the kinematics needs of `q`
+/// besides the prismatic coordinates).
 #[inline]
-pub(crate) fn update_world<const N: usize>(m: &RobotModel<N>, ws: &mut RobotWorkspace<N>) {
+pub(crate) fn update_sc<const N: usize>(
+    m: &RobotModel<N>,
+    ws: &mut RobotWorkspace<N>,
+    q: &JointVec<N>,
+) {
+    for i in 0..N {
+        if !m.prismatic[i] {
+            ws.sc[i] = sin_cos(q[i] + m.offset[i]);
+        }
+    }
+}
+
+/// World frames (Eq. 2) from `ws.sc` (see [`update_sc`]) and the prismatic coordinates of `q`.
+/// A DH joint (`JointFrame::Dh`) is applied to the parent's rotation R by column combinations:
+/// R·Rx(α) mixes columns 1 and 2 with (cos α, sin α) — for α = 0, ±90° a swap and a sign flip,
+/// no arithmetic — then ·Rz(θ) mixes columns 0 and 1 with (cos θ, sin θ) (12 multiplications),
+/// and the origin moves by a along the parent's x column and by d (+ q) along the new z column.
+#[inline]
+pub(crate) fn update_world<const N: usize>(
+    m: &RobotModel<N>,
+    ws: &mut RobotWorkspace<N>,
+    q: &JointVec<N>,
+) {
     let mut r = m.base_rot;
     let mut p = m.base_pos;
     for i in 0..N {
-        p += r * ws.p_loc[i];
-        match m.rx[i] {
-            Some((ca, sa)) => {
+        match m.frame[i] {
+            JointFrame::Dh { twist, a, d } => {
                 let c0 = r.column(0).into_owned();
                 let c1 = r.column(1).into_owned();
                 let c2 = r.column(2).into_owned();
-                let d1 = c1 * ca + c2 * sa;
-                let d2 = c2 * ca - c1 * sa;
+                let (d1, d2) = match twist {
+                    Twist::Zero => (c1, c2),
+                    Twist::Pos90 => (c2, -c1),
+                    Twist::Neg90 => (-c2, c1),
+                    Twist::Gen { ca, sa } => (c1 * ca + c2 * sa, c2 * ca - c1 * sa),
+                };
+                if a != 0.0 {
+                    p += c0 * a;
+                }
                 if m.prismatic[i] {
+                    p += d2 * (q[i] + m.offset[i]);
                     r.set_column(1, &d1);
                     r.set_column(2, &d2);
                 } else {
+                    if d != 0.0 {
+                        p += d2 * d;
+                    }
                     let (s, c) = ws.sc[i];
                     r.set_column(0, &(c0 * c + d1 * s));
                     r.set_column(1, &(d1 * c - c0 * s));
                     r.set_column(2, &d2);
                 }
             }
-            None => r *= ws.r_loc[i],
+            JointFrame::General => {
+                let fr = &m.fixed_rot[i];
+                let rf = r * fr;
+                if m.prismatic[i] {
+                    p += r * (m.fixed_pos[i] + fr.column(2) * (q[i] + m.offset[i]));
+                    r = rf;
+                } else {
+                    p += r * m.fixed_pos[i];
+                    let (s, c) = ws.sc[i];
+                    let c0 = rf.column(0).into_owned();
+                    let c1 = rf.column(1).into_owned();
+                    r.set_column(0, &(c0 * c + c1 * s));
+                    r.set_column(1, &(c1 * c - c0 * s));
+                    r.set_column(2, &rf.column(2));
+                }
+            }
         }
         ws.r_w[i] = r;
         ws.p_w[i] = p;
@@ -138,14 +183,24 @@ pub(crate) fn update_world<const N: usize>(m: &RobotModel<N>, ws: &mut RobotWork
     ws.tool_r = r * m.last_to_tool_rot;
 }
 
+/// The world frames for `q`: [`update_sc`] then [`update_world`].
+#[inline]
+pub(crate) fn update_frames<const N: usize>(
+    m: &RobotModel<N>,
+    ws: &mut RobotWorkspace<N>,
+    q: &JointVec<N>,
+) {
+    update_sc(m, ws, q);
+    update_world(m, ws, q);
+}
+
 /// Forward kinematics: the tool pose in the world. The workspace keeps every joint frame.
 pub fn forward_kinematics<const N: usize>(
     m: &RobotModel<N>,
     ws: &mut RobotWorkspace<N>,
     q: &JointVec<N>,
 ) -> Isometry3<f64> {
-    update_local(m, ws, q);
-    update_world(m, ws);
+    update_frames(m, ws, q);
     iso(&ws.tool_r, &ws.tool_p)
 }
 
@@ -176,8 +231,7 @@ pub fn tool_jacobian<const N: usize>(
     ws: &mut RobotWorkspace<N>,
     q: &JointVec<N>,
 ) -> SMatrix<f64, 6, N> {
-    update_local(m, ws, q);
-    update_world(m, ws);
+    update_frames(m, ws, q);
     jacobian_from_ws(m, ws)
 }
 
@@ -190,8 +244,7 @@ pub fn jdot_qdot<const N: usize>(
     q: &JointVec<N>,
     qd: &JointVec<N>,
 ) -> Vector6<f64> {
-    update_local(m, ws, q);
-    update_world(m, ws);
+    update_frames(m, ws, q);
     jdot_qdot_from_ws(m, ws, qd)
 }
 

@@ -154,9 +154,10 @@ pub struct RobotModel<const N: usize> {
     pub(crate) fixed_rot: [Matrix3<f64>; N],
     pub(crate) fixed_pos: [Vector3<f64>; N],
     pub(crate) offset: [f64; N],
-    /// `Some((cos α, sin α))` when the joint's fixed rotation is a pure Rx(α) (every DH joint
-    /// with θ = 0 for prismatic ones): the kinematics then skip the general 3×3 products.
-    pub(crate) rx: [Option<(f64, f64)>; N],
+    /// The joint's fixed transform in the structured form the hot loops specialise on
+    /// (`Dh` when the fixed rotation is a pure Rx(α): every DH joint, with θ = 0 for prismatic
+    /// ones; the kinematics then skip the general 3×3 products).
+    pub(crate) frame: [JointFrame; N],
     /// Link mass properties used by the dynamics (the tool is added to the last link).
     pub(crate) mass: [f64; N],
     pub(crate) first_moment: [Vector3<f64>; N],
@@ -176,6 +177,59 @@ pub struct RobotModel<const N: usize> {
     pub(crate) qdd_max: JointVec<N>,
     pub(crate) tau_max: JointVec<N>,
     pub(crate) home: JointVec<N>,
+}
+
+/// The DH twist Rx(α) of a joint's fixed rotation. Quarter turns (α = 0, ±90°, the common
+/// case) are column swaps and sign flips in the hot loops, no multiplications.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) enum Twist {
+    /// α = 0: identity.
+    Zero,
+    /// α = +90°: (cos, sin) = (0, 1).
+    Pos90,
+    /// α = −90°: (cos, sin) = (0, −1).
+    Neg90,
+    /// Any other α.
+    Gen { ca: f64, sa: f64 },
+}
+
+/// A joint's constant transform, as the hot loops see it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) enum JointFrame {
+    /// Modified DH: fixed rotation Rx(α) and fixed translation `a·x̂ + d·(Rx(α) ẑ)` (for a
+    /// prismatic joint d is 0 and the joint moves along Rx(α) ẑ), so the frame origin moves by
+    /// `a` along the previous x axis and by `d` (+ q for a prismatic joint) along the new z axis.
+    Dh { twist: Twist, a: f64, d: f64 },
+    /// Anything else (URDF joints with general axes): full matrices.
+    General,
+}
+
+impl JointFrame {
+    /// The structured form of a fixed transform whose rotation is Rx(α) with
+    /// (cos α, sin α) = (ca, sa), if its translation has the DH form exactly; else `General`.
+    pub(crate) fn classify(ca: f64, sa: f64, pos: &Vector3<f64>, prismatic: bool) -> Self {
+        let twist = if ca == 1.0 && sa == 0.0 {
+            Twist::Zero
+        } else if ca == 0.0 && sa == 1.0 {
+            Twist::Pos90
+        } else if ca == 0.0 && sa == -1.0 {
+            Twist::Neg90
+        } else {
+            Twist::Gen { ca, sa }
+        };
+        let a = pos.x;
+        let d = -sa * pos.y + ca * pos.z;
+        let exact = if prismatic {
+            pos.y == 0.0 && pos.z == 0.0
+        } else {
+            pos.y == -sa * d && pos.z == ca * d
+        };
+        if exact {
+            JointFrame::Dh { twist, a, d }
+        } else {
+            JointFrame::General
+        }
+    }
 }
 
 /// The robot of the paper.
@@ -281,7 +335,7 @@ impl<const N: usize> RobotModel<N> {
             fixed_rot: [Matrix3::identity(); N],
             fixed_pos: [Vector3::zeros(); N],
             offset: [0.0; N],
-            rx: [None; N],
+            frame: [JointFrame::General; N],
             mass: [0.0; N],
             first_moment: [Vector3::zeros(); N],
             inertia_o: [Matrix3::zeros(); N],
@@ -314,7 +368,8 @@ impl<const N: usize> RobotModel<N> {
                 && f[(1, 1)] == f[(2, 2)]
                 && f[(1, 2)] == -f[(2, 1)];
             if is_rx {
-                m.rx[i] = Some((f[(1, 1)], f[(2, 1)]));
+                m.frame[i] =
+                    JointFrame::classify(f[(1, 1)], f[(2, 1)], &j.fixed_pos, m.prismatic[i]);
             }
             let mut body = j.link;
             if i == N - 1 {

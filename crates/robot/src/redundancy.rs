@@ -14,9 +14,7 @@ use nalgebra::{SMatrix, Vector6};
 use serde::{Deserialize, Serialize};
 
 use crate::error::RobotError;
-use crate::kinematics::{
-    RobotWorkspace, jacobian_from_ws, jdot_qdot_from_ws, update_local, update_world,
-};
+use crate::kinematics::{RobotWorkspace, jacobian_from_ws, jdot_qdot_from_ws, update_frames};
 use crate::model::{JointVec, RobotModel};
 
 /// Parameters of the redundancy resolution. Vectors have one entry per joint.
@@ -303,8 +301,7 @@ impl<const N: usize> RedundancyResolver<N> {
         q: &JointVec<N>,
         twist: &Vector6<f64>,
     ) -> JointVec<N> {
-        update_local(m, ws, q);
-        update_world(m, ws);
+        update_frames(m, ws, q);
         let j = jacobian_from_ws(m, ws);
         let (h, g) = self.objective(ws, &j, q);
         self.status.h = h;
@@ -322,8 +319,7 @@ impl<const N: usize> RedundancyResolver<N> {
         qd: &JointVec<N>,
         acc: &Vector6<f64>,
     ) -> JointVec<N> {
-        update_local(m, ws, q);
-        update_world(m, ws);
+        update_frames(m, ws, q);
         let j = jacobian_from_ws(m, ws);
         let jdqd = jdot_qdot_from_ws(m, ws, qd);
         let (h, g) = self.objective(ws, &j, q);
@@ -339,8 +335,7 @@ impl<const N: usize> RedundancyResolver<N> {
         ws: &mut RobotWorkspace<N>,
         q: &JointVec<N>,
     ) -> (f64, JointVec<N>) {
-        update_local(m, ws, q);
-        update_world(m, ws);
+        update_frames(m, ws, q);
         let j = jacobian_from_ws(m, ws);
         self.objective(ws, &j, q)
     }

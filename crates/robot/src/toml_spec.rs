@@ -212,12 +212,12 @@ pub(crate) fn parse(text: &str, origin: &str) -> Result<ModelParts, RobotError> 
         let inertia = c.inertia(&k("inertia"), &j.inertia)?;
         let hv = c.range(&format!("home[{i}]"), f.home[i], q_min, q_max)?;
         home.push(hv * scale);
-        let (sa, ca) = alpha.sin_cos();
+        let (sa, ca) = sin_cos_deg(j.alpha_deg);
         let rx = Matrix3::new(1.0, 0.0, 0.0, 0.0, ca, -sa, 0.0, sa, ca);
         let (fixed_rot, fixed_pos, joint_offset) = if rev {
             (rx, Vector3::new(a, -sa * d, ca * d), theta + offset)
         } else {
-            let (st, ct) = theta.sin_cos();
+            let (st, ct) = sin_cos_deg(j.theta_deg);
             let rz = Matrix3::new(ct, -st, 0.0, st, ct, 0.0, 0.0, 0.0, 1.0);
             (rx * rz, Vector3::new(a, 0.0, 0.0), d + offset)
         };
@@ -256,4 +256,45 @@ pub(crate) fn parse(text: &str, origin: &str) -> Result<ModelParts, RobotError> 
         gravity,
         home,
     })
+}
+
+/// `(sin, cos)` of an angle given in degrees, exact for multiples of 90° (the file states the
+/// angle in degrees, so −90 means exactly a quarter turn: cos is 0, not the 6e-17 of
+/// `cos(−π/2)` in floating point).
+fn sin_cos_deg(deg: f64) -> (f64, f64) {
+    if deg.rem_euclid(90.0) == 0.0 {
+        match (deg / 90.0).rem_euclid(4.0) as i64 {
+            0 => (0.0, 1.0),
+            1 => (1.0, 0.0),
+            2 => (0.0, -1.0),
+            _ => (-1.0, 0.0),
+        }
+    } else {
+        deg.to_radians().sin_cos()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::sin_cos_deg;
+
+    #[test]
+    fn sin_cos_deg_is_exact_on_quarter_turns_and_matches_std_elsewhere() {
+        for (deg, s, c) in [
+            (0.0, 0.0, 1.0),
+            (90.0, 1.0, 0.0),
+            (-90.0, -1.0, 0.0),
+            (180.0, 0.0, -1.0),
+            (-180.0, 0.0, -1.0),
+            (270.0, -1.0, 0.0),
+            (360.0, 0.0, 1.0),
+        ] {
+            assert_eq!(sin_cos_deg(deg), (s, c), "{deg}");
+        }
+        for deg in [1.0, -37.5, 45.0, 123.456, -359.0] {
+            let (s, c) = sin_cos_deg(deg);
+            let (s0, c0) = f64::to_radians(deg).sin_cos();
+            assert_eq!((s, c), (s0, c0), "{deg}");
+        }
+    }
 }

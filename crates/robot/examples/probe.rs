@@ -1,0 +1,45 @@
+//! Instruction-count probe for the hot calls (load-independent, unlike a timer on a shared
+//! machine): `valgrind --tool=cachegrind target/release/examples/probe OP N` run for two N and
+//! differenced gives instructions per call. OP: fk, fkj, rnea, crba, fd, dls, dlsa.
+use std::hint::black_box;
+
+use nalgebra::Vector6;
+use railmill_robot::*;
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let op = args.get(1).map(String::as_str).unwrap_or("fkj");
+    let n: usize = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(1000);
+    let m = Robot7::preset("paper-7dof").expect("preset");
+    let mut ws = RobotWorkspace::new(&m);
+    let mut res = RedundancyResolver::new(&m, RedundancyParams::default()).expect("params");
+    let st: Vec<(JointVec<7>, JointVec<7>, JointVec<7>)> = (0..16)
+        .map(|k| {
+            let s = k as f64 / 16.0;
+            let q = m.home() + JointVec::from_fn(|i, _| 0.05 * (s * 6.0 + i as f64).sin());
+            let qd = JointVec::from_fn(|i, _| 0.3 * (s * 5.0 + 2.0 * i as f64).cos());
+            let x = JointVec::from_fn(|i, _| 2.0 * (s * 3.0 + 0.7 * i as f64).sin());
+            (q, qd, x)
+        })
+        .collect();
+    let twist = Vector6::new(0.01, 0.002, -0.003, 0.0, 0.01, 0.0);
+    let mut acc = 0.0;
+    for k in 0..n {
+        let s = &st[k & 15];
+        let q = black_box(&s.0);
+        acc += match op {
+            "fk" => forward_kinematics(&m, &mut ws, q).translation.vector.x,
+            "fkj" => tool_jacobian(&m, &mut ws, q)[(0, 3)],
+            "rnea" => rnea(&m, &mut ws, q, &s.1, &s.2, None)[2],
+            "crba" => crba(&m, &mut ws, q)[(1, 2)],
+            "fd" => forward_dynamics(&m, &mut ws, q, &s.1, &s.2, None)[3],
+            "dls" => res.velocity(&m, &mut ws, q, &twist)[4],
+            "dlsa" => res.acceleration(&m, &mut ws, q, &s.1, &twist)[4],
+            _ => panic!("unknown op {op}"),
+        };
+    }
+    println!(
+        "{op} {n} {acc} manipulability {}",
+        res.status().manipulability
+    );
+}
