@@ -128,26 +128,95 @@ pub fn build(
     Ok((model, wp, q0))
 }
 
+/// The workpiece type of the cell the scenarios build.
+pub type CellWorkpiece = Arc<EdgeWorkpiece>;
+/// The plant of the cell the scenarios build.
+pub type CellPlant = Plant<CellWorkpiece>;
+/// The controller's path of the cell the scenarios build.
+pub type CellPath = SimPath<CellWorkpiece>;
+
+/// Everything one simulated cell is, built by one call from a [`Scenario`]: the robot model,
+/// the plant with its two ports (`plant.sensor`: [`railmill_control::hw::ForceTorqueSource`],
+/// `plant.arm`: [`railmill_control::hw::RobotLink<7>`]), the controller's [`TaskPath`], the
+/// start posture, the controller parameters (with the scenario's cell facts) and the control
+/// period. [`simulate`] runs it offline; the real-time emulator drives the same cell on a clock.
+pub struct SimCell {
+    /// The robot model (the plant holds its own copy).
+    pub model: Robot7,
+    /// The workpiece the plant cuts (shared with `path`).
+    pub workpiece: CellWorkpiece,
+    /// The plant: advance it with [`Plant::advance`] after each control cycle.
+    pub plant: CellPlant,
+    /// The path the controller follows (path arc length = edge arc length + approach).
+    pub path: CellPath,
+    /// Start posture (the tool at the start of the approach).
+    pub q0: railmill_robot::JointVec<7>,
+    /// Controller parameters: the scenario's preset with its cell facts set.
+    pub params: railmill_control::ControlParams,
+    /// Control period, s.
+    pub dt: f64,
+    /// Free-space approach before the edge, m (s_edge = s_path − approach).
+    pub approach: f64,
+}
+
+impl SimCell {
+    /// Build the cell of `sc`: robot, workpiece laid from the home tool point, plant at rest
+    /// at `q0`, its sensor seeded with the scenario seed, path and controller parameters.
+    pub fn build(sc: &Scenario) -> Result<Self, SimError> {
+        let (model, workpiece, q0) = build(sc)?;
+        let pp = plant_params(sc);
+        let sensor = SimSensor::new(
+            sc.sensor.rate_hz,
+            sc.sensor.bandwidth_hz,
+            sc.sensor.noise_sd_n,
+            sc.seed,
+        );
+        let plant = Plant::new(model.clone(), workpiece.clone(), pp.clone(), sensor, q0);
+        let path = SimPath::new(workpiece.clone(), pp.approach);
+        let params = control_params(sc)?;
+        Ok(Self {
+            model,
+            workpiece,
+            plant,
+            path,
+            q0,
+            params,
+            dt: sc.control_dt(),
+            approach: pp.approach,
+        })
+    }
+
+    /// A control cycle of controller `kind` on this cell's path, starting at `q0`.
+    pub fn control_cycle(
+        &self,
+        kind: railmill_control::ControllerKind,
+    ) -> Result<railmill_control::ControlCycle<7, CellPath>, SimError> {
+        railmill_control::ControlCycle::new(
+            &self.model,
+            &self.params,
+            kind,
+            self.path.clone(),
+            &self.q0,
+        )
+        .map_err(|e| SimError::Control(e.to_string()))
+    }
+}
+
 /// Run `sc` with `controller` (one of [`crate::scenario::CONTROLLERS`]).
 pub fn simulate(sc: &Scenario, controller: &str, opts: &RunOptions) -> Result<RunResult, SimError> {
-    use railmill_control::{ControlCycle, ControllerKind, run_cycle};
+    use railmill_control::{ControllerKind, run_cycle};
     let kind: ControllerKind = controller
         .parse()
         .map_err(|e| SimError::Control(format!("{e}")))?;
-    let (model, wp, q0) = build(sc)?;
-    let pp = plant_params(sc);
-    let sensor = SimSensor::new(
-        sc.sensor.rate_hz,
-        sc.sensor.bandwidth_hz,
-        sc.sensor.noise_sd_n,
-        sc.seed,
-    );
-    let mut plant = Plant::new(model.clone(), wp.clone(), pp.clone(), sensor, q0);
-    let path = SimPath::new(wp.clone(), pp.approach);
-    let params = control_params(sc)?;
-    let mut cycle = ControlCycle::new(&model, &params, kind, path, &q0)
-        .map_err(|e| SimError::Control(e.to_string()))?;
-    let dt = sc.control_dt();
+    let cell = SimCell::build(sc)?;
+    let mut cycle = cell.control_cycle(kind)?;
+    let SimCell {
+        workpiece: wp,
+        mut plant,
+        dt,
+        approach,
+        ..
+    } = cell;
     let mut segs: Vec<SegmentAccumulator> = sc
         .segments
         .iter()
@@ -183,7 +252,7 @@ pub fn simulate(sc: &Scenario, controller: &str, opts: &RunOptions) -> Result<Ru
         // the one loop body both worlds run: read → update → write
         let out = run_cycle(&mut cycle, &mut plant.sensor, &mut plant.arm, t, dt)
             .map_err(|e| SimError::Control(e.to_string()))?;
-        let s_edge_path = out.s - pp.approach;
+        let s_edge_path = out.s - approach;
         let ctrl = out.controller;
         let done = out.done;
         plant.advance(dt);

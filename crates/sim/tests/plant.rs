@@ -242,3 +242,38 @@ fn plant_advance_does_not_allocate() {
     });
     assert!(plant.time() > 0.2);
 }
+
+#[test]
+fn a_hand_driven_sim_cell_is_the_simulation() {
+    // What a real-time driver does with `SimCell` (run_cycle on its ports, then advance) gives
+    // exactly what `simulate` reports: both build the cell the same way.
+    use railmill_control::{ControllerKind, run_cycle};
+    use railmill_sim::run::SimCell;
+    let sc = short("paper-sim", 15.0);
+    let r = simulate(&sc, "fdafc", &RunOptions::default()).unwrap();
+    let mut cell = SimCell::build(&sc).unwrap();
+    let mut cycle = cell.control_cycle(ControllerKind::Fdafc).unwrap();
+    let length = sc.rail.length_mm * 1e-3;
+    let mut k: u64 = 0;
+    loop {
+        let t = k as f64 * cell.dt;
+        let out = run_cycle(
+            &mut cycle,
+            &mut cell.plant.sensor,
+            &mut cell.plant.arm,
+            t,
+            cell.dt,
+        )
+        .unwrap();
+        let (s, done) = (out.s - cell.approach, out.done);
+        cell.plant.advance(cell.dt);
+        k += 1;
+        if done || s >= length {
+            break;
+        }
+    }
+    assert!(r.completed);
+    assert_eq!(k, r.control_cycles);
+    let reached = cell.plant.report().s_edge.min(length) * 1e3;
+    assert_eq!(reached.to_bits(), r.reached_mm.to_bits());
+}
