@@ -91,8 +91,13 @@ pub struct Diagnostics {
     pub k_d: f64,
     /// Lyapunov function of Eq. 29 (0 for controllers without it).
     pub lyapunov: f64,
-    /// RBF estimate of ∂F_n/∂x_c (Eq. 25), N/m.
+    /// Estimate of ∂F_n/∂x_c (Eq. 25's quantity: the contact stiffness) that the FDAFC
+    /// gradient law, projection and feed-forward use, N/m (0 out of contact).
     pub jacobian: f64,
+    /// The RBF identifier's own Jacobian (Eq. 25 evaluated on the network), N/m.
+    pub jacobian_rbf: f64,
+    /// FDAFC feed-forward offset ΔF_dd/k̂ accumulated (part of x_c), m.
+    pub x_ff: f64,
     /// Relative feed-per-tooth correction f_z/f̄_z − 1.
     pub feed_correction: f64,
     /// Feed per tooth after correction, m (Eq. 10).

@@ -288,6 +288,17 @@ impl Fdafc {
             (&mut n.k_hi, tn.k_hi),
             (&mut n.zeta_max, tn.zeta_max),
             (&mut n.k_contact_min, tn.k_contact_min),
+            (&mut n.k_contact_max, tn.k_contact_max),
+            (&mut n.k_contact_prior, tn.k_contact_prior),
+            (&mut n.est_horizon, tn.est_horizon),
+            (&mut n.est_filter, tn.est_filter),
+            (&mut n.est_lag, tn.est_lag),
+            (&mut n.est_excitation, tn.est_excitation),
+            (&mut n.zeta_min, tn.zeta_min),
+            (&mut n.w_lo, tn.w_lo),
+            (&mut n.w_hi, tn.w_hi),
+            (&mut n.w_ff, tn.w_ff),
+            (&mut n.t_d, tn.t_d),
             (&mut n.eta_m, tn.eta_m),
             (&mut n.eta_c, tn.eta_c),
             (&mut n.eta_k, tn.eta_k),
@@ -301,6 +312,7 @@ impl Fdafc {
         }
         n.condition = tn.condition;
         n.adapt = tn.adapt;
+        n.feedforward = tn.feedforward;
         mv(&mut self.gamma, tg, a);
     }
 }
@@ -331,9 +343,8 @@ impl ForceController for Fdafc {
             (Default::default(), input.path.f_n_ref)
         };
         let feed = v_d * (1.0 + fl.u);
-        let e_f = f_dd - f_n;
         let n = self.normal.update(
-            e_f,
+            f_dd,
             f_n,
             input.in_contact,
             dt,
@@ -350,6 +361,8 @@ impl ForceController for Fdafc {
         out.diag.k_d = self.normal.k;
         out.diag.lyapunov = n.lyapunov;
         out.diag.jacobian = n.jacobian;
+        out.diag.jacobian_rbf = n.jacobian_rbf;
+        out.diag.x_ff = n.x_ff;
         out.diag.feed_correction = fl.u;
         out.diag.feed_saturated = fl.saturated;
         out.diag.feed_rate_limited = fl.rate_limited;

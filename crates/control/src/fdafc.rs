@@ -1,7 +1,10 @@
 //! FDAFC normal force–displacement loop (Eqs. 18–29): the admittance of Eq. 18 with M_d, C_d,
-//! K_d adapted by gradient descent (Eq. 27) on E(k) = ½e_f² (Eq. 26), the plant Jacobian
-//! estimated by the RBF identifier (Eq. 25), the damping condition kept by projection, and the
-//! Lyapunov function of Eq. 29 computed as a diagnostic.
+//! K_d adapted by normalised gradient descent (Eq. 27) on E(k) = ½e_f² (Eq. 26), the plant
+//! Jacobian ∂F_n/∂x_c (Eq. 25's quantity) estimated online, the parameters projected on their
+//! bounds and on the contact loop's damping band ζ ∈ [ζ_min, ζ_max] (ζ_max < 1/2: the paper's
+//! condition M_d²K_dC_d⁻¹ > M_dC_d on the contact stiffness) and bandwidth band, the expected
+//! normal force fed forward through the stiffness estimate (Fig. 2), the RBF identifier of
+//! Eqs. 19–22/28 run alongside, and the Lyapunov function of Eq. 29 computed as a diagnostic.
 
 use nalgebra::Vector3;
 
@@ -24,6 +27,18 @@ pub struct NormalCfg {
     pub condition: DampingCondition,
     pub zeta_max: f64,
     pub k_contact_min: f64,
+    pub k_contact_max: f64,
+    pub k_contact_prior: f64,
+    pub est_horizon: f64,
+    pub est_filter: f64,
+    pub est_lag: f64,
+    pub est_excitation: f64,
+    pub zeta_min: f64,
+    pub w_lo: f64,
+    pub w_hi: f64,
+    pub feedforward: bool,
+    pub w_ff: f64,
+    pub t_d: f64,
     pub eta_m: f64,
     pub eta_c: f64,
     pub eta_k: f64,
@@ -51,6 +66,18 @@ impl NormalCfg {
             condition: n.damping_condition,
             zeta_max: n.zeta_max,
             k_contact_min: n.k_contact_min_n_per_mm * 1000.0,
+            k_contact_max: n.k_contact_max_n_per_mm * 1000.0,
+            k_contact_prior: n.k_contact_prior_n_per_mm * 1000.0,
+            est_horizon: n.estimator_horizon_s,
+            est_filter: n.estimator_filter_s,
+            est_lag: n.estimator_lag_s,
+            est_excitation: n.estimator_excitation_mm_s / 1000.0,
+            zeta_min: n.zeta_min,
+            w_lo: 2.0 * std::f64::consts::PI * n.bandwidth_min_hz,
+            w_hi: 2.0 * std::f64::consts::PI * n.bandwidth_max_hz,
+            feedforward: n.feedforward,
+            w_ff: 2.0 * std::f64::consts::PI * n.feedforward_hz,
+            t_d: n.force_rate_gain_s,
             eta_m: n.eta_m_per_s,
             eta_c: n.eta_c_per_s,
             eta_k: n.eta_k_per_s,
@@ -62,12 +89,84 @@ impl NormalCfg {
             adapt,
         }
     }
-    /// The stiffness the damping condition is kept on for a given K_d.
-    pub fn k_condition(&self, k: f64) -> f64 {
+    /// The stiffness the damping condition is kept on for a given K_d and contact stiffness
+    /// estimate k̂: K_d (literal reading) or K_d + k̂ (the contact loop's stiffness).
+    pub fn k_condition(&self, k: f64, k_env: f64) -> f64 {
         match self.condition {
             DampingCondition::Desired => k,
-            DampingCondition::Contact => k + self.k_contact_min,
+            DampingCondition::Contact => k + k_env,
         }
+    }
+}
+
+/// Online estimate of the contact stiffness ∂F_n/∂x_c: recursive least squares with
+/// exponential forgetting on the rate model Ḟ_n = k·ẋ_c. Both signals go through the same
+/// first-order filter and are differentiated (a band-pass, which removes the unknown surface
+/// position and any force offset); the commanded offset is first lagged like the measured force
+/// (motion loop + force filter + sensor hold), so the ratio of the two rates is the stiffness.
+/// The rate form keeps a sudden change of the environment (a stiffness jump at constant x_c:
+/// an impulse in Ḟ while ẋ ≈ 0) from biasing the estimate, which a position-increment form
+/// would do. The estimate is held while the motion is not exciting (RMS filtered ẋ below
+/// `est_excitation`), projected on [k_contact_min, k_contact_max], and only updated in contact;
+/// the filters restart at each contact onset (the free-space motion carries no stiffness
+/// information).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StiffnessEstimator {
+    x_m: f64,
+    x_f: f64,
+    f_f: f64,
+    pxx: f64,
+    pxf: f64,
+    active: bool,
+    pub k: f64,
+}
+
+impl StiffnessEstimator {
+    pub fn new(prior: f64) -> Self {
+        Self {
+            x_m: 0.0,
+            x_f: 0.0,
+            f_f: 0.0,
+            pxx: 0.0,
+            pxf: 0.0,
+            active: false,
+            k: prior,
+        }
+    }
+    /// One cycle: x_c = the offset commanded in the previous cycle, f_n = measured force.
+    pub fn update(&mut self, x_c: f64, f_n: f64, in_contact: bool, dt: f64, c: &NormalCfg) -> f64 {
+        self.x_m += (x_c - self.x_m) * (dt / (c.est_lag + dt));
+        if !in_contact {
+            self.active = false;
+            return self.k;
+        }
+        if !self.active {
+            self.active = true;
+            self.x_f = self.x_m;
+            self.f_f = f_n;
+        }
+        let a = dt / (c.est_filter + dt);
+        let dx = (self.x_m - self.x_f) * a / dt;
+        let df = (f_n - self.f_f) * a / dt;
+        self.x_f += dx * dt;
+        self.f_f += df * dt;
+        // λ = 1 − dt/T (first order in dt/T; T ≥ 10 dt is validated).
+        let lam = 1.0 - dt / c.est_horizon;
+        // Data selection: a passive contact has Ḟ·ẋ ≥ 0; a sample with Ḟ·ẋ < 0 comes from a change
+        // of the environment (or noise at rest) and says nothing about ∂F_n/∂x_c.
+        if dx * df >= 0.0 {
+            self.pxx = lam * self.pxx + dx * dx;
+            self.pxf = lam * self.pxf + dx * df;
+        }
+        // Excitation: Σλⁱẋ² ≥ (samples in the horizon)·v_ex².
+        let p_min = c.est_excitation * c.est_excitation * (c.est_horizon / dt);
+        if self.pxx > p_min {
+            let k = (self.pxf / self.pxx).clamp(c.k_contact_min, c.k_contact_max);
+            // The estimate may rise at once but fall only with the forgetting horizon: a low
+            // estimate makes the scheduled loop faster than designed (the unsafe direction).
+            self.k = k.max(self.k * (1.0 - dt / c.est_horizon));
+        }
+        self.k
     }
 }
 
@@ -90,8 +189,30 @@ pub struct NormalOut {
     pub x_clamped: bool,
     pub constrained: bool,
     pub jacobian: f64,
+    pub jacobian_rbf: f64,
+    pub x_ff: f64,
     pub lyapunov: f64,
     pub id_error: f64,
+}
+
+/// Critically damped second-order prefilter of the feed-forward offset.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Prefilter {
+    pub target: f64,
+    pub x: f64,
+    pub v: f64,
+    pub a: f64,
+}
+
+impl Prefilter {
+    /// Exact zero-order-hold step would need exp(); the semi-implicit Euler rule is stable
+    /// for ω·dt < 2 (validated: feedforward_hz ≤ 0.1/dt gives ω·dt ≤ 0.63).
+    fn step(&mut self, w: f64, dt: f64) {
+        let a = w * w * (self.target - self.x) - 2.0 * w * self.v;
+        self.v += dt * a;
+        self.x += dt * self.v;
+        self.a = a;
+    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -99,6 +220,11 @@ pub struct NormalLoop {
     pub cfg: NormalCfg,
     pub adm: Admittance,
     pub rbf: Rbf,
+    pub est: StiffnessEstimator,
+    pub ff: Prefilter,
+    f_dd_prev: f64,
+    x_prev: f64,
+    f_lp: f64,
     pub m: f64,
     pub c: f64,
     pub k: f64,
@@ -110,6 +236,11 @@ impl NormalLoop {
             cfg,
             adm: Admittance::default(),
             rbf,
+            est: StiffnessEstimator::new(cfg.k_contact_prior),
+            ff: Prefilter::default(),
+            f_dd_prev: f64::NAN,
+            x_prev: 0.0,
+            f_lp: 0.0,
             m: cfg.m0,
             c: cfg.c0,
             k: cfg.k0,
@@ -118,6 +249,11 @@ impl NormalLoop {
     pub fn reset(&mut self) {
         self.adm = Admittance::default();
         self.rbf.reset();
+        self.est = StiffnessEstimator::new(self.cfg.k_contact_prior);
+        self.ff = Prefilter::default();
+        self.f_dd_prev = f64::NAN;
+        self.x_prev = 0.0;
+        self.f_lp = 0.0;
         self.m = self.cfg.m0;
         self.c = self.cfg.c0;
         self.k = self.cfg.k0;
@@ -132,22 +268,31 @@ impl NormalLoop {
         )
     }
 
-    /// Keep M, C, K in their bounds and C < 2ζ_max√(M·K_cond) (⇔ M²K C⁻¹ > M C with margin).
+    /// Projection after the gradient step: M, C, K into their bounds; M on the bandwidth band
+    /// (K + k̂)/ω_hi² ≤ M ≤ (K + k̂)/ω_lo²; C on the damping band
+    /// 2ζ_min√(M·K_cond) ≤ C ≤ 2ζ_max√(M·K_cond) (the upper side is the paper's condition
+    /// M²K C⁻¹ > M C with margin, read on K_cond; it wins over every other bound).
     /// Returns true when a constraint was active.
-    pub fn project(&mut self) -> bool {
+    pub fn project(&mut self, k_env: f64) -> bool {
         let c = &self.cfg;
         let (m0, c0, k0) = (self.m, self.c, self.k);
-        self.m = self.m.clamp(c.m_lo, c.m_hi);
         self.k = self.k.clamp(c.k_lo, c.k_hi);
-        let c_cond = 2.0 * c.zeta_max * (self.m * c.k_condition(self.k)).sqrt();
-        self.c = self.c.clamp(c.c_lo, c.c_hi.min(c_cond));
+        let k_loop = self.k + k_env;
+        let m_lo = (k_loop / (c.w_hi * c.w_hi)).clamp(c.m_lo, c.m_hi);
+        let m_hi = (k_loop / (c.w_lo * c.w_lo)).clamp(m_lo, c.m_hi);
+        self.m = self.m.clamp(m_lo, m_hi);
+        let root = (self.m * c.k_condition(self.k, k_env)).sqrt();
+        let c_hi = c.c_hi.min(2.0 * c.zeta_max * root);
+        let c_lo = c.c_lo.max(2.0 * c.zeta_min * root).min(c_hi);
+        self.c = self.c.clamp(c_lo, c_hi);
         (m0, c0, k0) != (self.m, self.c, self.k)
     }
 
-    /// One cycle: E = F_dd − F_n, f_n = measured F_n.
+    /// One cycle: f_dd = expected normal force F_dd, f_n = measured F_n.
+    #[allow(clippy::too_many_arguments)]
     pub fn update(
         &mut self,
-        e_f: f64,
+        f_dd: f64,
         f_n: f64,
         in_contact: bool,
         dt: f64,
@@ -155,48 +300,70 @@ impl NormalLoop {
         x_max: f64,
     ) -> NormalOut {
         let cfg = self.cfg;
+        let e_f = f_dd - f_n;
         // The state that produced the force now measured.
         let xi = self.regressor();
         self.rbf.forward(&xi);
         let id_error = self.rbf.learn(f_n / cfg.f_s);
-        // Eq. 25, then projected onto the set the physics allows: in contact ∂F_n/∂x_c is at
-        // least the lowest contact stiffness expected (k_contact_min); out of contact it is 0.
-        // (A projection of the estimate onto the known parameter set, as in standard adaptive
-        // control: an identifier fed by a slowly varying operating point is not persistently
-        // excited, so its slope alone can have either sign.)
-        let j_rbf = self.rbf.jacobian_at_last(&xi) * cfg.f_s / cfg.x_s;
-        let jacobian = if in_contact {
-            j_rbf.max(cfg.k_contact_min)
-        } else {
-            0.0
-        };
+        let jacobian_rbf = self.rbf.jacobian_at_last(&xi) * cfg.f_s / cfg.x_s;
+        // ∂F_n/∂x_c: the stiffness estimate in contact, 0 in free space.
+        let k_env = self.est.update(self.x_prev, f_n, in_contact, dt, &cfg);
+        let jacobian = if in_contact { k_env } else { 0.0 };
         let j_n = jacobian * cfg.x_s / cfg.f_s;
-        let mut constrained = false;
         if cfg.adapt && in_contact {
             // Eq. 27: Δθ = −η ∂E/∂θ, ∂E/∂θ = −e_f·(∂F_n/∂x_c)·(∂x_c/∂θ) and
             // ∂x_c/∂θ = −(dt/D)[e_K, e_C, e_M] (admittance.rs); the positive factor dt/D and the
-            // scales are absorbed in η (fraction of the bound range per second).
-            // The normalised error is saturated at ±g_max so that a large transient (a stiffness
-            // jump) cannot step the parameters faster than the time-scale separation the rates
-            // were designed for (a standard robustification of gradient laws).
-            let g = (e_f / cfg.f_s).clamp(-cfg.g_max, cfg.g_max) * j_n;
+            // scales are absorbed in η (fraction of the bound range per second). Normalised
+            // gradient: the step is divided by 1 + ξᵀξ, so a large regressor (a held sensor
+            // sample's jump in ë) cannot make a large step; the normalised force error is
+            // saturated at ±g_max (a transient cannot outrun the time-scale separation).
+            let g = (e_f / cfg.f_s).clamp(-cfg.g_max, cfg.g_max) * j_n / (1.0 + xi.norm_squared());
             self.k -= cfg.eta_k * dt * (cfg.k_hi - cfg.k_lo) * g * xi.x;
             self.c -= cfg.eta_c * dt * (cfg.c_hi - cfg.c_lo) * g * xi.y;
             self.m -= cfg.eta_m * dt * (cfg.m_hi - cfg.m_lo) * g * xi.z;
         }
-        constrained |= self.project();
-        let x_clamped = self.adm.step(e_f, self.m, self.c, self.k, dt, x_min, x_max);
+        let constrained = self.project(k_env);
+        // Feed-forward of the expected normal force (Fig. 2): in contact a change of F_dd moves
+        // the offset by ΔF_dd/k̂ at once (through the prefilter), so the impedance only has to
+        // correct what the estimate misses.
+        if cfg.feedforward && in_contact && self.f_dd_prev.is_finite() {
+            self.ff.target = (self.ff.target + (f_dd - self.f_dd_prev) / k_env).clamp(x_min, x_max);
+        }
+        self.f_dd_prev = f_dd;
+        self.ff.step(cfg.w_ff, dt);
+        // Force-rate feedback (on the measurement, not on the reference): the admittance is
+        // driven by E − T_d·Ḟ_n, which adds k_e·T_d to the contact loop's damping
+        // (M s² + (C + k_e T_d) s + K + k_e): damping that scales with the real contact
+        // stiffness, so a stiffness jump the estimate has not caught yet does not leave the
+        // loop underdamped. Ḟ_n by a dirty derivative with the estimator's filter.
+        let a_f = dt / (cfg.est_filter + dt);
+        let f_dot = (f_n - self.f_lp) * a_f / dt;
+        self.f_lp += f_dot * dt;
+        let e_adm = e_f - cfg.t_d * f_dot;
+        let x_clamped = self.adm.step(
+            e_adm,
+            self.m,
+            self.c,
+            self.k,
+            dt,
+            x_min - self.ff.x,
+            x_max - self.ff.x,
+        );
+        let x = self.adm.x + self.ff.x;
+        self.x_prev = x;
         // Lyapunov diagnostic on the contact error coordinate e = x_c − x_eq = (K x_c − E)/K_eff.
-        let k_eff = self.k + if in_contact { jacobian } else { 0.0 };
+        let k_eff = self.k + jacobian;
         let e = (self.k * self.adm.x - e_f) / k_eff;
         let v = lyapunov(self.m, self.c, k_eff, e, self.adm.v) + 0.5 * id_error * id_error;
         NormalOut {
-            x: self.adm.x,
-            v: self.adm.v,
-            a: self.adm.a,
+            x,
+            v: self.adm.v + self.ff.v,
+            a: self.adm.a + self.ff.a,
             x_clamped,
             constrained,
             jacobian,
+            jacobian_rbf,
+            x_ff: self.ff.x,
             lyapunov: v,
             id_error,
         }

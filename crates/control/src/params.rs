@@ -124,8 +124,35 @@ pub struct NormalParams {
     pub damping_condition: DampingCondition,
     /// Damping-ratio ceiling used to keep that condition with margin, 0 < ζ_max < 0.5.
     pub zeta_max: f64,
-    /// Lowest contact stiffness expected, N/mm (used by `damping_condition = "contact"`).
+    /// Lowest contact stiffness the estimate ∂F_n/∂x_c may take, N/mm (projection bound).
     pub k_contact_min_n_per_mm: f64,
+    /// Highest contact stiffness the estimate may take, N/mm (projection bound).
+    pub k_contact_max_n_per_mm: f64,
+    /// Prior of the estimate before the first contact (the tuning's nominal stiffness), N/mm.
+    pub k_contact_prior_n_per_mm: f64,
+    /// Forgetting horizon of the stiffness estimator (recursive least squares), s.
+    pub estimator_horizon_s: f64,
+    /// Time constant of the filter both estimator signals go through before they are
+    /// differentiated, s.
+    pub estimator_filter_s: f64,
+    /// Lag applied to the commanded offset so it matches the measured force's lag
+    /// (motion loop + force filter + half a sensor period), s.
+    pub estimator_lag_s: f64,
+    /// RMS filtered normal speed below which the estimate is held (no excitation), mm/s.
+    pub estimator_excitation_mm_s: f64,
+    /// Damping-ratio floor of the contact loop (projection of C from below), 0 < ζ_min < ζ_max.
+    pub zeta_min: f64,
+    /// Band kept on the contact loop's natural frequency √((K_d + k̂)/M_d)/2π, Hz
+    /// (projection of M).
+    pub bandwidth_min_hz: f64,
+    pub bandwidth_max_hz: f64,
+    /// Feed-forward of F_dd changes through the stiffness estimate (Fig. 2's expected
+    /// normal force path): Δx_ff = ΔF_dd/k̂.
+    pub feedforward: bool,
+    /// Bandwidth of the critically damped prefilter of that feed-forward, Hz.
+    pub feedforward_hz: f64,
+    /// Force-rate feedback T_d: the admittance is driven by E − T_d·Ḟ_n, s (0 = off).
+    pub force_rate_gain_s: f64,
     /// Gradient-descent rates of Eq. 27 (fraction of the bound range per second per unit of
     /// normalised signal).
     pub eta_m_per_s: f64,
@@ -298,7 +325,13 @@ impl Default for CouplingParams {
 }
 impl Default for NormalParams {
     fn default() -> Self {
-        crate::tuning::tune(&TuningParams::default(), &LoopParams::default()).normal
+        crate::tuning::tune(
+            &TuningParams::default(),
+            &LoopParams::default(),
+            &ConditioningParams::default(),
+            &MotionParams::default(),
+        )
+        .normal
     }
 }
 impl Default for RbfParams {
@@ -311,12 +344,24 @@ impl Default for RbfParams {
 }
 impl Default for ImpedanceParams {
     fn default() -> Self {
-        crate::tuning::tune(&TuningParams::default(), &LoopParams::default()).impedance
+        crate::tuning::tune(
+            &TuningParams::default(),
+            &LoopParams::default(),
+            &ConditioningParams::default(),
+            &MotionParams::default(),
+        )
+        .impedance
     }
 }
 impl Default for PiAdmittanceParams {
     fn default() -> Self {
-        crate::tuning::tune(&TuningParams::default(), &LoopParams::default()).pi_admittance
+        crate::tuning::tune(
+            &TuningParams::default(),
+            &LoopParams::default(),
+            &ConditioningParams::default(),
+            &MotionParams::default(),
+        )
+        .pi_admittance
     }
 }
 impl Default for TuningParams {
@@ -533,6 +578,14 @@ impl ControlParams {
             ("normal.k_min_n_per_m", n.k_min_n_per_m),
             ("normal.k_max_n_per_m", n.k_max_n_per_m),
             ("normal.k_contact_min_n_per_mm", n.k_contact_min_n_per_mm),
+            ("normal.estimator_horizon_s", n.estimator_horizon_s),
+            ("normal.estimator_filter_s", n.estimator_filter_s),
+            ("normal.estimator_lag_s", n.estimator_lag_s),
+            (
+                "normal.estimator_excitation_mm_s",
+                n.estimator_excitation_mm_s,
+            ),
+            ("normal.feedforward_hz", n.feedforward_hz),
             ("normal.x_scale_mm", n.x_scale_mm),
             ("normal.v_scale_mm_s", n.v_scale_mm_s),
             ("normal.a_scale_mm_s2", n.a_scale_mm_s2),
@@ -555,10 +608,40 @@ impl ControlParams {
             n.k_max_n_per_m,
         )?;
         c.range("normal.zeta_max", n.zeta_max, 0.0, 0.5, true)?;
+        c.range("normal.zeta_min", n.zeta_min, 0.0, n.zeta_max, true)?;
+        c.ordered(
+            "normal.k_contact_prior_n_per_mm",
+            n.k_contact_min_n_per_mm,
+            n.k_contact_prior_n_per_mm,
+            n.k_contact_max_n_per_mm,
+        )?;
+        c.range(
+            "normal.estimator_horizon_s",
+            n.estimator_horizon_s,
+            10.0 * l.dt_s,
+            1e4,
+            false,
+        )?;
+        c.pos("normal.bandwidth_min_hz", n.bandwidth_min_hz)?;
+        c.range(
+            "normal.bandwidth_max_hz",
+            n.bandwidth_max_hz,
+            n.bandwidth_min_hz,
+            0.1 / l.dt_s,
+            false,
+        )?;
+        c.range(
+            "normal.feedforward_hz",
+            n.feedforward_hz,
+            0.0,
+            0.1 / l.dt_s,
+            true,
+        )?;
         for (k, v) in [
             ("normal.eta_m_per_s", n.eta_m_per_s),
             ("normal.eta_c_per_s", n.eta_c_per_s),
             ("normal.eta_k_per_s", n.eta_k_per_s),
+            ("normal.force_rate_gain_s", n.force_rate_gain_s),
         ] {
             c.nonneg(k, v)?;
         }
@@ -566,7 +649,7 @@ impl ControlParams {
         let k_cond = n.k_d_n_per_m
             + match n.damping_condition {
                 DampingCondition::Desired => 0.0,
-                DampingCondition::Contact => n.k_contact_min_n_per_mm * 1000.0,
+                DampingCondition::Contact => n.k_contact_prior_n_per_mm * 1000.0,
             };
         let c_allowed = 2.0 * n.zeta_max * (n.m_d_kg * k_cond).sqrt();
         if n.c_d_ns_per_m > c_allowed {
@@ -577,8 +660,11 @@ impl ControlParams {
             ));
         }
         // The lower damping bound must be reachable under the condition at the bounds' corner.
-        let c_floor =
-            2.0 * n.zeta_max * (n.m_min_kg * (n.k_min_n_per_m + k_cond - n.k_d_n_per_m)).sqrt();
+        let k_low = match n.damping_condition {
+            DampingCondition::Desired => 0.0,
+            DampingCondition::Contact => n.k_contact_min_n_per_mm * 1000.0,
+        };
+        let c_floor = 2.0 * n.zeta_max * (n.m_min_kg * (n.k_min_n_per_m + k_low)).sqrt();
         if n.c_min_ns_per_m > c_floor {
             return Err(c.err(
                 "normal.c_min_ns_per_m",

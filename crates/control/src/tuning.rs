@@ -20,7 +20,8 @@
 //!   on the spring–damper plant of `tests/closed_loop.rs`, see docs/paper-mapping.md (control chapter));
 //!   set `normal.eta_c_per_s` > 0 to adapt C as well when the force is sampled at 1 kHz.
 use crate::params::{
-    DampingCondition, ImpedanceParams, LoopParams, NormalParams, PiAdmittanceParams, TuningParams,
+    ConditioningParams, DampingCondition, ImpedanceParams, LoopParams, MotionParams, NormalParams,
+    PiAdmittanceParams, TuningParams,
 };
 
 /// The tuned sections.
@@ -32,41 +33,80 @@ pub struct Tuned {
 }
 
 /// Run the tuning procedure (see the module docs).
-pub fn tune(t: &TuningParams, _l: &LoopParams) -> Tuned {
+pub fn tune(
+    t: &TuningParams,
+    l: &LoopParams,
+    cond: &ConditioningParams,
+    motion: &MotionParams,
+) -> Tuned {
     let kn = t.k_contact_nominal_n_per_mm * 1000.0;
     let w = 2.0 * std::f64::consts::PI * t.bandwidth_hz;
     let eps = t.impedance_error_ratio;
     let k0 = kn * eps / (1.0 - eps);
     let m0 = (k0 + kn) / (w * w);
     let c_imp = 2.0 * t.zeta_baseline * (m0 * (k0 + kn)).sqrt();
-    let zeta_max = 0.45;
-    let k_contact_min_n_per_mm = 40.0;
+    // FDAFC normal loop. The contact loop M s² + C s + (K + k_e) is kept at ω_b by projecting
+    // M on a ±25 % band around (K + k̂)/ω_b² (k̂ the online stiffness estimate) and its damping
+    // on ζ ∈ [ζ_min, ζ_max] = [0.45, 0.49] (ζ_max < 1/2: the paper's condition with margin).
+    // As much damping as the condition allows: the band sits just under ζ = 1/2 (2 % margin).
+    let zeta_max = 0.49;
+    let zeta_min = 0.45;
     let condition = DampingCondition::Contact;
-    let k_cond_extra = match condition {
-        DampingCondition::Desired => 0.0,
-        DampingCondition::Contact => k_contact_min_n_per_mm * 1000.0,
-    };
-    let c0 = 2.0 * zeta_max * (m0 * (k0 + k_cond_extra)).sqrt();
-    let (k_min, k_max) = (k0 / 10.0, 4.0 * k0);
+    // Stiffness estimate: prior = the nominal, projection on [k_n/10, 10 k_n].
+    let (k_env_lo, k_env_hi) = (kn / 10.0, 10.0 * kn);
+    // K_d ∈ [1 %, 400 %] of the impedance's value and starts at the floor: the impedance is then
+    // a damper, C ẋ_c ≈ E, i.e. integral force control (no steady error); Eq. 27 raises K_d
+    // while the force is above its reference with x_c > 0 and lowers it back afterwards.
+    let (k_min, k_max) = (k0 / 100.0, 4.0 * k0);
+    // M range: the bandwidth band at contact stiffnesses k_n/4 … 4 k_n.
+    let (m_min, m_max) = (m0 / 4.0, 4.0 * m0);
+    let zeta0 = 0.5 * (zeta_min + zeta_max);
+    // Force-rate feedback adds ζ_rate = k_e T_d ω/(2 k_e) = T_d ω_b/2 to the contact loop at
+    // the design point; ζ_rate = 0.3 brings the total to ζ_baseline-like 0.6–0.75.
+    let zeta_rate = 0.3;
+    let c0 = 2.0 * zeta0 * (m0 * (k_min + kn)).sqrt();
+    let c_min = 2.0 * zeta_min * (m_min * (k_min + k_env_lo)).sqrt();
+    let c_max = 2.0 * zeta_max * (m_max * (k_max + k_env_hi)).sqrt();
     let f_s = 100.0;
     let x_s = f_s / kn;
     let lambda = w / 10.0;
     let eta = lambda * kn / (k_max - k_min) * (f_s * f_s) / (f_s * f_s);
+    // Estimator: regressor lag = motion loop (critically damped at ω_m = √kp: 2/ω_m) + the force
+    // filter's group delay (√2/ω_lp of a 2nd-order Butterworth) + half a sensor period;
+    // forgetting horizon 0.2 s (ten loop time constants 1/ω_b ≈ 32 ms, well below the time
+    // between changes of the contact); rate filter 1/(4ω_b) = 8 ms; excitation threshold
+    // 0.3 mm/s RMS (10 µm of motion per loop time constant: ≈ 0.6 N at k_n, the sensor's
+    // noise amplitude).
+    let w_motion = motion.kp_pos_per_s2.sqrt();
+    let w_lp = 2.0 * std::f64::consts::PI * cond.lowpass_hz;
+    let lag = 2.0 / w_motion + std::f64::consts::SQRT_2 / w_lp + 0.5 * l.sensor_period_s;
     let normal = NormalParams {
         m_d_kg: m0,
         c_d_ns_per_m: c0,
-        k_d_n_per_m: k0,
-        m_min_kg: m0 / 2.0,
-        m_max_kg: 2.0 * m0,
-        c_min_ns_per_m: c0 / 2.0,
-        c_max_ns_per_m: 2.0 * c_imp,
+        k_d_n_per_m: k_min,
+        m_min_kg: m_min,
+        m_max_kg: m_max,
+        c_min_ns_per_m: c_min,
+        c_max_ns_per_m: c_max,
         k_min_n_per_m: k_min,
         k_max_n_per_m: k_max,
         damping_condition: condition,
         zeta_max,
-        k_contact_min_n_per_mm,
+        k_contact_min_n_per_mm: k_env_lo / 1000.0,
+        k_contact_max_n_per_mm: k_env_hi / 1000.0,
+        k_contact_prior_n_per_mm: kn / 1000.0,
+        estimator_horizon_s: 0.2,
+        estimator_filter_s: 0.25 / w,
+        estimator_lag_s: lag,
+        estimator_excitation_mm_s: 0.3,
+        zeta_min,
+        bandwidth_min_hz: t.bandwidth_hz / 1.25,
+        bandwidth_max_hz: t.bandwidth_hz * 1.25,
+        feedforward: true,
+        feedforward_hz: 4.0 * t.bandwidth_hz,
+        force_rate_gain_s: 2.0 * zeta_rate / w,
         eta_m_per_s: eta,
-        eta_c_per_s: 0.0,
+        eta_c_per_s: eta,
         eta_k_per_s: eta,
         x_scale_mm: x_s * 1000.0,
         v_scale_mm_s: x_s * w * 1000.0,

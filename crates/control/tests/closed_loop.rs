@@ -18,7 +18,7 @@ fn max_v(v: &[(f64, f64)], a: f64, b: f64) -> f64 {
 
 /// The comparison of the issue: stiffness jumps 3× at 2 s, the reference steps at 0 s and 4 s
 /// and ramps over 6–8 s; sensor at 1 kHz and at the paper's 100 Hz (held).
-fn compare(sensor_period: f64, beats_impedance: &[ControllerKind]) {
+fn compare(sensor_period: f64, beats_baselines: &[ControllerKind]) {
     let p = ControlParams::preset("paper").unwrap();
     let sc = common::standard(sensor_period);
     let mut res = Vec::new();
@@ -40,6 +40,7 @@ fn compare(sensor_period: f64, beats_impedance: &[ControllerKind]) {
         res.push((k, m));
     }
     let imp = res[0].1.mean_normal_error;
+    let pi = res[1].1.mean_normal_error;
     for (k, m) in &res[2..] {
         // Stable: the force settles, the tool stays within a few mm.
         assert!(
@@ -49,10 +50,10 @@ fn compare(sensor_period: f64, beats_impedance: &[ControllerKind]) {
         );
         assert!(m.max_abs_x < 3e-3, "{k}: max |x| {}", m.max_abs_x);
         assert!(m.mck_in_bounds, "{k}: M/C/K left their bounds");
-        if beats_impedance.contains(k) {
+        if beats_baselines.contains(k) {
             assert!(
-                m.mean_normal_error < imp,
-                "{k}: {} vs impedance {imp}",
+                m.mean_normal_error < imp && m.mean_normal_error < pi,
+                "{k}: {} vs impedance {imp}, pi-admittance {pi}",
                 m.mean_normal_error
             );
         }
@@ -91,10 +92,7 @@ fn compare_controllers_1khz_sensor() {
 
 #[test]
 fn compare_controllers_100hz_sensor() {
-    // Measured shortfall (reported, not hidden): with the 100 Hz held sensor the compound
-    // controller's mean normal error (5.0 N) is above the fixed impedance's (4.7 N); the
-    // normal-only FDAFC still beats it (4.5 N). Neither beats pi-admittance (1.4 N).
-    compare(0.01, &[ControllerKind::FdafcNormal]);
+    compare(0.01, &[ControllerKind::FdafcNormal, ControllerKind::Fdafc]);
 }
 
 /// Trace of one run (`K=<controller> SP=<sensor period>`), for looking at the loop.
@@ -111,12 +109,25 @@ fn debug_trace() {
         .and_then(|s| s.parse().ok())
         .unwrap_or(0.001);
     let m = common::run(kind, &p, &common::standard(per));
-    for (t, f_n, f_t, o) in m.samples.iter().step_by(20) {
+    let env = |k: &str, d: f64| {
+        std::env::var(k)
+            .ok()
+            .and_then(|s| s.parse().ok())
+            .unwrap_or(d)
+    };
+    let (t0, t1, every) = (env("T0", 0.0), env("T1", 10.0), env("EVERY", 20.0) as usize);
+    for (t, f_n, f_t, o) in m
+        .samples
+        .iter()
+        .filter(|s| s.0 >= t0 && s.0 <= t1)
+        .step_by(every)
+    {
         println!(
-            "{t:6.2} Fn {f_n:7.2} Fdd {:7.2} Ft {f_t:6.2} v {:6.3} x {:7.4} M {:6.1} C {:7.1} K {:7.1} J {:9.0} V {:.3e} sat {}",
+            "{t:6.3} Fn {f_n:7.2} Fdd {:7.2} Ft {f_t:6.2} v {:6.3} x {:7.4} xff {:7.4} M {:6.1} C {:7.1} K {:7.1} J {:9.0} V {:.3e} sat {}",
             o.f_n_ref,
             o.feed_speed * 1e3,
             o.x_c * 1e3,
+            o.diag.x_ff * 1e3,
             o.diag.m_d,
             o.diag.c_d,
             o.diag.k_d,
@@ -159,6 +170,46 @@ fn diagnose_adaptation_variants() {
                 m.mean_normal_error,
                 m.final_normal_error,
                 m.max_abs_x * 1e3
+            );
+        }
+    }
+}
+
+/// Where the error is made: mean |E_n| per 2 s window (the disturbances are at 0, 2, 4, 6–8 s).
+/// `cargo test -p railmill-control --test closed_loop error_windows -- --ignored --nocapture`
+#[test]
+#[ignore]
+fn error_windows() {
+    // `P='[normal]\nkey = value'` overrides keys of the defaults (for exploring variants).
+    let p = match std::env::var("P") {
+        Ok(t) => ControlParams::from_toml_str(&t.replace("\\n", "\n"), "P").unwrap(),
+        Err(_) => ControlParams::preset("paper").unwrap(),
+    };
+    for sp in [0.001, 0.01] {
+        for k in [
+            ControllerKind::Impedance,
+            ControllerKind::PiAdmittance,
+            ControllerKind::FdafcNormal,
+            ControllerKind::Fdafc,
+        ] {
+            let m = common::run(k, &p, &common::standard(sp));
+            let mut w = [0.0f64; 5];
+            let mut n = [0usize; 5];
+            for (t, f_n, _, o) in &m.samples {
+                if *t < m.first_contact {
+                    continue;
+                }
+                let i = ((*t / 2.0) as usize).min(4);
+                w[i] += (o.f_n_ref - f_n).abs();
+                n[i] += 1;
+            }
+            let s: Vec<String> = (0..5)
+                .map(|i| format!("{:6.2}", w[i] / n[i].max(1) as f64))
+                .collect();
+            println!(
+                "sp {sp} {k:>14}: total {:6.3} windows {}",
+                m.mean_normal_error,
+                s.join(" ")
             );
         }
     }

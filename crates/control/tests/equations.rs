@@ -255,18 +255,26 @@ fn normal_loop() -> NormalLoop {
 #[test]
 fn eq27_gradient_lowers_stiffness_while_force_too_low() {
     let mut n = normal_loop();
+    // Start above the floor (the preset starts on it).
+    n.k = 0.5 * (n.cfg.k_lo + n.cfg.k_hi);
     let k0 = n.k;
     // In contact, pushed in (x_c > 0) and the force still below the reference.
     n.adm.x = 1e-3;
     for _ in 0..100 {
         let f_n = 40.0;
-        n.update(50.0 - f_n, f_n, true, 1e-3, -0.01, 0.02);
+        n.update(50.0, f_n, true, 1e-3, -0.01, 0.02);
     }
     assert!(n.k < k0, "K {k0} → {}", n.k);
+    // And raises it while the force is above the reference with x_c > 0.
+    let k1 = n.k;
+    for _ in 0..100 {
+        n.update(50.0, 60.0, true, 1e-3, -0.01, 0.02);
+    }
+    assert!(n.k > k1, "K {k1} → {}", n.k);
     // No adaptation out of contact.
     let mut n = normal_loop();
     n.update(50.0, 0.0, false, 1e-3, -0.01, 0.02);
-    assert_eq!((n.m, n.c, n.k), (n.cfg.m0, n.cfg.c0, n.cfg.k0));
+    assert_eq!(n.k, n.cfg.k0);
 }
 
 #[test]
@@ -283,17 +291,35 @@ fn damping_condition_algebra() {
 #[test]
 fn damping_condition_kept_by_projection() {
     let mut n = normal_loop();
-    n.c = 1e9;
-    n.m = 1e9;
-    n.k = -5.0;
-    n.project();
-    let c = &n.cfg;
-    let kc = c.k_condition(n.k);
-    assert!(
-        n.m * n.m * kc / n.c > n.m * n.c,
-        "condition M²K/C > MC on K = {kc}"
-    );
-    assert!(n.m <= c.m_hi && n.k >= c.k_lo && n.c >= c.c_lo);
+    let c = n.cfg;
+    // Every corner of the parameters and of the stiffness estimate's range.
+    for &k_env in &[c.k_contact_min, c.k_contact_prior, c.k_contact_max] {
+        for &(m, cc, k) in &[
+            (1e9, 1e9, -5.0),
+            (1e-9, 1e-9, 1e9),
+            (1e9, 1e-9, -5.0),
+            (1e-9, 1e9, 1e9),
+        ] {
+            n.m = m;
+            n.c = cc;
+            n.k = k;
+            assert!(n.project(k_env));
+            let kc = c.k_condition(n.k, k_env);
+            assert!(
+                n.m * n.m * kc / n.c > n.m * n.c,
+                "condition M²K/C > MC on K = {kc}"
+            );
+            assert!(n.m <= c.m_hi && n.m >= c.m_lo, "M {}", n.m);
+            assert!(n.k >= c.k_lo && n.k <= c.k_hi, "K {}", n.k);
+            assert!(n.c <= c.c_hi && n.c >= c.c_lo, "C {}", n.c);
+            // The damping band on the contact loop, from below as well as above.
+            let zeta = n.c / (2.0 * (n.m * kc).sqrt());
+            assert!(
+                zeta <= c.zeta_max + 1e-12 && zeta >= c.zeta_min - 1e-12,
+                "ζ {zeta} at k̂ = {k_env}"
+            );
+        }
+    }
 }
 
 #[test]

@@ -21,7 +21,7 @@ fn preset_is_the_tuning_procedure_output() {
     }
     let p = ControlParams::preset("paper").unwrap();
     assert_eq!(p, d);
-    let t = tuning::tune(&p.tuning, &p.loop_);
+    let t = tuning::tune(&p.tuning, &p.loop_, &p.conditioning, &p.motion);
     assert_eq!(t.normal, p.normal);
     assert_eq!(t.impedance, p.impedance);
     assert_eq!(t.pi_admittance, p.pi_admittance);

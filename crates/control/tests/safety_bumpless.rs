@@ -142,12 +142,13 @@ fn stale_and_force_limit() {
     assert!(o.x_c < 0.002);
 }
 
-/// Max per-cycle change of the command (|Δx_c| + |Δfeed|) after a parameter change at cycle 1000.
-fn max_step_after_change(
+/// Per-cycle change of the command (Δx_c, Δfeed) for cycles 1000..3000, with a parameter
+/// change to `q` at cycle 1000 (q = p: no change).
+fn steps_after_change(
     kind: ControllerKind,
     p: &ControlParams,
     q: &ControlParams,
-) -> (f64, ControllerOutput) {
+) -> (Vec<(f64, f64)>, ControllerOutput) {
     let mut c = Controller::new(kind, p);
     let input = ControllerInput {
         wrench: ContactWrench::from_magnitudes(30.0, 45.0),
@@ -161,19 +162,32 @@ fn max_step_after_change(
         ..Default::default()
     };
     let mut last = c.update(&input, 1e-3);
-    let mut max_step: f64 = 0.0;
+    let mut steps = Vec::new();
     for i in 0..3000 {
         if i == 1000 {
             c.set_params(q);
         }
         let o = c.update(&input, 1e-3);
         if i >= 1000 {
-            max_step =
-                max_step.max((o.x_c - last.x_c).abs() + (o.feed_speed - last.feed_speed).abs());
+            steps.push((o.x_c - last.x_c, o.feed_speed - last.feed_speed));
         }
         last = o;
     }
-    (max_step, last)
+    (steps, last)
+}
+
+/// Max per-cycle command step caused by the change: |Δx_c − Δx_c⁰| + |Δfeed − Δfeed⁰| against
+/// the same run without a change (the input is a fixed force that does not respond to x_c, so
+/// an integrating controller moves steadily on its own; that motion is not the bump).
+fn max_bump(kind: ControllerKind, p: &ControlParams, q: &ControlParams) -> (f64, ControllerOutput) {
+    let (base, _) = steps_after_change(kind, p, p);
+    let (st, last) = steps_after_change(kind, p, q);
+    let bump = st
+        .iter()
+        .zip(&base)
+        .map(|(a, b)| (a.0 - b.0).abs() + (a.1 - b.1).abs())
+        .fold(0.0, f64::max);
+    (bump, last)
 }
 
 #[test]
@@ -185,11 +199,13 @@ fn parameter_change_is_bumpless() {
     q.pi_admittance.kp_m_per_s_n *= 3.0;
     q.tangential.time_constant_s *= 0.3;
     q.normal.eta_k_per_s *= 2.0;
+    q.normal.bandwidth_min_hz *= 0.5;
+    q.normal.bandwidth_max_hz *= 0.5;
     let mut abrupt = q.clone();
     abrupt.slew.time_constant_s = 0.0;
     for kind in ControllerKind::ALL {
-        let (slewed, last) = max_step_after_change(kind, &p, &q);
-        let (jump, _) = max_step_after_change(kind, &p, &abrupt);
+        let (slewed, last) = max_bump(kind, &p, &q);
+        let (jump, _) = max_bump(kind, &p, &abrupt);
         println!(
             "{kind}: max command step after the change {slewed:.3e} (abrupt switch: {jump:.3e})"
         );
