@@ -335,7 +335,9 @@ impl NormalLoop {
         // driven by E − T_d·Ḟ_n, which adds k_e·T_d to the contact loop's damping
         // (M s² + (C + k_e T_d) s + K + k_e): damping that scales with the real contact
         // stiffness, so a stiffness jump the estimate has not caught yet does not leave the
-        // loop underdamped. Ḟ_n by a dirty derivative with the estimator's filter.
+        // loop underdamped. Ḟ_n by a dirty derivative with the estimator's filter. (Taking the
+        // rate the feed-forward commands, k̂ẋ_ff, out of Ḟ_n was tried and measured worse on
+        // the closed-loop plant: docs/paper-mapping.md, control chapter.)
         let a_f = dt / (cfg.est_filter + dt);
         let f_dot = (f_n - self.f_lp) * a_f / dt;
         self.f_lp += f_dot * dt;

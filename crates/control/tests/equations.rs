@@ -511,3 +511,71 @@ fn params_errors_name_key_and_range() {
         .to_string();
     assert!(e.contains("normal.c_d_ns_per_m"), "{e}");
 }
+
+#[test]
+fn stiffness_estimator_finds_the_contact_stiffness_and_does_not_fall_on_a_force_jump() {
+    let cfg = normal_loop().cfg;
+    let mut est = railmill_control::fdafc::StiffnessEstimator::new(cfg.k_contact_prior);
+    // A linear contact of 90 N/mm behind the same lag the estimator assumes, excited by a
+    // slow sine of the offset; the force carries ±0.5 N of noise.
+    let k_true = 90_000.0;
+    let (mut x_lag, mut seed) = (0.0f64, 12345u64);
+    for i in 0..3000 {
+        let t = i as f64 * 1e-3;
+        let x_c = 1e-3 + 2e-4 * (2.0 * std::f64::consts::PI * 3.0 * t).sin();
+        x_lag += (x_c - x_lag) * (1e-3 / (cfg.est_lag + 1e-3));
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        let noise = ((seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 1.0;
+        let f = k_true * (x_lag - 0.5e-3) + noise;
+        est.update(x_c, f, true, 1e-3, &cfg);
+    }
+    println!("estimate {:.0} N/m (true {k_true})", est.k);
+    assert!((est.k - k_true).abs() < 0.05 * k_true, "{}", est.k);
+    // No motion: the force may jump (a stiffness change at rest), the estimate is held.
+    let held = est.k;
+    for _ in 0..1000 {
+        est.update(1e-3, 150.0, true, 1e-3, &cfg);
+    }
+    // It may rise (a jump of the force while the lagged offset still creeps reads as a stiff
+    // contact: the safe direction, a slower loop) but it never falls faster than the
+    // forgetting horizon allows.
+    println!("after a force jump at rest: {:.0} N/m", est.k);
+    assert!(est.k >= 0.9 * held, "held {held} → {}", est.k);
+}
+
+#[test]
+fn feedforward_moves_the_offset_by_the_reference_change_over_the_stiffness() {
+    let mut n = normal_loop();
+    n.cfg.adapt = false;
+    // Hold the stiffness estimate at its prior (F_n here is set by hand, not by a contact), and
+    // no force-rate term (the force here jumps, it does not follow x_c): the feed-forward alone.
+    n.cfg.est_excitation = f64::INFINITY;
+    n.cfg.t_d = 0.0;
+    // In contact, balanced (F_n = F_dd): only the feed-forward moves x_c.
+    for _ in 0..100 {
+        n.update(50.0, 50.0, true, 1e-3, -0.01, 0.02);
+    }
+    let x0 = n.adm.x + n.ff.x;
+    let k = n.est.k;
+    for _ in 0..500 {
+        n.update(80.0, 80.0, true, 1e-3, -0.01, 0.02);
+    }
+    let dx = n.adm.x + n.ff.x - x0;
+    assert_relative_eq!(dx, 30.0 / k, max_relative = 1e-3);
+    // Switched off, the same reference change does not move the offset (E = 0 throughout).
+    let mut n = normal_loop();
+    n.cfg.adapt = false;
+    n.cfg.est_excitation = f64::INFINITY;
+    n.cfg.t_d = 0.0;
+    n.cfg.feedforward = false;
+    for _ in 0..100 {
+        n.update(50.0, 50.0, true, 1e-3, -0.01, 0.02);
+    }
+    let x0 = n.adm.x;
+    for _ in 0..500 {
+        n.update(80.0, 80.0, true, 1e-3, -0.01, 0.02);
+    }
+    assert!((n.adm.x - x0).abs() < 1e-9);
+}
