@@ -24,6 +24,7 @@ fn main() {
         .collect();
     let twist = Vector6::new(0.01, 0.002, -0.003, 0.0, 0.01, 0.0);
     let mut acc = 0.0;
+    let t0 = railmill_robot::timing::thread_cpu_ns();
     for k in 0..n {
         let s = &st[k & 15];
         let q = black_box(&s.0);
@@ -38,8 +39,10 @@ fn main() {
             _ => panic!("unknown op {op}"),
         };
     }
+    let dt = railmill_robot::timing::thread_cpu_ns() - t0;
     println!(
-        "{op} {n} {acc} manipulability {}",
+        "{op} {n} calls: {:.1} thread-CPU ns per call (acc {acc:.3}, manipulability {:.3})",
+        dt as f64 / n as f64,
         res.status().manipulability
     );
 }

@@ -9,6 +9,8 @@
 use nalgebra::{Matrix3, SMatrix, Vector3};
 
 use crate::kinematics::{RobotWorkspace, update_local, update_world};
+use crate::linalg::Ldlt;
+use crate::localrot::{LocalRot, with_local_rot};
 use crate::model::{JointVec, RobotModel};
 
 /// A wrench: force (N) and torque (N·m).
@@ -50,25 +52,26 @@ pub(crate) fn rnea_local<const N: usize>(
     };
     // Forward recursion (Eqs. 6 and 8).
     for i in 0..N {
-        let r = &ws.r_loc[i];
-        let p = &ws.p_loc[i];
-        let vd_o = vd + wd.cross(p) + w.cross(&w.cross(p));
-        let wp = r.tr_mul(&w);
-        let wdp = r.tr_mul(&wd);
-        vd = r.tr_mul(&vd_o);
-        if m.prismatic[i] {
-            w = wp;
-            wd = wdp;
-            // 2 ω × ḋ ẑ + d̈ ẑ
-            vd += Vector3::new(w.y, -w.x, 0.0) * (2.0 * qd[i]);
-            vd.z += qdd[i];
-        } else {
-            w = wp;
-            w.z += qd[i];
-            // ω_p × θ̇ ẑ + θ̈ ẑ
-            wd = wdp + Vector3::new(wp.y, -wp.x, 0.0) * qd[i];
-            wd.z += qdd[i];
-        }
+        with_local_rot!(m, ws, i, |r| {
+            let p = &ws.p_loc[i];
+            let vd_o = vd + wd.cross(p) + w.cross(&w.cross(p));
+            let wp = r.rot_t(&w);
+            let wdp = r.rot_t(&wd);
+            vd = r.rot_t(&vd_o);
+            if m.prismatic[i] {
+                w = wp;
+                wd = wdp;
+                // 2 ω × ḋ ẑ + d̈ ẑ
+                vd += Vector3::new(w.y, -w.x, 0.0) * (2.0 * qd[i]);
+                vd.z += qdd[i];
+            } else {
+                w = wp;
+                w.z += qd[i];
+                // ω_p × θ̇ ẑ + θ̈ ẑ
+                wd = wdp + Vector3::new(wp.y, -wp.x, 0.0) * qd[i];
+                wd.z += qdd[i];
+            }
+        });
         let h = &m.first_moment[i];
         let io = &m.inertia_o[i];
         ws.f[i] = vd * m.mass[i] + wd.cross(h) + w.cross(&w.cross(h));
@@ -89,11 +92,12 @@ pub(crate) fn rnea_local<const N: usize>(
     for i in (0..N).rev() {
         tau[i] = if m.prismatic[i] { ws.f[i].z } else { ws.n[i].z };
         if i > 0 {
-            let r = &ws.r_loc[i];
-            let fr = r * ws.f[i];
-            let nr = r * ws.n[i] + ws.p_loc[i].cross(&fr);
-            ws.f[i - 1] += fr;
-            ws.n[i - 1] += nr;
+            with_local_rot!(m, ws, i, |r| {
+                let fr = r.rot(&ws.f[i]);
+                let nr = r.rot(&ws.n[i]) + ws.p_loc[i].cross(&fr);
+                ws.f[i - 1] += fr;
+                ws.n[i - 1] += nr;
+            });
         }
     }
     tau
@@ -126,7 +130,7 @@ pub fn gravity_torques<const N: usize>(
     update_local(m, ws, q);
     let mut vd = m.base_rot.tr_mul(&(-m.gravity));
     for i in 0..N {
-        vd = ws.r_loc[i].tr_mul(&vd);
+        vd = with_local_rot!(m, ws, i, |r| r.rot_t(&vd));
         ws.f[i] = vd * m.mass[i];
         ws.n[i] = m.first_moment[i].cross(&vd);
     }
@@ -134,24 +138,15 @@ pub fn gravity_torques<const N: usize>(
     for i in (0..N).rev() {
         tau[i] = if m.prismatic[i] { ws.f[i].z } else { ws.n[i].z };
         if i > 0 {
-            let r = &ws.r_loc[i];
-            let fr = r * ws.f[i];
-            let nr = r * ws.n[i] + ws.p_loc[i].cross(&fr);
-            ws.f[i - 1] += fr;
-            ws.n[i - 1] += nr;
+            with_local_rot!(m, ws, i, |r| {
+                let fr = r.rot(&ws.f[i]);
+                let nr = r.rot(&ws.n[i]) + ws.p_loc[i].cross(&fr);
+                ws.f[i - 1] += fr;
+                ws.n[i - 1] += nr;
+            });
         }
     }
     tau
-}
-
-/// R·I·Rᵀ for a symmetric I, computing the six distinct entries only.
-#[inline(always)]
-fn rot_sym(r: &Matrix3<f64>, i: &Matrix3<f64>) -> Matrix3<f64> {
-    let a = r * i; // 27 mul
-    let e =
-        |p: usize, q: usize| a[(p, 0)] * r[(q, 0)] + a[(p, 1)] * r[(q, 1)] + a[(p, 2)] * r[(q, 2)];
-    let (xx, yy, zz, xy, xz, yz) = (e(0, 0), e(1, 1), e(2, 2), e(0, 1), e(0, 2), e(1, 2));
-    Matrix3::new(xx, xy, xz, xy, yy, yz, xz, yz, zz)
 }
 
 /// Mass matrix on the local transforms already in `ws` (composite rigid bodies).
@@ -164,19 +159,28 @@ pub(crate) fn crba_local<const N: usize>(
     ws.c_h = m.first_moment;
     ws.c_i = m.inertia_o;
     for i in (1..N).rev() {
-        let r = &ws.r_loc[i];
         let p = ws.p_loc[i];
         let mi = ws.c_m[i];
-        let hr = r * ws.c_h[i];
-        let ir = rot_sym(r, &ws.c_i[i]);
-        // Inertia about the parent origin: R I Rᵀ + (2 p·h + m|p|²) 1 − (p hᵀ + h pᵀ + m p pᵀ).
-        let ph = p * hr.transpose();
-        let shift = Matrix3::from_diagonal_element(2.0 * p.dot(&hr) + mi * p.dot(&p))
-            - ph
-            - ph.transpose()
-            - p * p.transpose() * mi;
+        let (hr, ir) = with_local_rot!(m, ws, i, |r| (r.rot(&ws.c_h[i]), r.rot_sym(&ws.c_i[i])));
+        // Inertia about the parent origin: R I Rᵀ + (2 p·h + m|p|²) 1 − (p hᵀ + h pᵀ + m p pᵀ),
+        // its six distinct entries.
+        let k = 2.0 * p.dot(&hr) + mi * p.dot(&p);
+        let mp = p * mi;
+        let e = |a: usize, b: usize| p[a] * hr[b] + hr[a] * p[b] + mp[a] * p[b];
+        let (xy, xz, yz) = (e(0, 1), e(0, 2), e(1, 2));
+        let shift = Matrix3::new(
+            k - e(0, 0),
+            -xy,
+            -xz,
+            -xy,
+            k - e(1, 1),
+            -yz,
+            -xz,
+            -yz,
+            k - e(2, 2),
+        );
         ws.c_m[i - 1] += mi;
-        ws.c_h[i - 1] += hr + p * mi;
+        ws.c_h[i - 1] += hr + mp;
         ws.c_i[i - 1] += ir + shift;
     }
     let mut mm = SMatrix::<f64, N, N>::zeros();
@@ -192,10 +196,11 @@ pub(crate) fn crba_local<const N: usize>(
         };
         mm[(j, j)] = if m.prismatic[j] { f.z } else { n.z };
         for i in (0..j).rev() {
-            let r = &ws.r_loc[i + 1];
-            let fr = r * f;
-            n = r * n + ws.p_loc[i + 1].cross(&fr);
-            f = fr;
+            with_local_rot!(m, ws, i + 1, |r| {
+                let fr = r.rot(&f);
+                n = r.rot(&n) + ws.p_loc[i + 1].cross(&fr);
+                f = fr;
+            });
             let v = if m.prismatic[i] { f.z } else { n.z };
             mm[(i, j)] = v;
             mm[(j, i)] = v;
@@ -214,7 +219,7 @@ pub fn crba<const N: usize>(
     crba_local(m, ws)
 }
 
-/// Forward dynamics: q̈ = M(q)⁻¹ (τ − C q̇ − g + Jᵀ f_tool), by CRBA and a Cholesky solve.
+/// Forward dynamics: q̈ = M(q)⁻¹ (τ − C q̇ − g + Jᵀ f_tool), by CRBA and an LDLᵀ solve.
 /// `f_tool` as in [`rnea`]. This is the route the simulator uses.
 pub fn forward_dynamics<const N: usize>(
     m: &RobotModel<N>,
@@ -231,8 +236,8 @@ pub fn forward_dynamics<const N: usize>(
     let bias = rnea_local(m, ws, qd, &JointVec::zeros(), f_tool, true);
     let mm = crba_local(m, ws);
     let rhs = tau - bias;
-    match mm.cholesky() {
-        Some(ch) => ch.solve(&rhs),
+    match Ldlt::from_matrix(&mm) {
+        Some(f) => f.solve(&rhs),
         // M is checked positive definite when the model is built; NaN marks a breakdown.
         None => JointVec::from_element(f64::NAN),
     }

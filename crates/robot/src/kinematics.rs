@@ -8,7 +8,8 @@ use crate::sincos::sin_cos;
 /// Preallocated scratch for every algorithm of this crate. One per thread / control loop.
 #[derive(Clone, Debug)]
 pub struct RobotWorkspace<const N: usize> {
-    /// Rotation of joint frame i in frame i−1 (frame −1 = base).
+    /// Rotation of joint frame i in frame i−1 (frame −1 = base); kept for `JointFrame::General`
+    /// joints only (DH joints use `sc` and the model's twist).
     pub(crate) r_loc: [Matrix3<f64>; N],
     /// Origin of joint frame i in frame i−1.
     pub(crate) p_loc: [Vector3<f64>; N],
@@ -85,18 +86,25 @@ pub(crate) fn update_local<const N: usize>(
     for i in 0..N {
         let fr = &m.fixed_rot[i];
         let x = q[i] + m.offset[i];
+        // DH joints are applied without their matrix (`localrot`); only general ones need it.
+        let general = matches!(m.frame[i], JointFrame::General);
         if m.prismatic[i] {
-            ws.r_loc[i] = *fr;
+            ws.sc[i] = (0.0, 1.0);
+            if general {
+                ws.r_loc[i] = *fr;
+            }
             ws.p_loc[i] = m.fixed_pos[i] + fr.column(2) * x;
         } else {
             let (s, c) = sin_cos(x);
             ws.sc[i] = (s, c);
-            let c0 = fr.column(0);
-            let c1 = fr.column(1);
-            let r = &mut ws.r_loc[i];
-            r.set_column(0, &(c0 * c + c1 * s));
-            r.set_column(1, &(c1 * c - c0 * s));
-            r.set_column(2, &fr.column(2));
+            if general {
+                let c0 = fr.column(0);
+                let c1 = fr.column(1);
+                let r = &mut ws.r_loc[i];
+                r.set_column(0, &(c0 * c + c1 * s));
+                r.set_column(1, &(c1 * c - c0 * s));
+                r.set_column(2, &fr.column(2));
+            }
             ws.p_loc[i] = m.fixed_pos[i];
         }
     }

@@ -10,6 +10,8 @@ mod dynamics;
 mod error;
 mod ik;
 mod kinematics;
+mod linalg;
+mod localrot;
 mod model;
 mod redundancy;
 pub mod sincos;

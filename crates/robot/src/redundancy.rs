@@ -15,6 +15,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::RobotError;
 use crate::kinematics::{RobotWorkspace, jacobian_from_ws, jdot_qdot_from_ws, update_frames};
+use crate::linalg::Ldlt;
 use crate::model::{JointVec, RobotModel};
 
 /// Parameters of the redundancy resolution. Vectors have one entry per joint.
@@ -137,6 +138,16 @@ impl RedundancyParams {
     }
 }
 
+/// LDLᵀ of A₀ + λ² I.
+#[inline(always)]
+fn damped_ldlt(a0: &SMatrix<f64, 6, 6>, lambda2: f64) -> Option<Ldlt<6>> {
+    let mut a = *a0;
+    for k in 0..6 {
+        a[(k, k)] += lambda2;
+    }
+    Ldlt::from_matrix(&a)
+}
+
 /// Diagnostics of the last solve.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct ResolverStatus {
@@ -155,8 +166,12 @@ pub struct RedundancyResolver<const N: usize> {
     w_inv: JointVec<N>,
     t: JointVec<N>,
     home: JointVec<N>,
-    q_min: JointVec<N>,
-    q_max: JointVec<N>,
+    /// Limit term: the band edges q_min + b, q_max − b and 1/b, per joint.
+    lim_lo: JointVec<N>,
+    lim_hi: JointVec<N>,
+    inv_b: JointVec<N>,
+    /// 1 / (q_max − q_min), per joint (posture term).
+    inv_range: JointVec<N>,
     under_tool: bool,
     status: ResolverStatus,
 }
@@ -176,12 +191,16 @@ impl<const N: usize> RedundancyResolver<N> {
                 });
             }
         }
+        let b = JointVec::<N>::from_column_slice(&params.limit_margin);
+        let (q_min, q_max) = (*model.q_min(), *model.q_max());
         Ok(Self {
             w_inv: JointVec::from_iterator(params.weights.iter().map(|w| 1.0 / w)),
             t: JointVec::from_column_slice(&params.joint_damping),
             home: model.home(),
-            q_min: *model.q_min(),
-            q_max: *model.q_max(),
+            lim_lo: q_min + b,
+            lim_hi: q_max - b,
+            inv_b: b.map(|b| 1.0 / b),
+            inv_range: (q_max - q_min).map(|r| 1.0 / r),
             under_tool: N > 0 && model.is_prismatic(0),
             params,
             status: ResolverStatus::default(),
@@ -208,23 +227,21 @@ impl<const N: usize> RedundancyResolver<N> {
         let mut h = 0.0;
         let mut g = JointVec::<N>::zeros();
         for i in 0..N {
-            let range = self.q_max[i] - self.q_min[i];
-            let b = p.limit_margin[i];
-            let lo = self.q_min[i] + b;
-            let hi = self.q_max[i] - b;
-            let e = if q[i] < lo {
-                (q[i] - lo) / b
-            } else if q[i] > hi {
-                (q[i] - hi) / b
+            let inv_b = self.inv_b[i];
+            let e = if q[i] < self.lim_lo[i] {
+                (q[i] - self.lim_lo[i]) * inv_b
+            } else if q[i] > self.lim_hi[i] {
+                (q[i] - self.lim_hi[i]) * inv_b
             } else {
                 0.0
             };
             h += p.limit_weight * e * e;
-            g[i] += p.limit_weight * 2.0 * e / b;
+            g[i] += p.limit_weight * 2.0 * e * inv_b;
             if i > 0 || !self.under_tool {
-                let d = (q[i] - self.home[i]) / range;
+                let inv_range = self.inv_range[i];
+                let d = (q[i] - self.home[i]) * inv_range;
                 h += p.posture_weight * d * d;
-                g[i] += p.posture_weight * 2.0 * d / range;
+                g[i] += p.posture_weight * 2.0 * d * inv_range;
             }
         }
         if self.under_tool && p.under_tool_weight > 0.0 {
@@ -255,39 +272,23 @@ impl<const N: usize> RedundancyResolver<N> {
                 jw[(r, c)] *= s;
             }
         }
+        // A₀ = J W⁻¹ Jᵀ (symmetric; the factorisation reads its lower triangle).
         let a0 = jw * j.transpose();
         let lmin2 = p.damping_min * p.damping_min;
-        let mut a = a0;
-        for k in 0..6 {
-            a[(k, k)] += lmin2;
-        }
-        let rhs = task - j * u;
         let mut lambda2 = lmin2;
-        let mut chol = a.cholesky();
-        let w = match &chol {
-            Some(c) => {
-                let l = c.l_dirty();
-                let mut det_sqrt = 1.0;
-                for k in 0..6 {
-                    det_sqrt *= l[(k, k)];
-                }
-                det_sqrt
-            }
-            None => 0.0,
-        };
+        let mut f = damped_ldlt(&a0, lmin2);
+        // Manipulability √det(J W⁻¹ Jᵀ + λ_min² I) from the same factorisation.
+        let w = f.as_ref().map_or(0.0, |f| f.det().sqrt());
         if w < p.manipulability_threshold {
             let r = 1.0 - w / p.manipulability_threshold;
             lambda2 = lmin2 + p.damping_max * p.damping_max * r * r;
-            a = a0;
-            for k in 0..6 {
-                a[(k, k)] += lambda2;
-            }
-            chol = a.cholesky();
+            f = damped_ldlt(&a0, lambda2);
         }
         self.status.manipulability = w;
         self.status.damping = lambda2.sqrt();
-        match chol {
-            Some(c) => u + jw.transpose() * c.solve(&rhs),
+        let rhs = task - j * u;
+        match f {
+            Some(f) => u + jw.transpose() * f.solve(&rhs),
             None => *u,
         }
     }
