@@ -292,7 +292,7 @@ fn feed_forward_matches_rnea_with_contact_wrench() {
 fn path_end_sets_done_and_stops_feed() {
     let m = robot();
     let mut path = line(&m);
-    path.len = 0.001;
+    path.length = 0.001;
     let p = ControlParams::default();
     let mut cyc = ControlCycle::new(&m, &p, ControllerKind::None, path, &m.home()).unwrap();
     let (mut q, mut qd) = (m.home(), nalgebra::SVector::<f64, 7>::zeros());

@@ -4,31 +4,12 @@
 #![allow(dead_code)]
 
 use nalgebra::Vector3;
+use railmill_control::bench::StraightEdge;
 use railmill_control::hw::{JointState, WrenchSample};
-use railmill_control::path::{PathSample, TaskPath};
 use railmill_robot::{Robot7, RobotWorkspace, forward_kinematics};
 
-#[derive(Clone, Copy)]
-pub struct Line {
-    pub p0: Vector3<f64>,
-    pub len: f64,
-}
-
-impl TaskPath for Line {
-    fn length(&self) -> f64 {
-        self.len
-    }
-    fn sample(&self, s: f64) -> PathSample {
-        PathSample {
-            p: self.p0 + Vector3::x() * s,
-            t: Vector3::x(),
-            n: -Vector3::z(),
-            b: Vector3::y(),
-            f_t_ref: 30.0,
-            f_n_ref: 50.0,
-        }
-    }
-}
+/// The straight edge of the benchmark fixture (one definition for both).
+pub type Line = StraightEdge;
 
 pub fn robot() -> Robot7 {
     Robot7::preset("paper-7dof").unwrap()
@@ -39,7 +20,7 @@ pub fn line(m: &Robot7) -> Line {
     let tool = forward_kinematics(m, &mut ws, &m.home());
     Line {
         p0: tool.translation.vector,
-        len: 0.05,
+        length: 0.05,
     }
 }
 
