@@ -323,15 +323,18 @@ impl Default for CouplingParams {
         }
     }
 }
+/// The tuning procedure run on the default sections (the source of the tuned defaults).
+fn default_tuning() -> crate::tuning::Tuned {
+    crate::tuning::tune(
+        &TuningParams::default(),
+        &LoopParams::default(),
+        &ConditioningParams::default(),
+        &MotionParams::default(),
+    )
+}
 impl Default for NormalParams {
     fn default() -> Self {
-        crate::tuning::tune(
-            &TuningParams::default(),
-            &LoopParams::default(),
-            &ConditioningParams::default(),
-            &MotionParams::default(),
-        )
-        .normal
+        default_tuning().normal
     }
 }
 impl Default for RbfParams {
@@ -344,24 +347,12 @@ impl Default for RbfParams {
 }
 impl Default for ImpedanceParams {
     fn default() -> Self {
-        crate::tuning::tune(
-            &TuningParams::default(),
-            &LoopParams::default(),
-            &ConditioningParams::default(),
-            &MotionParams::default(),
-        )
-        .impedance
+        default_tuning().impedance
     }
 }
 impl Default for PiAdmittanceParams {
     fn default() -> Self {
-        crate::tuning::tune(
-            &TuningParams::default(),
-            &LoopParams::default(),
-            &ConditioningParams::default(),
-            &MotionParams::default(),
-        )
-        .pi_admittance
+        default_tuning().pi_admittance
     }
 }
 impl Default for TuningParams {
