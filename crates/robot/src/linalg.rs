@@ -10,7 +10,7 @@ use nalgebra::{SMatrix, SVector};
 /// A K×K symmetric positive-definite matrix factorised as L D Lᵀ (L unit lower triangular).
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct Ldlt<const K: usize> {
-    /// Row-major; the strict lower triangle holds L.
+    /// Row-major; the strict lower triangle holds L, the diagonal D.
     l: [[f64; K]; K],
     /// 1 / D_kk.
     d_inv: [f64; K],
@@ -19,32 +19,30 @@ pub(crate) struct Ldlt<const K: usize> {
 }
 
 impl<const K: usize> Ldlt<K> {
-    /// Factorise the symmetric matrix whose lower triangle is `a` (row-major; the upper
-    /// triangle is not read). `None` unless every pivot is positive and finite.
+    /// Factorise in place the symmetric matrix whose lower triangle is `l` (row-major; the
+    /// upper triangle is not read). `None` unless every pivot is positive and finite.
     #[inline(always)]
-    pub(crate) fn new(a: &[[f64; K]; K]) -> Option<Self> {
-        let mut l = [[0.0; K]; K];
-        let mut d = [0.0; K];
+    fn factor(mut l: [[f64; K]; K]) -> Option<Self> {
         let mut d_inv = [0.0; K];
         let mut det = 1.0;
+        let mut v = [0.0; K];
         for j in 0..K {
             // v_k = L_jk D_k for k < j.
-            let mut v = [0.0; K];
-            let mut djj = a[j][j];
+            let mut djj = l[j][j];
             for k in 0..j {
-                v[k] = l[j][k] * d[k];
+                v[k] = l[j][k] * l[k][k];
                 djj -= l[j][k] * v[k];
             }
             // `!(x > 0)` also rejects NaN.
             if !(djj > 0.0 && djj.is_finite()) {
                 return None;
             }
-            d[j] = djj;
+            l[j][j] = djj;
             let inv = 1.0 / djj;
             d_inv[j] = inv;
             det *= djj;
             for i in j + 1..K {
-                let mut s = a[i][j];
+                let mut s = l[i][j];
                 for k in 0..j {
                     s -= l[i][k] * v[k];
                 }
@@ -57,13 +55,20 @@ impl<const K: usize> Ldlt<K> {
     /// Factorise a symmetric nalgebra matrix (its lower triangle is read).
     #[inline(always)]
     pub(crate) fn from_matrix(a: &SMatrix<f64, K, K>) -> Option<Self> {
+        Self::shifted(a, 0.0)
+    }
+
+    /// Factorise A + σ I for a symmetric nalgebra matrix A (its lower triangle is read).
+    #[inline(always)]
+    pub(crate) fn shifted(a: &SMatrix<f64, K, K>, sigma: f64) -> Option<Self> {
         let mut rows = [[0.0; K]; K];
         for (i, row) in rows.iter_mut().enumerate() {
             for (j, x) in row.iter_mut().enumerate().take(i + 1) {
                 *x = a[(i, j)];
             }
+            row[i] += sigma;
         }
-        Self::new(&rows)
+        Self::factor(rows)
     }
 
     /// det(A) = Π D_kk.

@@ -141,11 +141,7 @@ impl RedundancyParams {
 /// LDLᵀ of A₀ + λ² I.
 #[inline(always)]
 fn damped_ldlt(a0: &SMatrix<f64, 6, 6>, lambda2: f64) -> Option<Ldlt<6>> {
-    let mut a = *a0;
-    for k in 0..6 {
-        a[(k, k)] += lambda2;
-    }
-    Ldlt::from_matrix(&a)
+    Ldlt::shifted(a0, lambda2)
 }
 
 /// Diagnostics of the last solve.
@@ -173,7 +169,10 @@ pub struct RedundancyResolver<const N: usize> {
     /// 1 / (q_max − q_min), per joint (posture term).
     inv_range: JointVec<N>,
     under_tool: bool,
-    status: ResolverStatus,
+    /// Last solve: det(J W⁻¹ Jᵀ + λ_min² I), λ², H (square roots taken in `status()`).
+    det: f64,
+    lambda2: f64,
+    h: f64,
 }
 
 impl<const N: usize> RedundancyResolver<N> {
@@ -203,7 +202,9 @@ impl<const N: usize> RedundancyResolver<N> {
             inv_range: (q_max - q_min).map(|r| 1.0 / r),
             under_tool: N > 0 && model.is_prismatic(0),
             params,
-            status: ResolverStatus::default(),
+            det: 0.0,
+            lambda2: 0.0,
+            h: 0.0,
         })
     }
 
@@ -213,7 +214,11 @@ impl<const N: usize> RedundancyResolver<N> {
 
     /// Diagnostics of the last call.
     pub fn status(&self) -> ResolverStatus {
-        self.status
+        ResolverStatus {
+            manipulability: self.det.max(0.0).sqrt(),
+            damping: self.lambda2.sqrt(),
+            h: self.h,
+        }
     }
 
     /// H(q) and ∇H(q), from the frames and Jacobian in `ws` / `j`.
@@ -277,15 +282,17 @@ impl<const N: usize> RedundancyResolver<N> {
         let lmin2 = p.damping_min * p.damping_min;
         let mut lambda2 = lmin2;
         let mut f = damped_ldlt(&a0, lmin2);
-        // Manipulability √det(J W⁻¹ Jᵀ + λ_min² I) from the same factorisation.
-        let w = f.as_ref().map_or(0.0, |f| f.det().sqrt());
-        if w < p.manipulability_threshold {
-            let r = 1.0 - w / p.manipulability_threshold;
+        // Manipulability w = √det(J W⁻¹ Jᵀ + λ_min² I) from the same factorisation; w < w₀ is
+        // tested as det < w₀² (no square root unless the damping has to grow).
+        let det = f.as_ref().map_or(0.0, |f| f.det());
+        let w0 = p.manipulability_threshold;
+        if det < w0 * w0 {
+            let r = 1.0 - det.sqrt() / w0;
             lambda2 = lmin2 + p.damping_max * p.damping_max * r * r;
             f = damped_ldlt(&a0, lambda2);
         }
-        self.status.manipulability = w;
-        self.status.damping = lambda2.sqrt();
+        self.det = det;
+        self.lambda2 = lambda2;
         let rhs = task - j * u;
         match f {
             Some(f) => u + jw.transpose() * f.solve(&rhs),
@@ -305,7 +312,7 @@ impl<const N: usize> RedundancyResolver<N> {
         update_frames(m, ws, q);
         let j = jacobian_from_ws(m, ws);
         let (h, g) = self.objective(ws, &j, q);
-        self.status.h = h;
+        self.h = h;
         let u = g * (-self.params.velocity_gradient_gain);
         self.solve(&j, twist, &u)
     }
@@ -324,7 +331,7 @@ impl<const N: usize> RedundancyResolver<N> {
         let j = jacobian_from_ws(m, ws);
         let jdqd = jdot_qdot_from_ws(m, ws, qd);
         let (h, g) = self.objective(ws, &j, q);
-        self.status.h = h;
+        self.h = h;
         let u = -self.t.component_mul(qd) - g * self.params.gradient_gain;
         self.solve(&j, &(acc - jdqd), &u)
     }
