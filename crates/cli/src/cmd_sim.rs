@@ -91,6 +91,7 @@ fn segment_json(m: &SegmentMetrics) -> Value {
         "sd_n": m.sd_n,
         "p2p_n": m.p2p_n,
         "overcut_um": m.overcut_um,
+        "overcut_mean_um": m.overcut_mean_um,
         "roughness_ra_um": m.roughness_ra_um,
         "feed_mean_mm_s": m.feed_mean_mm_s,
         "feed_min_mm_s": m.feed_min_mm_s,

@@ -295,3 +295,53 @@ fn width_matches_blade_data() {
     assert!((h - 22.4 * (-ww / 9.4).exp()).abs() < 1e-9);
     assert!(w(-0.01) == 0.0);
 }
+
+/// Effective contact stiffness dF_n/dξ of the rigid tool pushed `extra` further along n than
+/// the nominal path, from the mean normal force over 2 mm of cut around `s` (1 ms steps at
+/// the nominal 5 mm/s), N/mm.
+fn effective_stiffness(m: &MillingProcess, s: f64, extra: f64) -> f64 {
+    let mean_fn = |extra: f64| {
+        let mut st = m.new_state();
+        let n = 400;
+        let mut acc = 0.0;
+        // 1 mm of run-in (the removed-material record and the edge yield settle), then 2 mm
+        for i in 0..(n + 200) {
+            let si = s - 1.0e-3 + i as f64 * 5e-6;
+            let mut tool = m.nominal_tool(si, 0.005);
+            tool.pose.translation.vector += m.task_sample(si).n * extra;
+            let o = m.step(&mut st, &tool, 1e-3);
+            if i >= 200 {
+                acc += o.f_n;
+            }
+        }
+        acc / n as f64
+    };
+    (mean_fn(extra) - mean_fn(0.0)) / (extra * 1e3)
+}
+
+#[test]
+#[ignore = "known shortfall: the process model gives 20–34 N/mm at these points (docs/paper-mapping.md, process chapter); run with --ignored"]
+fn effective_contact_stiffness_is_in_the_papers_band_at_its_three_points() {
+    // Section 5.2: normal errors 1.67 N ↔ 42 µm (A), 2.92 N ↔ 42 µm (B), 4.90 N ↔ 54 µm (C)
+    // imply an environment of 39.8 / 69.5 / 90.7 N/mm. Pushing the rigid tool by the paper's
+    // displacement further into the edge in each segment of `paper-sim` must meet a
+    // stiffness inside 40–90 N/mm (±10 % at the ends, the precision of the paper's figures).
+    let mut bad = Vec::new();
+    for law in [LawKind::Empirical, LawKind::Mechanistic] {
+        let m = MillingProcess::preset("paper-sim").unwrap().with_law(law);
+        for (seg, s, extra) in [
+            ("A", 0.045, 42e-6),
+            ("A", 0.055, 42e-6),
+            ("B", 0.155, 42e-6),
+            ("C", 1.174, 54e-6),
+        ] {
+            let k = effective_stiffness(&m, s, extra);
+            let line = format!("{law} {seg} (s = {:.0} mm): {k:.1} N/mm", s * 1e3);
+            eprintln!("{line}");
+            if !(36.0..=99.0).contains(&k) {
+                bad.push(line);
+            }
+        }
+    }
+    assert!(bad.is_empty(), "outside 40–90 N/mm: {bad:#?}");
+}

@@ -3,11 +3,12 @@
 //! "without force control" (X: 63.00/18.88/81.13, Y: 64.00/20.95/84.91, Z: 66.50/21.85/91.29 N
 //! for mean/SD/peak-to-peak).
 //!
-//! What the calibrated defaults give (seed 20260527, mechanistic law, 1 ms steps) is printed
-//! by the test (`-- --nocapture`): means 57.0/64.9/70.5 N (within 10 % of the paper), SD
-//! 7.6/11.7/12.5 N (0.40–0.57 of the paper's) and peak-to-peak 82/51/55 N (0.60–1.01; X's
-//! includes the first-contact transient at the pass start). The SD shortfall is a known gap of
-//! the variability model, asserted here only to the bands it actually meets.
+//! What the calibrated preset gives (seed 20260527, 1 ms steps) is printed by the test
+//! (`-- --nocapture`) and listed in docs/paper-mapping.md (process chapter): mean and SD within
+//! ±15 % in every segment with both laws; the peak-to-peak within ±15 % except Z (both laws,
+//! +28 % / +38 %) and X with the empirical law (+20 %), so it is asserted to the band it meets
+//! (0.85–1.4×). Without force control the path-to-edge error leaves the chamfer short of the
+//! 1 mm standard in places (min ≈ 0.7 mm); its mean stays above 1 mm.
 use railmill_process::{LawKind, MillingProcess, OpenLoopOptions, open_loop};
 
 const PAPER: [(&str, f64, f64, f64); 3] = [
@@ -28,27 +29,37 @@ fn open_loop_near_table5() {
                 seg.mean_n, seg.sd_n, seg.p2p_n, seg.samples
             );
             assert_eq!(seg.name, name);
-            assert!(seg.samples > 6000, "100 Hz over ~67 s");
             assert!(
-                (seg.mean_n / mean - 1.0).abs() < 0.2,
+                seg.samples >= 5990,
+                "100 Hz over the 60 s of a 300 mm segment"
+            );
+            let rel = |x: f64, p: f64| x / p - 1.0;
+            assert!(
+                rel(seg.mean_n, mean).abs() <= 0.15,
                 "{law} {name} mean {}",
                 seg.mean_n
             );
             assert!(
-                seg.sd_n > 0.3 * sd && seg.sd_n < 1.5 * sd,
+                rel(seg.sd_n, sd).abs() <= 0.15,
                 "{law} {name} sd {}",
                 seg.sd_n
             );
             assert!(
-                seg.p2p_n > 0.5 * p2p && seg.p2p_n < 1.5 * p2p,
+                seg.p2p_n > 0.85 * p2p && seg.p2p_n < 1.4 * p2p,
                 "{law} {name} p2p {}",
                 seg.p2p_n
             );
-            // the nominal chamfer is left everywhere (≥ 1 mm × 45°)
+            // the chamfer the uncontrolled cut leaves: ≥ 1 mm on average (the standard), but
+            // the path-to-edge error makes it short in places
+            println!(
+                "  chamfer min {:.2} mm, mean {:.2} mm",
+                seg.chamfer_min_mm, seg.chamfer_mean_mm
+            );
             assert!(
-                seg.chamfer_min_mm >= 1.0,
-                "{law} {name} chamfer {}",
-                seg.chamfer_min_mm
+                seg.chamfer_mean_mm >= 1.0 && seg.chamfer_min_mm > 0.5,
+                "{law} {name} chamfer {} / {}",
+                seg.chamfer_min_mm,
+                seg.chamfer_mean_mm
             );
         }
     }

@@ -37,7 +37,7 @@ fn main() {
     );
     for m in &r.segments {
         println!(
-            "{:>2}: e_t {:7.2}  e_n {:7.2}  max {:7.2}/{:7.2}  mean {:7.2} sd {:6.2} p2p {:7.2}  feed {:.2} [{:.2},{:.2}]  overcut {:.0} um  Ra {:.2} um  contact {:.2}",
+            "{:>2}: e_t {:7.2}  e_n {:7.2}  max {:7.2}/{:7.2}  mean {:7.2} sd {:6.2} p2p {:7.2}  feed {:.2} [{:.2},{:.2}]  overcut {:.0} um (mean {:.0})  Ra {:.2} um  contact {:.2}",
             m.name,
             m.tangential_error_n,
             m.normal_error_n,
@@ -50,6 +50,7 @@ fn main() {
             m.feed_min_mm_s,
             m.feed_max_mm_s,
             m.overcut_um,
+            m.overcut_mean_um,
             m.roughness_ra_um,
             m.contact_fraction
         );

@@ -35,9 +35,18 @@ pub struct CycleRecord {
     pub in_contact: bool,
 }
 
-/// ISO 4288 cut-off length for Ra in the 0.1–2 µm class, m.
+/// ISO 4288 cut-off length λc for Ra in the 0.1–2 µm class, m.
 pub const RA_CUTOFF_M: f64 = 0.8e-3;
-const RA_WINDOW_CAP: usize = 8192;
+/// Pitch along s on which the surface profile is resampled for the roughness filter, m. The
+/// profile is the cutter's n-position at the control rate (5 µm apart at 5 mm/s and 1 kHz):
+/// it has no content below ~10 µm wavelength; the feed marks are added analytically.
+pub const RA_PITCH_M: f64 = 10e-6;
+/// The Gaussian weighting function is truncated at ±λc (its weight there is 6.5·10⁻⁷ of the
+/// peak), so the filter spans 2·λc/pitch + 1 profile points.
+const RA_HALF: usize = (RA_CUTOFF_M / RA_PITCH_M) as usize;
+const RA_SPAN: usize = 2 * RA_HALF + 1;
+/// α of the ISO 16610-21 Gaussian profile filter, √(ln 2 / π): 50 % transmission at λc.
+const RA_ALPHA: f64 = 0.469_718_639_349_825_9;
 
 /// Accumulates one segment.
 #[derive(Debug, Clone)]
@@ -65,12 +74,18 @@ pub struct SegmentAccumulator {
     feed_max: f64,
     fz_sq_sum: f64,
     overcut: f64,
+    overcut_sum: f64,
     contact_cycles: u64,
-    // roughness windows along s
-    win: Vec<f64>,
-    win_start: f64,
-    ra_sum: f64,
-    ra_windows: u64,
+    // roughness: the surface profile resampled on a fixed s pitch in a ring of RA_SPAN points
+    // (preallocated), the Gaussian mean line at the ring's centre point, Σ|roughness|
+    ra_ring: Vec<f64>,
+    ra_weights: Vec<f64>,
+    ra_len: usize,
+    ra_head: usize,
+    ra_next_s: f64,
+    ra_prev: (f64, f64),
+    ra_abs_sum: f64,
+    ra_points: u64,
 }
 
 /// The metrics of one segment.
@@ -91,6 +106,10 @@ pub struct SegmentMetrics {
     pub p2p_n: f64,
     /// Deepest cut beyond the intended surface (thin-edge overcut), µm (0 = none).
     pub overcut_um: f64,
+    /// Mean cut beyond the intended surface over the cycles in contact (negative offsets, i.e.
+    /// material left, count as 0), µm: a sustained overcut, where `overcut_um` is the worst
+    /// single place (an entry gouge shows in the maximum, not here).
+    pub overcut_mean_um: f64,
     /// Mean feed speed and its range, mm/s.
     pub feed_mean_mm_s: f64,
     pub feed_min_mm_s: f64,
@@ -99,7 +118,8 @@ pub struct SegmentMetrics {
     pub machining_time_s: f64,
     /// Fraction of the segment's cycles in contact.
     pub contact_fraction: f64,
-    /// Roughness estimate Ra, µm = kinematic feed-mark part + deflection-waviness part.
+    /// Roughness estimate Ra, µm = kinematic feed-mark part + tool-path part (the cutter's
+    /// n-position along s through the ISO 16610-21 Gaussian roughness filter, λc = 0.8 mm).
     pub roughness_ra_um: f64,
     pub roughness_kinematic_um: f64,
     pub roughness_deflection_um: f64,
@@ -132,11 +152,26 @@ impl SegmentAccumulator {
             feed_max: f64::NEG_INFINITY,
             fz_sq_sum: 0.0,
             overcut: 0.0,
+            overcut_sum: 0.0,
             contact_cycles: 0,
-            win: Vec::with_capacity(RA_WINDOW_CAP),
-            win_start: f64::NAN,
-            ra_sum: 0.0,
-            ra_windows: 0,
+            ra_ring: vec![0.0; RA_SPAN],
+            ra_weights: {
+                // s(x) = exp(−π (x / (α λc))²), normalised over the truncated span
+                let w: Vec<f64> = (0..RA_SPAN)
+                    .map(|i| {
+                        let x = (i as f64 - RA_HALF as f64) * RA_PITCH_M / (RA_ALPHA * RA_CUTOFF_M);
+                        (-std::f64::consts::PI * x * x).exp()
+                    })
+                    .collect();
+                let sum: f64 = w.iter().sum();
+                w.into_iter().map(|v| v / sum).collect()
+            },
+            ra_len: 0,
+            ra_head: 0,
+            ra_next_s: f64::NAN,
+            ra_prev: (f64::NAN, f64::NAN),
+            ra_abs_sum: 0.0,
+            ra_points: 0,
         }
     }
 
@@ -160,6 +195,7 @@ impl SegmentAccumulator {
         self.overcut = self.overcut.max(r.surface_offset);
         if r.in_contact {
             self.contact_cycles += 1;
+            self.overcut_sum += r.surface_offset.max(0.0);
         }
         if r.new_sample {
             let [ft, fn_, fb] = r.force_tnb;
@@ -178,35 +214,54 @@ impl SegmentAccumulator {
             self.r_min = self.r_min.min(res);
             self.r_max = self.r_max.max(res);
         }
-        // Roughness: the surface left is where the cutter's side really was; its waviness
-        // within each cut-off length (mean removed: slow form changes are not roughness) is
-        // the deflection part of Ra (force fluctuation → tool deflection → surface).
+        // Roughness: the surface left is where the cutter's side really was. Its profile along
+        // s goes through the ISO 16610-21 Gaussian filter (λc = 0.8 mm): the mean line is the
+        // Gaussian-weighted average over ±λc, the roughness profile is the surface less its
+        // mean line, and Ra its mean absolute value. Longer waves (the force loop following
+        // the burr field, form) are waviness, not roughness. A contact gap restarts the
+        // profile; the first and last λc of each stretch are not evaluated (the filter's
+        // run-in, as ISO 4288 discards them).
         if r.in_contact {
-            if self.win_start.is_nan() {
-                self.win_start = r.s;
+            let (s0, z0) = self.ra_prev;
+            if self.ra_next_s.is_nan() || r.s > s0 + 50.0 * RA_PITCH_M {
+                // first point, or a jump along s: restart the profile here
+                self.ra_len = 0;
+                self.ra_next_s = r.s;
+                self.ra_push(r.surface_n);
+                self.ra_next_s += RA_PITCH_M;
+            } else {
+                // the profile points between the previous record and this one, interpolated
+                // linearly in s (records come at the control rate, not at a fixed pitch)
+                while r.s >= self.ra_next_s && r.s > s0 {
+                    let w = (self.ra_next_s - s0) / (r.s - s0);
+                    self.ra_push(z0 + (r.surface_n - z0) * w);
+                    self.ra_next_s += RA_PITCH_M;
+                }
             }
-            if r.s - self.win_start >= RA_CUTOFF_M || self.win.len() == RA_WINDOW_CAP {
-                self.close_window();
-                self.win_start = r.s;
-            }
-            self.win.push(r.surface_n);
+            self.ra_prev = (r.s, r.surface_n);
+        } else {
+            self.ra_next_s = f64::NAN;
         }
     }
 
-    fn close_window(&mut self) {
-        if self.win.len() >= 8 {
-            let n = self.win.len() as f64;
-            let mean = self.win.iter().sum::<f64>() / n;
-            let ra = self.win.iter().map(|x| (x - mean).abs()).sum::<f64>() / n;
-            self.ra_sum += ra;
-            self.ra_windows += 1;
+    fn ra_push(&mut self, z: f64) {
+        self.ra_ring[self.ra_head] = z;
+        self.ra_head = (self.ra_head + 1) % RA_SPAN;
+        self.ra_len = (self.ra_len + 1).min(RA_SPAN);
+        if self.ra_len == RA_SPAN {
+            // the oldest point is at ra_head; the centre RA_HALF after it
+            let mut mean_line = 0.0;
+            for (k, w) in self.ra_weights.iter().enumerate() {
+                mean_line += w * self.ra_ring[(self.ra_head + k) % RA_SPAN];
+            }
+            let centre = self.ra_ring[(self.ra_head + RA_HALF) % RA_SPAN];
+            self.ra_abs_sum += (centre - mean_line).abs();
+            self.ra_points += 1;
         }
-        self.win.clear();
     }
 
     /// The segment's figures.
-    pub fn finish(mut self) -> SegmentMetrics {
-        self.close_window();
+    pub fn finish(self) -> SegmentMetrics {
         let ns = self.n_samples.max(1) as f64;
         let nc = self.cycles.max(1) as f64;
         let sd = if self.r_n > 1 {
@@ -218,8 +273,8 @@ impl SegmentAccumulator {
         // tooth paths, h = f_z²/(8R), whose circular-arc profile has Ra ≈ f_z²/(31.2 R).
         let fz_rms_sq = self.fz_sq_sum / nc;
         let ra_kin = fz_rms_sq / (31.2 * self.cutter_radius);
-        let ra_def = if self.ra_windows > 0 {
-            self.ra_sum / self.ra_windows as f64
+        let ra_def = if self.ra_points > 0 {
+            self.ra_abs_sum / self.ra_points as f64
         } else {
             0.0
         };
@@ -236,6 +291,7 @@ impl SegmentAccumulator {
             sd_n: sd,
             p2p_n: finite(self.r_max - self.r_min),
             overcut_um: self.overcut.max(0.0) * 1e6,
+            overcut_mean_um: self.overcut_sum / self.contact_cycles.max(1) as f64 * 1e6,
             feed_mean_mm_s: self.feed_sum / nc * 1e3,
             feed_min_mm_s: finite(self.feed_min) * 1e3,
             feed_max_mm_s: finite(self.feed_max) * 1e3,
@@ -297,24 +353,46 @@ mod tests {
         assert!((m.feed_mean_mm_s - 5.0).abs() < 1e-12);
     }
 
-    #[test]
-    fn roughness_sees_waviness_and_feed_marks() {
-        // A sinusoidal deflection of amplitude 2 µm: Ra of a sine = 2A/π.
+    /// Ra of the tool-path part for a sinusoidal surface of amplitude `amp` and wavelength
+    /// `lambda` (m), cut at 5 mm/s with 1 kHz records, optionally with a slow ramp on top.
+    fn ra_of(amp: f64, lambda: f64, ramp: f64) -> SegmentMetrics {
         let mut a = SegmentAccumulator::new("C", 0.0, 1.0, 5e-3);
         let v = 5e-3;
         let dt = 1e-3;
         for k in 0..20_000 {
             let s = v * dt * k as f64;
             let mut r = rec(s, 0.0, 0.0, false);
-            r.surface_n = 2e-6 * (std::f64::consts::TAU * s / 0.2e-3).sin();
+            r.surface_n = amp * (std::f64::consts::TAU * s / lambda).sin() + ramp * s;
             a.push(&r, dt);
         }
-        let m = a.finish();
-        let expect = 2.0 * 2.0 / std::f64::consts::PI;
+        a.finish()
+    }
+
+    #[test]
+    fn roughness_is_the_iso_gaussian_filtered_profile_plus_feed_marks() {
+        // Ra of a sine = 2A/π; the Gaussian filter passes a wave of wavelength λ with
+        // 1 − exp(−π (α λc/λ)²): 50 % at λ = λc, ~100 % well below it, ~0 well above.
+        let filt = |lambda: f64| {
+            1.0 - (-std::f64::consts::PI * (RA_ALPHA * RA_CUTOFF_M / lambda).powi(2)).exp()
+        };
+        // (wavelengths of 20 profile points and more: the profile is sampled at 10 µm)
+        for lambda in [0.2e-3, 0.4e-3, 0.8e-3, 4e-3] {
+            let m = ra_of(2e-6, lambda, 0.0);
+            let expect = 2.0 * 2.0 / std::f64::consts::PI * filt(lambda);
+            assert!(
+                (m.roughness_deflection_um - expect).abs() < 0.03 * expect + 1e-3,
+                "λ = {lambda}: {} vs {expect} µm",
+                m.roughness_deflection_um
+            );
+        }
         assert!(
-            (m.roughness_deflection_um - expect).abs() < 0.05 * expect,
-            "{m:?}"
+            (filt(0.8e-3) - 0.5).abs() < 1e-9,
+            "50 % transmission at the cut-off"
         );
+        // a slow form change (a ramp of 100 µm over 100 mm) is waviness, not roughness: the
+        // filter's mean line follows it exactly (a mean-removed window would report it)
+        let m = ra_of(0.0, 1.0, 1e-3);
+        assert!(m.roughness_deflection_um < 1e-6, "{m:?}");
         let fz: f64 = 5e-3 / 1600.0;
         assert!((m.roughness_kinematic_um - fz * fz / (31.2 * 5e-3) * 1e6).abs() < 1e-12);
     }

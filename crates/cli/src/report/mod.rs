@@ -370,7 +370,7 @@ pub fn peer_table(runs: &[RunResult]) -> String {
     let mut out = String::new();
     let _ = writeln!(
         out,
-        "| segment | controller | tangential err (N) | normal err (N) | max tang. err (N) | max normal err (N) | mean (N) | SD (N) | p2p (N) | overcut (µm) | Ra (µm) | feed mean/min/max (mm/s) | time (s) |"
+        "| segment | controller | tangential err (N) | normal err (N) | max tang. err (N) | max normal err (N) | mean (N) | SD (N) | p2p (N) | overcut max/mean (µm) | Ra (µm) | feed mean/min/max (mm/s) | time (s) |"
     );
     let _ = writeln!(out, "|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     let segs: Vec<String> = runs
@@ -382,7 +382,7 @@ pub fn peer_table(runs: &[RunResult]) -> String {
             if let Some(m) = find(runs, c).and_then(|r| r.segment(seg)) {
                 let _ = writeln!(
                     out,
-                    "| {seg} | `{c}` | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.1} | {:.2} | {:.2}/{:.2}/{:.2} | {:.1} |",
+                    "| {seg} | `{c}` | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.1}/{:.1} | {:.2} | {:.2}/{:.2}/{:.2} | {:.1} |",
                     m.tangential_error_n,
                     m.normal_error_n,
                     m.max_tangential_error_n,
@@ -391,6 +391,7 @@ pub fn peer_table(runs: &[RunResult]) -> String {
                     m.sd_n,
                     m.p2p_n,
                     m.overcut_um,
+                    m.overcut_mean_um,
                     m.roughness_ra_um,
                     m.feed_mean_mm_s,
                     m.feed_min_mm_s,
