@@ -10,6 +10,14 @@ fn main() {
     let name = args.get(1).map(String::as_str).unwrap_or("paper-sim");
     let controller = args.get(2).map(String::as_str).unwrap_or("none");
     let mut sc = Scenario::load(name).expect("scenario");
+    // SUBSTEP_FACTOR=2 halves both physics steps (as the step-halving test does)
+    if let Some(f) = std::env::var("SUBSTEP_FACTOR")
+        .ok()
+        .and_then(|v| v.parse::<u32>().ok())
+    {
+        sc.plant.substeps *= f;
+        sc.plant.arm_substeps *= f;
+    }
     if let Some(l) = args.get(3).and_then(|s| s.parse::<f64>().ok()) {
         sc.rail.length_mm = l;
         sc.segments.retain(|g| g.from_mm < l);
@@ -60,7 +68,18 @@ fn main() {
 #[allow(dead_code)]
 fn dump(r: &railmill_sim::RunResult) {
     let t = &r.trace;
-    for i in (0..t.len()).step_by((t.len() / 25).max(1)) {
+    // DUMP=from:to (simulated seconds) prints every trace row in that window
+    let window: Option<(f64, f64)> = std::env::var("DUMP").ok().and_then(|v| {
+        let (a, b) = v.split_once(':')?;
+        Some((a.parse().ok()?, b.parse().ok()?))
+    });
+    let rows: Vec<usize> = match window {
+        Some((a, b)) => (0..t.len())
+            .filter(|&i| t.t[i] >= a && t.t[i] <= b)
+            .collect(),
+        None => (0..t.len()).step_by((t.len() / 25).max(1)).collect(),
+    };
+    for i in rows {
         println!(
             "t {:7.2} s {:8.2} ft {:7.2} fn {:7.2} ftT {:7.2} fnT {:7.2} ref {:6.2}/{:6.2} feed {:5.2} xc {:8.1} defl {:6.1} depth {:7.1}",
             t.t[i],

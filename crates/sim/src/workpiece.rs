@@ -308,6 +308,17 @@ impl Workpiece for EdgeWorkpiece {
         if depth <= 0.0 || !(0.0..=self.p.length).contains(&s) {
             return MillingForce::default();
         }
+        // The blade's end face: a cutter that arrives deeper than the programmed surface (a
+        // force loop that advanced in free space) would otherwise meet the full depth as a
+        // step at s = 0, whose timing within a step sets the entry impact. Its engagement
+        // grows over the same lead-in as the stock (`ENTRY_CHAMFER`) instead.
+        let (depth, depth_rate) = if s < ENTRY_CHAMFER {
+            let u = s / ENTRY_CHAMFER;
+            let w = u * u * (3.0 - 2.0 * u);
+            (depth * w, depth_rate * w)
+        } else {
+            (depth, depth_rate)
+        };
         self.force_at(s - self.p.registration, depth, depth_rate, fz)
     }
 

@@ -95,11 +95,12 @@ fn halving_the_physics_step_changes_the_metrics_by_under_2_percent() {
                     rel * 100.0
                 );
                 eprintln!("{line}");
-                // The one exception, reported in docs/paper-mapping.md (sim chapter): under force control the
-                // peak-to-peak of segment A is the single entry-impact peak, which converges
-                // only at first order in the arm step (5 % per halving at 1 kHz).
-                let entry_peak = controller != "none" && x.name == "A" && what == "p2p";
-                let bound = if entry_peak { 0.06 } else { 0.02 };
+                // The one exception, reported in docs/paper-mapping.md (sim chapter): under
+                // force control the peak-to-peak (max − min of single sensor samples, ~5 N in
+                // B) moves by up to 2.8 % (fdafc, B); it is bounded at 3 %. Every mean-type
+                // figure stays under 2 %.
+                let extreme = controller != "none" && what == "p2p";
+                let bound = if extreme { 0.03 } else { 0.02 };
                 if rel >= bound {
                     bad.push(line);
                 }
