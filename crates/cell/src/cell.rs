@@ -50,6 +50,30 @@ pub trait CellController<const N: usize> {
         sample: Option<&WrenchSample>,
         state: &JointState<N>,
     ) -> CycleResult<N>;
+    /// One read → update → write: poll `sensor`, read `robot`, step, write the command.
+    /// The default does exactly that with [`CellController::step`]; the adapter of
+    /// railmill-control's `ControlCycle` runs `railmill_control::run_cycle` here, the same
+    /// loop body the simulator runs. `sensor` and `robot` are the loop's views of the
+    /// hardware (they record what was read for the supervisor and the log).
+    fn run_cycle<S: ForceTorqueSource, R: RobotLink<N>>(
+        &mut self,
+        sensor: &mut S,
+        robot: &mut R,
+        t: f64,
+        dt: f64,
+    ) -> Result<CycleResult<N>, CellError> {
+        let sample = sensor
+            .poll()
+            .map_err(|e| CellError::Sensor(e.to_string()))?;
+        let state = robot
+            .read_state()
+            .map_err(|e| CellError::Robot(e.to_string()))?;
+        let out = self.step(t, dt, sample.as_ref(), &state);
+        robot
+            .write_command(&out.command)
+            .map_err(|e| CellError::Robot(e.to_string()))?;
+        Ok(out)
+    }
     /// Joint velocity that moves the tool out of the material at 1 m/s (used to retract).
     fn retract_direction(&mut self, state: &JointState<N>) -> SVector<f64, N>;
     /// Names of the diagnostic slots.
@@ -135,6 +159,35 @@ impl CellRobot<7> for crate::rsi_driver::RsiDriver {
     }
     fn silent_for(&self) -> Option<Duration> {
         self.last_frame_at().map(|t| t.elapsed())
+    }
+}
+
+/// The sample the loop polled this cycle, as the sensor the control cycle reads: the
+/// supervisor has to see whether a sample came (staleness) before it decides who commands,
+/// so the loop polls the hardware once and hands the result on.
+struct Polled(Option<WrenchSample>);
+impl ForceTorqueSource for Polled {
+    type Error = std::convert::Infallible;
+    fn poll(&mut self) -> Result<Option<WrenchSample>, Self::Error> {
+        Ok(self.0.take())
+    }
+}
+
+/// The loop's view of the robot inside a control cycle: forwards both calls, keeps the
+/// state that was read.
+struct RobotTap<'a, R, const N: usize> {
+    inner: &'a mut R,
+    state: Option<JointState<N>>,
+}
+impl<const N: usize, R: RobotLink<N>> RobotLink<N> for RobotTap<'_, R, N> {
+    type Error = R::Error;
+    fn read_state(&mut self) -> Result<JointState<N>, R::Error> {
+        let s = self.inner.read_state()?;
+        self.state = Some(s);
+        Ok(s)
+    }
+    fn write_command(&mut self, cmd: &JointCommand<N>) -> Result<(), R::Error> {
+        self.inner.write_command(cmd)
     }
 }
 
@@ -261,6 +314,9 @@ pub struct RunReport {
     pub max_stale_cycles: u64,
     pub robot_silent_ms: f64,
     pub log_rows: u64,
+    /// Rows the recorder dropped because its ring was full (the writer fell behind).
+    pub log_rows_dropped: u64,
+    /// A crash of the process loses at most this many rows (the recorder's ring).
     pub log_max_rows_lost_on_crash: u32,
     pub final_mode: Mode,
 }
@@ -513,7 +569,7 @@ where
         let t = start.elapsed().as_secs_f64();
         cycles += 1;
 
-        // ---- read
+        // ---- read (the sensor once; the robot state inside the control cycle when it runs)
         let sample = match sensor.poll() {
             Ok(s) => s,
             Err(_) => {
@@ -527,9 +583,6 @@ where
             stale += 1;
         }
         max_stale = max_stale.max(stale);
-        let state = robot
-            .read_state()
-            .map_err(|e| CellError::Robot(e.to_string()))?;
         if let Some(s) = robot.silent_for() {
             if s > late_budget && !robot_clocked {
                 robot_silent = s;
@@ -539,7 +592,7 @@ where
             }
         }
 
-        // ---- supervise + update
+        // ---- supervise
         let interrupted = stop.load(Ordering::Relaxed);
         if interrupted && reason.is_none() {
             reason = Some(EndReason::Interrupted);
@@ -558,70 +611,83 @@ where
             mode = Mode::Run;
         }
         let stepped = mode == Mode::Run;
-        let out = match mode {
-            Mode::Run => {
-                run_cycles += 1;
-                let o = ctrl.step(t, dt, sample.as_ref(), &state);
-                if o.done && reason.is_none() {
-                    reason = Some(EndReason::PathDone);
-                    mode = Mode::SafeStop;
-                    mode_t0 = t;
-                    hold_qd = o.command.qd;
-                }
-                o
+        // ---- update + write
+        let (out, state) = if stepped {
+            // the controller's own read → update → write (railmill_control::run_cycle for
+            // the paper's controllers)
+            run_cycles += 1;
+            let mut tap = RobotTap {
+                inner: &mut *robot,
+                state: None,
+            };
+            let o = ctrl.run_cycle(&mut Polled(sample), &mut tap, t, dt)?;
+            let state = tap.state.ok_or_else(|| {
+                CellError::Robot("the control cycle did not read the robot state".into())
+            })?;
+            if o.done && reason.is_none() {
+                reason = Some(EndReason::PathDone);
+                mode = Mode::SafeStop;
+                mode_t0 = t;
+                hold_qd = o.command.qd;
             }
-            Mode::Hold => {
-                if t - mode_t0 >= wd.hold_s {
-                    mode = Mode::Ramp;
-                    mode_t0 = t;
+            (o, state)
+        } else {
+            let state = robot
+                .read_state()
+                .map_err(|e| CellError::Robot(e.to_string()))?;
+            let o = match mode {
+                Mode::Hold => {
+                    if t - mode_t0 >= wd.hold_s {
+                        mode = Mode::Ramp;
+                        mode_t0 = t;
+                    }
+                    hold_result(prev.command.q + hold_qd * dt, hold_qd, &prev)
                 }
-                hold_result(prev.command.q + hold_qd * dt, hold_qd, &prev)
-            }
-            Mode::Ramp | Mode::SafeStop => {
-                let span = if mode == Mode::Ramp {
-                    wd.ramp_s
-                } else {
-                    wd.stop_ramp_s
-                };
-                let k = if span > 0.0 {
-                    (1.0 - (t - mode_t0) / span).max(0.0)
-                } else {
-                    0.0
-                };
-                let qd = hold_qd * k;
-                if k == 0.0 {
-                    if mode == Mode::Ramp {
-                        mode = Mode::Retract;
-                        retracted = 0.0;
+                Mode::Ramp | Mode::SafeStop => {
+                    let span = if mode == Mode::Ramp {
+                        wd.ramp_s
                     } else {
+                        wd.stop_ramp_s
+                    };
+                    let k = if span > 0.0 {
+                        (1.0 - (t - mode_t0) / span).max(0.0)
+                    } else {
+                        0.0
+                    };
+                    let qd = hold_qd * k;
+                    if k == 0.0 {
+                        if mode == Mode::Ramp {
+                            mode = Mode::Retract;
+                            retracted = 0.0;
+                        } else {
+                            mode = Mode::Stopped;
+                        }
+                    }
+                    hold_result(prev.command.q + qd * dt, qd, &prev)
+                }
+                Mode::Retract => {
+                    let step = (wd.retract_speed_m_s * dt)
+                        .min(wd.retract_m - retracted)
+                        .max(0.0);
+                    let dir = ctrl.retract_direction(&state);
+                    retracted += step;
+                    if retracted >= wd.retract_m - 1e-12 {
+                        reason = reason.or(Some(EndReason::SensorStale));
                         mode = Mode::Stopped;
                     }
+                    hold_result(
+                        prev.command.q + dir * step,
+                        dir * wd.retract_speed_m_s,
+                        &prev,
+                    )
                 }
-                hold_result(prev.command.q + qd * dt, qd, &prev)
-            }
-            Mode::Retract => {
-                let step = (wd.retract_speed_m_s * dt)
-                    .min(wd.retract_m - retracted)
-                    .max(0.0);
-                let dir = ctrl.retract_direction(&state);
-                retracted += step;
-                if retracted >= wd.retract_m - 1e-12 {
-                    reason = reason.or(Some(EndReason::SensorStale));
-                    mode = Mode::Stopped;
-                }
-                hold_result(
-                    prev.command.q + dir * step,
-                    dir * wd.retract_speed_m_s,
-                    &prev,
-                )
-            }
-            Mode::Stopped => hold_result(prev.command.q, SVector::zeros(), &prev),
+                Mode::Run | Mode::Stopped => hold_result(prev.command.q, SVector::zeros(), &prev),
+            };
+            robot
+                .write_command(&o.command)
+                .map_err(|e| CellError::Robot(e.to_string()))?;
+            (o, state)
         };
-
-        // ---- write
-        robot
-            .write_command(&out.command)
-            .map_err(|e| CellError::Robot(e.to_string()))?;
         let exec_ns = rt::monotonic_ns().saturating_sub(wake);
         timing.record_exec(exec_ns);
         if let Some(r) = recorder.as_deref_mut() {
@@ -656,12 +722,12 @@ where
     if granted.fifo {
         rt::restore_normal_scheduling();
     }
-    let (log_rows, lost) = match recorder {
+    let (log_rows, dropped, lost) = match recorder {
         Some(r) => {
             r.flush()?;
-            (r.rows(), r.max_rows_lost_on_crash())
+            (r.rows(), r.dropped(), r.max_rows_lost_on_crash())
         }
-        None => (0, 0),
+        None => (0, 0, 0),
     };
     Ok(RunReport {
         reason: reason.unwrap_or(EndReason::CycleLimit),
@@ -679,6 +745,7 @@ where
         max_stale_cycles: max_stale,
         robot_silent_ms: robot_silent.as_secs_f64() * 1e3,
         log_rows,
+        log_rows_dropped: dropped,
         log_max_rows_lost_on_crash: lost,
         final_mode: mode,
     })

@@ -7,6 +7,7 @@ use crate::netft::NetFtConfig;
 use crate::recorder::LogFormat;
 use crate::rsi_driver::RsiConfig;
 use crate::rt::RtOptions;
+use railmill_control::ControllerKind;
 use serde::{Deserialize, Serialize};
 
 /// Built-in cell presets (`presets/cell/*.toml`).
@@ -30,10 +31,25 @@ pub struct CellConfig {
     pub sensor: SensorSection,
     pub robot: RobotSection,
     pub controller: ControllerSection,
+    /// The rail the controller machines (required by every controller but `hold`).
+    #[serde(default)]
+    pub rail: Option<RailSection>,
     #[serde(default)]
     pub recorder: RecorderSection,
     #[serde(default)]
     pub watchdogs: Watchdogs,
+    /// Written by `railmill run` into the log's copy of the cell file: the joint posture the
+    /// controller was built at (replay rebuilds it there). Not for cell files people write.
+    #[serde(default)]
+    pub start: Option<StartSection>,
+}
+
+/// `[start]` of a log's cell file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StartSection {
+    /// Joint positions, m (linear track) and rad.
+    pub q0: Vec<f64>,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -67,9 +83,48 @@ pub enum RobotSection {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ControllerSection {
-    /// `hold`: hold the start posture (link bring-up). The paper's controllers run through
-    /// railmill-control's ControlCycle (see docs/cell.md for its state).
+    /// `fdafc` (default), `fdafc-normal`, `pi-admittance`, `impedance`, `none` — the
+    /// controllers of railmill-control, run by its `ControlCycle` — or `hold` (hold the start
+    /// posture: link bring-up, no rail needed).
+    #[serde(default = "default_kind")]
     pub kind: String,
+    /// Controller parameters: a preset name of railmill-control (`paper`) or a TOML file.
+    /// Default: the rail scenario's. The cell's facts (period, sensor period, cutter, feed)
+    /// are set from the cell and the scenario; no gain is touched.
+    #[serde(default)]
+    pub params: Option<String>,
+}
+
+fn default_kind() -> String {
+    "fdafc".into()
+}
+
+impl ControllerSection {
+    /// The railmill-control controller, or `None` for `hold`.
+    pub fn control_kind(&self) -> Result<Option<ControllerKind>, String> {
+        if self.kind == "hold" {
+            return Ok(None);
+        }
+        self.kind.parse().map(Some).map_err(|_| {
+            let names: Vec<_> = ControllerKind::ALL.iter().map(|k| k.name()).collect();
+            format!(
+                "controller.kind = {:?}: allowed {}, hold",
+                self.kind,
+                names.join(", ")
+            )
+        })
+    }
+}
+
+/// `[rail]`: what is machined, named the way the simulator names it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RailSection {
+    /// A scenario preset name of railmill-sim (`paper-sim`, `paper-experiment`, `full-blade`)
+    /// or a scenario TOML file: the rail edge, the robot model, the cutter, the feed. The CLI
+    /// builds the controller's path (`railmill_sim::run::SimPath`) from it; the cell crate
+    /// itself does not depend on the simulator.
+    pub scenario: String,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -79,8 +134,11 @@ pub struct RecorderSection {
     pub path: Option<String>,
     /// `bin` or `csv` (default: from the file name).
     pub format: Option<LogFormat>,
-    /// Hand the buffer to the OS every this many cycles (a crash loses at most one less).
+    /// The writer thread hands rows to the OS in batches of this many.
     pub flush_every: u32,
+    /// Rows the ring between the loop and the writer holds: the hard bound on the rows a
+    /// crash loses (default: 4 × flush_every, 256..=16384).
+    pub ring_rows: Option<u32>,
 }
 
 impl Default for RecorderSection {
@@ -89,6 +147,7 @@ impl Default for RecorderSection {
             path: None,
             format: None,
             flush_every: 100,
+            ring_rows: None,
         }
     }
 }
@@ -151,9 +210,9 @@ impl CellConfig {
                 return Err(format!("cell.max_seconds = {s} outside 0 < s ≤ 1e6"));
             }
         }
-        if self.controller.kind != "hold" {
+        if self.controller.control_kind()?.is_some() && self.rail.is_none() {
             return Err(format!(
-                "controller.kind = {:?}: allowed \"hold\" (the paper's controllers need railmill-control's ControlCycle, not yet available to the cell)",
+                "controller.kind = {:?} needs a [rail] section (scenario = \"paper-sim\" or a scenario file); only \"hold\" runs without one",
                 self.controller.kind
             ));
         }
@@ -162,6 +221,14 @@ impl CellConfig {
                 "recorder.flush_every = {} outside 1..=100000",
                 self.recorder.flush_every
             ));
+        }
+        if let Some(n) = self.recorder.ring_rows {
+            let lo = self.recorder.flush_every.saturating_mul(2);
+            if !(lo..=1_000_000).contains(&n) {
+                return Err(format!(
+                    "recorder.ring_rows = {n} outside {lo}..=1000000 (at least 2 × flush_every)"
+                ));
+            }
         }
         let RobotSection::Rsi(r) = &self.robot;
         if !(r.ipoc_tick_s.is_finite() && r.ipoc_tick_s > 0.0 && r.ipoc_tick_s <= 1.0) {
@@ -218,12 +285,21 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("bogus"), "{e}");
-        let bad = text.replace("kind = \"hold\"", "kind = \"fdafc\"");
+        let bad = text.replace("kind = \"fdafc\"", "kind = \"pid\"");
+        let e = CellConfig::from_toml_str(&bad, "x.toml")
+            .unwrap_err()
+            .to_string();
         assert!(
-            CellConfig::from_toml_str(&bad, "x.toml")
-                .unwrap_err()
-                .to_string()
-                .contains("controller.kind")
+            e.contains("controller.kind = \"pid\"") && e.contains("fdafc-normal"),
+            "{e}"
         );
+        let bad = text.replace("scenario = \"paper-sim\"", "");
+        let bad = bad.replace("[rail]", "");
+        let e = CellConfig::from_toml_str(&bad, "x.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("needs a [rail] section"), "{e}");
+        let hold = bad.replace("kind = \"fdafc\"", "kind = \"hold\"");
+        CellConfig::from_toml_str(&hold, "x.toml").unwrap();
     }
 }

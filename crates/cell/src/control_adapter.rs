@@ -1,11 +1,11 @@
 //! railmill-control's [`ControlCycle`] (the paper's controllers: conditioning, FDAFC or a
 //! baseline, path advance, redundancy resolution, RNEA feed-forward) as a [`CellController`].
 
-use crate::cell::{CellController, CycleResult, DIAG};
+use crate::cell::{CellController, CellError, CycleResult, DIAG};
 use nalgebra::{Matrix6, SVector, Vector6};
-use railmill_control::ControlCycle;
-use railmill_control::hw::{JointState, WrenchSample};
+use railmill_control::hw::{ForceTorqueSource, JointState, RobotLink, WrenchSample};
 use railmill_control::path::TaskPath;
+use railmill_control::{ControlCycle, CycleError, CycleOutput};
 use railmill_robot::{RobotModel, RobotWorkspace, tool_jacobian};
 
 /// The control cycle plus what the retract needs (the model and a workspace of its own).
@@ -28,6 +28,38 @@ impl<const N: usize, P: TaskPath> CycleController<N, P> {
 /// Damping of the retract's least-squares inverse (m, rad scale).
 const RETRACT_DLS: f64 = 0.01;
 
+/// The cell's view of one cycle's output.
+fn result<const N: usize>(o: &CycleOutput<N>) -> CycleResult<N> {
+    let d = &o.controller.diag;
+    CycleResult {
+        command: o.command,
+        feed_speed: o.controller.feed_speed,
+        x_c: o.controller.x_c,
+        f_t_ref: o.controller.f_t_ref,
+        f_n_ref: o.controller.f_n_ref,
+        s: o.s,
+        wrench_contact: [
+            o.wrench.force.x,
+            o.wrench.force.y,
+            o.wrench.force.z,
+            o.wrench.torque.x,
+            o.wrench.torque.y,
+            o.wrench.torque.z,
+        ],
+        done: o.done,
+        diag: [
+            d.m_d,
+            d.c_d,
+            d.k_d,
+            d.lyapunov,
+            d.jacobian,
+            d.feed_correction,
+            if o.in_contact { 1.0 } else { 0.0 },
+            if o.taring { 1.0 } else { 0.0 },
+        ],
+    }
+}
+
 impl<const N: usize, P: TaskPath> CellController<N> for CycleController<N, P> {
     fn step(
         &mut self,
@@ -36,34 +68,22 @@ impl<const N: usize, P: TaskPath> CellController<N> for CycleController<N, P> {
         sample: Option<&WrenchSample>,
         state: &JointState<N>,
     ) -> CycleResult<N> {
-        let o = *self.cycle.step(t, dt, sample, state);
-        let d = &o.controller.diag;
-        CycleResult {
-            command: o.command,
-            feed_speed: o.controller.feed_speed,
-            x_c: o.controller.x_c,
-            f_t_ref: o.controller.f_t_ref,
-            f_n_ref: o.controller.f_n_ref,
-            s: o.s,
-            wrench_contact: [
-                o.wrench.force.x,
-                o.wrench.force.y,
-                o.wrench.force.z,
-                o.wrench.torque.x,
-                o.wrench.torque.y,
-                o.wrench.torque.z,
-            ],
-            done: o.done,
-            diag: [
-                d.m_d,
-                d.c_d,
-                d.k_d,
-                d.lyapunov,
-                d.jacobian,
-                d.feed_correction,
-                if o.in_contact { 1.0 } else { 0.0 },
-                if o.taring { 1.0 } else { 0.0 },
-            ],
+        result(self.cycle.step(t, dt, sample, state))
+    }
+
+    /// The loop body of both worlds: `railmill_control::run_cycle` (poll → read → step →
+    /// write), as `railmill_sim::run::simulate` runs it on the simulated plant.
+    fn run_cycle<S: ForceTorqueSource, R: RobotLink<N>>(
+        &mut self,
+        sensor: &mut S,
+        robot: &mut R,
+        t: f64,
+        dt: f64,
+    ) -> Result<CycleResult<N>, CellError> {
+        match railmill_control::run_cycle(&mut self.cycle, sensor, robot, t, dt) {
+            Ok(o) => Ok(result(o)),
+            Err(CycleError::Sensor(e)) => Err(CellError::Sensor(e.to_string())),
+            Err(CycleError::Robot(e)) => Err(CellError::Robot(e.to_string())),
         }
     }
 

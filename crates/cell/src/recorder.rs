@@ -6,14 +6,27 @@
 //! the f64 bits; CSV: Rust's shortest round-trip decimal), which is what makes replay
 //! bit-identical.
 //!
-//! Crash loss: rows go into a buffer sized for `flush_every` rows and are handed to the OS
-//! (one `write`) every `flush_every` rows, so a crash of the process loses at most
-//! `flush_every − 1` rows (the OS keeps what it was handed; a power loss can lose more, as
-//! the file is not fsynced in the loop). Writing a row does not allocate.
+//! The loop thread never writes to the file: [`Recorder::write`] copies the row into a
+//! preallocated single-producer/single-consumer ring (one `AtomicU64` per value, so no
+//! `unsafe`) and returns; a writer thread encodes the rows and hands them to the OS in
+//! batches of `flush_every` rows (one `write`). The loop never waits for the writer: a row
+//! that finds the ring full is dropped and counted ([`Recorder::dropped`]), never waited for.
+//!
+//! Crash loss: a row is lost by a crash of the process if it had not yet been handed to the
+//! OS. Those rows are always in the ring (its slots are released only after the write), so a
+//! crash loses at most `ring_rows` rows ([`Recorder::max_rows_lost_on_crash`], a hard bound).
+//! While the writer keeps up it writes each batch when its `flush_every`-th row arrives, so
+//! the loss is then at most `flush_every − 1` rows plus the rows of the writer's wake-up time.
+//! (The file is not fsynced in the loop: a power loss can lose what the OS held.) Writing a
+//! row does not allocate.
 
 use std::fs::File;
 use std::io::{BufRead, BufReader, BufWriter, Read, Write};
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
 
 const MAGIC: &[u8; 8] = b"RMCLOG01";
 
@@ -28,6 +41,8 @@ pub enum LogError {
     Format { path: PathBuf, what: String },
     #[error("log: row has {got} values, the header names {expected} columns")]
     RowWidth { got: usize, expected: usize },
+    #[error("log {path}: the writer thread failed: {what}")]
+    Writer { path: PathBuf, what: String },
 }
 
 /// Log file format.
@@ -50,19 +65,42 @@ impl LogFormat {
     }
 }
 
-/// Writes rows.
-pub struct Recorder {
-    w: BufWriter<File>,
-    path: PathBuf,
-    format: LogFormat,
-    ncols: usize,
-    flush_every: u32,
-    since_flush: u32,
+/// The ring shared by the loop thread (producer) and the writer thread (consumer).
+struct Ring {
+    slots: Box<[AtomicU64]>,
     rows: u64,
+    ncols: usize,
+    /// Rows published by the loop (monotonic).
+    head: AtomicU64,
+    /// Rows handed to the OS by the writer (monotonic); slots below it are free.
+    tail: AtomicU64,
+    /// Write everything published up to here now (flush / close).
+    flush_to: AtomicU64,
+    closing: AtomicBool,
+    failed: AtomicBool,
+    error: Mutex<Option<String>>,
+}
+
+/// Default ring size for `flush_every`: four batches, at least 256 rows, at most 16384.
+pub fn default_ring_rows(flush_every: u32) -> u32 {
+    (flush_every.saturating_mul(4)).clamp(256, 16_384)
+}
+
+/// Writes rows (through the writer thread).
+pub struct Recorder {
+    ring: Arc<Ring>,
+    writer: Option<JoinHandle<()>>,
+    waker: std::thread::Thread,
+    path: PathBuf,
+    batch: u64,
+    since_wake: u64,
+    published: u64,
+    dropped: u64,
 }
 
 impl Recorder {
-    /// Creates the log and writes its header.
+    /// Creates the log, writes its header and starts the writer thread, with the default
+    /// ring ([`default_ring_rows`]).
     pub fn create(
         path: &Path,
         format: LogFormat,
@@ -71,23 +109,46 @@ impl Recorder {
         columns: &[String],
         flush_every: u32,
     ) -> Result<Self, LogError> {
+        Self::with_ring(
+            path,
+            format,
+            joints,
+            config_toml,
+            columns,
+            flush_every,
+            default_ring_rows(flush_every),
+        )
+    }
+
+    /// As [`Recorder::create`] with a ring of `ring_rows` rows (the crash-loss bound). The
+    /// writer's batch is `flush_every` rows, at most half the ring.
+    pub fn with_ring(
+        path: &Path,
+        format: LogFormat,
+        joints: usize,
+        config_toml: &str,
+        columns: &[String],
+        flush_every: u32,
+        ring_rows: u32,
+    ) -> Result<Self, LogError> {
         let io = |source| LogError::Io {
             path: path.to_path_buf(),
             source,
         };
-        let flush_every = flush_every.max(1);
+        let ring_rows = u64::from(ring_rows.max(2));
+        let batch = u64::from(flush_every.max(1)).min(ring_rows / 2).max(1);
         let f = File::create(path).map_err(io)?;
+        let ncols = columns.len();
         let row_bytes = match format {
-            LogFormat::Bin => columns.len() * 8,
-            LogFormat::Csv => columns.len() * 26 + 2,
+            LogFormat::Bin => ncols * 8,
+            LogFormat::Csv => ncols * 26 + 2,
         };
-        let mut w = BufWriter::with_capacity(row_bytes * flush_every as usize + 4096, f);
+        let mut w = BufWriter::with_capacity(row_bytes * batch as usize + 4096, f);
         match format {
             LogFormat::Bin => {
                 w.write_all(MAGIC).map_err(io)?;
                 w.write_all(&(joints as u32).to_le_bytes()).map_err(io)?;
-                w.write_all(&(columns.len() as u32).to_le_bytes())
-                    .map_err(io)?;
+                w.write_all(&(ncols as u32).to_le_bytes()).map_err(io)?;
                 w.write_all(&(config_toml.len() as u32).to_le_bytes())
                     .map_err(io)?;
                 w.write_all(config_toml.as_bytes()).map_err(io)?;
@@ -105,74 +166,194 @@ impl Recorder {
             }
         }
         w.flush().map_err(io)?;
+        let ring = Arc::new(Ring {
+            slots: (0..ring_rows as usize * ncols)
+                .map(|_| AtomicU64::new(0))
+                .collect(),
+            rows: ring_rows,
+            ncols,
+            head: AtomicU64::new(0),
+            tail: AtomicU64::new(0),
+            flush_to: AtomicU64::new(0),
+            closing: AtomicBool::new(false),
+            failed: AtomicBool::new(false),
+            error: Mutex::new(None),
+        });
+        let r2 = ring.clone();
+        let writer = std::thread::Builder::new()
+            .name("railmill-log".into())
+            .spawn(move || writer_thread(&r2, w, format, batch))
+            .map_err(io)?;
+        let waker = writer.thread().clone();
         Ok(Self {
-            w,
+            ring,
+            writer: Some(writer),
+            waker,
             path: path.to_path_buf(),
-            format,
-            ncols: columns.len(),
-            flush_every,
-            since_flush: 0,
-            rows: 0,
+            batch,
+            since_wake: 0,
+            published: 0,
+            dropped: 0,
         })
     }
 
-    /// At most this many rows are lost by a crash of the process.
+    /// A crash of the process loses at most this many rows (the ring: rows not yet handed to
+    /// the OS are always in it).
     pub fn max_rows_lost_on_crash(&self) -> u32 {
-        self.flush_every - 1
+        self.ring.rows as u32
     }
+    /// Rows per write of the writer thread (while it keeps up, a crash loses at most one less
+    /// plus the rows of its wake-up time).
+    pub fn batch_rows(&self) -> u64 {
+        self.batch
+    }
+    /// Rows accepted (handed to the ring).
     pub fn rows(&self) -> u64 {
-        self.rows
+        self.published
+    }
+    /// Rows dropped because the ring was full (the writer fell behind by the whole ring).
+    pub fn dropped(&self) -> u64 {
+        self.dropped
     }
     pub fn path(&self) -> &Path {
         &self.path
     }
 
-    /// Appends one row. Allocation-free.
+    fn writer_error(&self) -> LogError {
+        let what = self
+            .ring
+            .error
+            .lock()
+            .map(|e| e.clone())
+            .unwrap_or_default()
+            .unwrap_or_else(|| "stopped".into());
+        LogError::Writer {
+            path: self.path.clone(),
+            what,
+        }
+    }
+
+    /// Appends one row: copies it into the ring and returns; never waits for the writer, never
+    /// allocates. A full ring drops the row (counted in [`Recorder::dropped`]).
     pub fn write(&mut self, row: &[f64]) -> Result<(), LogError> {
-        if row.len() != self.ncols {
+        let ring = &*self.ring;
+        if row.len() != ring.ncols {
             return Err(LogError::RowWidth {
                 got: row.len(),
-                expected: self.ncols,
+                expected: ring.ncols,
             });
         }
-        let r = match self.format {
-            LogFormat::Bin => row
-                .iter()
-                .try_for_each(|v| self.w.write_all(&v.to_le_bytes())),
-            LogFormat::Csv => (|| {
-                for (i, v) in row.iter().enumerate() {
-                    if i > 0 {
-                        self.w.write_all(b",")?;
-                    }
-                    write!(self.w, "{v:?}")?;
-                }
-                self.w.write_all(b"\n")
-            })(),
-        };
-        r.map_err(|source| LogError::Io {
-            path: self.path.clone(),
-            source,
-        })?;
-        self.rows += 1;
-        self.since_flush += 1;
-        if self.since_flush >= self.flush_every {
-            self.flush()?;
+        if ring.failed.load(Ordering::Relaxed) {
+            return Err(self.writer_error());
+        }
+        let head = self.published;
+        if head - ring.tail.load(Ordering::Acquire) >= ring.rows {
+            self.dropped += 1;
+            return Ok(());
+        }
+        let base = (head % ring.rows) as usize * ring.ncols;
+        for (slot, v) in ring.slots[base..base + ring.ncols].iter().zip(row) {
+            slot.store(v.to_bits(), Ordering::Relaxed);
+        }
+        ring.head.store(head + 1, Ordering::Release);
+        self.published += 1;
+        self.since_wake += 1;
+        if self.since_wake >= self.batch {
+            self.since_wake = 0;
+            self.waker.unpark();
         }
         Ok(())
     }
 
+    /// Waits (up to 10 s) until every accepted row is handed to the OS. Not for the loop
+    /// body: the loop calls it once, after its last cycle.
     pub fn flush(&mut self) -> Result<(), LogError> {
-        self.since_flush = 0;
-        self.w.flush().map_err(|source| LogError::Io {
-            path: self.path.clone(),
-            source,
-        })
+        let ring = &*self.ring;
+        ring.flush_to.store(self.published, Ordering::Release);
+        self.waker.unpark();
+        let end = Instant::now() + Duration::from_secs(10);
+        while ring.tail.load(Ordering::Acquire) < self.published {
+            if ring.failed.load(Ordering::Relaxed) {
+                return Err(self.writer_error());
+            }
+            if Instant::now() > end {
+                return Err(LogError::Writer {
+                    path: self.path.clone(),
+                    what: "did not catch up within 10 s".into(),
+                });
+            }
+            self.waker.unpark();
+            std::thread::sleep(Duration::from_micros(200));
+        }
+        Ok(())
     }
 }
 
 impl Drop for Recorder {
     fn drop(&mut self) {
-        let _ = self.w.flush();
+        self.ring.flush_to.store(self.published, Ordering::Release);
+        self.ring.closing.store(true, Ordering::Release);
+        self.waker.unpark();
+        if let Some(w) = self.writer.take() {
+            let _ = w.join();
+        }
+    }
+}
+
+/// The writer: waits for a batch (or a flush / close), encodes the rows, hands them to the OS
+/// with one `write`, then releases their slots.
+fn writer_thread(ring: &Ring, mut w: BufWriter<File>, format: LogFormat, batch: u64) {
+    let mut row = vec![0.0f64; ring.ncols];
+    loop {
+        let head = ring.head.load(Ordering::Acquire);
+        let tail = ring.tail.load(Ordering::Relaxed);
+        let flush_to = ring.flush_to.load(Ordering::Acquire).min(head);
+        let closing = ring.closing.load(Ordering::Acquire);
+        let avail = head - tail;
+        let n = if flush_to > tail {
+            avail
+        } else {
+            avail / batch * batch
+        };
+        if n > 0 {
+            let mut r: std::io::Result<()> = Ok(());
+            for k in tail..tail + n {
+                let base = (k % ring.rows) as usize * ring.ncols;
+                for (v, slot) in row.iter_mut().zip(&ring.slots[base..base + ring.ncols]) {
+                    *v = f64::from_bits(slot.load(Ordering::Relaxed));
+                }
+                r = r.and_then(|_| encode(&mut w, format, &row));
+            }
+            r = r.and_then(|_| w.flush());
+            if let Err(e) = r {
+                if let Ok(mut g) = ring.error.lock() {
+                    *g = Some(e.to_string());
+                }
+                ring.failed.store(true, Ordering::Release);
+                return;
+            }
+            ring.tail.store(tail + n, Ordering::Release);
+            continue;
+        }
+        if closing {
+            return;
+        }
+        std::thread::park_timeout(Duration::from_millis(20));
+    }
+}
+
+fn encode(w: &mut BufWriter<File>, format: LogFormat, row: &[f64]) -> std::io::Result<()> {
+    match format {
+        LogFormat::Bin => row.iter().try_for_each(|v| w.write_all(&v.to_le_bytes())),
+        LogFormat::Csv => {
+            for (i, v) in row.iter().enumerate() {
+                if i > 0 {
+                    w.write_all(b",")?;
+                }
+                write!(w, "{v:?}")?;
+            }
+            w.write_all(b"\n")
+        }
     }
 }
 
@@ -356,35 +537,118 @@ mod tests {
         }
     }
 
+    /// The child half of the crash test: writes rows, notes how many the recorder
+    /// accepted, and aborts the process (no destructors, no flush). Does nothing unless the
+    /// parent test started this binary for it.
     #[test]
-    fn a_crash_loses_at_most_flush_every_minus_one_rows() {
+    fn crash_child() {
+        let Ok(p) = std::env::var("RAILMILL_CRASH_LOG") else {
+            return;
+        };
+        let p = PathBuf::from(p);
+        let fmt = LogFormat::from_path(&p);
+        let mut r = Recorder::with_ring(&p, fmt, 1, "", &cols(), 16, 64).unwrap();
+        // paced like a loop (a batch per millisecond), so the writer normally keeps up
+        for i in 0..1000 {
+            r.write(&[i as f64, 0.0, 1.0]).unwrap();
+            if i % 16 == 15 {
+                std::thread::sleep(Duration::from_millis(1));
+            }
+        }
+        std::fs::write(
+            p.with_extension("accepted"),
+            format!("{} {}", r.rows(), r.dropped()),
+        )
+        .unwrap();
+        std::process::abort();
+    }
+
+    #[test]
+    fn a_process_crash_loses_at_most_the_ring() {
         let dir = std::env::temp_dir().join(format!("railmill-crash-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
-        for fmt in [LogFormat::Bin, LogFormat::Csv] {
-            let p = dir.join(if fmt == LogFormat::Csv {
-                "c.csv"
-            } else {
-                "c.bin"
-            });
-            let mut r = Recorder::create(&p, fmt, 1, "", &cols(), 16).unwrap();
-            for i in 0..1000 {
-                r.write(&[i as f64, 0.0, 1.0]).unwrap();
-            }
-            let bound = r.max_rows_lost_on_crash() as usize;
-            // a crash: the process dies without running destructors
-            std::mem::forget(r);
+        for name in ["c.bin", "c.csv"] {
+            let p = dir.join(name);
+            let st = std::process::Command::new(std::env::current_exe().unwrap())
+                .args(["--exact", "recorder::tests::crash_child", "--nocapture"])
+                .env("RAILMILL_CRASH_LOG", &p)
+                .stdout(std::process::Stdio::null())
+                .stderr(std::process::Stdio::null())
+                .status()
+                .unwrap();
+            assert!(!st.success(), "the child must crash (abort)");
+            let acc = std::fs::read_to_string(p.with_extension("accepted")).unwrap();
+            let mut it = acc.split(' ').map(|x| x.parse::<u64>().unwrap());
+            let (accepted, dropped) = (it.next().unwrap(), it.next().unwrap());
+            assert_eq!(accepted + dropped, 1000);
             let log = Log::read(&p).unwrap();
+            let survived = log.rows() as u64;
+            // the bound: at most the ring (64 rows) of what was accepted is lost
             assert!(
-                log.rows() >= 1000 - bound,
-                "{fmt:?}: {} rows survive, bound {bound}",
-                log.rows()
+                survived + 64 >= accepted && survived <= accepted,
+                "{name}: {survived} rows survive of {accepted} accepted, bound 64"
             );
+            // the writer hands whole batches of 16 to the OS: the unflushed tail was lost
             assert!(
-                log.rows() < 1000,
-                "the test must actually lose the unflushed tail"
+                survived < accepted && survived % 16 == 0,
+                "{name}: {survived}"
             );
-            assert_eq!(log.row(log.rows() - 1)[0], (log.rows() - 1) as f64);
+            let vals: Vec<f64> = (0..log.rows()).map(|i| log.row(i)[0]).collect();
+            assert!(
+                vals.windows(2).all(|w| w[1] > w[0]),
+                "{name}: rows in order"
+            );
+            if dropped == 0 {
+                assert!(vals.iter().enumerate().all(|(i, v)| *v == i as f64));
+            }
         }
+    }
+
+    /// The writer thread blocked in `write` (a pipe nobody reads): the loop's writes still
+    /// return at once; what does not fit the ring is dropped and counted, not waited for.
+    #[test]
+    fn a_stuck_writer_never_blocks_the_loop() {
+        use std::os::unix::fs::OpenOptionsExt;
+        let p = std::env::temp_dir().join(format!("railmill-fifo-{}", std::process::id()));
+        let _ = std::fs::remove_file(&p);
+        let ok = std::process::Command::new("mkfifo")
+            .arg(&p)
+            .status()
+            .is_ok_and(|s| s.success());
+        assert!(ok, "mkfifo");
+        // the read end, opened first (non-blocking) so the writer's open does not wait
+        let mut rd = std::fs::OpenOptions::new()
+            .read(true)
+            .custom_flags(libc::O_NONBLOCK)
+            .open(&p)
+            .unwrap();
+        let mut r = Recorder::with_ring(&p, LogFormat::Bin, 1, "", &cols(), 1, 8).unwrap();
+        // 2.4 MB of rows against a 64 KiB pipe: the writer blocks early
+        for i in 0..100_000 {
+            r.write(&[i as f64, 0.0, 1.0]).unwrap();
+        }
+        assert_eq!(r.rows() + r.dropped(), 100_000);
+        assert!(r.dropped() > 90_000, "dropped {}", r.dropped());
+        // unblock: drain the pipe until the writer closes it
+        let drain = std::thread::spawn(move || {
+            let mut buf = vec![0u8; 1 << 16];
+            let mut total = 0usize;
+            let end = Instant::now() + Duration::from_secs(20);
+            while Instant::now() < end {
+                match rd.read(&mut buf) {
+                    Ok(0) => break,
+                    Ok(n) => total += n,
+                    Err(_) => std::thread::sleep(Duration::from_millis(1)),
+                }
+            }
+            total
+        });
+        let accepted = r.rows();
+        drop(r);
+        let total = drain.join().unwrap();
+        let header = 8 + 12 + 3 * 3;
+        assert_eq!(total, header + accepted as usize * 24);
+        let _ = std::fs::remove_file(&p);
     }
 
     #[test]

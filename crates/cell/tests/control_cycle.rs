@@ -10,19 +10,14 @@ use railmill_cell::cell::{
     CellController, EndReason, LoopConfig, Watchdogs, log_columns, run_cell,
 };
 use railmill_cell::control_adapter::CycleController;
-use railmill_cell::emulator::{
-    FtEmulator, FtEmulatorConfig, PlantFeed, RsiEmulator, RsiEmulatorConfig, SpringPlant,
-};
-use railmill_cell::netft::{NetFtConfig, NetFtDriver};
+use railmill_cell::emulator::SpringPlant;
 use railmill_cell::recorder::{Log, LogFormat, Recorder};
 use railmill_cell::replay::replay;
-use railmill_cell::rsi_driver::{RsiConfig, RsiDriver};
 use railmill_cell::rt::RtOptions;
 use railmill_control::bench::StraightEdge;
 use railmill_control::{ControlCycle, ControlParams, ControllerKind};
 use railmill_robot::{Robot7, RobotWorkspace, forward_kinematics};
 use std::sync::atomic::AtomicBool;
-use std::sync::{Arc, Mutex};
 
 fn controller(m: &Robot7) -> CycleController<7, StraightEdge> {
     let q = m.home();
@@ -47,32 +42,13 @@ fn controller(m: &Robot7) -> CycleController<7, StraightEdge> {
 fn fdafc_cycle_runs_through_both_protocols_and_replays_bit_identically() {
     let m = Robot7::preset("paper-7dof").unwrap();
     let q0 = m.home();
-    // a spring on joint 3 pushing back 2e4 N/rad beyond the start posture
-    let plant = Arc::new(Mutex::new(SpringPlant::new(q0, 2, q0[2] - 1e-4, 2e4)));
-    let ft = FtEmulator::spawn(
-        FtEmulatorConfig::loopback(100.0),
-        PlantFeed::<7, _>(plant.clone()),
-    )
-    .unwrap();
-    let mut sensor = NetFtDriver::connect(&NetFtConfig {
-        address: "127.0.0.1".into(),
-        rdt_port: ft.rdt_addr.port(),
-        calib_port: ft.calib_addr.unwrap().port(),
-        bind: "127.0.0.1:0".into(),
-        ..NetFtConfig::default()
-    })
-    .unwrap();
-    let mut robot = RsiDriver::bind(&RsiConfig {
-        listen: "127.0.0.1:0".into(),
-        robot_address: Some("127.0.0.1".into()),
-        ..RsiConfig::default()
-    })
-    .unwrap();
-    let rsi = RsiEmulator::spawn::<7, _>(
-        RsiEmulatorConfig::loopback(robot.local_addr().unwrap()),
-        plant.clone(),
-    )
-    .unwrap();
+    // a spring on joint 3 pushing back 2e4 N/rad beyond the start posture, a 100 Hz sensor
+    let mut rig = common::rig(
+        SpringPlant::new(q0, 2, q0[2] - 1e-4, 2e4),
+        100.0,
+        |_| {},
+        |_| {},
+    );
     let mut ctrl = controller(&m);
     let bin = common::tmp("fdafc.bin");
     let mut rec = Recorder::create(
@@ -100,8 +76,8 @@ fn fdafc_cycle_runs_through_both_protocols_and_replays_bit_identically() {
         sensor_watchdog: true,
     };
     let rep = run_cell(
-        &mut sensor,
-        &mut robot,
+        &mut rig.sensor,
+        &mut rig.robot,
         &mut ctrl,
         &lc,
         Some(&mut rec),
@@ -109,9 +85,8 @@ fn fdafc_cycle_runs_through_both_protocols_and_replays_bit_identically() {
     )
     .unwrap();
     drop(rec);
-    let rs = rsi.stats();
-    drop(rsi);
-    drop(ft);
+    let rs = rig.rsi.stats();
+    common::finish(rig);
     assert_eq!(rep.reason, EndReason::CycleLimit, "{rep:?}");
     // one late for the loop's end, 1 % for a shared VM (see loop_faults.rs)
     assert!(rs.late <= 1 + rs.cycles / 100 && rs.invalid == 0, "{rs:?}");

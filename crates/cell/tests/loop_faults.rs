@@ -4,16 +4,11 @@
 
 mod common;
 
-use common::{TestForceController, q0, tmp};
+use common::{Rig, TestForceController, finish, q0, tmp};
 use railmill_cell::cell::{EndReason, LoopConfig, Mode, RunReport, Watchdogs, run_cell};
-use railmill_cell::emulator::{
-    FtEmuStats, FtEmulator, FtEmulatorConfig, PlantFeed, RsiEmuStats, RsiEmulator,
-    RsiEmulatorConfig, SpringPlant,
-};
-use railmill_cell::netft::{NetFtConfig, NetFtDriver};
+use railmill_cell::emulator::{FtEmulatorConfig, RsiEmuStats, RsiEmulatorConfig, SpringPlant};
 use railmill_cell::recorder::{Log, LogFormat, Recorder};
 use railmill_cell::replay::replay;
-use railmill_cell::rsi_driver::{RsiConfig, RsiDriver};
 use railmill_cell::rt::RtOptions;
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
@@ -57,14 +52,6 @@ fn count_allocs(step: u64) {
 const J: usize = 2; // the joint pushing into the spring
 const K: f64 = 1e4; // N per rad of penetration
 
-struct Rig {
-    ft: FtEmulator,
-    rsi: RsiEmulator,
-    sensor: NetFtDriver,
-    robot: RsiDriver,
-    plant: Arc<Mutex<SpringPlant<7>>>,
-}
-
 /// The loop tests are timing-sensitive (robot-clocked at 4 ms on a shared machine): one at a time.
 static SERIAL: Mutex<()> = Mutex::new(());
 
@@ -72,34 +59,12 @@ fn rig(
     ft_cfg: impl FnOnce(&mut FtEmulatorConfig),
     rsi_cfg: impl FnOnce(&mut RsiEmulatorConfig),
 ) -> Rig {
-    let plant = Arc::new(Mutex::new(SpringPlant::new(q0(), J, q0()[J], K)));
-    let mut fc = FtEmulatorConfig::loopback(1000.0);
-    ft_cfg(&mut fc);
-    let ft = FtEmulator::spawn(fc, PlantFeed::<7, _>(plant.clone())).unwrap();
-    let sensor = NetFtDriver::connect(&NetFtConfig {
-        address: "127.0.0.1".into(),
-        rdt_port: ft.rdt_addr.port(),
-        calib_port: ft.calib_addr.unwrap().port(),
-        bind: "127.0.0.1:0".into(),
-        ..NetFtConfig::default()
-    })
-    .unwrap();
-    let robot = RsiDriver::bind(&RsiConfig {
-        listen: "127.0.0.1:0".into(),
-        robot_address: Some("127.0.0.1".into()),
-        ..RsiConfig::default()
-    })
-    .unwrap();
-    let mut rc = RsiEmulatorConfig::loopback(robot.local_addr().unwrap());
-    rsi_cfg(&mut rc);
-    let rsi = RsiEmulator::spawn::<7, _>(rc, plant.clone()).unwrap();
-    Rig {
-        ft,
-        rsi,
-        sensor,
-        robot,
-        plant,
-    }
+    common::rig(
+        SpringPlant::new(q0(), J, q0()[J], K),
+        1000.0,
+        ft_cfg,
+        rsi_cfg,
+    )
 }
 
 fn loop_cfg(max_cycles: u64) -> LoopConfig {
@@ -149,11 +114,6 @@ fn assert_robot_answered(rsi: &RsiEmuStats) {
         rsi.late <= 1 && rsi.invalid == 0 && rsi.foreign == 0 && !rsi.broke_off,
         "{rsi:?}"
     );
-}
-
-fn finish(rig: Rig) -> (FtEmuStats, RsiEmuStats) {
-    let Rig { ft, rsi, .. } = rig;
-    (ft.shutdown(), rsi.shutdown())
 }
 
 #[test]

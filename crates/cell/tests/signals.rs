@@ -8,15 +8,10 @@ use common::{TestForceController, q0, tmp};
 use railmill_cell::cell::{
     CellController, EndReason, LoopConfig, Mode, Watchdogs, log_columns, run_cell,
 };
-use railmill_cell::emulator::{
-    FtEmulator, FtEmulatorConfig, PlantFeed, RsiEmulator, RsiEmulatorConfig, SpringPlant,
-};
-use railmill_cell::netft::{NetFtConfig, NetFtDriver};
+use railmill_cell::emulator::SpringPlant;
 use railmill_cell::recorder::{Log, LogFormat, Recorder};
-use railmill_cell::rsi_driver::{RsiConfig, RsiDriver};
 use railmill_cell::rt::RtOptions;
 use std::sync::atomic::Ordering;
-use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 #[test]
@@ -24,31 +19,12 @@ fn sigterm_and_sigint_stop_the_loop_safely() {
     let flag = railmill_cell::signals::stop_on_signals().unwrap();
     for sig in [libc::SIGTERM, libc::SIGINT] {
         flag.store(false, Ordering::SeqCst);
-        let plant = Arc::new(Mutex::new(SpringPlant::new(q0(), 2, q0()[2], 1e4)));
-        let ft = FtEmulator::spawn(
-            FtEmulatorConfig::loopback(1000.0),
-            PlantFeed::<7, _>(plant.clone()),
-        )
-        .unwrap();
-        let mut sensor = NetFtDriver::connect(&NetFtConfig {
-            address: "127.0.0.1".into(),
-            rdt_port: ft.rdt_addr.port(),
-            calib_port: ft.calib_addr.unwrap().port(),
-            bind: "127.0.0.1:0".into(),
-            ..NetFtConfig::default()
-        })
-        .unwrap();
-        let mut robot = RsiDriver::bind(&RsiConfig {
-            listen: "127.0.0.1:0".into(),
-            robot_address: Some("127.0.0.1".into()),
-            ..RsiConfig::default()
-        })
-        .unwrap();
-        let rsi = RsiEmulator::spawn::<7, _>(
-            RsiEmulatorConfig::loopback(robot.local_addr().unwrap()),
-            plant,
-        )
-        .unwrap();
+        let mut rig = common::rig(
+            SpringPlant::new(q0(), 2, q0()[2], 1e4),
+            1000.0,
+            |_| {},
+            |_| {},
+        );
         let mut ctrl = TestForceController::new(q0(), 2);
         let bin = tmp(&format!("signal-{sig}.bin"));
         let mut rec = Recorder::create(
@@ -73,8 +49,8 @@ fn sigterm_and_sigint_stop_the_loop_safely() {
             sensor_watchdog: true,
         };
         let rep = run_cell(
-            &mut sensor,
-            &mut robot,
+            &mut rig.sensor,
+            &mut rig.robot,
             &mut ctrl,
             &lc,
             Some(&mut rec),
@@ -85,8 +61,7 @@ fn sigterm_and_sigint_stop_the_loop_safely() {
         let rows = rec.rows();
         drop(rec);
         std::thread::sleep(Duration::from_millis(20));
-        let fs = ft.shutdown();
-        drop(rsi);
+        let (fs, _) = common::finish(rig);
         assert_eq!(rep.reason, EndReason::Interrupted, "signal {sig}: {rep:?}");
         assert_eq!(rep.final_mode, Mode::Stopped);
         assert!(

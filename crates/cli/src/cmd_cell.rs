@@ -3,20 +3,29 @@
 use crate::Ctx;
 use anyhow::{Context, bail};
 use clap::{Args, Subcommand};
-use nalgebra::{SVector, Vector3};
-use railmill_cell::cell::{LoopConfig, NoSensor, log_columns, run_cell};
+use nalgebra::Vector3;
+use railmill_cell::cell::{CellController, LoopConfig, NoSensor, RunReport, log_columns, run_cell};
 use railmill_cell::config::{CellConfig, RobotSection, SensorSection};
+use railmill_cell::control_adapter::CycleController;
 use railmill_cell::emulator::{
     EmulatedPlant, FtEmulator, FtEmulatorConfig, PlantFeed, RecordedFeed, RsiEmulator,
-    RsiEmulatorConfig, SpringPlant,
+    RsiEmulatorConfig,
 };
 use railmill_cell::hold::HoldController;
-use railmill_cell::netft::NetFtDriver;
+use railmill_cell::netft::{NetFtDriver, RdtStats};
 use railmill_cell::recorder::{Log, LogFormat, Recorder};
 use railmill_cell::rsi_driver::RsiDriver;
 use railmill_cell::rt::{self, RtOptions};
+use railmill_control::ControlCycle;
+use railmill_control::hw::{JointCommand, JointState, RobotLink};
+use railmill_robot::{JointVec, Robot7, RobotWorkspace, forward_kinematics, gravity_torques, rnea};
+use railmill_sim::plant::Plant;
+use railmill_sim::run::{SimPath, build, control_params, plant_params};
+use railmill_sim::{
+    CycleRecord, EdgeWorkpiece, Scenario, SegmentAccumulator, SimSensor, Workpiece,
+};
 use std::net::SocketAddr;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::atomic::Ordering;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
@@ -40,7 +49,7 @@ pub struct RunArgs {
 pub enum EmulateCmd {
     /// ATI Net F/T: RDT (UDP), calibration (TCP) and netftapi2.xml (HTTP).
     FtSensor(FtArgs),
-    /// KUKA controller side of RSI over a plain joint-servo plant (no sensor).
+    /// KUKA controller side of RSI moving the simulated cell (no sensor served).
     RobotRsi(RsiArgs),
     /// Both on ONE plant: the robot moves it over RSI, the sensor reads its wrench.
     Cell(CellEmuArgs),
@@ -61,12 +70,19 @@ pub struct FtArgs {
     /// Records per second while streaming.
     #[arg(long, default_value_t = 1000.0)]
     pub rate_hz: f64,
-    /// Play the sensor columns of a cell log instead of a constant wrench.
+    /// Play the sensor columns of a cell log instead of the simulated plant.
     #[arg(long)]
     pub replay: Option<PathBuf>,
-    /// Constant force when not replaying, N (sensor frame).
-    #[arg(long, value_delimiter = ',', default_values_t = [0.0, 0.0, -20.0])]
-    pub force: Vec<f64>,
+    /// A constant force FX,FY,FZ (N, sensor frame) instead of the simulated plant.
+    #[arg(long, value_delimiter = ',', conflicts_with = "replay")]
+    pub force: Option<Vec<f64>>,
+    /// The simulated cell whose sensor is served (railmill scenario preset or file): the
+    /// plant stands at the robot's home posture, advanced in real time every `--cycle-ms`.
+    #[arg(long, default_value = "paper-sim")]
+    pub scenario: String,
+    /// Period the plant is advanced with, ms (its control period in the scenario).
+    #[arg(long, default_value_t = 4.0)]
+    pub cycle_ms: f64,
     /// Stop after this many seconds (default: until SIGINT/SIGTERM).
     #[arg(long)]
     pub seconds: Option<f64>,
@@ -86,6 +102,11 @@ pub struct RsiArgs {
     /// Late or invalid answers tolerated before RSI breaks off.
     #[arg(long, default_value_t = 100)]
     pub timeout_packets: u64,
+    /// The simulated cell the robot moves (railmill scenario preset or file): its robot
+    /// model, rail edge, plant and sensor; run with the interpolation cycle as the control
+    /// period (sub-steps scaled to keep the scenario's physics step).
+    #[arg(long, default_value = "paper-sim")]
+    pub scenario: String,
     #[arg(long)]
     pub seconds: Option<f64>,
 }
@@ -132,14 +153,321 @@ fn print_json(v: &serde_json::Value) {
     println!("{}", serde_json::to_string_pretty(v).unwrap_or_default());
 }
 
-/// The joint posture the emulated plant starts in (the paper robot's working posture;
-/// joint 1 is the linear track).
-fn start_posture() -> SVector<f64, 7> {
-    SVector::<f64, 7>::from_column_slice(&[0.5, 0.0, -0.6, 1.4, 0.0, 0.8, 0.0])
+/// The scenario of a cell run at the cell's control period: the control rate set to
+/// 1/`period_s`, the physics sub-steps scaled so that the scenario's physics step (and the
+/// arm-dynamics rate) stay what they were, the sensor and trace rates capped at the control
+/// rate. A scenario already at that rate is unchanged. Validated again afterwards.
+pub fn cell_scenario(name_or_path: &str, period_s: f64) -> anyhow::Result<Scenario> {
+    let mut sc = Scenario::load(name_or_path)?;
+    let rate = 1.0 / period_s;
+    let old = sc.control.rate_hz;
+    if (old - rate).abs() > 1e-9 * rate {
+        let scale = old / rate;
+        let sub = (sc.plant.substeps as f64 * scale).round().max(1.0) as u32;
+        let arm = (sc.plant.arm_substeps as f64 * scale).round().max(1.0) as u32;
+        sc.control.rate_hz = rate;
+        sc.plant.substeps = sub;
+        sc.plant.arm_substeps = arm.min(sub);
+        sc.sensor.rate_hz = sc.sensor.rate_hz.min(rate);
+        sc.trace.rate_hz = sc.trace.rate_hz.min(rate);
+    }
+    sc.validate(&format!(
+        "{name_or_path} at the cell's control period {period_s} s"
+    ))?;
+    Ok(sc)
+}
+
+/// The simulated cell of railmill-sim behind the emulators: the RSI emulator writes the
+/// joint command to the plant's arm port and advances it one interpolation cycle at a time
+/// (the emulator's clock); the F/T emulator streams the newest sample of the plant's sensor
+/// port (sensor frame, tool weight and noise included, as a real sensor reads).
+///
+/// RSI carries positions only, so the robot controller computes its own feed-forward, as a
+/// KUKA does from its dynamic model: RNEA of the commanded motion (velocity and
+/// acceleration by differences of the set-points) with gravity, WITHOUT the contact force
+/// that `railmill simulate` feeds forward (the robot cannot know it; the servo takes it up
+/// as a small extra deflection, F / servo stiffness).
+pub struct SimPlant {
+    plant: Plant<Arc<EdgeWorkpiece>>,
+    model: Robot7,
+    ws: RobotWorkspace<7>,
+    cycle_s: f64,
+    prev_qd: JointVec<7>,
+}
+
+impl SimPlant {
+    /// The scenario's plant at rest at the robot's home posture (the start of the path),
+    /// holding it against gravity, advanced one cycle so the sensor has a first sample.
+    pub fn new(sc: &Scenario, cycle_s: f64) -> anyhow::Result<Self> {
+        let (model, wp, q0) = build(sc)?;
+        let pp = plant_params(sc);
+        let sensor = SimSensor::new(
+            sc.sensor.rate_hz,
+            sc.sensor.bandwidth_hz,
+            sc.sensor.noise_sd_n,
+            sc.seed,
+        );
+        let mut plant = Plant::new(model.clone(), wp, pp, sensor, q0);
+        let mut ws = RobotWorkspace::new(&model);
+        let hold = JointCommand {
+            tau_ff: gravity_torques(&model, &mut ws, &q0),
+            ..JointCommand::hold(q0)
+        };
+        plant
+            .arm
+            .write_command(&hold)
+            .map_err(|e| anyhow::anyhow!("{e}"))?;
+        plant.advance(cycle_s);
+        Ok(Self {
+            plant,
+            model,
+            ws,
+            cycle_s,
+            prev_qd: JointVec::zeros(),
+        })
+    }
+}
+
+impl EmulatedPlant<7> for SimPlant {
+    fn command(&mut self, cmd: &JointCommand<7>) {
+        let qdd = (cmd.qd - self.prev_qd) / self.cycle_s;
+        self.prev_qd = cmd.qd;
+        let tau_ff = rnea(&self.model, &mut self.ws, &cmd.q, &cmd.qd, &qdd, None);
+        // the simulated arm port never fails
+        let _ = self.plant.arm.write_command(&JointCommand {
+            q: cmd.q,
+            qd: cmd.qd,
+            qdd,
+            tau_ff,
+        });
+    }
+    fn advance(&mut self, dt: f64) {
+        self.plant.advance(dt);
+    }
+    fn joint_state(&self) -> JointState<7> {
+        let (q, qd) = self.plant.joints();
+        JointState {
+            q: *q,
+            qd: *qd,
+            t: self.plant.time(),
+        }
+    }
+    fn wrench(&self) -> (Vector3<f64>, Vector3<f64>) {
+        match self.plant.sensor.last() {
+            Some(s) => (s.force, s.torque),
+            None => (Vector3::zeros(), Vector3::zeros()),
+        }
+    }
+}
+
+/// The controller a cell file names, built at the robot's start posture `q0`.
+enum CellCtrl {
+    Hold(HoldController<7>),
+    Cycle(Box<CycleController<7, SimPath<Arc<EdgeWorkpiece>>>>),
+}
+
+/// The rail scenario of a cell file at the cell's period, or an error naming the key.
+fn rail_scenario(cfg: &CellConfig) -> anyhow::Result<Scenario> {
+    let rail = cfg
+        .rail
+        .as_ref()
+        .context("the cell file has no [rail] section (scenario = \"paper-sim\" or a file)")?;
+    cell_scenario(&rail.scenario, cfg.cell.period_s)
+        .with_context(|| format!("rail.scenario = {:?}", rail.scenario))
+}
+
+/// Builds the cell's controller: railmill-control's `ControlCycle` of the named kind over
+/// the rail of the scenario (the simulator's own path, `SimPath`), with the named
+/// parameters (the scenario's by default) and the cell's facts (period, sensor period,
+/// cutter, nominal feed), at the posture `q0`.
+fn build_controller(cfg: &CellConfig, q0: &JointVec<7>) -> anyhow::Result<CellCtrl> {
+    let Some(kind) = cfg
+        .controller
+        .control_kind()
+        .map_err(|e| anyhow::anyhow!(e))?
+    else {
+        return Ok(CellCtrl::Hold(HoldController::default()));
+    };
+    let mut sc = rail_scenario(cfg)?;
+    if let Some(p) = &cfg.controller.params {
+        sc.control.params = p.clone();
+    }
+    let (model, wp, _home) = build(&sc)?;
+    let path = SimPath::new(wp, plant_params(&sc).approach);
+    let params = control_params(&sc)?;
+    let cycle = ControlCycle::new(&model, &params, kind, path, q0).with_context(|| {
+        format!(
+            "building the {kind} control cycle at the robot's start posture (the path of rail.scenario {:?} starts at the model's home tool point)",
+            sc.name
+        )
+    })?;
+    Ok(CellCtrl::Cycle(Box::new(CycleController::new(
+        cycle, &model,
+    ))))
+}
+
+/// The posture the controller of a log was built at (the `[start]` the run appended).
+fn log_start(cfg: &CellConfig, origin: &Path) -> anyhow::Result<JointVec<7>> {
+    let st = cfg.start.as_ref().with_context(|| {
+        format!(
+            "{}: the embedded cell file has no [start] (not written by railmill run?)",
+            origin.display()
+        )
+    })?;
+    if st.q0.len() != 7 || !st.q0.iter().all(|v| v.is_finite()) {
+        bail!(
+            "{}: start.q0 must be 7 finite joint values (got {:?})",
+            origin.display(),
+            st.q0
+        );
+    }
+    Ok(JointVec::from_column_slice(&st.q0))
+}
+
+/// The paper's force figures of a cell log, computed as `railmill simulate` computes them
+/// (railmill_sim's `SegmentAccumulator`): at each new sensor sample, the reading less the
+/// tool's weight (sensor orientation from forward kinematics of the recorded joint state),
+/// rotated into the rail's contact frame at the controller's arc length, against the
+/// controller's references of that cycle. Only cycles in which the controller ran count.
+fn log_force_metrics(log: &Log, sc: &Scenario) -> anyhow::Result<serde_json::Value> {
+    let (model, wp, _) = build(sc)?;
+    let approach = plant_params(sc).approach;
+    let col = |n: &str| log.col(n).with_context(|| format!("log: no column {n}"));
+    let (stepped, present, f0) = (col("stepped")?, col("sample_present")?, col("sensor_fx")?);
+    let (q0c, sc_, ftr, fnr, feed) = (
+        col("q1")?,
+        col("s")?,
+        col("f_t_ref")?,
+        col("f_n_ref")?,
+        col("feed_speed")?,
+    );
+    let mut ws = RobotWorkspace::new(&model);
+    let r_tool_sensor = (model.flange_to_tool().inverse() * model.flange_to_sensor()).rotation;
+    let weight = model.gravity() * model.tool_mass();
+    let radius = sc.cutter.diameter_mm * 0.5e-3;
+    let mut segs: Vec<SegmentAccumulator> = sc
+        .segments
+        .iter()
+        .map(|g| SegmentAccumulator::new(&g.name, g.from_mm * 1e-3, g.to_mm * 1e-3, radius))
+        .collect();
+    let mut last = [0.0; 3];
+    let dt = sc.control_dt();
+    let mut cycles = 0u64;
+    for i in 0..log.rows() {
+        let r = log.row(i);
+        if r[stepped] != 1.0 {
+            continue;
+        }
+        cycles += 1;
+        let s_edge = r[sc_] - approach;
+        let new_sample = r[present] == 1.0;
+        if new_sample {
+            let q = JointVec::<7>::from_column_slice(&r[q0c..q0c + 7]);
+            let tool = forward_kinematics(&model, &mut ws, &q);
+            let r_ws = tool.rotation * r_tool_sensor;
+            let f_s = Vector3::new(r[f0], r[f0 + 1], r[f0 + 2]);
+            let f = r_ws * f_s - weight;
+            let fr = wp.frame(s_edge);
+            last = [-f.dot(&fr.t), -f.dot(&fr.n), f.dot(&fr.b)];
+        }
+        let rec = CycleRecord {
+            s: s_edge,
+            new_sample,
+            force_tnb: last,
+            f_t_ref: r[ftr],
+            f_n_ref: r[fnr],
+            feed_speed: r[feed],
+            ..CycleRecord::default()
+        };
+        for g in &mut segs {
+            g.push(&rec, dt);
+        }
+    }
+    let mut m = serde_json::Map::new();
+    for g in segs {
+        let x = g.finish();
+        if x.samples == 0 {
+            continue;
+        }
+        m.insert(
+            x.name.clone(),
+            serde_json::json!({
+                "tangential_error_n": x.tangential_error_n,
+                "normal_error_n": x.normal_error_n,
+                "max_tangential_error_n": x.max_tangential_error_n,
+                "max_normal_error_n": x.max_normal_error_n,
+                "mean_n": x.mean_n, "sd_n": x.sd_n, "p2p_n": x.p2p_n,
+                "feed_mean_mm_s": x.feed_mean_mm_s,
+                "machining_time_s": x.machining_time_s,
+                "samples": x.samples,
+            }),
+        );
+    }
+    Ok(serde_json::json!({ "control_cycles": cycles, "segments": m }))
+}
+
+/// Runs the loop with the sensor the cell names; returns the report and the RDT counters.
+fn drive<C: CellController<7>>(
+    lc: &LoopConfig,
+    sensor: Option<&mut NetFtDriver>,
+    robot: &mut RsiDriver,
+    ctrl: &mut C,
+    rec: Option<&mut Recorder>,
+    stop: &std::sync::atomic::AtomicBool,
+) -> anyhow::Result<(RunReport, Option<RdtStats>)> {
+    Ok(match sensor {
+        Some(s) => {
+            let r = run_cell(s, robot, ctrl, lc, rec, stop)?;
+            (r, Some(*s.stats()))
+        }
+        None => (run_cell(&mut NoSensor, robot, ctrl, lc, rec, stop)?, None),
+    })
+}
+
+#[allow(clippy::too_many_arguments)]
+fn drive_with_log<C: CellController<7>>(
+    cfg: &CellConfig,
+    text: &str,
+    lc: &LoopConfig,
+    log_path: Option<&Path>,
+    sensor: Option<&mut NetFtDriver>,
+    robot: &mut RsiDriver,
+    ctrl: &mut C,
+    stop: &std::sync::atomic::AtomicBool,
+) -> anyhow::Result<(RunReport, Option<RdtStats>)> {
+    let mut rec = match log_path {
+        Some(p) => {
+            let fmt = cfg
+                .recorder
+                .format
+                .unwrap_or_else(|| LogFormat::from_path(p));
+            let cols = log_columns::<7>(&ctrl.diag_names());
+            let fe = cfg.recorder.flush_every;
+            Some(Recorder::with_ring(
+                p,
+                fmt,
+                7,
+                text,
+                &cols,
+                fe,
+                cfg.recorder
+                    .ring_rows
+                    .unwrap_or_else(|| railmill_cell::recorder::default_ring_rows(fe)),
+            )?)
+        }
+        None => None,
+    };
+    drive(lc, sensor, robot, ctrl, rec.as_mut(), stop)
 }
 
 pub fn run(ctx: Ctx, a: RunArgs) -> anyhow::Result<()> {
     let (cfg, text) = CellConfig::load(&a.cell)?;
+    if cfg.start.is_some() {
+        bail!(
+            "{}: [start] is written by railmill run into the log's copy of the cell file; remove it",
+            a.cell
+        );
+    }
     let stop =
         railmill_cell::signals::stop_on_signals().context("installing SIGINT/SIGTERM handlers")?;
     let seconds = a.seconds.or(cfg.cell.max_seconds);
@@ -159,66 +487,82 @@ pub fn run(ctx: Ctx, a: RunArgs) -> anyhow::Result<()> {
         max_cycles: seconds.map(|s| (s / cfg.cell.period_s).round() as u64),
         sensor_watchdog: !matches!(cfg.sensor, SensorSection::None),
     };
+    // the rail is checked before any link is opened
+    let scenario = match cfg
+        .controller
+        .control_kind()
+        .map_err(|e| anyhow::anyhow!(e))?
+    {
+        Some(_) => Some(rail_scenario(&cfg)?),
+        None => None,
+    };
+    let epoch = Instant::now();
+    let mut sensor = match &cfg.sensor {
+        SensorSection::Netft(nc) => {
+            let mut s = NetFtDriver::connect(nc)?;
+            s.set_epoch(epoch);
+            Some(s)
+        }
+        SensorSection::None => None,
+    };
     let RobotSection::Rsi(rc) = &cfg.robot;
     let mut robot = RsiDriver::bind(rc)?;
-    let epoch = Instant::now();
     robot.set_epoch(epoch);
-    let mut ctrl = HoldController::<7>::default();
+    // The controller is built where the robot is: wait for its first telegram (the robot
+    // emulator, like a controller before its first answer, does not count this as late).
+    if !robot.wait_frame(Duration::from_secs(5))? {
+        bail!(
+            "no RSI telegram from the robot on {} within 5 s (is the robot program, or `railmill emulate cell`, running?)",
+            rc.listen
+        );
+    }
+    let q0 = robot.read_state()?.q;
+    let mut ctrl = build_controller(&cfg, &q0)?;
+    // the log's copy of the cell file records where the controller was built (for replay)
+    let q0s: Vec<String> = q0.iter().map(|v| format!("{v:?}")).collect();
+    let text = format!(
+        "{text}\n# written by railmill run: the posture the controller was built at\n[start]\nq0 = [{}]\n",
+        q0s.join(", ")
+    );
     let log_path = a
         .log
         .clone()
         .or(cfg.recorder.path.clone().map(PathBuf::from));
-    let mut rec = match &log_path {
-        Some(p) => {
-            let fmt = cfg
-                .recorder
-                .format
-                .unwrap_or_else(|| LogFormat::from_path(p));
-            let cols =
-                log_columns::<7>(&railmill_cell::cell::CellController::<7>::diag_names(&ctrl));
-            Some(Recorder::create(
-                p,
-                fmt,
-                7,
-                &text,
-                &cols,
-                cfg.recorder.flush_every,
-            )?)
+    let lp = log_path.as_deref();
+    let (report, sensor_stats) = match &mut ctrl {
+        CellCtrl::Hold(c) => {
+            drive_with_log(&cfg, &text, &lc, lp, sensor.as_mut(), &mut robot, c, &stop)?
         }
-        None => None,
-    };
-    let (report, sensor_stats) = match &cfg.sensor {
-        SensorSection::Netft(nc) => {
-            let mut s = NetFtDriver::connect(nc)?;
-            s.set_epoch(epoch);
-            let r = run_cell(&mut s, &mut robot, &mut ctrl, &lc, rec.as_mut(), &stop)?;
-            (r, Some(*s.stats()))
-        }
-        SensorSection::None => (
-            run_cell(
-                &mut NoSensor,
-                &mut robot,
-                &mut ctrl,
-                &lc,
-                rec.as_mut(),
-                &stop,
-            )?,
-            None,
-        ),
+        CellCtrl::Cycle(c) => drive_with_log(
+            &cfg,
+            &text,
+            &lc,
+            lp,
+            sensor.as_mut(),
+            &mut robot,
+            c.as_mut(),
+            &stop,
+        )?,
     };
     let rs = *robot.stats();
+    let metrics = match (&scenario, &log_path) {
+        (Some(sc), Some(p)) => Some(log_force_metrics(&Log::read(p)?, sc)?),
+        _ => None,
+    };
     if ctx.json {
         print_json(&serde_json::json!({
-            "cell": cfg.cell.name, "report": report, "rdt": sensor_stats, "rsi": rs,
+            "cell": cfg.cell.name, "controller": cfg.controller.kind,
+            "report": report, "rdt": sensor_stats, "rsi": rs,
             "log": log_path.map(|p| p.display().to_string()),
+            "metrics": metrics,
         }));
     } else {
         for w in &report.granted.warnings {
             eprintln!("warning: {w}");
         }
         println!(
-            "cell {}: {:?} after {} cycles ({:.2} s)",
-            cfg.cell.name, report.reason, report.cycles, report.seconds
+            "cell {} ({}): {:?} after {} cycles ({:.2} s)",
+            cfg.cell.name, cfg.controller.kind, report.reason, report.cycles, report.seconds
         );
         println!(
             "  exec p50 {:.1} µs, p99 {:.1} µs, max {:.1} µs; period p50 {:.1} µs, max {:.1} µs",
@@ -244,11 +588,23 @@ pub fn run(ctx: Ctx, a: RunArgs) -> anyhow::Result<()> {
         );
         if let Some(p) = &log_path {
             println!(
-                "  log {} ({} rows; a crash loses at most {} rows)",
+                "  log {} ({} rows, {} dropped; a crash loses at most {} rows)",
                 p.display(),
                 report.log_rows,
+                report.log_rows_dropped,
                 report.log_max_rows_lost_on_crash
             );
+        }
+        if let Some(m) = metrics.as_ref().and_then(|m| m["segments"].as_object()) {
+            for (name, v) in m {
+                println!(
+                    "  segment {name}: mean |F_t − f_dt| {:.2} N, mean |F_n − F_dd| {:.2} N, mean |F| {:.2} N ({} samples)",
+                    v["tangential_error_n"].as_f64().unwrap_or(f64::NAN),
+                    v["normal_error_n"].as_f64().unwrap_or(f64::NAN),
+                    v["mean_n"].as_f64().unwrap_or(f64::NAN),
+                    v["samples"]
+                );
+            }
         }
     }
     match report.reason {
@@ -298,10 +654,39 @@ fn wait_until(
     }
 }
 
-fn rsi_config(a: &RsiArgs) -> anyhow::Result<RsiEmulatorConfig> {
-    if !(a.cycle_ms.is_finite() && (0.5..=100.0).contains(&a.cycle_ms)) {
-        bail!("--cycle-ms {}: allowed 0.5..=100", a.cycle_ms);
+fn cycle_s(cycle_ms: f64) -> anyhow::Result<f64> {
+    if !(cycle_ms.is_finite() && (0.5..=100.0).contains(&cycle_ms)) {
+        bail!("--cycle-ms {cycle_ms}: allowed 0.5..=100");
     }
+    Ok(cycle_ms * 1e-3)
+}
+
+/// Advances a plant nobody commands (the F/T emulator alone) in real time, on absolute
+/// deadlines of `cycle_s`.
+fn spawn_plant_clock(
+    plant: Arc<Mutex<SimPlant>>,
+    cycle_s: f64,
+) -> (
+    Arc<std::sync::atomic::AtomicBool>,
+    std::thread::JoinHandle<()>,
+) {
+    let flag = Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let f2 = flag.clone();
+    let h = std::thread::spawn(move || {
+        let mut timer = rt::DeadlineTimer::new(Duration::from_secs_f64(cycle_s));
+        while !f2.load(Ordering::Relaxed) {
+            timer.wait();
+            plant
+                .lock()
+                .unwrap_or_else(|p| p.into_inner())
+                .advance(cycle_s);
+        }
+    });
+    (flag, h)
+}
+
+fn rsi_config(a: &RsiArgs) -> anyhow::Result<RsiEmulatorConfig> {
+    cycle_s(a.cycle_ms)?;
     let mut c = RsiEmulatorConfig::loopback(parse_addr("--sensor", &a.sensor)?);
     c.bind = parse_addr("--bind", &a.bind)?;
     c.cycle_s = a.cycle_ms * 1e-3;
@@ -316,6 +701,7 @@ pub fn emulate(ctx: Ctx, c: EmulateCmd) -> anyhow::Result<()> {
     match c {
         EmulateCmd::FtSensor(a) => {
             let cfg = ft_config(&a.host, a.rdt_port, a.calib_port, a.http_port, a.rate_hz)?;
+            let mut plant_clock = None;
             let emu = match &a.replay {
                 Some(p) => {
                     let log = Log::read(p)?;
@@ -340,16 +726,26 @@ pub fn emulate(ctx: Ctx, c: EmulateCmd) -> anyhow::Result<()> {
                     }
                     FtEmulator::spawn(cfg, RecordedFeed { samples })?
                 }
-                None => {
-                    if a.force.len() != 3 {
-                        bail!("--force takes 3 values FX,FY,FZ (got {})", a.force.len());
+                None => match &a.force {
+                    Some(force) => {
+                        if force.len() != 3 {
+                            bail!("--force takes 3 values FX,FY,FZ (got {})", force.len());
+                        }
+                        let f = Vector3::new(force[0], force[1], force[2]);
+                        FtEmulator::spawn(
+                            cfg,
+                            railmill_cell::emulator::FnFeed(move |_t| (f, Vector3::zeros())),
+                        )?
                     }
-                    let f = Vector3::new(a.force[0], a.force[1], a.force[2]);
-                    FtEmulator::spawn(
-                        cfg,
-                        railmill_cell::emulator::FnFeed(move |_t| (f, Vector3::zeros())),
-                    )?
-                }
+                    None => {
+                        let cycle_s = cycle_s(a.cycle_ms)?;
+                        let sc = cell_scenario(&a.scenario, cycle_s)
+                            .with_context(|| format!("--scenario {:?}", a.scenario))?;
+                        let plant = Arc::new(Mutex::new(SimPlant::new(&sc, cycle_s)?));
+                        plant_clock = Some(spawn_plant_clock(plant.clone(), cycle_s));
+                        FtEmulator::spawn(cfg, PlantFeed::<7, _>(plant))?
+                    }
+                },
             };
             eprintln!(
                 "Net F/T emulator: RDT udp {}, calibration tcp {}, netftapi2.xml http {}",
@@ -359,6 +755,10 @@ pub fn emulate(ctx: Ctx, c: EmulateCmd) -> anyhow::Result<()> {
             );
             wait_until(a.seconds, &stop, || false);
             let s = emu.shutdown();
+            if let Some((flag, h)) = plant_clock {
+                flag.store(true, Ordering::SeqCst);
+                let _ = h.join();
+            }
             if ctx.json {
                 print_json(&serde_json::json!({ "ft_sensor": s }));
             } else {
@@ -370,12 +770,9 @@ pub fn emulate(ctx: Ctx, c: EmulateCmd) -> anyhow::Result<()> {
         }
         EmulateCmd::RobotRsi(a) => {
             let cfg = rsi_config(&a)?;
-            let plant = Arc::new(Mutex::new(SpringPlant::new(
-                start_posture(),
-                2,
-                f64::INFINITY,
-                0.0,
-            )));
+            let sc = cell_scenario(&a.scenario, cfg.cycle_s)
+                .with_context(|| format!("--scenario {:?}", a.scenario))?;
+            let plant = Arc::new(Mutex::new(SimPlant::new(&sc, cfg.cycle_s)?));
             let mut emu = RsiEmulator::spawn::<7, _>(cfg, plant)?;
             eprintln!(
                 "RSI robot emulator on {}, sending to {}",
@@ -394,12 +791,12 @@ pub fn emulate(ctx: Ctx, c: EmulateCmd) -> anyhow::Result<()> {
             }
         }
         EmulateCmd::Cell(a) => {
-            // One plant behind both protocols: the robot moves it, the sensor reads it.
-            // A spring contact on joint 3 at the start posture (20 N per mrad) until the
-            // simulated cell of railmill-sim is wired in here.
+            // One plant behind both protocols: the robot moves it over RSI (advancing it one
+            // interpolation cycle per telegram), the sensor streams its sensor port.
             let cfg = rsi_config(&a.rsi)?;
-            let q0 = start_posture();
-            let plant = Arc::new(Mutex::new(SpringPlant::new(q0, 2, q0[2], 2e4)));
+            let sc = cell_scenario(&a.rsi.scenario, cfg.cycle_s)
+                .with_context(|| format!("--scenario {:?}", a.rsi.scenario))?;
+            let plant = Arc::new(Mutex::new(SimPlant::new(&sc, cfg.cycle_s)?));
             let ft = FtEmulator::spawn(
                 ft_config(&a.ft_host, a.rdt_port, a.calib_port, a.http_port, a.rate_hz)?,
                 PlantFeed::<7, _>(plant.clone()),
@@ -438,11 +835,10 @@ pub fn replay(ctx: Ctx, a: ReplayArgs) -> anyhow::Result<()> {
         &log.config_toml,
         &format!("{} (embedded cell file)", a.log.display()),
     )?;
-    let mut ctrl = match cfg.controller.kind.as_str() {
-        "hold" => HoldController::<7>::default(),
-        k => bail!("replay: controller kind {k:?} not supported"),
+    let r = match build_controller(&cfg, &log_start(&cfg, &a.log)?)? {
+        CellCtrl::Hold(mut c) => railmill_cell::replay::replay::<7, _>(&log, &mut c)?,
+        CellCtrl::Cycle(mut c) => railmill_cell::replay::replay::<7, _>(&log, c.as_mut())?,
     };
-    let r = railmill_cell::replay::replay::<7, _>(&log, &mut ctrl)?;
     if ctx.json {
         print_json(&serde_json::json!({ "replay": r }));
     } else {

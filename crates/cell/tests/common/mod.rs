@@ -3,7 +3,14 @@
 
 use nalgebra::SVector;
 use railmill_cell::cell::{CellController, CycleResult, DIAG};
+use railmill_cell::emulator::{
+    FtEmuStats, FtEmulator, FtEmulatorConfig, PlantFeed, RsiEmuStats, RsiEmulator,
+    RsiEmulatorConfig, SpringPlant,
+};
+use railmill_cell::netft::{NetFtConfig, NetFtDriver};
+use railmill_cell::rsi_driver::{RsiConfig, RsiDriver};
 use railmill_control::hw::{JointCommand, JointState, WrenchSample};
+use std::sync::{Arc, Mutex};
 
 /// A one-axis integral force controller: pushes joint `j` into a spring until the sensor
 /// reads `f_ref` (the force is −F_z), while joint 0 feeds at `feed` m/s. Enough to exercise
@@ -98,4 +105,58 @@ pub fn tmp(name: &str) -> std::path::PathBuf {
     let d = std::env::temp_dir().join(format!("railmill-cell-tests-{}", std::process::id()));
     std::fs::create_dir_all(&d).unwrap();
     d.join(name)
+}
+
+/// Both emulators on 127.0.0.1 (free ports) serving one plant, and both real drivers
+/// connected to them.
+pub struct Rig {
+    pub ft: FtEmulator,
+    pub rsi: RsiEmulator,
+    pub sensor: NetFtDriver,
+    pub robot: RsiDriver,
+    pub plant: Arc<Mutex<SpringPlant<7>>>,
+}
+
+/// A [`Rig`] around `plant`, the F/T emulator streaming at `ft_rate_hz`; the closures may
+/// change the emulator settings (faults) before they start.
+pub fn rig(
+    plant: SpringPlant<7>,
+    ft_rate_hz: f64,
+    ft_cfg: impl FnOnce(&mut FtEmulatorConfig),
+    rsi_cfg: impl FnOnce(&mut RsiEmulatorConfig),
+) -> Rig {
+    let plant = Arc::new(Mutex::new(plant));
+    let mut fc = FtEmulatorConfig::loopback(ft_rate_hz);
+    ft_cfg(&mut fc);
+    let ft = FtEmulator::spawn(fc, PlantFeed::<7, _>(plant.clone())).unwrap();
+    let sensor = NetFtDriver::connect(&NetFtConfig {
+        address: "127.0.0.1".into(),
+        rdt_port: ft.rdt_addr.port(),
+        calib_port: ft.calib_addr.unwrap().port(),
+        bind: "127.0.0.1:0".into(),
+        ..NetFtConfig::default()
+    })
+    .unwrap();
+    let robot = RsiDriver::bind(&RsiConfig {
+        listen: "127.0.0.1:0".into(),
+        robot_address: Some("127.0.0.1".into()),
+        ..RsiConfig::default()
+    })
+    .unwrap();
+    let mut rc = RsiEmulatorConfig::loopback(robot.local_addr().unwrap());
+    rsi_cfg(&mut rc);
+    let rsi = RsiEmulator::spawn::<7, _>(rc, plant.clone()).unwrap();
+    Rig {
+        ft,
+        rsi,
+        sensor,
+        robot,
+        plant,
+    }
+}
+
+/// Stops both emulators; their final counters.
+pub fn finish(rig: Rig) -> (FtEmuStats, RsiEmuStats) {
+    let Rig { ft, rsi, .. } = rig;
+    (ft.shutdown(), rsi.shutdown())
 }

@@ -1,0 +1,313 @@
+//! `railmill run` against `railmill emulate cell` on 127.0.0.1 (both real protocols: KUKA RSI
+//! and ATI Net F/T RDT, the simulated cell of railmill-sim behind them): a 10 s machining pass
+//! whose force tracking matches the same pass in `railmill simulate` (same scenario, same
+//! controller, the control period the cell's 4 ms), and whose log replays bit-identically.
+//!
+//! Every process the test starts is killed when its guard drops (also when an assertion
+//! fails), and every wait is bounded.
+
+use std::io::Read;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+const BIN: &str = env!("CARGO_BIN_EXE_railmill");
+
+/// A child process killed and reaped on drop.
+struct Guard(Option<Child>);
+impl Guard {
+    fn spawn(args: &[&str]) -> Self {
+        let c = Command::new(BIN)
+            .args(args)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("railmill starts");
+        Self(Some(c))
+    }
+    /// Waits at most `limit` for the process to end by itself; kills it past that.
+    /// Returns (exited in time and successfully, stdout, stderr).
+    fn wait(mut self, limit: Duration) -> (bool, String, String) {
+        let mut c = self.0.take().expect("child");
+        let end = Instant::now() + limit;
+        let mut ok = false;
+        loop {
+            match c.try_wait() {
+                Ok(Some(st)) => {
+                    ok = st.success();
+                    break;
+                }
+                Ok(None) if Instant::now() < end => std::thread::sleep(Duration::from_millis(50)),
+                _ => {
+                    let _ = c.kill();
+                    let _ = c.wait();
+                    break;
+                }
+            }
+        }
+        let mut out = String::new();
+        let mut err = String::new();
+        if let Some(mut o) = c.stdout.take() {
+            let _ = o.read_to_string(&mut out);
+        }
+        if let Some(mut e) = c.stderr.take() {
+            let _ = e.read_to_string(&mut err);
+        }
+        (ok, out, err)
+    }
+}
+impl Drop for Guard {
+    fn drop(&mut self) {
+        if let Some(c) = self.0.as_mut() {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
+
+fn tmpdir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("railmill-cell-cli-{name}-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn free_udp() -> u16 {
+    std::net::UdpSocket::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+fn free_tcp() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+/// The paper-sim scenario at the cell's 4 ms control period (250 Hz), the physics step kept
+/// (20 sub-steps, the arm at 1 kHz), the sensor at the control rate, cut to 10 s.
+fn scenario_250hz(dir: &Path) -> PathBuf {
+    let out = Command::new(BIN)
+        .args(["presets", "print", "scenario/paper-sim"])
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let text = String::from_utf8(out.stdout).unwrap();
+    let n = text.matches("rate_hz = 1000.0").count();
+    assert_eq!(n, 2, "sensor and control rates of the preset");
+    let text = text
+        .replace("rate_hz = 1000.0", "rate_hz = 250.0")
+        .replace("substeps = 5", "substeps = 20")
+        .replace("arm_substeps = 1", "arm_substeps = 4")
+        .replace("duration_s = 600.0", "duration_s = 10.0");
+    assert!(text.contains("substeps = 20") && text.contains("arm_substeps = 4"));
+    let p = dir.join("paper-sim-250hz.toml");
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+struct Ports {
+    rsi: u16,
+    rdt: u16,
+    calib: u16,
+}
+
+fn cell_file(dir: &Path, sc: &Path, ports: &Ports, kind: &str) -> PathBuf {
+    let text = format!(
+        r#"[cell]
+name = "cell-cli-test"
+period_s = 0.004
+
+[rt]
+lock_memory = false
+fifo_priority = 50
+
+[sensor]
+driver = "netft"
+address = "127.0.0.1"
+rdt_port = {rdt}
+calib_port = {calib}
+bind = "127.0.0.1:0"
+query_calibration = true
+
+[robot]
+driver = "rsi"
+listen = "127.0.0.1:{rsi}"
+robot_address = "127.0.0.1"
+mode = "absolute"
+
+[controller]
+kind = "{kind}"
+params = "paper"
+
+[rail]
+scenario = "{sc}"
+
+[watchdogs]
+sensor_stale_periods = 25
+robot_late_budget_ms = 40.0
+"#,
+        rdt = ports.rdt,
+        calib = ports.calib,
+        rsi = ports.rsi,
+        sc = sc.display(),
+    );
+    let p = dir.join(format!("cell-{kind}.toml"));
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+fn emulator(ports: &Ports, sc: &Path, seconds: f64) -> Guard {
+    Guard::spawn(&[
+        "--json",
+        "emulate",
+        "cell",
+        "--sensor",
+        &format!("127.0.0.1:{}", ports.rsi),
+        "--rdt-port",
+        &ports.rdt.to_string(),
+        "--calib-port",
+        &ports.calib.to_string(),
+        "--http-port",
+        "0",
+        "--scenario",
+        sc.to_str().unwrap(),
+        "--seconds",
+        &seconds.to_string(),
+    ])
+}
+
+fn json(s: &str) -> serde_json::Value {
+    serde_json::from_str(s).unwrap_or_else(|e| panic!("not JSON ({e}): {s}"))
+}
+
+fn f(v: &serde_json::Value, k: &str) -> f64 {
+    v[k].as_f64()
+        .unwrap_or_else(|| panic!("no number {k} in {v}"))
+}
+
+/// One pass through the protocols; returns the run's JSON (None if the run failed) and its
+/// stderr.
+fn cell_pass(dir: &Path, sc: &Path, kind: &str, log: &Path) -> (Option<serde_json::Value>, String) {
+    let ports = Ports {
+        rsi: free_udp(),
+        rdt: free_udp(),
+        calib: free_tcp(),
+    };
+    let cell = cell_file(dir, sc, &ports, kind);
+    // the emulator outlives the run by a margin; both are bounded and killed on drop
+    let emu = emulator(&ports, sc, 30.0);
+    std::thread::sleep(Duration::from_millis(700));
+    let run = Guard::spawn(&[
+        "--json",
+        "run",
+        cell.to_str().unwrap(),
+        "--seconds",
+        "10",
+        "--log",
+        log.to_str().unwrap(),
+    ]);
+    let (ok, out, err) = run.wait(Duration::from_secs(60));
+    // stop the emulator now (SIGKILL is fine: it holds no state anyone needs)
+    drop(emu);
+    let v = if ok { Some(json(&out)) } else { None };
+    (v, err)
+}
+
+fn simulate(sc: &Path, kind: &str) -> serde_json::Value {
+    let sim = Guard::spawn(&[
+        "--json",
+        "simulate",
+        "--scenario",
+        sc.to_str().unwrap(),
+        "--controller",
+        kind,
+    ]);
+    let (ok, out, err) = sim.wait(Duration::from_secs(120));
+    assert!(ok, "simulate failed: {err}");
+    json(&out)
+}
+
+/// The tolerance of the match (see the test's doc comment): relative to the simulated figure,
+/// with an absolute floor for figures near zero.
+const REL_TOL: f64 = 0.25;
+const ABS_TOL_N: f64 = 0.5;
+
+fn within(cell: f64, sim: f64) -> bool {
+    (cell - sim).abs() <= (REL_TOL * sim.abs()).max(ABS_TOL_N)
+}
+
+/// `run` + `emulate cell` for a 10 s FDAFC pass (segment A, the entry of the edge) against
+/// the same pass in `simulate`. The figures compared are the paper's force-tracking measures
+/// (mean |F_t − f_dt|, mean |F_n − F_dd|, mean resultant |F| at the sensor rate), computed by
+/// the same accumulator from the same kind of data (the sensor's samples less the tool
+/// weight, in the contact frame).
+///
+/// Tolerance: within 25 % of the simulated figure (0.5 N floor). What differs between the two
+/// worlds is timing and what RSI carries, not the controller: (1) the F/T emulator streams on
+/// its own 1 kHz wall clock while the plant advances per RSI telegram, so in most cycles the
+/// loop sees the wrench one 4 ms cycle later than the simulator does, and on a shared 2-core
+/// machine the threads are descheduled now and then (a late answer is a held correction: the
+/// robot keeps the last one for that cycle); (2) RSI carries positions only: the robot computes
+/// its own feed-forward without the contact force, and the controller's joint velocity is a
+/// difference of reported positions instead of the plant's state. Extra delay in a force loop
+/// raises the tracking error somewhat, so the error figures are the sensitive ones; the mean
+/// force hardly moves. Measured spreads are in docs/cell.md.
+#[test]
+fn a_10_s_pass_through_the_protocols_matches_simulate_and_replays() {
+    let dir = tmpdir("pass");
+    let sc = scenario_250hz(&dir);
+    let log = dir.join("pass.bin");
+    // one retry for a run the machine starved (RSI break-off); reported loudly
+    let mut attempt = 0;
+    let run = loop {
+        attempt += 1;
+        let (v, err) = cell_pass(&dir, &sc, "fdafc", &log);
+        match v {
+            Some(v) => break v,
+            None if attempt < 2 => {
+                eprintln!("cell run failed on attempt {attempt}, retrying once: {err}");
+            }
+            None => panic!("cell run failed twice: {err}"),
+        }
+    };
+    let sim = simulate(&sc, "fdafc");
+    let rep = &run["report"];
+    assert_eq!(rep["reason"], "CycleLimit", "{run}");
+    assert_eq!(f(rep, "run_cycles"), 2500.0, "{run}");
+    assert_eq!(f(rep, "stale_events"), 0.0, "{run}");
+    assert_eq!(f(&run["rdt"], "lost"), 0.0, "{run}");
+    assert_eq!(f(&run["rsi"], "malformed"), 0.0, "{run}");
+    assert!((f(&sim, "sim_time_s") - 10.0).abs() < 0.01, "{sim}");
+    let c = &run["metrics"]["segments"]["A"];
+    let s = &sim["segments"]["A"];
+    eprintln!("cell A: {c}\nsim  A: {s}");
+    // the pass really cut: a resultant force of tens of N
+    assert!(f(s, "mean_n") > 10.0, "{s}");
+    assert!(f(c, "samples") > 2000.0, "{c}");
+    for k in ["tangential_error_n", "normal_error_n", "mean_n"] {
+        assert!(
+            within(f(c, k), f(s, k)),
+            "{k}: cell {} vs simulate {} (tolerance {} % / {} N)",
+            f(c, k),
+            f(s, k),
+            REL_TOL * 100.0,
+            ABS_TOL_N
+        );
+    }
+    // and the log replays bit-identically
+    let out = Command::new(BIN)
+        .args(["--json", "replay", log.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let r = json(&String::from_utf8_lossy(&out.stdout));
+    assert_eq!(r["replay"]["bit_identical"], true, "{r}");
+    assert_eq!(f(&r["replay"], "stepped"), 2500.0, "{r}");
+}
