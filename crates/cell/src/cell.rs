@@ -265,6 +265,9 @@ pub enum Mode {
     Retract = 3,
     SafeStop = 4,
     Stopped = 5,
+    /// Holding the start posture until the sensor's first sample arrives (the controller's
+    /// first cycle gets a sample, as in the simulator).
+    Start = 6,
 }
 
 /// Why the loop ended.
@@ -289,7 +292,8 @@ pub struct LoopConfig {
     pub period_s: f64,
     pub watchdogs: Watchdogs,
     pub rt: RtOptions,
-    /// Stop after this many cycles (None: until the path is done or interrupted).
+    /// Stop after this many cycles (None: until the path is done or interrupted), counted
+    /// from the end of the start phase (holding until the sensor's first sample).
     pub max_cycles: Option<u64>,
     /// False only for a cell without a sensor (link bring-up): no stale-sensor watchdog.
     pub sensor_watchdog: bool,
@@ -531,7 +535,16 @@ where
     };
     let mut timer = DeadlineTimer::new(period);
     let start = Instant::now();
-    let mut mode = Mode::Run;
+    // With a sensor, hold the start posture until its first sample arrives: the stream only
+    // starts now (RDT start above), and the robot may have queued telegrams while the
+    // controller was being built; a controller whose first cycles see no sample would count
+    // them as a stale sensor.
+    let mut mode = if cfg.sensor_watchdog {
+        Mode::Start
+    } else {
+        Mode::Run
+    };
+    let mut start_cycles: u64 = 0;
     let mut reason: Option<EndReason> = None;
     let mut mode_t0 = 0.0;
     let mut stale: u64 = 0;
@@ -610,6 +623,19 @@ where
             recovered += 1;
             mode = Mode::Run;
         }
+        if mode == Mode::Start {
+            if sample.is_some() {
+                mode = Mode::Run;
+            } else {
+                start_cycles += 1;
+                if stale > u64::from(wd.sensor_stale_periods) {
+                    // never started: nothing moved, nothing to retract
+                    stale_events += 1;
+                    reason = Some(EndReason::SensorStale);
+                    mode = Mode::Stopped;
+                }
+            }
+        }
         let stepped = mode == Mode::Run;
         // ---- update + write
         let (out, state) = if stepped {
@@ -681,7 +707,9 @@ where
                         &prev,
                     )
                 }
-                Mode::Run | Mode::Stopped => hold_result(prev.command.q, SVector::zeros(), &prev),
+                Mode::Run | Mode::Stopped | Mode::Start => {
+                    hold_result(prev.command.q, SVector::zeros(), &prev)
+                }
             };
             robot
                 .write_command(&o.command)
@@ -710,7 +738,7 @@ where
         if mode == Mode::Stopped {
             break;
         }
-        if cfg.max_cycles.is_some_and(|m| cycles >= m) && reason.is_none() {
+        if cfg.max_cycles.is_some_and(|m| cycles - start_cycles >= m) && reason.is_none() {
             reason = Some(EndReason::CycleLimit);
             mode = Mode::SafeStop;
             mode_t0 = t;

@@ -240,6 +240,9 @@ fn stale_sensor_holds_ramps_retracts_and_reports() {
             seq.push(m);
         }
     }
+    if seq.first() == Some(&6) {
+        seq.remove(0); // the start phase (until the first sample), when there was one
+    }
     assert_eq!(seq, vec![0, 1, 2, 3, 5], "modes in order");
     let qj = log.col(&format!("cmd_q{}", J + 1)).unwrap();
     let first_retract = (0..log.rows()).find(|&i| log.row(i)[mode] == 3.0).unwrap();

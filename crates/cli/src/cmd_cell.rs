@@ -19,11 +19,8 @@ use railmill_cell::rt::{self, RtOptions};
 use railmill_control::ControlCycle;
 use railmill_control::hw::{JointCommand, JointState, RobotLink};
 use railmill_robot::{JointVec, Robot7, RobotWorkspace, forward_kinematics, gravity_torques, rnea};
-use railmill_sim::plant::Plant;
-use railmill_sim::run::{SimPath, build, control_params, plant_params};
-use railmill_sim::{
-    CycleRecord, EdgeWorkpiece, Scenario, SegmentAccumulator, SimSensor, Workpiece,
-};
+use railmill_sim::run::{CellPath, CellPlant, SimCell};
+use railmill_sim::{CycleRecord, Scenario, SegmentAccumulator, Workpiece};
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::Ordering;
@@ -188,7 +185,7 @@ pub fn cell_scenario(name_or_path: &str, period_s: f64) -> anyhow::Result<Scenar
 /// that `railmill simulate` feeds forward (the robot cannot know it; the servo takes it up
 /// as a small extra deflection, F / servo stiffness).
 pub struct SimPlant {
-    plant: Plant<Arc<EdgeWorkpiece>>,
+    plant: CellPlant,
     model: Robot7,
     ws: RobotWorkspace<7>,
     cycle_s: f64,
@@ -199,15 +196,12 @@ impl SimPlant {
     /// The scenario's plant at rest at the robot's home posture (the start of the path),
     /// holding it against gravity, advanced one cycle so the sensor has a first sample.
     pub fn new(sc: &Scenario, cycle_s: f64) -> anyhow::Result<Self> {
-        let (model, wp, q0) = build(sc)?;
-        let pp = plant_params(sc);
-        let sensor = SimSensor::new(
-            sc.sensor.rate_hz,
-            sc.sensor.bandwidth_hz,
-            sc.sensor.noise_sd_n,
-            sc.seed,
-        );
-        let mut plant = Plant::new(model.clone(), wp, pp, sensor, q0);
+        let SimCell {
+            model,
+            mut plant,
+            q0,
+            ..
+        } = SimCell::build(sc)?;
         let mut ws = RobotWorkspace::new(&model);
         let hold = JointCommand {
             tau_ff: gravity_torques(&model, &mut ws, &q0),
@@ -263,7 +257,7 @@ impl EmulatedPlant<7> for SimPlant {
 /// The controller a cell file names, built at the robot's start posture `q0`.
 enum CellCtrl {
     Hold(HoldController<7>),
-    Cycle(Box<CycleController<7, SimPath<Arc<EdgeWorkpiece>>>>),
+    Cycle(Box<CycleController<7, CellPath>>),
 }
 
 /// The rail scenario of a cell file at the cell's period, or an error naming the key.
@@ -292,17 +286,17 @@ fn build_controller(cfg: &CellConfig, q0: &JointVec<7>) -> anyhow::Result<CellCt
     if let Some(p) = &cfg.controller.params {
         sc.control.params = p.clone();
     }
-    let (model, wp, _home) = build(&sc)?;
-    let path = SimPath::new(wp, plant_params(&sc).approach);
-    let params = control_params(&sc)?;
-    let cycle = ControlCycle::new(&model, &params, kind, path, q0).with_context(|| {
+    let cell = SimCell::build(&sc)?;
+    let cycle = ControlCycle::new(&cell.model, &cell.params, kind, cell.path.clone(), q0)
+        .with_context(|| {
         format!(
             "building the {kind} control cycle at the robot's start posture (the path of rail.scenario {:?} starts at the model's home tool point)",
             sc.name
         )
     })?;
     Ok(CellCtrl::Cycle(Box::new(CycleController::new(
-        cycle, &model,
+        cycle,
+        &cell.model,
     ))))
 }
 
@@ -330,8 +324,12 @@ fn log_start(cfg: &CellConfig, origin: &Path) -> anyhow::Result<JointVec<7>> {
 /// rotated into the rail's contact frame at the controller's arc length, against the
 /// controller's references of that cycle. Only cycles in which the controller ran count.
 fn log_force_metrics(log: &Log, sc: &Scenario) -> anyhow::Result<serde_json::Value> {
-    let (model, wp, _) = build(sc)?;
-    let approach = plant_params(sc).approach;
+    let SimCell {
+        model,
+        workpiece: wp,
+        approach,
+        ..
+    } = SimCell::build(sc)?;
     let col = |n: &str| log.col(n).with_context(|| format!("log: no column {n}"));
     let (stepped, present, f0) = (col("stepped")?, col("sample_present")?, col("sensor_fx")?);
     let (q0c, sc_, ftr, fnr, feed) = (

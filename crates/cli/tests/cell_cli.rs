@@ -230,13 +230,20 @@ fn simulate(sc: &Path, kind: &str) -> serde_json::Value {
     json(&out)
 }
 
-/// The tolerance of the match (see the test's doc comment): relative to the simulated figure,
-/// with an absolute floor for figures near zero.
-const REL_TOL: f64 = 0.25;
-const ABS_TOL_N: f64 = 0.5;
+/// The tolerance of the match (see the test's doc comment), relative to the simulated
+/// figure: the tracking errors (sensitive to the extra delay and jitter of the real
+/// protocols) within 20 %, the mean resultant force within 5 %; a 0.3 N floor.
+const REL_TOL_ERROR: f64 = 0.20;
+const REL_TOL_MEAN: f64 = 0.05;
+const ABS_TOL_N: f64 = 0.3;
 
-fn within(cell: f64, sim: f64) -> bool {
-    (cell - sim).abs() <= (REL_TOL * sim.abs()).max(ABS_TOL_N)
+fn tolerance(key: &str, sim: f64) -> f64 {
+    let rel = if key == "mean_n" {
+        REL_TOL_MEAN
+    } else {
+        REL_TOL_ERROR
+    };
+    (rel * sim.abs()).max(ABS_TOL_N)
 }
 
 /// `run` + `emulate cell` for a 10 s FDAFC pass (segment A, the entry of the edge) against
@@ -245,7 +252,8 @@ fn within(cell: f64, sim: f64) -> bool {
 /// the same accumulator from the same kind of data (the sensor's samples less the tool
 /// weight, in the contact frame).
 ///
-/// Tolerance: within 25 % of the simulated figure (0.5 N floor). What differs between the two
+/// Tolerance: the errors within 20 %, the mean force within 5 % of the simulated figure
+/// (0.3 N floor); measured differences at load average ~5 were ≤ 4 % and ≤ 0.5 %. What differs between the two
 /// worlds is timing and what RSI carries, not the controller: (1) the F/T emulator streams on
 /// its own 1 kHz wall clock while the plant advances per RSI telegram, so in most cycles the
 /// loop sees the wrench one 4 ms cycle later than the simulator does, and on a shared 2-core
@@ -254,7 +262,7 @@ fn within(cell: f64, sim: f64) -> bool {
 /// its own feed-forward without the contact force, and the controller's joint velocity is a
 /// difference of reported positions instead of the plant's state. Extra delay in a force loop
 /// raises the tracking error somewhat, so the error figures are the sensitive ones; the mean
-/// force hardly moves. Measured spreads are in docs/cell.md.
+/// force hardly moves. Measured figures are in docs/cell.md.
 #[test]
 fn a_10_s_pass_through_the_protocols_matches_simulate_and_replays() {
     let dir = tmpdir("pass");
@@ -284,17 +292,16 @@ fn a_10_s_pass_through_the_protocols_matches_simulate_and_replays() {
     let c = &run["metrics"]["segments"]["A"];
     let s = &sim["segments"]["A"];
     eprintln!("cell A: {c}\nsim  A: {s}");
+    assert!(c.is_object(), "no segment A in the run's metrics: {run}");
     // the pass really cut: a resultant force of tens of N
     assert!(f(s, "mean_n") > 10.0, "{s}");
     assert!(f(c, "samples") > 2000.0, "{c}");
     for k in ["tangential_error_n", "normal_error_n", "mean_n"] {
+        let (cv, sv) = (f(c, k), f(s, k));
         assert!(
-            within(f(c, k), f(s, k)),
-            "{k}: cell {} vs simulate {} (tolerance {} % / {} N)",
-            f(c, k),
-            f(s, k),
-            REL_TOL * 100.0,
-            ABS_TOL_N
+            (cv - sv).abs() <= tolerance(k, sv),
+            "{k}: cell {cv} vs simulate {sv} (tolerance {} N)",
+            tolerance(k, sv)
         );
     }
     // and the log replays bit-identically
