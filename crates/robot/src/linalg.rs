@@ -25,28 +25,25 @@ impl<const K: usize> Ldlt<K> {
     fn factor(mut l: [[f64; K]; K]) -> Option<Self> {
         let mut d_inv = [0.0; K];
         let mut det = 1.0;
-        let mut v = [0.0; K];
+        // Right-looking: after step j, rows/columns > j hold the Schur complement.
         for j in 0..K {
-            // v_k = L_jk D_k for k < j.
-            let mut djj = l[j][j];
-            for k in 0..j {
-                v[k] = l[j][k] * l[k][k];
-                djj -= l[j][k] * v[k];
-            }
+            let djj = l[j][j];
             // `!(x > 0)` also rejects NaN.
             if !(djj > 0.0 && djj.is_finite()) {
                 return None;
             }
-            l[j][j] = djj;
             let inv = 1.0 / djj;
             d_inv[j] = inv;
             det *= djj;
             for i in j + 1..K {
-                let mut s = l[i][j];
-                for k in 0..j {
-                    s -= l[i][k] * v[k];
+                let t = l[i][j]; // L_ij D_j
+                let lij = t * inv;
+                l[i][j] = lij;
+                // A_ik −= L_ij D_j L_kj for j < k ≤ i; L_kj D_j is l[k][j]·D_j for k < i (row k
+                // is already scaled) and t for k = i.
+                for k in j + 1..=i {
+                    l[i][k] -= lij * if k < i { l[k][j] * djj } else { t };
                 }
-                l[i][j] = s * inv;
             }
         }
         Some(Self { l, d_inv, det })
