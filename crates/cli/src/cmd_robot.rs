@@ -3,7 +3,7 @@ use std::hint::black_box;
 
 use anyhow::{Context, bail};
 use clap::{Args, Subcommand};
-use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3, Vector6};
+use nalgebra::{Isometry3, Matrix3, Translation3, UnitQuaternion, Vector3, Vector6};
 use railmill_robot::{
     IkOptions, JointType, JointVec, RedundancyParams, RedundancyResolver, Robot7, RobotWorkspace,
     Wrench, crba, forward_dynamics, forward_kinematics, inverse_kinematics, rnea, tool_jacobian,
@@ -27,6 +27,43 @@ pub struct QArg {
     /// Joint positions q1,…,q7 (SI: m, rad). Default: the robot's home posture.
     #[arg(long, allow_hyphen_values = true)]
     q: Option<String>,
+}
+
+/// Robot, joint positions and velocities, and the tool wrench: the inputs the dynamics
+/// commands share.
+#[derive(Args, Clone)]
+pub struct StateArgs {
+    #[command(flatten)]
+    robot: RobotArg,
+    #[command(flatten)]
+    q: QArg,
+    /// Joint velocities (default 0).
+    #[arg(long, allow_hyphen_values = true)]
+    qd: Option<String>,
+    /// Wrench the environment exerts on the tool, world frame, about the tool point:
+    /// fx,fy,fz,tx,ty,tz (N, N·m).
+    #[arg(long, allow_hyphen_values = true)]
+    wrench: Option<String>,
+}
+
+/// A parsed [`StateArgs`].
+struct State {
+    m: Robot7,
+    ws: RobotWorkspace<7>,
+    q: JointVec<7>,
+    qd: JointVec<7>,
+    wrench: Option<Wrench>,
+}
+
+fn state(a: &StateArgs) -> anyhow::Result<State> {
+    let (m, q, ws) = robot_at(&a.robot, &a.q)?;
+    Ok(State {
+        m,
+        ws,
+        q,
+        qd: joint_vec("qd", a.qd.as_deref(), JointVec::zeros())?,
+        wrench: wrench(a.wrench.as_deref())?,
+    })
 }
 
 #[derive(Subcommand)]
@@ -53,35 +90,18 @@ pub enum RobotCmd {
     /// Inverse dynamics (RNEA): joint torques/forces.
     Rnea {
         #[command(flatten)]
-        robot: RobotArg,
-        #[command(flatten)]
-        q: QArg,
-        /// Joint velocities (default 0).
-        #[arg(long, allow_hyphen_values = true)]
-        qd: Option<String>,
+        state: StateArgs,
         /// Joint accelerations (default 0).
         #[arg(long, allow_hyphen_values = true)]
         qdd: Option<String>,
-        /// Wrench the environment exerts on the tool, world frame, about the tool point:
-        /// fx,fy,fz,tx,ty,tz (N, N·m).
-        #[arg(long, allow_hyphen_values = true)]
-        wrench: Option<String>,
     },
     /// Forward dynamics: joint accelerations for given torques.
     Aba {
         #[command(flatten)]
-        robot: RobotArg,
-        #[command(flatten)]
-        q: QArg,
-        /// Joint velocities (default 0).
-        #[arg(long, allow_hyphen_values = true)]
-        qd: Option<String>,
+        state: StateArgs,
         /// Joint torques/forces (default 0).
         #[arg(long, allow_hyphen_values = true)]
         tau: Option<String>,
-        /// Wrench on the tool as for `rnea`.
-        #[arg(long, allow_hyphen_values = true)]
-        wrench: Option<String>,
     },
     /// Inverse kinematics of a tool pose from a seed (--q, default home).
     Ik {
@@ -113,6 +133,19 @@ pub struct BenchArgs {
 
 fn load(r: &RobotArg) -> anyhow::Result<Robot7> {
     Robot7::load(&r.robot).with_context(|| format!("loading robot `{}`", r.robot))
+}
+
+/// The robot, `--q` (default: home) checked against its limits, and a workspace: what every
+/// per-state command starts from.
+fn robot_at(
+    robot: &RobotArg,
+    q: &QArg,
+) -> anyhow::Result<(Robot7, JointVec<7>, RobotWorkspace<7>)> {
+    let m = load(robot)?;
+    let q = joint_vec("q", q.q.as_deref(), m.home())?;
+    check_limits(&m, &q)?;
+    let ws = RobotWorkspace::new(&m);
+    Ok((m, q, ws))
 }
 
 fn parse_list(name: &str, text: &str, n: usize) -> anyhow::Result<Vec<f64>> {
@@ -175,6 +208,14 @@ fn vec3(v: &Vector3<f64>) -> Value {
     json!([v.x, v.y, v.z])
 }
 
+fn mat3(m: &Matrix3<f64>) -> Value {
+    json!(
+        (0..3)
+            .map(|r| (0..3).map(|c| m[(r, c)]).collect::<Vec<_>>())
+            .collect::<Vec<_>>()
+    )
+}
+
 fn list(v: &JointVec<7>) -> Value {
     json!(v.iter().copied().collect::<Vec<f64>>())
 }
@@ -192,7 +233,6 @@ fn show_json(m: &Robot7) -> Value {
         .iter()
         .map(|j| {
             let dh = j.dh;
-            let i = j.link.inertia;
             json!({
                 "name": j.name,
                 "type": match j.kind { JointType::Revolute => "revolute", JointType::Prismatic => "prismatic" },
@@ -206,23 +246,22 @@ fn show_json(m: &Robot7) -> Value {
                 },
                 "mass": j.link.mass,
                 "com": vec3(&j.link.com),
-                "inertia": [[i[(0,0)], i[(0,1)], i[(0,2)]], [i[(1,0)], i[(1,1)], i[(1,2)]], [i[(2,0)], i[(2,1)], i[(2,2)]]],
+                "inertia": mat3(&j.link.inertia),
                 "q_min": j.q_min, "q_max": j.q_max, "qd_max": j.qd_max, "qdd_max": j.qdd_max, "tau_max": j.tau_max,
                 "fixed_transform": {
-                    "rotation": (0..3).map(|r| (0..3).map(|c| j.fixed_rot[(r, c)]).collect::<Vec<_>>()).collect::<Vec<_>>(),
+                    "rotation": mat3(&j.fixed_rot),
                     "translation": vec3(&j.fixed_pos),
                 },
             })
         })
         .collect();
-    let ti = m.tool_inertia_flange();
     json!({
         "name": m.name(),
         "joints": joints,
         "tool": {
             "mass": m.tool_mass(),
             "com": vec3(&m.tool_com_flange()),
-            "inertia": [[ti[(0,0)], ti[(0,1)], ti[(0,2)]], [ti[(1,0)], ti[(1,1)], ti[(1,2)]], [ti[(2,0)], ti[(2,1)], ti[(2,2)]]],
+            "inertia": mat3(&m.tool_inertia_flange()),
             "flange_to_tool": pose_rows(&m.flange_to_tool()),
             "flange_to_sensor": pose_rows(&m.flange_to_sensor()),
         },
@@ -293,10 +332,7 @@ pub fn run(ctx: Ctx, c: RobotCmd) -> anyhow::Result<()> {
             Ok(())
         }
         RobotCmd::Fk { robot, q } => {
-            let m = load(&robot)?;
-            let q = joint_vec("q", q.q.as_deref(), m.home())?;
-            check_limits(&m, &q)?;
-            let mut ws = RobotWorkspace::new(&m);
+            let (m, q, mut ws) = robot_at(&robot, &q)?;
             let pose = forward_kinematics(&m, &mut ws, &q);
             let rows = pose_rows(&pose);
             if ctx.json {
@@ -306,10 +342,7 @@ pub fn run(ctx: Ctx, c: RobotCmd) -> anyhow::Result<()> {
             Ok(())
         }
         RobotCmd::Jacobian { robot, q } => {
-            let m = load(&robot)?;
-            let q = joint_vec("q", q.q.as_deref(), m.home())?;
-            check_limits(&m, &q)?;
-            let mut ws = RobotWorkspace::new(&m);
+            let (m, q, mut ws) = robot_at(&robot, &q)?;
             let j = tool_jacobian(&m, &mut ws, &q);
             let rows: Vec<Vec<f64>> = (0..6)
                 .map(|r| (0..7).map(|c| j[(r, c)]).collect())
@@ -323,20 +356,15 @@ pub fn run(ctx: Ctx, c: RobotCmd) -> anyhow::Result<()> {
             );
             Ok(())
         }
-        RobotCmd::Rnea {
-            robot,
-            q,
-            qd,
-            qdd,
-            wrench: w,
-        } => {
-            let m = load(&robot)?;
-            let q = joint_vec("q", q.q.as_deref(), m.home())?;
-            check_limits(&m, &q)?;
-            let qd = joint_vec("qd", qd.as_deref(), JointVec::zeros())?;
+        RobotCmd::Rnea { state: st, qdd } => {
+            let State {
+                m,
+                mut ws,
+                q,
+                qd,
+                wrench: w,
+            } = state(&st)?;
             let qdd = joint_vec("qdd", qdd.as_deref(), JointVec::zeros())?;
-            let w = wrench(w.as_deref())?;
-            let mut ws = RobotWorkspace::new(&m);
             let tau = rnea(&m, &mut ws, &q, &qd, &qdd, w.as_ref());
             if ctx.json {
                 return print_json(&json!({ "q": list(&q), "tau": list(&tau) }));
@@ -344,20 +372,15 @@ pub fn run(ctx: Ctx, c: RobotCmd) -> anyhow::Result<()> {
             print_vec("tau (N, N·m)", &tau);
             Ok(())
         }
-        RobotCmd::Aba {
-            robot,
-            q,
-            qd,
-            tau,
-            wrench: w,
-        } => {
-            let m = load(&robot)?;
-            let q = joint_vec("q", q.q.as_deref(), m.home())?;
-            check_limits(&m, &q)?;
-            let qd = joint_vec("qd", qd.as_deref(), JointVec::zeros())?;
+        RobotCmd::Aba { state: st, tau } => {
+            let State {
+                m,
+                mut ws,
+                q,
+                qd,
+                wrench: w,
+            } = state(&st)?;
             let tau = joint_vec("tau", tau.as_deref(), JointVec::zeros())?;
-            let w = wrench(w.as_deref())?;
-            let mut ws = RobotWorkspace::new(&m);
             let qdd = forward_dynamics(&m, &mut ws, &q, &qd, &tau, w.as_ref());
             if !qdd.iter().all(|v| v.is_finite()) {
                 bail!(
@@ -371,9 +394,7 @@ pub fn run(ctx: Ctx, c: RobotCmd) -> anyhow::Result<()> {
             Ok(())
         }
         RobotCmd::Ik { robot, q, xyz, rpy } => {
-            let m = load(&robot)?;
-            let seed = joint_vec("q", q.q.as_deref(), m.home())?;
-            check_limits(&m, &seed)?;
+            let (m, seed, mut ws) = robot_at(&robot, &q)?;
             let p = parse_list("xyz", &xyz, 3)?;
             let rot = match rpy.as_deref() {
                 Some(t) => {
@@ -383,7 +404,6 @@ pub fn run(ctx: Ctx, c: RobotCmd) -> anyhow::Result<()> {
                 None => UnitQuaternion::from_euler_angles(std::f64::consts::PI, 0.0, 0.0),
             };
             let target = Isometry3::from_parts(Translation3::new(p[0], p[1], p[2]), rot);
-            let mut ws = RobotWorkspace::new(&m);
             let sol = inverse_kinematics(&m, &mut ws, &target, &seed, &IkOptions::default())?;
             let pose = forward_kinematics(&m, &mut ws, &sol);
             if ctx.json {
@@ -424,15 +444,7 @@ pub fn bench(ctx: Ctx, a: BenchArgs) -> anyhow::Result<()> {
     let mut ws = RobotWorkspace::new(&m);
     let mut res = RedundancyResolver::new(&m, RedundancyParams::default())?;
     // A small set of states near home, cycled through so nothing is constant-folded.
-    let states: Vec<(JointVec<7>, JointVec<7>, JointVec<7>)> = (0..16)
-        .map(|k| {
-            let s = k as f64 / 16.0;
-            let q = m.home() + JointVec::from_fn(|i, _| 0.05 * (s * 6.0 + i as f64).sin());
-            let qd = JointVec::from_fn(|i, _| 0.3 * (s * 5.0 + 2.0 * i as f64).cos());
-            let x = JointVec::from_fn(|i, _| 2.0 * (s * 3.0 + 0.7 * i as f64).sin());
-            (q, qd, x)
-        })
-        .collect();
+    let states = railmill_robot::timing::bench_states(&m);
     let twist = Vector6::new(0.01, 0.002, -0.003, 0.0, 0.01, 0.0);
     let (s, n) = (a.samples, a.iters);
     let fk = time_ns(s, n, |k| {

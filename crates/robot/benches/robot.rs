@@ -6,18 +6,6 @@ use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use nalgebra::Vector6;
 use railmill_robot::*;
 
-fn states(m: &Robot7) -> Vec<(JointVec<7>, JointVec<7>, JointVec<7>)> {
-    (0..16)
-        .map(|k| {
-            let s = k as f64 / 16.0;
-            let q = m.home() + JointVec::from_fn(|i, _| 0.05 * (s * 6.0 + i as f64).sin());
-            let qd = JointVec::from_fn(|i, _| 0.3 * (s * 5.0 + 2.0 * i as f64).cos());
-            let x = JointVec::from_fn(|i, _| 2.0 * (s * 3.0 + 0.7 * i as f64).sin());
-            (q, qd, x)
-        })
-        .collect()
-}
-
 /// Criterion measurement: the thread's CPU time (the machine is shared; wall time would count
 /// the time this thread is descheduled).
 struct ThreadCpu;
@@ -59,7 +47,7 @@ impl Measurement for ThreadCpu {
 fn bench(c: &mut Criterion<ThreadCpu>) {
     let m = Robot7::preset("paper-7dof").unwrap();
     let mut ws = RobotWorkspace::new(&m);
-    let st = states(&m);
+    let st = railmill_robot::timing::bench_states(&m);
     let mut k = 0usize;
     let mut next = || {
         k = (k + 1) & 15;

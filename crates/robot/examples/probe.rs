@@ -13,15 +13,7 @@ fn main() {
     let m = Robot7::preset("paper-7dof").expect("preset");
     let mut ws = RobotWorkspace::new(&m);
     let mut res = RedundancyResolver::new(&m, RedundancyParams::default()).expect("params");
-    let st: Vec<(JointVec<7>, JointVec<7>, JointVec<7>)> = (0..16)
-        .map(|k| {
-            let s = k as f64 / 16.0;
-            let q = m.home() + JointVec::from_fn(|i, _| 0.05 * (s * 6.0 + i as f64).sin());
-            let qd = JointVec::from_fn(|i, _| 0.3 * (s * 5.0 + 2.0 * i as f64).cos());
-            let x = JointVec::from_fn(|i, _| 2.0 * (s * 3.0 + 0.7 * i as f64).sin());
-            (q, qd, x)
-        })
-        .collect();
+    let st = railmill_robot::timing::bench_states(&m);
     let twist = Vector6::new(0.01, 0.002, -0.003, 0.0, 0.01, 0.0);
     let mut acc = 0.0;
     let t0 = railmill_robot::timing::thread_cpu_ns();

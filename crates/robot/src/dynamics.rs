@@ -88,6 +88,13 @@ pub(crate) fn rnea_local<const N: usize>(
         ws.n[N - 1] -= nl;
     }
     // Backward recursion (Eqs. 7 and 9).
+    backward(m, ws)
+}
+
+/// The inward recursion (Eqs. 7 and 9) on the link wrenches `ws.f`, `ws.n`: each link passes
+/// its wrench to its parent; the joint force/torque is the component along the joint axis.
+#[inline(always)]
+fn backward<const N: usize>(m: &RobotModel<N>, ws: &mut RobotWorkspace<N>) -> JointVec<N> {
     let mut tau = JointVec::<N>::zeros();
     for i in (0..N).rev() {
         tau[i] = if m.prismatic[i] { ws.f[i].z } else { ws.n[i].z };
@@ -134,19 +141,7 @@ pub fn gravity_torques<const N: usize>(
         ws.f[i] = vd * m.mass[i];
         ws.n[i] = m.first_moment[i].cross(&vd);
     }
-    let mut tau = JointVec::<N>::zeros();
-    for i in (0..N).rev() {
-        tau[i] = if m.prismatic[i] { ws.f[i].z } else { ws.n[i].z };
-        if i > 0 {
-            with_local_rot!(m, ws, i, |r| {
-                let fr = r.rot(&ws.f[i]);
-                let nr = r.rot(&ws.n[i]) + ws.p_loc[i].cross(&fr);
-                ws.f[i - 1] += fr;
-                ws.n[i - 1] += nr;
-            });
-        }
-    }
-    tau
+    backward(m, ws)
 }
 
 /// Mass matrix on the local transforms already in `ws` (composite rigid bodies).
