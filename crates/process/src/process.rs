@@ -585,7 +585,7 @@ impl MillingProcess {
         let f = loc.frame;
         // The chip comes from the material just ahead of the cutter's deepest point (the cells
         // at and behind it were cut in earlier steps): look up the record there.
-        let (eng_free, _, _) = self.engagement(&loc, &p, &axis, UNTOUCHED);
+        let (eng_free, xi_free, interference_free) = self.engagement(&loc, &p, &axis, UNTOUCHED);
         let look = {
             let a = eng_free.a_e().clamp(0.0, 2.0 * self.radius);
             (0.5 * (a * (2.0 * self.radius - a)).sqrt()).max(1.5 * self.grid)
@@ -594,8 +594,8 @@ impl MillingProcess {
         let (eng0, xi0, interference) = if r_look > UNTOUCHED {
             self.engagement(&loc, &p, &axis, r_look)
         } else {
-            let (_, xi0, interference) = self.engagement(&loc, &p, &axis, UNTOUCHED);
-            (eng_free, xi0, interference)
+            // the record ahead is untouched: the free engagement is the engagement
+            (eng_free, xi_free, interference_free)
         };
 
         let k = self.edge_stiffness(s);
