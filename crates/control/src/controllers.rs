@@ -307,6 +307,8 @@ impl Fdafc {
             (&mut n.a_s, tn.a_s),
             (&mut n.f_s, tn.f_s),
             (&mut n.g_max, tn.g_max),
+            (&mut n.sigma, tn.sigma),
+            (&mut n.dead_zone, tn.dead_zone),
         ] {
             mv(x, t, a);
         }

@@ -48,6 +48,10 @@ pub struct NormalCfg {
     pub f_s: f64,
     /// Saturation of the normalised force error in the gradient law.
     pub g_max: f64,
+    /// σ of the leakage toward the tuned point, 1/s.
+    pub sigma: f64,
+    /// Dead-zone on |e_f| (N) below which the gradient law is off.
+    pub dead_zone: f64,
     pub adapt: bool,
 }
 
@@ -86,6 +90,8 @@ impl NormalCfg {
             a_s: n.a_scale_mm_s2 / 1000.0,
             f_s: n.force_scale_n,
             g_max: n.gradient_error_limit_n / n.force_scale_n,
+            sigma: n.leakage_per_s,
+            dead_zone: n.adaptation_dead_zone_n,
             adapt,
         }
     }
@@ -317,10 +323,26 @@ impl NormalLoop {
             // gradient: the step is divided by 1 + ξᵀξ, so a large regressor (a held sensor
             // sample's jump in ë) cannot make a large step; the normalised force error is
             // saturated at ±g_max (a transient cannot outrun the time-scale separation).
-            let g = (e_f / cfg.f_s).clamp(-cfg.g_max, cfg.g_max) * j_n / (1.0 + xi.norm_squared());
-            self.k -= cfg.eta_k * dt * (cfg.k_hi - cfg.k_lo) * g * xi.x;
-            self.c -= cfg.eta_c * dt * (cfg.c_hi - cfg.c_lo) * g * xi.y;
-            self.m -= cfg.eta_m * dt * (cfg.m_hi - cfg.m_lo) * g * xi.z;
+            // Dead-zone (optional): no gradient step while |e_f| is within the noise band.
+            if e_f.abs() > cfg.dead_zone {
+                let g =
+                    (e_f / cfg.f_s).clamp(-cfg.g_max, cfg.g_max) * j_n / (1.0 + xi.norm_squared());
+                self.k -= cfg.eta_k * dt * (cfg.k_hi - cfg.k_lo) * g * xi.x;
+                self.c -= cfg.eta_c * dt * (cfg.c_hi - cfg.c_lo) * g * xi.y;
+                self.m -= cfg.eta_m * dt * (cfg.m_hi - cfg.m_lo) * g * xi.z;
+            }
+            // σ-modification (leakage): θ̇ = −η∂E/∂θ − σ(θ − θ*), θ* the tuned point. The MIT-rule
+            // gradient on the instantaneous error raises K_d whenever the force is above its
+            // reference with x_c > 0 (an impact, a falling reference) and nothing but the
+            // opposite error brings it back; every unit of K_d above the floor then costs a
+            // steady error K_d·x_adm. The leakage returns the parameters to the design with
+            // time constant 1/σ once the transient that moved them is over.
+            // Only K_d leaks: M_d and C_d are held by their projection bands (leaking them
+            // toward the band centres as well was measured worse on the test plant:
+            // docs/paper-mapping.md, control chapter).
+            if cfg.sigma > 0.0 {
+                self.k -= cfg.sigma * dt * (self.k - cfg.k0);
+            }
         }
         let constrained = self.project(k_env);
         // Feed-forward of the expected normal force (Fig. 2): in contact a change of F_dd moves

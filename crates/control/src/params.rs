@@ -165,6 +165,12 @@ pub struct NormalParams {
     pub force_scale_n: f64,
     /// The force error enters the gradient law saturated at ± this, N.
     pub gradient_error_limit_n: f64,
+    /// σ-modification of the Eq. 27 gradient law (leakage): every cycle in contact K_d also
+    /// moves toward its tuned value `k_d_n_per_m` at this rate, 1/s (0 = the pure gradient
+    /// law); ≤ 0.1/dt.
+    pub leakage_per_s: f64,
+    /// Dead-zone of the gradient law: no adaptation while |F_dd − F_n| is below this, N (0 = off).
+    pub adaptation_dead_zone_n: f64,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -633,9 +639,17 @@ impl ControlParams {
             ("normal.eta_c_per_s", n.eta_c_per_s),
             ("normal.eta_k_per_s", n.eta_k_per_s),
             ("normal.force_rate_gain_s", n.force_rate_gain_s),
+            ("normal.adaptation_dead_zone_n", n.adaptation_dead_zone_n),
         ] {
             c.nonneg(k, v)?;
         }
+        c.range(
+            "normal.leakage_per_s",
+            n.leakage_per_s,
+            0.0,
+            0.1 / l.dt_s,
+            false,
+        )?;
         // The initial point must satisfy the damping condition the adaptation keeps.
         let k_cond = n.k_d_n_per_m
             + match n.damping_condition {

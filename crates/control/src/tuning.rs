@@ -113,6 +113,8 @@ pub fn tune(
         a_scale_mm_s2: x_s * w * w * 1000.0,
         force_scale_n: f_s,
         gradient_error_limit_n: 5.0,
+        leakage_per_s: lambda,
+        adaptation_dead_zone_n: 0.0,
     };
     let impedance = ImpedanceParams {
         m_d_kg: m0,

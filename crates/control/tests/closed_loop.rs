@@ -18,9 +18,9 @@ fn max_v(v: &[(f64, f64)], a: f64, b: f64) -> f64 {
 
 /// The comparison of the issue: stiffness jumps 3× at 2 s, the reference steps at 0 s and 4 s
 /// and ramps over 6–8 s; sensor at 1 kHz and at the paper's 100 Hz (held).
-fn compare(sensor_period: f64, beats_baselines: &[ControllerKind]) {
+fn compare(sc: common::Scenario, beats_baselines: &[ControllerKind]) {
     let p = ControlParams::preset("paper").unwrap();
-    let sc = common::standard(sensor_period);
+    let sensor_period = sc.sensor_period;
     let mut res = Vec::new();
     for k in [
         ControllerKind::Impedance,
@@ -48,7 +48,11 @@ fn compare(sensor_period: f64, beats_baselines: &[ControllerKind]) {
             "{k}: final error {}",
             m.final_normal_error
         );
-        assert!(m.max_abs_x < 3e-3, "{k}: max |x| {}", m.max_abs_x);
+        assert!(
+            m.max_abs_x < sc.x_surface + 2.5e-3,
+            "{k}: max |x| {}",
+            m.max_abs_x
+        );
         assert!(m.mck_in_bounds, "{k}: M/C/K left their bounds");
         if beats_baselines.contains(k) {
             assert!(
@@ -59,7 +63,7 @@ fn compare(sensor_period: f64, beats_baselines: &[ControllerKind]) {
         }
         // Lyapunov diagnostic: after each disturbance it decays by more than an order of magnitude
         // within a second, and in the quiet stretches it does not grow.
-        for t_ev in [2.0, 4.0] {
+        for &t_ev in sc.events {
             let peak = max_v(&m.lyapunov, t_ev, t_ev + 0.2);
             let later = mean_v(&m.lyapunov, t_ev + 0.9, t_ev + 1.0);
             assert!(
@@ -72,7 +76,7 @@ fn compare(sensor_period: f64, beats_baselines: &[ControllerKind]) {
         if *k != ControllerKind::FdafcNormal {
             continue;
         }
-        for (a, b) in [(3.0, 4.0), (8.5, 10.0)] {
+        for &(a, b) in sc.quiet {
             let first = mean_v(&m.lyapunov, a, a + 0.1);
             let last = mean_v(&m.lyapunov, b - 0.1, b);
             assert!(
@@ -87,15 +91,73 @@ fn compare(sensor_period: f64, beats_baselines: &[ControllerKind]) {
 
 #[test]
 fn compare_controllers_1khz_sensor() {
-    compare(0.001, &[ControllerKind::FdafcNormal, ControllerKind::Fdafc]);
+    compare(
+        common::standard(0.001),
+        &[ControllerKind::FdafcNormal, ControllerKind::Fdafc],
+    );
 }
 
 #[test]
 fn compare_controllers_100hz_sensor() {
-    compare(0.01, &[ControllerKind::FdafcNormal, ControllerKind::Fdafc]);
+    compare(
+        common::standard(0.01),
+        &[ControllerKind::FdafcNormal, ControllerKind::Fdafc],
+    );
 }
 
-/// Trace of one run (`K=<controller> SP=<sensor period>`), for looking at the loop.
+/// The harder first contact (common::entry: 3 mm approach onto 90 N/mm, reference step 0.3 s
+/// in, falling ramp, softer stretch).
+#[test]
+fn compare_controllers_entry_1khz_sensor() {
+    compare(
+        common::entry(0.001),
+        &[ControllerKind::FdafcNormal, ControllerKind::Fdafc],
+    );
+}
+
+#[test]
+fn compare_controllers_entry_100hz_sensor() {
+    compare(
+        common::entry(0.01),
+        &[ControllerKind::FdafcNormal, ControllerKind::Fdafc],
+    );
+}
+
+/// Before/after of the σ-modification on the entry scenario: with the leakage the gradient's
+/// K_d excursion at the impact is smaller and the mean normal error lower, at both sensor rates
+/// and for both FDAFC variants.
+/// `cargo test -p railmill-control --test closed_loop leakage -- --nocapture`
+#[test]
+fn leakage_lowers_the_error_after_first_contact() {
+    let p = ControlParams::preset("paper").unwrap();
+    let mut pure = p.clone();
+    pure.normal.leakage_per_s = 0.0;
+    for sp in [0.001, 0.01] {
+        for k in [ControllerKind::FdafcNormal, ControllerKind::Fdafc] {
+            let with = common::run(k, &p, &common::entry(sp));
+            let without = common::run(k, &pure, &common::entry(sp));
+            let k_peak = |m: &common::Metrics| {
+                m.samples
+                    .iter()
+                    .filter(|s| s.0 < 1.0)
+                    .map(|s| s.3.diag.k_d)
+                    .fold(0.0, f64::max)
+            };
+            println!(
+                "sensor {:>4} Hz {k:>13}: mean |E_n| {:.3} N (σ = 0: {:.3} N), K_d peak in 0–1 s {:.1} N/m (σ = 0: {:.1})",
+                (1.0 / sp).round(),
+                with.mean_normal_error,
+                without.mean_normal_error,
+                k_peak(&with),
+                k_peak(&without)
+            );
+            assert!(with.mean_normal_error < without.mean_normal_error);
+            assert!(k_peak(&with) < k_peak(&without));
+        }
+    }
+}
+
+/// Trace of one run (`K=<controller> SP=<sensor period> SC=standard|entry`), for looking at the loop.
 #[test]
 #[ignore]
 fn debug_trace() {
@@ -108,7 +170,16 @@ fn debug_trace() {
         .ok()
         .and_then(|s| s.parse().ok())
         .unwrap_or(0.001);
-    let m = common::run(kind, &p, &common::standard(per));
+    // `SC=entry` for the harder first contact; `P='[normal]\nkey = value'` overrides keys.
+    let p = match std::env::var("P") {
+        Ok(t) => ControlParams::from_toml_str(&t.replace("\\n", "\n"), "P").unwrap(),
+        Err(_) => p,
+    };
+    let sc = match std::env::var("SC").as_deref() {
+        Ok("entry") => common::entry(per),
+        _ => common::standard(per),
+    };
+    let m = common::run(kind, &p, &sc);
     let env = |k: &str, d: f64| {
         std::env::var(k)
             .ok()
@@ -211,6 +282,59 @@ fn error_windows() {
                 m.mean_normal_error,
                 s.join(" ")
             );
+        }
+    }
+}
+
+/// The ablation and the leakage before/after of the control chapter: mean |E_n| of fdafc-normal
+/// and fdafc for the preset and for the preset with one part switched off, on the standard and
+/// the entry scenario, at 1 kHz and 100 Hz; baselines for reference.
+/// `cargo test -p railmill-control --test closed_loop ablation -- --ignored --nocapture`
+#[test]
+#[ignore]
+fn ablation() {
+    type Edit = fn(&mut ControlParams);
+    let variants: [(&str, Edit); 10] = [
+        ("preset", |_| {}),
+        ("no leakage (sigma = 0)", |p| p.normal.leakage_per_s = 0.0),
+        ("no gradient (eta = 0)", |p| {
+            p.normal.eta_m_per_s = 0.0;
+            p.normal.eta_c_per_s = 0.0;
+            p.normal.eta_k_per_s = 0.0;
+        }),
+        ("no gradient, no leakage", |p| {
+            p.normal.eta_m_per_s = 0.0;
+            p.normal.eta_c_per_s = 0.0;
+            p.normal.eta_k_per_s = 0.0;
+            p.normal.leakage_per_s = 0.0;
+        }),
+        ("leakage 2λ", |p| p.normal.leakage_per_s *= 2.0),
+        ("leakage λ/2", |p| p.normal.leakage_per_s *= 0.5),
+        ("dead-zone 1 N, no leakage", |p| {
+            p.normal.adaptation_dead_zone_n = 1.0;
+            p.normal.leakage_per_s = 0.0;
+        }),
+        ("no stiffness estimate", |p| {
+            p.normal.estimator_excitation_mm_s = 1e9
+        }),
+        ("no feed-forward", |p| p.normal.feedforward = false),
+        ("no force-rate term", |p| p.normal.force_rate_gain_s = 0.0),
+    ];
+    type Make = fn(f64) -> common::Scenario;
+    let scenarios: [(&str, Make); 2] = [("standard", common::standard), ("entry", common::entry)];
+    for (sname, sc) in scenarios {
+        for sp in [0.001, 0.01] {
+            let base = ControlParams::preset("paper").unwrap();
+            let imp = common::run(ControllerKind::Impedance, &base, &sc(sp)).mean_normal_error;
+            let pi = common::run(ControllerKind::PiAdmittance, &base, &sc(sp)).mean_normal_error;
+            println!("{sname} sp {sp}: impedance {imp:.3} pi-admittance {pi:.3}");
+            for (vname, edit) in variants {
+                let mut p = base.clone();
+                edit(&mut p);
+                let a = common::run(ControllerKind::FdafcNormal, &p, &sc(sp)).mean_normal_error;
+                let b = common::run(ControllerKind::Fdafc, &p, &sc(sp)).mean_normal_error;
+                println!("{sname} sp {sp} {vname:>28}: {a:.3} / {b:.3}");
+            }
         }
     }
 }

@@ -255,6 +255,8 @@ fn normal_loop() -> NormalLoop {
 #[test]
 fn eq27_gradient_lowers_stiffness_while_force_too_low() {
     let mut n = normal_loop();
+    // The pure gradient law of Eq. 27 (the preset's leakage is tested below).
+    n.cfg.sigma = 0.0;
     // Start above the floor (the preset starts on it).
     n.k = 0.5 * (n.cfg.k_lo + n.cfg.k_hi);
     let k0 = n.k;
@@ -275,6 +277,60 @@ fn eq27_gradient_lowers_stiffness_while_force_too_low() {
     let mut n = normal_loop();
     n.update(50.0, 0.0, false, 1e-3, -0.01, 0.02);
     assert_eq!(n.k, n.cfg.k0);
+}
+
+/// σ-modification: with the force on its reference (no gradient) K_d returns to its tuned value
+/// as exp(−σt); the pure law (σ = 0) leaves it where a transient put it. Dead-zone: no gradient
+/// step while |e_f| is inside it.
+#[test]
+fn eq27_leakage_returns_k_to_the_tuned_point_and_dead_zone_holds() {
+    let dt = 1e-3;
+    let mut n = normal_loop();
+    let sigma = n.cfg.sigma;
+    assert!(sigma > 0.0, "the preset leaks");
+    let k_start = 0.5 * (n.cfg.k_lo + n.cfg.k_hi);
+    let mut pure = n;
+    pure.cfg.sigma = 0.0;
+    for l in [&mut n, &mut pure] {
+        l.k = k_start;
+        l.adm.x = 1e-3;
+    }
+    // 0.5 s in contact with F_n = F_dd (x_c stays put: E = 0 and the admittance is at rest
+    // apart from K_d's pull, which moves x by < 1 µm here).
+    let steps = 500;
+    for _ in 0..steps {
+        n.update(50.0, 50.0, true, dt, -0.01, 0.02);
+        pure.update(50.0, 50.0, true, dt, -0.01, 0.02);
+    }
+    let expect = n.cfg.k0 + (k_start - n.cfg.k0) * (1.0 - sigma * dt).powi(steps);
+    assert!(
+        (n.k - expect).abs() < 1e-3 * (k_start - n.cfg.k0),
+        "K {} expected {expect}",
+        n.k
+    );
+    assert!(
+        (pure.k - k_start).abs() < 1e-6 * k_start,
+        "pure law moved K: {}",
+        pure.k
+    );
+    // Dead-zone: an error of 0.8 N inside a 1 N zone leaves K alone, 1.2 N moves it.
+    let mut d = normal_loop();
+    d.cfg.sigma = 0.0;
+    d.cfg.dead_zone = 1.0;
+    d.k = k_start;
+    d.adm.x = 1e-3;
+    for _ in 0..100 {
+        d.update(50.0, 50.8, true, dt, -0.01, 0.02);
+    }
+    assert_eq!(d.k, k_start);
+    for _ in 0..100 {
+        d.update(50.0, 51.2, true, dt, -0.01, 0.02);
+    }
+    assert!(
+        d.k > k_start,
+        "K {} did not rise outside the dead-zone",
+        d.k
+    );
 }
 
 #[test]

@@ -25,6 +25,10 @@ pub struct Scenario {
     pub c_env: f64,
     pub x_surface: f64,
     pub noise_n: f64,
+    /// Disturbance times after which the Lyapunov diagnostic must decay within 1 s.
+    pub events: &'static [f64],
+    /// Stretches with constant reference and plant (the diagnostic must not grow there).
+    pub quiet: &'static [(f64, f64)],
 }
 
 pub fn standard(sensor_period: f64) -> Scenario {
@@ -50,6 +54,40 @@ pub fn standard(sensor_period: f64) -> Scenario {
         c_env: 200.0,
         x_surface: 0.5e-3,
         noise_n: 0.5,
+        events: &[2.0, 4.0],
+        quiet: &[(3.0, 4.0), (8.5, 10.0)],
+    }
+}
+
+/// A harder first contact (the entry of a cut): the surface is 3 mm away, so the tool arrives at
+/// the free-space approach speed the controller sets instead of having barely started, on the
+/// stiff edge (90 N/mm) from the start; the reference steps 50 → 80 N 0.3 s in, right after
+/// the impact, and ramps 80 → 40 N over 1–2 s (a falling reference: force above it with
+/// x_c > 0, the other direction of the gradient's K_d drift); quiet 2–4 s. Stiffness drops
+/// to 45 N/mm at 3 s (a softer stretch). No tangential load step.
+pub fn entry(sensor_period: f64) -> Scenario {
+    Scenario {
+        duration: 4.0,
+        sensor_period,
+        f_ref: |t| {
+            if t < 0.3 {
+                50.0
+            } else if t < 1.0 {
+                80.0
+            } else if t < 2.0 {
+                80.0 - 40.0 * (t - 1.0)
+            } else {
+                40.0
+            }
+        },
+        k_env: |t| if t < 3.0 { 90_000.0 } else { 45_000.0 },
+        f_t0: |_| 40.0,
+        f_t_ref: 45.0,
+        c_env: 200.0,
+        x_surface: 3.0e-3,
+        noise_n: 0.5,
+        events: &[0.3, 3.0],
+        quiet: &[(0.6, 1.0), (2.3, 3.0)],
     }
 }
 
