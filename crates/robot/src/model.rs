@@ -493,3 +493,46 @@ pub(crate) fn iso(r: &Matrix3<f64>, p: &Vector3<f64>) -> Isometry3<f64> {
 pub fn rpy_matrix(roll: f64, pitch: f64, yaw: f64) -> Matrix3<f64> {
     nalgebra::Rotation3::from_euler_angles(roll, pitch, yaw).into_inner()
 }
+
+#[cfg(test)]
+mod frame_kind_tests {
+    use super::*;
+
+    /// The TOML preset runs the quarter-turn DH paths and the URDF of the same robot the
+    /// general ones, so the tests that compare the two (and both with Pinocchio) cover both.
+    #[test]
+    fn toml_preset_is_quarter_turn_dh_and_its_urdf_is_not() {
+        let t = Robot7::preset("paper-7dof").unwrap();
+        for f in &t.frame {
+            assert!(
+                matches!(
+                    f,
+                    JointFrame::Dh {
+                        twist: Twist::Zero | Twist::Pos90 | Twist::Neg90,
+                        ..
+                    }
+                ),
+                "{f:?}"
+            );
+        }
+        let u: Robot7 = crate::urdf::from_urdf_auto(PAPER_URDF, "paper urdf").unwrap();
+        // rpy = −π/2 in the URDF gives cos α ≈ 2e-16, not 0: general twists, and general frames
+        // where the translation is not exactly of DH form.
+        assert!(
+            u.frame.iter().any(|f| matches!(f, JointFrame::General)),
+            "{:?}",
+            u.frame
+        );
+        assert!(
+            u.frame.iter().any(|f| matches!(
+                f,
+                JointFrame::Dh {
+                    twist: Twist::Gen { .. },
+                    ..
+                }
+            )),
+            "{:?}",
+            u.frame
+        );
+    }
+}
