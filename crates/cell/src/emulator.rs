@@ -562,6 +562,8 @@ pub struct RsiEmuStats {
     pub foreign: u64,
     /// Answers to an earlier telegram (arrived after their cycle).
     pub stale_answers: u64,
+    /// Times this thread fell more than a cycle behind its grid and re-anchored it.
+    pub resync: u64,
     pub broke_off: bool,
 }
 
@@ -782,7 +784,13 @@ fn rsi_robot<const N: usize, P: EmulatedPlant<N>>(
         let now = Instant::now();
         if next > now {
             std::thread::sleep(next - now);
-        } else if now > next + cycle * 8 {
+        } else if now > next + cycle {
+            // This thread was held up by more than a cycle (a shared machine). A robot's
+            // interpolation clock does not burst to catch up, and the plant has advanced one
+            // cycle per telegram regardless: re-anchor the grid instead of sending the missed
+            // telegrams back to back (which would squeeze several plant cycles into one
+            // sensor period).
+            st.resync += 1;
             next = now;
         }
     }
