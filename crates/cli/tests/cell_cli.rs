@@ -103,6 +103,8 @@ fn scenario_250hz(dir: &Path) -> PathBuf {
         .replace("arm_substeps = 1", "arm_substeps = 4")
         .replace("duration_s = 600.0", "duration_s = 10.0");
     assert!(text.contains("substeps = 20") && text.contains("arm_substeps = 4"));
+    // the part of segment A after the entry transient (the entry is over by ~6 mm)
+    let text = format!("{text}\n[[segments]]\nname = \"steady\"\nfrom_mm = 10.0\nto_mm = 60.0\n");
     let p = dir.join("paper-sim-250hz.toml");
     std::fs::write(&p, text).unwrap();
     p
@@ -232,10 +234,10 @@ fn simulate(sc: &Path, kind: &str) -> serde_json::Value {
 
 /// The tolerance of the match (see the test's doc comment), relative to the simulated
 /// figure: the tracking errors (sensitive to the extra delay and jitter of the real
-/// protocols) within 20 %, the mean resultant force within 5 %; a 0.3 N floor.
+/// protocols) within 20 %, the mean resultant force within 5 %; a 0.1 N floor.
 const REL_TOL_ERROR: f64 = 0.20;
 const REL_TOL_MEAN: f64 = 0.05;
-const ABS_TOL_N: f64 = 0.3;
+const ABS_TOL_N: f64 = 0.1;
 
 fn tolerance(key: &str, sim: f64) -> f64 {
     let rel = if key == "mean_n" {
@@ -253,7 +255,8 @@ fn tolerance(key: &str, sim: f64) -> f64 {
 /// weight, in the contact frame).
 ///
 /// Tolerance: the errors within 20 %, the mean force within 5 % of the simulated figure
-/// (0.3 N floor); measured differences at load average ~5 were ≤ 4 % and ≤ 0.5 %. What differs between the two
+/// (0.1 N floor), on the steady part of segment A; measured at load average 6-7: the normal
+/// error +9-10 %, the tangential +3-6 %, the mean force ±0.1 %. What differs between the two
 /// worlds is timing and what RSI carries, not the controller: (1) the F/T emulator streams on
 /// its own 1 kHz wall clock while the plant advances per RSI telegram, so in most cycles the
 /// loop sees the wrench one 4 ms cycle later than the simulator does, and on a shared 2-core
@@ -270,17 +273,18 @@ fn a_10_s_pass_through_the_protocols_matches_simulate_and_replays() {
     let log = dir.join("pass.bin");
     let sim = simulate(&sc, "fdafc");
     assert!((f(&sim, "sim_time_s") - 10.0).abs() < 0.01, "{sim}");
-    let s = sim["segments"]["A"].clone();
+    let s = sim["segments"]["steady"].clone();
+    let sa = sim["segments"]["A"].clone();
     // the pass really cut: a resultant force of tens of N
     assert!(f(&s, "mean_n") > 10.0, "{s}");
+    // Compared: the steady part of segment A (10-60 mm of edge). Segment A as a whole is
+    // dominated by the entry transient, and FDAFC's entry is chaotic in the small: in
+    // `railmill simulate` itself seeds 3, 6, 7 of 8 end with a normal-force error of 8.5-9.4 N
+    // over A against 1.2-1.5 N for the others, and seed 3 changes outcome when the 0.2 N
+    // sensor noise is turned off; the cell pass's noise and timing are a different draw, so
+    // its entry is too (segment A's figures are printed, not compared).
     // At most two passes: one retry, reported loudly, for a run the machine starved (RSI
-    // break-off) or a pass whose figures miss the simulated ones. The second exists because
-    // FDAFC on this entry segment has two outcomes that perturbations as small as the sensor
-    // noise select (`railmill simulate` itself: seeds 3, 6 and 7 of 8 end with a normal-force
-    // error of 8.5-9.4 N, the others 1.2-1.5 N; seed 3 changes outcome when the 0.2 N noise is
-    // turned off), and the cell pass's noise and timing are a different draw from the
-    // simulator's (about one pass in nine so far took the other outcome). Two misses in a
-    // row fail.
+    // break-off) or a pass whose figures miss; two misses in a row fail.
     let mut misses = Vec::new();
     for attempt in 1..=2 {
         let (v, err) = cell_pass(&dir, &sc, "fdafc", &log);
@@ -295,10 +299,14 @@ fn a_10_s_pass_through_the_protocols_matches_simulate_and_replays() {
         assert_eq!(f(rep, "stale_events"), 0.0, "{run}");
         assert_eq!(f(&run["rdt"], "lost"), 0.0, "{run}");
         assert_eq!(f(&run["rsi"], "malformed"), 0.0, "{run}");
-        let c = run["metrics"]["segments"]["A"].clone();
-        eprintln!("cell A: {c}\nsim  A: {s}");
-        assert!(c.is_object(), "no segment A in the run's metrics: {run}");
-        assert!(f(&c, "samples") > 2000.0, "{c}");
+        let c = run["metrics"]["segments"]["steady"].clone();
+        let ca = &run["metrics"]["segments"]["A"];
+        eprintln!("cell A: {ca}\nsim  A: {sa}\ncell steady: {c}\nsim  steady: {s}");
+        assert!(
+            c.is_object(),
+            "no steady segment in the run's metrics: {run}"
+        );
+        assert!(f(&c, "samples") > 1500.0, "{c}");
         // the log replays bit-identically, whatever the figures
         let out = Command::new(BIN)
             .args(["--json", "replay", log.to_str().unwrap()])
