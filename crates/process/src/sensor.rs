@@ -118,6 +118,9 @@ pub struct ForceSensor {
     bias: Vector6<f64>,
     drift: Vector3<f64>,
     time: f64,
+    /// Kahan compensation of `time` (a long pass sums millions of small steps; without it the
+    /// rounding would move samples across step boundaries).
+    time_c: f64,
     next_sample: f64,
     seq: u64,
     queue: [Option<SensorSample>; DELAY_CAP],
@@ -146,6 +149,7 @@ impl ForceSensor {
             bias,
             drift: Vector3::zeros(),
             time: 0.0,
+            time_c: 0.0,
             next_sample: 0.0,
             seq: 0,
             queue: [None; DELAY_CAP],
@@ -175,7 +179,12 @@ impl ForceSensor {
         let w = Self::true_wrench(input);
         let y = self.filter.step(&w, self.cfg.cutoff_hz, dt);
         self.last_filtered = y;
-        self.time += dt;
+        {
+            let y = dt - self.time_c;
+            let t = self.time + y;
+            self.time_c = (t - self.time) - y;
+            self.time = t;
+        }
         if self.cfg.drift_force_n_sqrt_s > 0.0 && dt > 0.0 {
             let sd = self.cfg.drift_force_n_sqrt_s * dt.sqrt();
             for i in 0..3 {
@@ -206,7 +215,8 @@ impl ForceSensor {
                 t: self.next_sample,
             };
             self.seq += 1;
-            self.next_sample += period;
+            // on a fixed grid (no accumulated rounding)
+            self.next_sample = self.seq as f64 * period;
             self.push(sample);
         }
         // deliver the newest sample whose delay has passed

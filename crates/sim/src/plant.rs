@@ -27,6 +27,7 @@ use railmill_robot::{JointVec, Robot7, RobotWorkspace, Wrench, crba, rnea, tool_
 
 use crate::sensor::SimSensor;
 use crate::workpiece::{MillingForce, Workpiece};
+use railmill_process::SensorInput;
 
 /// Plant parameters (SI).
 #[derive(Debug, Clone, PartialEq)]
@@ -134,6 +135,11 @@ pub struct Plant<W: Workpiece> {
     sensor_in_flange: nalgebra::Isometry3<f64>,
     com_in_flange: Vector3<f64>,
     weight: Vector3<f64>,
+    tool_mass_total: f64,
+    gravity: Vector3<f64>,
+    // sensor pose and tool COM (world) at the start of the current arm step
+    sensor_pose: nalgebra::Isometry3<f64>,
+    tool_com_world: Vector3<f64>,
     sensor_sample: Option<Vector3<f64>>,
     // servo set-point interpolation over the control period
     q_from: JointVec<7>,
@@ -166,6 +172,8 @@ impl<W: Workpiece> Plant<W> {
         let sensor_in_flange = model.flange_to_sensor();
         let com_in_flange = model.tool_com_flange();
         let weight = model.gravity() * model.tool_mass();
+        let tool_mass_total = model.tool_mass();
+        let gravity = model.gravity();
         let state = JointState {
             q: q0,
             qd: JointVec::zeros(),
@@ -196,6 +204,10 @@ impl<W: Workpiece> Plant<W> {
             sensor_in_flange,
             com_in_flange,
             weight,
+            tool_mass_total,
+            gravity,
+            sensor_pose: nalgebra::Isometry3::identity(),
+            tool_com_world: Vector3::zeros(),
             sensor_sample: None,
             q_from: q0,
             q_to: q0,
@@ -210,6 +222,7 @@ impl<W: Workpiece> Plant<W> {
             },
             p,
         };
+        plant.update_sensor_pose();
         plant.s_edge = plant.project_s(-plant.p.approach);
         plant.report.s_edge = plant.s_edge;
         plant
@@ -244,6 +257,21 @@ impl<W: Workpiece> Plant<W> {
     /// The workpiece.
     pub fn workpiece(&self) -> &W {
         &self.wp
+    }
+
+    /// Sensor frame = flange · flange_to_sensor, flange = tool · (flange_to_tool)⁻¹, from the
+    /// rigid arm's tool pose; and the tool's COM in the world.
+    fn update_sensor_pose(&mut self) {
+        let r_ft = self.tool_in_flange.rotation.to_rotation_matrix();
+        let r_flange = self.r_tool * r_ft.matrix().transpose();
+        let p_flange = self.x_arm - r_flange * self.tool_in_flange.translation.vector;
+        let r_ws = r_flange * self.sensor_in_flange.rotation.to_rotation_matrix().matrix();
+        let p_sensor = p_flange + r_flange * self.sensor_in_flange.translation.vector;
+        let q = nalgebra::UnitQuaternion::from_rotation_matrix(
+            &nalgebra::Rotation3::from_matrix_unchecked(r_ws),
+        );
+        self.sensor_pose = nalgebra::Isometry3::from_parts(p_sensor.into(), q);
+        self.tool_com_world = p_flange + r_flange * self.com_in_flange;
     }
 
     /// Gauss–Newton projection of the tool onto the edge starting from `s`.
@@ -291,6 +319,7 @@ impl<W: Workpiece> Plant<W> {
             self.r_tool = *self.ws.tool_rotation();
             let tw = j * self.qd;
             self.v_arm = Vector3::new(tw[0], tw[1], tw[2]);
+            self.update_sensor_pose();
             self.f_arm_sum = Vector3::zeros();
             self.f_arm_n = 0;
         }
@@ -316,7 +345,6 @@ impl<W: Workpiece> Plant<W> {
         let f_arm = -f_spring;
         self.f_arm_sum += f_arm;
         self.f_arm_n += 1;
-        self.sensor.filter(&f_arm, h);
         self.report = ToolReport {
             s_edge,
             contact: mf,
@@ -367,20 +395,20 @@ impl<W: Workpiece> Plant<W> {
             self.qd += qdd * ha;
             self.q += self.qd * ha;
         }
-        // ---- sensor sample on its own grid
-        if self.sensor.due(self.t) {
-            // sensor frame = flange · flange_to_sensor; flange = tool · (flange_to_tool)⁻¹
-            let r_ft = self.tool_in_flange.rotation.to_rotation_matrix();
-            let r_flange = self.r_tool * r_ft.matrix().transpose();
-            let p_flange = self.x_arm - r_flange * self.tool_in_flange.translation.vector;
-            let r_ws = r_flange * self.sensor_in_flange.rotation.to_rotation_matrix().matrix();
-            let p_sensor = p_flange + r_flange * self.sensor_in_flange.translation.vector;
-            let r_force = self.x_arm - p_sensor;
-            let r_com = p_flange + r_flange * self.com_in_flange - p_sensor;
-            let f = self
-                .sensor
-                .sample(self.t, &self.weight, &r_ws, &r_force, &r_com);
-            self.sensor_sample = Some(f);
+        // ---- the force sensor (railmill-process's model) sees the load the arm carries, at
+        // the tool point, plus the tool's weight, at every physics step
+        let input = SensorInput {
+            force_world: f_arm,
+            torque_world: Vector3::zeros(),
+            tool_point: self.x_arm,
+            sensor_pose: self.sensor_pose,
+            tool_mass: self.tool_mass_total,
+            tool_com: self.tool_com_world,
+            gravity: self.gravity,
+        };
+        if let Some(w) = self.sensor.step(&input, h) {
+            // the measured milling force (world, weight removed) for the metrics
+            self.sensor_sample = Some(self.sensor_pose.rotation * w.force - self.weight);
         }
     }
 

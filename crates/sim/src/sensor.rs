@@ -1,27 +1,19 @@
-//! The simulated six-axis force/torque sensor: the electronics' first-order anti-alias low-pass
-//! on the transmitted wrench, sampling at its own rate (held by the controller between samples),
-//! white noise per axis from a seeded ChaCha generator (deterministic per scenario seed).
-
-use nalgebra::{Matrix3, Vector3};
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
-use rand_distr::{Distribution, Normal};
+//! The plant's force/torque sensor port: railmill-process's six-axis sensor model
+//! ([`railmill_process::ForceSensor`]: anti-alias filter, sampling on its own grid, noise, bias,
+//! drift, quantisation, delay, the tool's weight in the sensor frame) behind the control
+//! crate's [`ForceTorqueSource`]. One sensor model for the open-loop check and the simulated
+//! cell; the scenario configures it.
 
 use railmill_control::hw::{ForceTorqueSource, WrenchSample};
+use railmill_process::config::SensorConfig;
+use railmill_process::{ForceSensor, SensorInput};
 
 /// The sensor's side of the plant: implements [`ForceTorqueSource`].
 #[derive(Debug, Clone)]
 pub struct SimSensor {
+    inner: ForceSensor,
     pending: Option<WrenchSample>,
     last: Option<WrenchSample>,
-    seq: u64,
-    period: f64,
-    next_t: f64,
-    alpha_per_s: f64,
-    filt: Vector3<f64>,
-    noise: Normal<f64>,
-    noise_sd: f64,
-    rng: ChaCha8Rng,
 }
 
 /// The error type of the simulated sensor (it never fails).
@@ -30,89 +22,59 @@ pub struct SimSensor {
 pub struct SimSensorError(pub String);
 
 impl SimSensor {
-    /// A sensor sampling at `rate_hz` with a first-order low-pass at `bandwidth_hz` and white
-    /// noise of SD `noise_sd` N per force axis.
+    /// A sensor sampling at `rate_hz` behind a 2nd-order Butterworth anti-alias filter at
+    /// `bandwidth_hz`, white noise of SD `noise_sd` N per force axis, and none of the process
+    /// model's other imperfections (bias, drift, quantisation, delay): the scenarios' sensor.
     pub fn new(rate_hz: f64, bandwidth_hz: f64, noise_sd: f64, seed: u64) -> Self {
+        let cfg = SensorConfig {
+            rate_hz,
+            noise_force_n: noise_sd,
+            noise_torque_nm: 0.0,
+            bias_force_n: 0.0,
+            bias_torque_nm: 0.0,
+            drift_force_n_sqrt_s: 0.0,
+            resolution_force_n: 0.0,
+            resolution_torque_nm: 0.0,
+            delay_s: 0.0,
+            cutoff_hz: bandwidth_hz,
+        };
+        Self::with_config(&cfg, seed)
+    }
+
+    /// A sensor with every parameter of railmill-process's model.
+    pub fn with_config(cfg: &SensorConfig, seed: u64) -> Self {
         Self {
+            inner: ForceSensor::new(cfg, seed),
             pending: None,
             last: None,
-            seq: 0,
-            period: 1.0 / rate_hz,
-            next_t: 0.0,
-            alpha_per_s: std::f64::consts::TAU * bandwidth_hz,
-            filt: Vector3::zeros(),
-            noise: Normal::new(0.0, noise_sd.max(0.0)).expect("SD is checked ≥ 0"),
-            noise_sd,
-            rng: ChaCha8Rng::seed_from_u64(seed ^ 0x5e75_0f0c_e5e5),
         }
     }
 
-    /// Start the filter at `f` (the transmitted force at t = 0, world frame).
-    pub fn reset_to(&mut self, f: Vector3<f64>) {
-        self.filt = f;
-    }
-
-    /// Low-pass the transmitted force (world frame, N) over a physics step `h`.
+    /// Advance the sensor by `h` with the wrench the tool exerts on it (`input`); returns the
+    /// sample delivered in this step, if one was (sensor frame, weight included).
+    /// Allocation-free.
     #[inline]
-    pub fn filter(&mut self, f: &Vector3<f64>, h: f64) {
-        // exact discretisation of the first-order lag for a held input
-        let a = 1.0 - (-self.alpha_per_s * h).exp();
-        self.filt += (f - self.filt) * a;
-    }
-
-    /// The filtered (noise-free) force, world frame.
-    pub fn filtered(&self) -> Vector3<f64> {
-        self.filt
-    }
-
-    /// True when a sample is due at time `t`.
-    #[inline]
-    pub fn due(&self, t: f64) -> bool {
-        t + 1e-12 >= self.next_t
-    }
-
-    /// Take a sample at time `t`: the filtered force plus tool weight, noise, expressed in the
-    /// sensor frame (`r_ws` = sensor axes in world), with the torque about the sensor origin
-    /// of the force acting at `r_force` and the weight acting at `r_com` (both from the sensor
-    /// origin, world axes). Returns the noisy measured milling force in world axes
-    /// (weight excluded) for the metrics.
-    pub fn sample(
-        &mut self,
-        t: f64,
-        weight: &Vector3<f64>,
-        r_ws: &Matrix3<f64>,
-        r_force: &Vector3<f64>,
-        r_com: &Vector3<f64>,
-    ) -> Vector3<f64> {
-        let n = if self.noise_sd > 0.0 {
-            Vector3::new(
-                self.noise.sample(&mut self.rng),
-                self.noise.sample(&mut self.rng),
-                self.noise.sample(&mut self.rng),
-            )
-        } else {
-            Vector3::zeros()
+    pub fn step(&mut self, input: &SensorInput, h: f64) -> Option<WrenchSample> {
+        let s = self.inner.step(input, h)?;
+        let w = WrenchSample {
+            force: s.force,
+            torque: s.torque,
+            seq: s.seq,
+            t: s.t,
         };
-        let f_meas = self.filt + n;
-        let f_world = f_meas + weight;
-        let tau_world = r_force.cross(&f_meas) + r_com.cross(weight);
-        let s = WrenchSample {
-            force: r_ws.transpose() * f_world,
-            torque: r_ws.transpose() * tau_world,
-            seq: self.seq,
-            t,
-        };
-        self.seq += 1;
-        self.pending = Some(s);
-        self.last = Some(s);
-        // schedule on a fixed grid: no drift, no dependence on the step size
-        self.next_t = self.seq as f64 * self.period;
-        f_meas
+        self.pending = Some(w);
+        self.last = Some(w);
+        Some(w)
     }
 
-    /// The newest sample taken (polled or not).
+    /// The newest sample delivered (polled or not).
     pub fn last(&self) -> Option<&WrenchSample> {
         self.last.as_ref()
+    }
+
+    /// The underlying process sensor model.
+    pub fn model(&self) -> &ForceSensor {
+        &self.inner
     }
 }
 
@@ -126,48 +88,45 @@ impl ForceTorqueSource for SimSensor {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use nalgebra::{Isometry3, Vector3};
 
-    #[test]
-    fn samples_on_its_own_grid_and_holds_between() {
-        let mut s = SimSensor::new(100.0, 1e4, 0.0, 1);
-        let f = Vector3::new(0.0, -50.0, 0.0);
-        s.reset_to(f);
-        let eye = Matrix3::identity();
-        let z = Vector3::zeros();
-        let mut taken = 0;
-        for k in 0..1000 {
-            let t = k as f64 * 1e-3;
-            if s.due(t) {
-                s.sample(t, &z, &eye, &z, &z);
-                taken += 1;
-            }
-            let p = s.poll().unwrap();
-            assert_eq!(p.is_some(), k % 10 == 0, "k={k}");
+    fn input(f: Vector3<f64>) -> SensorInput {
+        SensorInput {
+            force_world: f,
+            torque_world: Vector3::zeros(),
+            tool_point: Vector3::zeros(),
+            sensor_pose: Isometry3::identity(),
+            tool_mass: 0.0,
+            tool_com: Vector3::zeros(),
+            gravity: Vector3::zeros(),
         }
-        assert_eq!(taken, 100);
-        assert_eq!(s.last().unwrap().force, f);
     }
 
     #[test]
-    fn lowpass_reaches_63_percent_after_one_time_constant() {
-        let mut s = SimSensor::new(1000.0, 10.0, 0.0, 1);
-        let tau = 1.0 / (std::f64::consts::TAU * 10.0);
-        let h = 1e-5;
-        let steps = (tau / h).round() as usize;
-        for _ in 0..steps {
-            s.filter(&Vector3::new(1.0, 0.0, 0.0), h);
+    fn samples_on_its_own_grid_and_is_polled_once() {
+        // 100 Hz sensor stepped at 0.2 ms for 1 s: the first sample at the first step, then one
+        // every 10 ms (every 50 steps) on a fixed grid, each polled once
+        let mut s = SimSensor::new(100.0, 500.0, 0.0, 1);
+        let f = Vector3::new(0.0, -50.0, 0.0);
+        let mut taken = 0;
+        for k in 0..5000 {
+            let got = s.step(&input(f), 2e-4).is_some();
+            let polled = s.poll().unwrap();
+            assert_eq!(got, polled.is_some(), "k={k}");
+            assert_eq!(got, k == 0 || (k + 1) % 50 == 0, "k={k}");
+            taken += got as u32;
         }
-        assert!((s.filtered().x - (1.0 - (-1.0f64).exp())).abs() < 1e-3);
+        assert_eq!(taken, 101);
+        assert!((s.last().unwrap().force - f).norm() < 1e-9);
     }
 
     #[test]
     fn same_seed_same_noise() {
         let run = |seed| {
             let mut s = SimSensor::new(1000.0, 100.0, 1.0, seed);
-            let eye = Matrix3::identity();
-            let z = Vector3::zeros();
-            (0..5)
-                .map(|k| s.sample(k as f64 * 1e-3, &z, &eye, &z, &z).x)
+            (0..50)
+                .filter_map(|_| s.step(&input(Vector3::zeros()), 2e-4))
+                .map(|w| w.force.x)
                 .collect::<Vec<_>>()
         };
         assert_eq!(run(7), run(7));
