@@ -54,7 +54,7 @@ pub(crate) fn rnea_local<const N: usize>(
     for i in 0..N {
         with_local_rot!(m, ws, i, |r| {
             let p = &ws.p_loc[i];
-            let vd_o = vd + wd.cross(p) + w.cross(&w.cross(p));
+            let vd_o = vd + r.v_cross_p(&wd, p) + w.cross(&r.v_cross_p(&w, p));
             let wp = r.rot_t(&w);
             let wdp = r.rot_t(&wd);
             vd = r.rot_t(&vd_o);
@@ -76,9 +76,6 @@ pub(crate) fn rnea_local<const N: usize>(
         let io = &m.inertia_o[i];
         ws.f[i] = vd * m.mass[i] + wd.cross(h) + w.cross(&w.cross(h));
         ws.n[i] = io * wd + w.cross(&(io * w)) + h.cross(&vd);
-        ws.w[i] = w;
-        ws.wd[i] = wd;
-        ws.vd[i] = vd;
     }
     if let Some(fe) = f_tool {
         let rl = &ws.r_w[N - 1];
@@ -101,7 +98,7 @@ fn backward<const N: usize>(m: &RobotModel<N>, ws: &mut RobotWorkspace<N>) -> Jo
         if i > 0 {
             with_local_rot!(m, ws, i, |r| {
                 let fr = r.rot(&ws.f[i]);
-                let nr = r.rot(&ws.n[i]) + ws.p_loc[i].cross(&fr);
+                let nr = r.rot(&ws.n[i]) + r.p_cross_v(&ws.p_loc[i], &fr);
                 ws.f[i - 1] += fr;
                 ws.n[i - 1] += nr;
             });
@@ -193,7 +190,7 @@ pub(crate) fn crba_local<const N: usize>(
         for i in (0..j).rev() {
             with_local_rot!(m, ws, i + 1, |r| {
                 let fr = r.rot(&f);
-                n = r.rot(&n) + ws.p_loc[i + 1].cross(&fr);
+                n = r.rot(&n) + r.p_cross_v(&ws.p_loc[i + 1], &fr);
                 f = fr;
             });
             let v = if m.prismatic[i] { f.z } else { n.z };

@@ -20,10 +20,7 @@ pub struct RobotWorkspace<const N: usize> {
     pub(crate) sc: [(f64, f64); N],
     pub(crate) tool_r: Matrix3<f64>,
     pub(crate) tool_p: Vector3<f64>,
-    // Newton–Euler scratch (joint frames).
-    pub(crate) w: [Vector3<f64>; N],
-    pub(crate) wd: [Vector3<f64>; N],
-    pub(crate) vd: [Vector3<f64>; N],
+    // Newton–Euler scratch (link wrenches, joint frames).
     pub(crate) f: [Vector3<f64>; N],
     pub(crate) n: [Vector3<f64>; N],
     // Composite rigid bodies.
@@ -44,9 +41,6 @@ impl<const N: usize> RobotWorkspace<N> {
             sc: [(0.0, 1.0); N],
             tool_r: Matrix3::identity(),
             tool_p: z3,
-            w: [z3; N],
-            wd: [z3; N],
-            vd: [z3; N],
             f: [z3; N],
             n: [z3; N],
             c_m: [0.0; N],

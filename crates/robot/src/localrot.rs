@@ -14,6 +14,15 @@ pub(crate) trait LocalRot {
     fn rot_t(&self, v: &Vector3<f64>) -> Vector3<f64>;
     /// R I Rᵀ for a symmetric I (the result is exactly symmetric).
     fn rot_sym(&self, i: &Matrix3<f64>) -> Matrix3<f64>;
+    /// v × p for the joint's local origin p (`RobotWorkspace::p_loc`), using the zero component
+    /// a DH origin has: p = (a, −sin α·d, cos α·d) has p_y = 0 for α = 0 and p_z = 0 for
+    /// α = ±90° (exactly: the twist is stored exactly, see `model::JointFrame::classify`).
+    fn v_cross_p(&self, v: &Vector3<f64>, p: &Vector3<f64>) -> Vector3<f64>;
+    /// p × v (as [`LocalRot::v_cross_p`]).
+    #[inline(always)]
+    fn p_cross_v(&self, p: &Vector3<f64>, v: &Vector3<f64>) -> Vector3<f64> {
+        -self.v_cross_p(v, p)
+    }
 }
 
 /// Rx(α) Rz(θ) with (cos θ, sin θ) = (c, s) (a prismatic joint has c = 1, s = 0). `T` selects
@@ -37,6 +46,16 @@ fn sym(xx: f64, yy: f64, zz: f64, xy: f64, xz: f64, yz: f64) -> Matrix3<f64> {
 }
 
 impl<const T: u8> LocalRot for DhRot<T> {
+    #[inline(always)]
+    fn v_cross_p(&self, v: &Vector3<f64>, p: &Vector3<f64>) -> Vector3<f64> {
+        match T {
+            // p_y = 0.
+            0 => Vector3::new(v.y * p.z, v.z * p.x - v.x * p.z, -v.y * p.x),
+            // p_z = 0.
+            1 | 2 => Vector3::new(-v.z * p.y, v.z * p.x, v.x * p.y - v.y * p.x),
+            _ => v.cross(p),
+        }
+    }
     #[inline(always)]
     fn rot(&self, v: &Vector3<f64>) -> Vector3<f64> {
         let (c, s) = (self.c, self.s);
@@ -104,6 +123,10 @@ impl<const T: u8> LocalRot for DhRot<T> {
 }
 
 impl LocalRot for FullRot {
+    #[inline(always)]
+    fn v_cross_p(&self, v: &Vector3<f64>, p: &Vector3<f64>) -> Vector3<f64> {
+        v.cross(p)
+    }
     #[inline(always)]
     fn rot(&self, v: &Vector3<f64>) -> Vector3<f64> {
         self.0 * v
@@ -206,6 +229,50 @@ mod tests {
             m * i * m.transpose()
         );
         assert_eq!(b, b.transpose());
+    }
+
+    #[test]
+    fn sparse_cross_products_equal_the_general_ones_on_dh_origins() {
+        let v = Vector3::new(0.3, -1.2, 0.7);
+        let (c, s) = (0.6, 0.8);
+        // DH origins (a, −sin α·d, cos α·d) for α = 0, +90°, −90°.
+        let (a, d) = (0.15, 0.66);
+        let dh = |sa: f64, ca: f64| Vector3::new(a, -sa * d, ca * d);
+        let (p0, p1, p2) = (dh(0.0, 1.0), dh(1.0, 0.0), dh(-1.0, 0.0));
+        let r0 = DhRot::<0> {
+            c,
+            s,
+            ca: 1.0,
+            sa: 0.0,
+        };
+        let r1 = DhRot::<1> {
+            c,
+            s,
+            ca: 0.0,
+            sa: 1.0,
+        };
+        let r2 = DhRot::<2> {
+            c,
+            s,
+            ca: 0.0,
+            sa: -1.0,
+        };
+        assert_eq!(r0.v_cross_p(&v, &p0), v.cross(&p0));
+        assert_eq!(r1.v_cross_p(&v, &p1), v.cross(&p1));
+        assert_eq!(r2.v_cross_p(&v, &p2), v.cross(&p2));
+        assert_eq!(r1.p_cross_v(&p1, &v), p1.cross(&v));
+        let g = DhRot::<3> {
+            c,
+            s,
+            ca: 0.3,
+            sa: 0.9,
+        };
+        let pg = Vector3::new(0.1, 0.2, 0.3);
+        assert_eq!(g.v_cross_p(&v, &pg), v.cross(&pg));
+        assert_eq!(
+            FullRot(Matrix3::identity()).v_cross_p(&v, &pg),
+            v.cross(&pg)
+        );
     }
 
     #[test]
