@@ -6,9 +6,7 @@
 
 mod common;
 
-use railmill_cell::cell::{
-    CellController, EndReason, LoopConfig, Watchdogs, log_columns, run_cell,
-};
+use railmill_cell::cell::{CellController, EndReason, LoopConfig, Watchdogs, log_columns};
 use railmill_cell::control_adapter::CycleController;
 use railmill_cell::emulator::SpringPlant;
 use railmill_cell::recorder::{Log, LogFormat, Recorder};
@@ -75,15 +73,7 @@ fn fdafc_cycle_runs_through_both_protocols_and_replays_bit_identically() {
         max_cycles: Some(300),
         sensor_watchdog: true,
     };
-    let rep = run_cell(
-        &mut rig.sensor,
-        &mut rig.robot,
-        &mut ctrl,
-        &lc,
-        Some(&mut rec),
-        &AtomicBool::new(false),
-    )
-    .unwrap();
+    let rep = rig.run(&mut ctrl, &lc, Some(&mut rec), &AtomicBool::new(false));
     drop(rec);
     let rs = rig.rsi.stats();
     common::finish(rig);

@@ -5,7 +5,7 @@
 mod common;
 
 use common::{Rig, TestForceController, finish, q0, tmp};
-use railmill_cell::cell::{EndReason, LoopConfig, Mode, RunReport, Watchdogs, run_cell};
+use railmill_cell::cell::{EndReason, LoopConfig, Mode, RunReport, Watchdogs};
 use railmill_cell::emulator::{FtEmulatorConfig, RsiEmuStats, RsiEmulatorConfig, SpringPlant};
 use railmill_cell::recorder::{Log, LogFormat, Recorder};
 use railmill_cell::replay::replay;
@@ -103,7 +103,7 @@ fn run(
     rec: Option<&mut Recorder>,
     stop: &AtomicBool,
 ) -> (RunReport, RsiEmuStats) {
-    let rep = run_cell(&mut rig.sensor, &mut rig.robot, ctrl, cfg, rec, stop).unwrap();
+    let rep = rig.run(ctrl, cfg, rec, stop);
     (rep, rig.rsi.stats())
 }
 

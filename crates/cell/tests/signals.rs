@@ -5,9 +5,7 @@
 mod common;
 
 use common::{TestForceController, q0, tmp};
-use railmill_cell::cell::{
-    CellController, EndReason, LoopConfig, Mode, Watchdogs, log_columns, run_cell,
-};
+use railmill_cell::cell::{CellController, EndReason, LoopConfig, Mode, Watchdogs, log_columns};
 use railmill_cell::emulator::SpringPlant;
 use railmill_cell::recorder::{Log, LogFormat, Recorder};
 use railmill_cell::rt::RtOptions;
@@ -48,15 +46,7 @@ fn sigterm_and_sigint_stop_the_loop_safely() {
             max_cycles: Some(10_000),
             sensor_watchdog: true,
         };
-        let rep = run_cell(
-            &mut rig.sensor,
-            &mut rig.robot,
-            &mut ctrl,
-            &lc,
-            Some(&mut rec),
-            &flag,
-        )
-        .unwrap();
+        let rep = rig.run(&mut ctrl, &lc, Some(&mut rec), &flag);
         killer.join().unwrap();
         let rows = rec.rows();
         drop(rec);

@@ -652,6 +652,13 @@ fn wait_until(
     }
 }
 
+/// The simulated cell of `--scenario` at the emulator's cycle, shared by its servers.
+fn shared_plant(scenario: &str, cycle_s: f64) -> anyhow::Result<Arc<Mutex<SimPlant>>> {
+    let sc =
+        cell_scenario(scenario, cycle_s).with_context(|| format!("--scenario {scenario:?}"))?;
+    Ok(Arc::new(Mutex::new(SimPlant::new(&sc, cycle_s)?)))
+}
+
 fn cycle_s(cycle_ms: f64) -> anyhow::Result<f64> {
     if !(cycle_ms.is_finite() && (0.5..=100.0).contains(&cycle_ms)) {
         bail!("--cycle-ms {cycle_ms}: allowed 0.5..=100");
@@ -737,9 +744,7 @@ pub fn emulate(ctx: Ctx, c: EmulateCmd) -> anyhow::Result<()> {
                     }
                     None => {
                         let cycle_s = cycle_s(a.cycle_ms)?;
-                        let sc = cell_scenario(&a.scenario, cycle_s)
-                            .with_context(|| format!("--scenario {:?}", a.scenario))?;
-                        let plant = Arc::new(Mutex::new(SimPlant::new(&sc, cycle_s)?));
+                        let plant = shared_plant(&a.scenario, cycle_s)?;
                         plant_clock = Some(spawn_plant_clock(plant.clone(), cycle_s));
                         FtEmulator::spawn(cfg, PlantFeed::<7, _>(plant))?
                     }
@@ -768,9 +773,7 @@ pub fn emulate(ctx: Ctx, c: EmulateCmd) -> anyhow::Result<()> {
         }
         EmulateCmd::RobotRsi(a) => {
             let cfg = rsi_config(&a)?;
-            let sc = cell_scenario(&a.scenario, cfg.cycle_s)
-                .with_context(|| format!("--scenario {:?}", a.scenario))?;
-            let plant = Arc::new(Mutex::new(SimPlant::new(&sc, cfg.cycle_s)?));
+            let plant = shared_plant(&a.scenario, cfg.cycle_s)?;
             let mut emu = RsiEmulator::spawn::<7, _>(cfg, plant)?;
             eprintln!(
                 "RSI robot emulator on {}, sending to {}",
@@ -792,9 +795,7 @@ pub fn emulate(ctx: Ctx, c: EmulateCmd) -> anyhow::Result<()> {
             // One plant behind both protocols: the robot moves it over RSI (advancing it one
             // interpolation cycle per telegram), the sensor streams its sensor port.
             let cfg = rsi_config(&a.rsi)?;
-            let sc = cell_scenario(&a.rsi.scenario, cfg.cycle_s)
-                .with_context(|| format!("--scenario {:?}", a.rsi.scenario))?;
-            let plant = Arc::new(Mutex::new(SimPlant::new(&sc, cfg.cycle_s)?));
+            let plant = shared_plant(&a.rsi.scenario, cfg.cycle_s)?;
             let ft = FtEmulator::spawn(
                 ft_config(&a.ft_host, a.rdt_port, a.calib_port, a.http_port, a.rate_hz)?,
                 PlantFeed::<7, _>(plant.clone()),

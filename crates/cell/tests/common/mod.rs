@@ -2,14 +2,16 @@
 #![allow(dead_code)]
 
 use nalgebra::SVector;
-use railmill_cell::cell::{CellController, CycleResult, DIAG};
+use railmill_cell::cell::{CellController, CycleResult, DIAG, LoopConfig, RunReport, run_cell};
 use railmill_cell::emulator::{
     FtEmuStats, FtEmulator, FtEmulatorConfig, PlantFeed, RsiEmuStats, RsiEmulator,
     RsiEmulatorConfig, SpringPlant,
 };
 use railmill_cell::netft::{NetFtConfig, NetFtDriver};
+use railmill_cell::recorder::Recorder;
 use railmill_cell::rsi_driver::{RsiConfig, RsiDriver};
 use railmill_control::hw::{JointCommand, JointState, WrenchSample};
+use std::sync::atomic::AtomicBool;
 use std::sync::{Arc, Mutex};
 
 /// A one-axis integral force controller: pushes joint `j` into a spring until the sensor
@@ -152,6 +154,19 @@ pub fn rig(
         sensor,
         robot,
         plant,
+    }
+}
+
+impl Rig {
+    /// The loop over this rig's drivers.
+    pub fn run<C: CellController<7>>(
+        &mut self,
+        ctrl: &mut C,
+        cfg: &LoopConfig,
+        rec: Option<&mut Recorder>,
+        stop: &AtomicBool,
+    ) -> RunReport {
+        run_cell(&mut self.sensor, &mut self.robot, ctrl, cfg, rec, stop).unwrap()
     }
 }
 
