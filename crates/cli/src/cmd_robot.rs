@@ -494,7 +494,7 @@ pub fn bench(ctx: Ctx, a: BenchArgs) -> anyhow::Result<()> {
         ("FK + tool Jacobian", fkj),
         ("RNEA", rn),
         ("CRBA (mass matrix)", cr),
-        ("forward dynamics (CRBA + Cholesky)", fd),
+        ("forward dynamics (CRBA + LDLᵀ)", fd),
         ("DLS velocity step", dls),
     ] {
         println!("  {k:<36} {v:>8.1} ns");
