@@ -9,6 +9,9 @@
 //! sensitivities are exactly the paper's regressor: ∂x⁺/∂[K, C, M] = −(dt/D)·[x⁺, v⁺, a⁺]
 //! (= −(dt/D)·[e_K, e_C, e_M] of Eq. 24), used by the gradient law of Eq. 27.
 //! The state is clamped to [x_min, x_max] with the velocity zeroed there (anti-windup).
+//! [`Admittance::step_limited`] also bounds the velocity to [v_lo, v_hi] (the guarded approach
+//! out of contact): the stored state is the limited motion (v = the bound, x integrated with it),
+//! so the filter continues from where the tool really is, with no jump when the limit lifts.
 
 /// Admittance state.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -31,8 +34,32 @@ impl Admittance {
         x_min: f64,
         x_max: f64,
     ) -> bool {
+        self.step_limited(
+            e,
+            [m, c, k],
+            dt,
+            (x_min, x_max),
+            (f64::NEG_INFINITY, f64::INFINITY),
+        )
+    }
+
+    /// One step with the velocity bounded to `v_lim = (v_lo, v_hi)` (v_lo ≤ 0 ≤ v_hi) and x to
+    /// `x_lim`; `mck = [M, C, K]`. Returns true when x was clamped.
+    pub fn step_limited(
+        &mut self,
+        e: f64,
+        mck: [f64; 3],
+        dt: f64,
+        x_lim: (f64, f64),
+        v_lim: (f64, f64),
+    ) -> bool {
+        let [m, c, k] = mck;
+        let (x_min, x_max) = x_lim;
         let d = m / dt + c + k * dt;
-        let v_new = (e + m * self.v / dt - k * self.x) / d;
+        // max/min, not clamp: never panics on a NaN bound (a NaN input is caught by the safety layer).
+        let v_new = ((e + m * self.v / dt - k * self.x) / d)
+            .max(v_lim.0)
+            .min(v_lim.1);
         let mut x_new = self.x + dt * v_new;
         let mut v_new = v_new;
         let clamped = x_new < x_min || x_new > x_max;

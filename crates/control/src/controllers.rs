@@ -24,6 +24,14 @@ pub struct Common {
     pub flutes: u32,
     pub spindle_rpm: f64,
     pub slew_tau: f64,
+    /// Guarded approach speed, m/s (`safety.approach_speed_mm_s`): the bound on |ẋ_c| while
+    /// the conditioned `in_contact` flag is false.
+    pub v_approach: f64,
+    /// The offset at which contact was last declared, m (−∞ before the first contact): where
+    /// the surface was last found. Out of contact, moving back up to it is not guarded.
+    pub x_touch: f64,
+    /// The `in_contact` flag of the previous cycle.
+    pub was_in_contact: bool,
 }
 
 impl Common {
@@ -34,7 +42,33 @@ impl Common {
             flutes: p.tangential.flutes,
             spindle_rpm: p.tangential.spindle_rpm,
             slew_tau: p.slew.time_constant_s,
+            v_approach: p.safety.approach_speed_mm_s / 1000.0,
+            x_touch: f64::NEG_INFINITY,
+            was_in_contact: false,
         }
+    }
+    /// Guarded approach: the bounds (lo, hi) on ẋ_c this cycle, from the offset `x` before the
+    /// step. In contact none (`x` at the cycle contact is declared is remembered as the touch
+    /// point). Out of contact |ẋ_c| ≤ v_approach, except that up to the last touch point (a
+    /// contact lost in the cut) the loop may return at its own speed: that is where the
+    /// surface was just found (docs/paper-mapping.md, control chapter). Before the first
+    /// contact the whole approach is guarded.
+    pub fn rate_bounds(&mut self, in_contact: bool, x: f64, dt: f64) -> (f64, f64) {
+        let rising = in_contact && !self.was_in_contact;
+        self.was_in_contact = in_contact;
+        if in_contact {
+            if rising {
+                self.x_touch = x;
+            }
+            return (f64::NEG_INFINITY, f64::INFINITY);
+        }
+        let v = self.v_approach;
+        let hi = if x < self.x_touch {
+            v.max((self.x_touch - x) / dt)
+        } else {
+            v
+        };
+        (-v, hi)
     }
     fn alpha(&self, dt: f64) -> f64 {
         if self.slew_tau <= 0.0 {
@@ -47,6 +81,7 @@ impl Common {
         mv(&mut self.x_min, t.x_min, a);
         mv(&mut self.x_max, t.x_max, a);
         mv(&mut self.spindle_rpm, t.spindle_rpm, a);
+        mv(&mut self.v_approach, t.v_approach, a);
         self.flutes = t.flutes;
         self.slew_tau = t.slew_tau;
     }
@@ -114,9 +149,14 @@ impl ForceController for ImpedanceControl {
         }
         let e = input.path.f_n_ref - input.wrench.normal();
         let [m, c, k] = self.mck;
-        let sat = self
-            .adm
-            .step(e, m, c, k, dt, self.common.x_min, self.common.x_max);
+        let v_lim = self.common.rate_bounds(input.in_contact, self.adm.x, dt);
+        let sat = self.adm.step_limited(
+            e,
+            [m, c, k],
+            dt,
+            (self.common.x_min, self.common.x_max),
+            v_lim,
+        );
         let mut out = self.common.base_output(input, input.path.feed_nominal);
         out.x_c = self.adm.x;
         out.x_c_rate = self.adm.v;
@@ -129,12 +169,16 @@ impl ForceController for ImpedanceControl {
     }
     fn reset(&mut self) {
         self.adm = Admittance::default();
+        self.common.x_touch = f64::NEG_INFINITY;
+        self.common.was_in_contact = false;
     }
 }
 
 /// PI force control through an admittance (as industrial force-control packages do): the force
 /// error commands a normal velocity ẋ_c = k_p E + k_i∫E dt, limited to ±v_max, integrated
 /// to x_c. Conditional integration (the integral holds while the velocity or x_c saturates).
+/// Out of contact the common guarded-approach bounds of [`Common::rate_bounds`] apply as well
+/// (`pi_admittance.v_max_mm_s` stays its own limit, in and out of contact).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PiAdmittanceControl {
     pub common: Common,
@@ -177,10 +221,12 @@ impl ForceController for PiAdmittanceControl {
             mv(g, t, al);
         }
         let [kp, ki, vmax] = self.gains;
+        let (g_lo, g_hi) = self.common.rate_bounds(input.in_contact, self.x, dt);
+        let (v_lo, v_hi) = (g_lo.max(-vmax), g_hi.min(vmax));
         let e = input.path.f_n_ref - input.wrench.normal();
         let trial = self.integral + e * dt;
         let v_trial = kp * e + ki * trial;
-        let v = v_trial.clamp(-vmax, vmax);
+        let v = v_trial.max(v_lo).min(v_hi);
         let x_trial = self.x + v * dt;
         let x = x_trial.clamp(self.common.x_min, self.common.x_max);
         let saturated = v != v_trial || x != x_trial;
@@ -204,6 +250,8 @@ impl ForceController for PiAdmittanceControl {
         self.x = 0.0;
         self.v = 0.0;
         self.a = 0.0;
+        self.common.x_touch = f64::NEG_INFINITY;
+        self.common.was_in_contact = false;
     }
 }
 
@@ -345,13 +393,15 @@ impl ForceController for Fdafc {
             (Default::default(), input.path.f_n_ref)
         };
         let feed = v_d * (1.0 + fl.u);
-        let n = self.normal.update(
+        let x_now = self.normal.adm.x + self.normal.ff.x;
+        let v_lim = self.common.rate_bounds(input.in_contact, x_now, dt);
+        let n = self.normal.update_guarded(
             f_dd,
             f_n,
             input.in_contact,
             dt,
-            self.common.x_min,
-            self.common.x_max,
+            (self.common.x_min, self.common.x_max),
+            v_lim,
         );
         let mut out = self.common.base_output(input, feed);
         out.x_c = n.x;
@@ -375,6 +425,8 @@ impl ForceController for Fdafc {
     fn reset(&mut self) {
         self.feed.reset();
         self.normal.reset();
+        self.common.x_touch = f64::NEG_INFINITY;
+        self.common.was_in_contact = false;
     }
 }
 

@@ -294,7 +294,7 @@ impl NormalLoop {
         (m0, c0, k0) != (self.m, self.c, self.k)
     }
 
-    /// One cycle: f_dd = expected normal force F_dd, f_n = measured F_n.
+    /// One cycle: f_dd = expected normal force F_dd, f_n = measured F_n (no rate limit).
     #[allow(clippy::too_many_arguments)]
     pub fn update(
         &mut self,
@@ -305,6 +305,23 @@ impl NormalLoop {
         x_min: f64,
         x_max: f64,
     ) -> NormalOut {
+        let free = (f64::NEG_INFINITY, f64::INFINITY);
+        self.update_guarded(f_dd, f_n, in_contact, dt, (x_min, x_max), free)
+    }
+
+    /// One cycle with the offset rate ẋ_c = ẋ_adm + ẋ_ff bounded to `v_lim = (lo, hi)` (m/s;
+    /// the guarded approach out of contact, unbounded in contact). The admittance state is the limited
+    /// motion (anti-windup), so nothing jumps when the limit lifts at contact.
+    pub fn update_guarded(
+        &mut self,
+        f_dd: f64,
+        f_n: f64,
+        in_contact: bool,
+        dt: f64,
+        x_lim: (f64, f64),
+        v_lim: (f64, f64),
+    ) -> NormalOut {
+        let (x_min, x_max) = x_lim;
         let cfg = self.cfg;
         let e_f = f_dd - f_n;
         // The state that produced the force now measured.
@@ -364,14 +381,12 @@ impl NormalLoop {
         let f_dot = (f_n - self.f_lp) * a_f / dt;
         self.f_lp += f_dot * dt;
         let e_adm = e_f - cfg.t_d * f_dot;
-        let x_clamped = self.adm.step(
+        let x_clamped = self.adm.step_limited(
             e_adm,
-            self.m,
-            self.c,
-            self.k,
+            [self.m, self.c, self.k],
             dt,
-            x_min - self.ff.x,
-            x_max - self.ff.x,
+            (x_min - self.ff.x, x_max - self.ff.x),
+            (v_lim.0 - self.ff.v, v_lim.1 - self.ff.v),
         );
         let x = self.adm.x + self.ff.x;
         self.x_prev = x;

@@ -249,6 +249,11 @@ pub struct SafetyParams {
     pub x_c_max_mm: f64,
     /// Maximum feed speed, mm/s.
     pub max_feed_mm_s: f64,
+    /// Guarded approach: out of contact (the conditioned `in_contact` flag) every controller
+    /// with a normal loop limits |ẋ_c| to this, mm/s. Default from the impact-force budget
+    /// ΔF = k·v·(t_detect + 1/ω_b) ≤ 10 N at the nominal contact stiffness
+    /// (docs/paper-mapping.md, control chapter).
+    pub approach_speed_mm_s: f64,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -394,6 +399,7 @@ impl Default for SafetyParams {
             x_c_min_mm: -10.0,
             x_c_max_mm: 20.0,
             max_feed_mm_s: 10.0,
+            approach_speed_mm_s: 3.0,
         }
     }
 }
@@ -749,6 +755,13 @@ impl ControlParams {
         c.range("safety.x_c_min_mm", s.x_c_min_mm, -1000.0, 0.0, false)?;
         c.range("safety.x_c_max_mm", s.x_c_max_mm, 0.0, 1000.0, true)?;
         c.pos("safety.max_feed_mm_s", s.max_feed_mm_s)?;
+        c.range(
+            "safety.approach_speed_mm_s",
+            s.approach_speed_mm_s,
+            0.0,
+            1000.0,
+            true,
+        )?;
         let top = t.feed_nominal_mm_s * (1.0 + t.feed_bound);
         if s.max_feed_mm_s < t.feed_nominal_mm_s {
             return Err(c.err(

@@ -139,12 +139,14 @@ fn leakage_lowers_the_error_after_first_contact() {
             let k_peak = |m: &common::Metrics| {
                 m.samples
                     .iter()
-                    .filter(|s| s.0 < 1.0)
+                    // The first second after the impact (under the guarded approach the
+                    // impact comes later than the scenario's 0.3 s step).
+                    .filter(|s| s.0 >= m.first_contact && s.0 < m.first_contact + 1.0)
                     .map(|s| s.3.diag.k_d)
                     .fold(0.0, f64::max)
             };
             println!(
-                "sensor {:>4} Hz {k:>13}: mean |E_n| {:.3} N (σ = 0: {:.3} N), K_d peak in 0–1 s {:.1} N/m (σ = 0: {:.1})",
+                "sensor {:>4} Hz {k:>13}: mean |E_n| {:.3} N (σ = 0: {:.3} N), K_d peak in the 1 s after contact {:.1} N/m (σ = 0: {:.1})",
                 (1.0 / sp).round(),
                 with.mean_normal_error,
                 without.mean_normal_error,
@@ -334,6 +336,43 @@ fn ablation() {
                 let a = common::run(ControllerKind::FdafcNormal, &p, &sc(sp)).mean_normal_error;
                 let b = common::run(ControllerKind::Fdafc, &p, &sc(sp)).mean_normal_error;
                 println!("{sname} sp {sp} {vname:>28}: {a:.3} / {b:.3}");
+            }
+        }
+    }
+}
+
+/// Before/after of the guarded approach (control chapter): mean |E_n| after first contact of the
+/// four normal-loop controllers, the preset against the preset with the guard lifted
+/// (`safety.approach_speed_mm_s = 999`, above every free-space speed these loops reach, i.e. the
+/// behaviour before the guard), on both scenarios at both sensor rates.
+/// `cargo test -p railmill-control --test closed_loop guarded_approach_before_after -- --ignored --nocapture`
+#[test]
+#[ignore]
+fn guarded_approach_before_after() {
+    let p = ControlParams::preset("paper").unwrap();
+    let mut free = p.clone();
+    free.safety.approach_speed_mm_s = 999.0;
+    for (name, sc) in [
+        ("standard", common::standard as fn(f64) -> common::Scenario),
+        ("entry", common::entry),
+    ] {
+        for sp in [0.001, 0.01] {
+            for k in [
+                ControllerKind::Impedance,
+                ControllerKind::PiAdmittance,
+                ControllerKind::FdafcNormal,
+                ControllerKind::Fdafc,
+            ] {
+                let before = common::run(k, &free, &sc(sp));
+                let after = common::run(k, &p, &sc(sp));
+                println!(
+                    "{name:>8} {:>4} Hz {k:>14}: before {:.3} N (first contact {:.3} s), after {:.3} N (first contact {:.3} s)",
+                    (1.0 / sp).round(),
+                    before.mean_normal_error,
+                    before.first_contact,
+                    after.mean_normal_error,
+                    after.first_contact
+                );
             }
         }
     }
