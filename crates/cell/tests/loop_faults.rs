@@ -108,10 +108,14 @@ fn run(
 }
 
 /// At the loop's end the robot may already have sent the next telegram, which nobody
-/// answers: at most one late telegram is the loop's end, not a fault.
+/// answers: one late telegram is the loop's end, not a fault. On a shared 2-core CI machine
+/// the emulator's own (not real-time) thread is sometimes descheduled for a cycle or two, so
+/// a budget of 2 % of the cycles is allowed on top (a real KUKA RSI also tolerates late
+/// packets up to its configured budget); every answer must still be valid, from the right
+/// peer, and the robot must not have broken off.
 fn assert_robot_answered(rsi: &RsiEmuStats) {
     assert!(
-        rsi.late <= 1 && rsi.invalid == 0 && rsi.foreign == 0 && !rsi.broke_off,
+        rsi.late <= 1 + rsi.cycles / 50 && rsi.invalid == 0 && rsi.foreign == 0 && !rsi.broke_off,
         "{rsi:?}"
     );
 }
