@@ -8,6 +8,14 @@ use railmill_control::{ControlParams, Controller};
 
 const DT: f64 = 1e-3;
 
+/// Every controller with a normal loop (the guard applies to each).
+const NORMAL_LOOPS: [ControllerKind; 4] = [
+    ControllerKind::Impedance,
+    ControllerKind::PiAdmittance,
+    ControllerKind::FdafcNormal,
+    ControllerKind::Fdafc,
+];
+
 fn input(in_contact: bool) -> ControllerInput {
     ControllerInput {
         t: 0.0,
@@ -24,12 +32,12 @@ fn input(in_contact: bool) -> ControllerInput {
     }
 }
 
-/// Runs `n` cycles; returns (max |ẋ_c| from the x_c differences, max |x_c_rate| reported,
-/// last x_c).
-fn run(ctl: &mut Controller, in_contact: bool, n: usize, x0: f64) -> (f64, f64, f64) {
+/// Runs `n` cycles on `inp`; returns (max |ẋ_c| from the x_c differences, max |x_c_rate|
+/// reported, last x_c).
+fn run_on(ctl: &mut Controller, inp: &ControllerInput, n: usize, x0: f64) -> (f64, f64, f64) {
     let (mut max_dx, mut max_rate, mut x) = (0.0f64, 0.0f64, x0);
     for _ in 0..n {
-        let o = ctl.update(&input(in_contact), DT);
+        let o = ctl.update(inp, DT);
         max_dx = max_dx.max(((o.x_c - x) / DT).abs());
         max_rate = max_rate.max(o.x_c_rate.abs());
         x = o.x_c;
@@ -37,16 +45,16 @@ fn run(ctl: &mut Controller, in_contact: bool, n: usize, x0: f64) -> (f64, f64, 
     (max_dx, max_rate, x)
 }
 
+/// [`run_on`] with the default input, in or out of contact.
+fn run(ctl: &mut Controller, in_contact: bool, n: usize, x0: f64) -> (f64, f64, f64) {
+    run_on(ctl, &input(in_contact), n, x0)
+}
+
 #[test]
 fn rate_is_limited_out_of_contact_and_not_in_contact() {
     let p = ControlParams::preset("paper").unwrap();
     let v_app = p.safety.approach_speed_mm_s / 1000.0;
-    for kind in [
-        ControllerKind::Impedance,
-        ControllerKind::PiAdmittance,
-        ControllerKind::FdafcNormal,
-        ControllerKind::Fdafc,
-    ] {
+    for kind in NORMAL_LOOPS {
         // Out of contact for 0.5 s: the rate never exceeds the approach speed, and the limit is
         // what sets the motion (the tool moves at the approach speed, it is not merely slow).
         let mut ctl = Controller::new(kind, &p);
@@ -99,22 +107,11 @@ fn rate_is_limited_out_of_contact_and_not_in_contact() {
 fn rate_is_limited_in_both_directions() {
     let p = ControlParams::preset("paper").unwrap();
     let v_app = p.safety.approach_speed_mm_s / 1000.0;
-    for kind in [
-        ControllerKind::Impedance,
-        ControllerKind::PiAdmittance,
-        ControllerKind::FdafcNormal,
-        ControllerKind::Fdafc,
-    ] {
+    for kind in NORMAL_LOOPS {
         let mut ctl = Controller::new(kind, &p);
         let mut inp = input(false);
         inp.wrench = ContactWrench::from_magnitudes(0.0, 300.0);
-        let mut x = 0.0;
-        let mut max_dx = 0.0f64;
-        for _ in 0..300 {
-            let o = ctl.update(&inp, DT);
-            max_dx = max_dx.max(((o.x_c - x) / DT).abs());
-            x = o.x_c;
-        }
+        let (max_dx, _, x) = run_on(&mut ctl, &inp, 300, 0.0);
         assert!(x < -0.9 * v_app * 0.3, "{kind}: did not retract, x_c {x}");
         assert!(max_dx <= v_app * (1.0 + 1e-9), "{kind}: {max_dx}");
     }
