@@ -3,17 +3,6 @@ use common::*;
 use nalgebra::{Matrix3, Vector3, Vector6};
 use railmill_robot::*;
 
-/// Rotation vector ω·h with R(q+h) ≈ exp([ω h]) R(q).
-fn rot_diff(r1: &Matrix3<f64>, r0: &Matrix3<f64>) -> Vector3<f64> {
-    // vee of the skew part: exact to O(θ³), unlike acos-based angles for tiny rotations.
-    let d = r1 * r0.transpose();
-    Vector3::new(
-        d[(2, 1)] - d[(1, 2)],
-        d[(0, 2)] - d[(2, 0)],
-        d[(1, 0)] - d[(0, 1)],
-    ) * 0.5
-}
-
 #[test]
 fn jacobian_matches_finite_differences_of_fk() {
     let m = paper();
@@ -33,7 +22,7 @@ fn jacobian_matches_finite_differences_of_fk() {
             let tm = forward_kinematics(&m, &mut ws, &qm);
             let rm = *ws.tool_rotation();
             let dp = (tp.translation.vector - tm.translation.vector) / (2.0 * h);
-            let dw = rot_diff(&rp, &rm) / (2.0 * h);
+            let dw = rot_vee(&rp, &rm) / (2.0 * h);
             for a in 0..3 {
                 assert!(
                     (dp[a] - j[(a, k)]).abs() < 1e-7,

@@ -1,6 +1,8 @@
 //! Property tests over random configurations inside the limits, for the paper robot and for a
 //! small robot with a prismatic joint in the middle of the chain (R-P-R-P, general DH angles),
 //! which exercises the 2ω×ḋ term of Eq. 8 that the paper robot (prismatic first) does not.
+mod common;
+use common::rot_vee;
 use nalgebra::{SMatrix, Vector3};
 use proptest::prelude::*;
 use railmill_robot::*;
@@ -93,15 +95,6 @@ fn vec_in<const N: usize>(s: f64) -> impl Strategy<Value = JointVec<N>> {
     proptest::collection::vec(-s..s, N).prop_map(|v| JointVec::<N>::from_column_slice(&v))
 }
 
-fn skew_vee(r1: &nalgebra::Matrix3<f64>, r0: &nalgebra::Matrix3<f64>) -> Vector3<f64> {
-    let d = r1 * r0.transpose();
-    Vector3::new(
-        d[(2, 1)] - d[(1, 2)],
-        d[(0, 2)] - d[(2, 0)],
-        d[(1, 0)] - d[(0, 1)],
-    ) * 0.5
-}
-
 fn check_model<const N: usize>(
     m: &RobotModel<N>,
     q: JointVec<N>,
@@ -123,7 +116,7 @@ fn check_model<const N: usize>(
         let tm = forward_kinematics(m, &mut ws, &qm);
         let rm = *ws.tool_rotation();
         let dp = (tp.translation.vector - tm.translation.vector) / (2.0 * h);
-        let dw = skew_vee(&rp, &rm) / (2.0 * h);
+        let dw = rot_vee(&rp, &rm) / (2.0 * h);
         for a in 0..3 {
             prop_assert!((dp[a] - j[(a, k)]).abs() < 1e-7);
             prop_assert!((dw[a] - j[(3 + a, k)]).abs() < 1e-7);

@@ -1,16 +1,9 @@
 //! Carrying the tool along a 12 m straight rail: the linear axis does the travel, the arm stays
 //! near its working posture (velocity level, Eq. 3 + 5, and acceleration level, Eq. 4 + 5).
-use nalgebra::{Matrix3, Vector3, Vector6};
+mod common;
+use common::rot_vee;
+use nalgebra::{Vector3, Vector6};
 use railmill_robot::*;
-
-fn rot_err(rd: &Matrix3<f64>, r: &Matrix3<f64>) -> Vector3<f64> {
-    let d = rd * r.transpose();
-    Vector3::new(
-        d[(2, 1)] - d[(1, 2)],
-        d[(0, 2)] - d[(2, 0)],
-        d[(1, 0)] - d[(0, 1)],
-    ) * 0.5
-}
 
 #[test]
 fn velocity_level_carries_the_tool_12_m_with_the_linear_axis() {
@@ -31,7 +24,7 @@ fn velocity_level_carries_the_tool_12_m_with_the_linear_axis() {
         let pd = p0 + Vector3::new(v * t, 0.0, 0.0);
         forward_kinematics(&m, &mut ws, &q);
         let ep = pd - ws.tool_position();
-        let er = rot_err(&r0, ws.tool_rotation());
+        let er = rot_vee(&r0, ws.tool_rotation());
         let kp = 20.0;
         let twist = Vector6::new(
             v + kp * ep.x,
@@ -110,7 +103,7 @@ fn acceleration_level_carries_the_tool_12_m_with_the_linear_axis() {
         let (s, sd, sdd) = profile(t);
         let j = tool_jacobian(&m, &mut ws, &q);
         let ep = p0 + Vector3::new(s, 0.0, 0.0) - ws.tool_position();
-        let er = rot_err(&r0, ws.tool_rotation());
+        let er = rot_vee(&r0, ws.tool_rotation());
         let vel = j * qd;
         let acc = Vector6::new(
             sdd + kp * ep.x + kd * (sd - vel[0]),

@@ -20,3 +20,14 @@ pub fn random_q(m: &Robot7, r: &mut ChaCha8Rng) -> JointVec<7> {
 pub fn random_vec(r: &mut ChaCha8Rng, scale: f64) -> JointVec<7> {
     JointVec::from_fn(|_, _| r.random_range(-scale..scale))
 }
+
+/// Rotation vector of r1·r0ᵀ from its skew part (vee): the small rotation taking r0 to r1,
+/// exact to O(θ³), unlike acos-based angles for tiny rotations.
+pub fn rot_vee(r1: &nalgebra::Matrix3<f64>, r0: &nalgebra::Matrix3<f64>) -> nalgebra::Vector3<f64> {
+    let d = r1 * r0.transpose();
+    nalgebra::Vector3::new(
+        d[(2, 1)] - d[(1, 2)],
+        d[(0, 2)] - d[(2, 0)],
+        d[(1, 0)] - d[(0, 1)],
+    ) * 0.5
+}
