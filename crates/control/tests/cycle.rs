@@ -212,17 +212,7 @@ fn timing_breakdown() {
     let p = ControlParams::default();
     for kind in [ControllerKind::Impedance, ControllerKind::Fdafc] {
         let mut c = Controller::new(kind, &p);
-        let input = ControllerInput {
-            wrench: ContactWrench::from_magnitudes(30.0, 45.0),
-            in_contact: true,
-            path: PathState {
-                s: 0.0,
-                feed_nominal: 0.005,
-                f_t_ref: 30.0,
-                f_n_ref: 50.0,
-            },
-            ..Default::default()
-        };
+        let input = common::steady_cut_input();
         let t0 = Instant::now();
         for _ in 0..n {
             std::hint::black_box(c.update(&input, 1e-3));

@@ -1,3 +1,4 @@
+mod common;
 use railmill_control::controller::*;
 use railmill_control::safety::*;
 use railmill_control::{ControlParams, Controller};
@@ -150,17 +151,7 @@ fn steps_after_change(
     q: &ControlParams,
 ) -> (Vec<(f64, f64)>, ControllerOutput) {
     let mut c = Controller::new(kind, p);
-    let input = ControllerInput {
-        wrench: ContactWrench::from_magnitudes(30.0, 45.0),
-        in_contact: true,
-        path: PathState {
-            s: 0.0,
-            feed_nominal: 0.005,
-            f_t_ref: 30.0,
-            f_n_ref: 50.0,
-        },
-        ..Default::default()
-    };
+    let input = common::steady_cut_input();
     let mut last = c.update(&input, 1e-3);
     let mut steps = Vec::new();
     for i in 0..3000 {

@@ -217,3 +217,19 @@ pub fn run_with(ctl: &mut Controller, p: &ControlParams, sc: &Scenario) -> Metri
     m.mean_tangential_error = terr_sum / count.max(1) as f64;
     m
 }
+
+/// A steady cut at the nominal feed, in contact: F_t 30 N against a 30 N reference, F_n 45 N
+/// against 50 N (the fixed input of the bumpless and timing tests).
+pub fn steady_cut_input() -> ControllerInput {
+    ControllerInput {
+        wrench: ContactWrench::from_magnitudes(30.0, 45.0),
+        in_contact: true,
+        path: PathState {
+            s: 0.0,
+            feed_nominal: 0.005,
+            f_t_ref: 30.0,
+            f_n_ref: 50.0,
+        },
+        ..Default::default()
+    }
+}
