@@ -68,30 +68,68 @@ impl Drop for Peer {
     }
 }
 
-/// The RSI peer plays a robot controller, a real-time system: run it under SCHED_FIFO
-/// (`chrt -f 45`, below the loop's 50) where permitted. Its receive loop gives up on a cycle whose deadline passed
-/// while it was descheduled, even with the answer already queued, so a normal-priority
-/// Python process on a loaded machine rejects a packet now and then through no fault of the
-/// driver. Where chrt is missing or not permitted it runs normally.
-fn realtime_prefix() -> Option<Vec<String>> {
-    let ok = Command::new("chrt")
-        .args(["-f", "45", "true"])
-        .status()
-        .is_ok_and(|s| s.success());
-    ok.then(|| vec!["-f".to_string(), "45".to_string()])
+/// The RSI peer plays a robot controller, a hard real-time system, and the loop under test
+/// must answer it within the same 4 ms cycle. Where permitted, both run on ONE CPU under
+/// SCHED_FIFO, the peer above the loop (`taskset -c CPU chrt -f 55`, the loop at 50):
+/// * the peer's clock preempts the loop whenever it is due, so a slow loop is still late in
+///   the peer's eyes (the test keeps its teeth);
+/// * this VM's hypervisor takes vCPUs away for milliseconds at a time ("steal" in
+///   /proc/stat). With the two on different vCPUs, a stall of the loop's vCPU alone let the
+///   peer's clock run on and reject answers the loop had not been allowed to send; on one
+///   vCPU a stall freezes the robot's clock and the loop together, as it would freeze a real
+///   robot controller's clock together with its own packets;
+/// * rsipi's receive loop gives up on a cycle whose deadline passed while it was itself
+///   descheduled, even with the answer queued; as the highest-priority task on its CPU it is
+///   not descheduled by anything in the guest.
+///
+/// Returns the wrapper command and the CPU for the loop. Where `taskset` or `chrt` is missing
+/// or not permitted, the part that works is used (and the loop is not pinned without taskset).
+fn realtime_prefix() -> (Option<Vec<String>>, Option<usize>) {
+    let works = |prog: &str, args: &[&str]| {
+        Command::new(prog)
+            .args(args)
+            .arg("true")
+            .status()
+            .is_ok_and(|s| s.success())
+    };
+    // the last CPU this process may run on
+    // SAFETY: cpu_set_t is plain data; sched_getaffinity writes at most size_of bytes into it.
+    let cpu = unsafe {
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        (libc::sched_getaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &mut set) == 0)
+            .then(|| {
+                (0..libc::CPU_SETSIZE as usize)
+                    .rev()
+                    .find(|&c| libc::CPU_ISSET(c, &set))
+            })
+            .flatten()
+    };
+    let mut wrap: Vec<String> = Vec::new();
+    let mut pinned = None;
+    if let Some(c) = cpu {
+        let c_s = c.to_string();
+        if works("taskset", &["-c", &c_s]) {
+            wrap.extend(["taskset".into(), "-c".into(), c_s]);
+            pinned = Some(c);
+        }
+    }
+    if works("chrt", &["-f", "55"]) {
+        wrap.extend(["chrt".into(), "-f".into(), "55".into()]);
+    }
+    ((!wrap.is_empty()).then_some(wrap), pinned)
 }
 
 fn spawn(py: &PathBuf, script: &str, args: &[String]) -> Peer {
     spawn_with(py, script, args, None)
 }
 
-fn spawn_with(py: &PathBuf, script: &str, args: &[String], chrt: Option<Vec<String>>) -> Peer {
+fn spawn_with(py: &PathBuf, script: &str, args: &[String], wrap: Option<Vec<String>>) -> Peer {
     let cwd = tmp(&format!("peer-{script}"));
     std::fs::create_dir_all(&cwd).unwrap();
-    let mut cmd = match &chrt {
+    let mut cmd = match &wrap {
         Some(a) => {
-            let mut c = Command::new("chrt");
-            c.args(a).arg(py);
+            let mut c = Command::new(&a[0]);
+            c.args(&a[1..]).arg(py);
             c
         }
         None => Command::new(py),
@@ -271,9 +309,26 @@ struct Attempt {
     st: railmill_cell::rsi_driver::RsiStats,
     rep: railmill_cell::cell::RunReport,
     last: SVector<f64, 7>,
+    /// CPU time the hypervisor took from this VM during the attempt (all CPUs), ms.
+    steal_ms: f64,
 }
 
-fn rsipi_attempt(py: &PathBuf, cycles: u64) -> Attempt {
+/// Total steal time of all CPUs so far, ms (`/proc/stat`, field 8 of the `cpu` line, in
+/// USER_HZ = 100 ticks/s); 0 where it cannot be read.
+fn steal_ms() -> f64 {
+    std::fs::read_to_string("/proc/stat")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .next()
+                .and_then(|l| l.split_whitespace().nth(8))
+                .and_then(|v| v.parse::<f64>().ok())
+        })
+        .map_or(0.0, |t| t * 10.0)
+}
+
+fn rsipi_attempt(py: &PathBuf, cycles: u64, on_step: Option<fn(u64)>) -> Attempt {
+    let steal0 = steal_ms();
     let mut robot = RsiDriver::bind(&RsiConfig {
         listen: "127.0.0.1:0".into(),
         robot_address: Some("127.0.0.1".into()),
@@ -287,11 +342,12 @@ fn rsipi_attempt(py: &PathBuf, cycles: u64) -> Attempt {
         RSI_CONFIG.replace("{PORT}", &robot.local_addr().unwrap().port().to_string()),
     )
     .unwrap();
+    let (wrap, cpu) = realtime_prefix();
     let mut peer = spawn_with(
         py,
         "rsipi_drive.py",
         &[cfg_path.display().to_string(), cycles.to_string()],
-        realtime_prefix(),
+        wrap,
     );
     // its first line: the port it bound (loopback)
     let mut first = String::new();
@@ -304,6 +360,7 @@ fn rsipi_attempt(py: &PathBuf, cycles: u64) -> Attempt {
     let mut ctrl = TestForceController::new(SVector::zeros(), 2);
     ctrl.feed = 0.01;
     ctrl.ki = 2e-4;
+    ctrl.on_step = on_step;
     let lc = LoopConfig {
         period_s: 0.004,
         watchdogs: Watchdogs {
@@ -316,7 +373,7 @@ fn rsipi_attempt(py: &PathBuf, cycles: u64) -> Attempt {
         rt: RtOptions {
             lock_memory: false,
             fifo_priority: Some(50),
-            cpu: None,
+            cpu, // the peer's CPU (see realtime_prefix)
         },
         max_cycles: Some(cycles - 150),
         sensor_watchdog: false,
@@ -340,6 +397,7 @@ fn rsipi_attempt(py: &PathBuf, cycles: u64) -> Attempt {
         st,
         rep,
         last: robot.last_command(),
+        steal_ms: steal_ms() - steal0,
     }
 }
 
@@ -348,24 +406,31 @@ fn rsipi_echo_server_drives_the_rsi_driver_for_thousands_of_cycles_without_a_rej
     let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let Some(py) = python() else { return };
     let cycles = 2500u64;
-    let mut a = rsipi_attempt(&py, cycles);
-    // One retry, only for lateness: if every packet rsipi rejected was "no reply in time"
-    // (a stall of this shared VM, seen at load ~10 even under SCHED_FIFO), run once more.
-    // Any other rejection (IPOC, SENTYPE, malformed) fails at once.
-    let rejections: Vec<&str> = a
-        .stdout
-        .lines()
-        .filter(|l| l.contains("Rejected packet"))
-        .collect();
-    if a.r["faulty_packets"] != 0
-        && !rejections.is_empty()
-        && rejections.iter().all(|l| l.contains("no reply in time"))
-    {
+    // Retries, only for lateness: if every packet rsipi rejected was "no reply in time", run
+    // again, up to three attempts in all. Any other rejection (IPOC, SENTYPE, malformed) fails
+    // at once. Why lateness is retried: rsipi's deadline is one 4 ms cycle after its sleep, and
+    // this VM's hypervisor takes both vCPUs away now and then ("steal" in /proc/stat: 6 % of
+    // all CPU time on the development machine, up to 23 % in a 5 s window under load), which
+    // no in-guest scheduling (SCHED_FIFO for the loop and for the peer) can prevent. CI failed
+    // twice with exactly one 2-cycle stall in each of two 10 s attempts, at cycles 81 and 580.
+    let mut a = rsipi_attempt(&py, cycles, None);
+    for attempt in 2..=3 {
+        let rejections: Vec<&str> = a
+            .stdout
+            .lines()
+            .filter(|l| l.contains("Rejected packet"))
+            .collect();
+        let late_only =
+            !rejections.is_empty() && rejections.iter().all(|l| l.contains("no reply in time"));
+        if a.r["faulty_packets"] == 0 || !late_only {
+            break;
+        }
         eprintln!(
-            "!!!!! rsipi counted {} late answer(s) ({rejections:?}); driver {:?}; retrying once",
-            a.r["faulty_packets"], a.st
+            "!!!!! rsipi counted {} late answer(s) ({rejections:?}); driver {:?}; host steal \
+             during the attempt {} ms; attempt {attempt} of 3",
+            a.r["faulty_packets"], a.st, a.steal_ms
         );
-        a = rsipi_attempt(&py, cycles);
+        a = rsipi_attempt(&py, cycles, None);
     }
     let Attempt {
         r,
@@ -373,12 +438,13 @@ fn rsipi_echo_server_drives_the_rsi_driver_for_thousands_of_cycles_without_a_rej
         st,
         rep,
         last,
+        steal_ms,
     } = a;
     let r = &r;
     assert!(rep.cycles >= cycles - 150, "{rep:?}");
     assert_eq!(
         r["faulty_packets"], 0,
-        "rsipi rejected packets: {r}\n{stdout}\ndriver {st:?}\nloop {rep:?}"
+        "rsipi rejected packets: {r}\n{stdout}\ndriver {st:?}\nloop {rep:?}\nhost steal {steal_ms} ms"
     );
     assert_eq!(r["broke_off"], false, "{r}");
     assert!(r["cycles"].as_u64().unwrap() >= cycles, "{r}");
@@ -411,4 +477,38 @@ fn reattach(r: BufReader<std::process::ChildStdout>) -> std::process::ChildStdou
     // result at the end), so dropping the buffer loses nothing the test reads.
     assert!(r.buffer().is_empty(), "unexpected buffered output");
     r.into_inner()
+}
+
+/// The negative control of the test above: the same peer and pinning, and a loop that once
+/// takes 12 ms (busy, at its SCHED_FIFO priority) for one cycle. rsipi must reject it as late,
+/// so running the peer above the loop on the loop's CPU does not hide a slow loop.
+#[test]
+fn rsipi_rejects_a_loop_that_stalls_for_three_cycles() {
+    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let Some(py) = python() else { return };
+    fn stall(step: u64) {
+        if step == 300 {
+            let t0 = std::time::Instant::now();
+            while t0.elapsed() < Duration::from_millis(12) {
+                std::hint::spin_loop();
+            }
+        }
+    }
+    let a = rsipi_attempt(&py, 700, Some(stall));
+    let rejections: Vec<&str> = a
+        .stdout
+        .lines()
+        .filter(|l| l.contains("Rejected packet"))
+        .collect();
+    assert!(
+        a.r["faulty_packets"].as_u64().unwrap() >= 1,
+        "a 12 ms stall went unnoticed: {}\n{}",
+        a.r,
+        a.stdout
+    );
+    assert!(
+        rejections.iter().all(|l| l.contains("no reply in time")),
+        "{rejections:?}"
+    );
+    assert_eq!(a.r["broke_off"], false, "{}", a.r);
 }

@@ -41,7 +41,13 @@ fn sigterm_and_sigint_stop_the_loop_safely() {
         });
         let lc = LoopConfig {
             period_s: 0.004,
-            watchdogs: Watchdogs::default(),
+            // This test is about the signals. The late-robot watchdog has its own test
+            // (loop_faults::late_robot_stops_commanding_and_reports); its 20 ms default was
+            // tripped here once in CI by a 24 ms stall of the normal-priority emulator thread.
+            watchdogs: Watchdogs {
+                robot_late_budget_ms: 500.0,
+                ..Watchdogs::default()
+            },
             rt: RtOptions::none(),
             max_cycles: Some(10_000),
             sensor_watchdog: true,
