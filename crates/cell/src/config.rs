@@ -125,6 +125,11 @@ pub struct RailSection {
     /// builds the controller's path (`railmill_sim::run::SimPath`) from it; the cell crate
     /// itself does not depend on the simulator.
     pub scenario: String,
+    /// Where the real edge lies: two touched-off points in the robot's world frame (see
+    /// [`crate::registration`]). Absent: the path is laid as programmed (the simulator's
+    /// placement: from the robot model's home tool point along world x).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub registration: Option<crate::registration::Registration>,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

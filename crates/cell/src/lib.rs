@@ -16,6 +16,7 @@ pub mod hold;
 pub mod netft;
 pub mod rdt;
 pub mod recorder;
+pub mod registration;
 pub mod replay;
 pub mod rsi;
 pub mod rsi_driver;

@@ -14,13 +14,15 @@ use railmill_cell::emulator::{
 use railmill_cell::hold::HoldController;
 use railmill_cell::netft::{NetFtDriver, RdtStats};
 use railmill_cell::recorder::{Log, LogFormat, Recorder};
+use railmill_cell::registration::{PlacedPath, register};
 use railmill_cell::rsi_driver::RsiDriver;
 use railmill_cell::rt::{self, RtOptions};
 use railmill_control::ControlCycle;
 use railmill_control::hw::{JointCommand, JointState, RobotLink};
+use railmill_control::path::TaskPath;
 use railmill_robot::{JointVec, Robot7, RobotWorkspace, forward_kinematics, gravity_torques, rnea};
 use railmill_sim::run::{CellPath, CellPlant, SimCell};
-use railmill_sim::{CycleRecord, Scenario, SegmentAccumulator, Workpiece};
+use railmill_sim::{CycleRecord, Scenario, SegmentAccumulator};
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::Ordering;
@@ -257,7 +259,7 @@ impl EmulatedPlant<7> for SimPlant {
 /// The controller a cell file names, built at the robot's start posture `q0`.
 enum CellCtrl {
     Hold(HoldController<7>),
-    Cycle(Box<CycleController<7, CellPath>>),
+    Cycle(Box<CycleController<7, PlacedPath<CellPath>>>),
 }
 
 /// The rail scenario of a cell file at the cell's period, or an error naming the key.
@@ -287,10 +289,16 @@ fn build_controller(cfg: &CellConfig, q0: &JointVec<7>) -> anyhow::Result<CellCt
         sc.control.params = p.clone();
     }
     let cell = SimCell::build(&sc)?;
-    let cycle = ControlCycle::new(&cell.model, &cell.params, kind, cell.path.clone(), q0)
+    let path = rail_path(cfg, &cell)?;
+    let cycle = ControlCycle::new(&cell.model, &cell.params, kind, path, q0)
         .with_context(|| {
+        let laid = if path_registered(cfg) {
+            "is laid on the registered rail, [rail.registration]"
+        } else {
+            "starts at the model's home tool point"
+        };
         format!(
-            "building the {kind} control cycle at the robot's start posture (the path of rail.scenario {:?} starts at the model's home tool point)",
+            "building the {kind} control cycle at the robot's start posture (the path of rail.scenario {:?} {laid})",
             sc.name
         )
     })?;
@@ -298,6 +306,23 @@ fn build_controller(cfg: &CellConfig, q0: &JointVec<7>) -> anyhow::Result<CellCt
         cycle,
         &cell.model,
     ))))
+}
+
+fn path_registered(cfg: &CellConfig) -> bool {
+    cfg.rail.as_ref().is_some_and(|r| r.registration.is_some())
+}
+
+/// The controller's path: the scenario's, moved onto the real edge when `[rail.registration]`
+/// gives its touched-off points.
+fn rail_path(cfg: &CellConfig, cell: &SimCell) -> anyhow::Result<PlacedPath<CellPath>> {
+    let reg = cfg.rail.as_ref().and_then(|r| r.registration.as_ref());
+    Ok(match reg {
+        None => PlacedPath::unplaced(cell.path.clone()),
+        Some(reg) => {
+            let m = register(&cell.path, cell.approach, reg)?;
+            PlacedPath::placed(cell.path.clone(), m)
+        }
+    })
 }
 
 /// The posture the controller of a log was built at (the `[start]` the run appended).
@@ -323,13 +348,17 @@ fn log_start(cfg: &CellConfig, origin: &Path) -> anyhow::Result<JointVec<7>> {
 /// tool's weight (sensor orientation from forward kinematics of the recorded joint state),
 /// rotated into the rail's contact frame at the controller's arc length, against the
 /// controller's references of that cycle. Only cycles in which the controller ran count.
-fn log_force_metrics(log: &Log, sc: &Scenario) -> anyhow::Result<serde_json::Value> {
+fn log_force_metrics(
+    log: &Log,
+    sc: &Scenario,
+    cfg: &CellConfig,
+) -> anyhow::Result<serde_json::Value> {
+    let cell = SimCell::build(sc)?;
+    // the contact frames the controller used (the registered rail's, where registered)
+    let path = rail_path(cfg, &cell)?;
     let SimCell {
-        model,
-        workpiece: wp,
-        approach,
-        ..
-    } = SimCell::build(sc)?;
+        model, approach, ..
+    } = cell;
     let col = |n: &str| log.col(n).with_context(|| format!("log: no column {n}"));
     let (stepped, present, f0) = (col("stepped")?, col("sample_present")?, col("sensor_fx")?);
     let (q0c, sc_, ftr, fnr, feed) = (
@@ -365,7 +394,7 @@ fn log_force_metrics(log: &Log, sc: &Scenario) -> anyhow::Result<serde_json::Val
             let r_ws = tool.rotation * r_tool_sensor;
             let f_s = Vector3::new(r[f0], r[f0 + 1], r[f0 + 2]);
             let f = r_ws * f_s - weight;
-            let fr = wp.frame(s_edge);
+            let fr = path.sample(r[sc_]);
             last = [-f.dot(&fr.t), -f.dot(&fr.n), f.dot(&fr.b)];
         }
         let rec = CycleRecord {
@@ -494,6 +523,10 @@ pub fn run(ctx: Ctx, a: RunArgs) -> anyhow::Result<()> {
         Some(_) => Some(rail_scenario(&cfg)?),
         None => None,
     };
+    if let Some(sc) = &scenario {
+        // and so is its registration
+        rail_path(&cfg, &SimCell::build(sc)?)?;
+    }
     let epoch = Instant::now();
     let mut sensor = match &cfg.sensor {
         SensorSection::Netft(nc) => {
@@ -544,7 +577,7 @@ pub fn run(ctx: Ctx, a: RunArgs) -> anyhow::Result<()> {
     };
     let rs = *robot.stats();
     let metrics = match (&scenario, &log_path) {
-        (Some(sc), Some(p)) => Some(log_force_metrics(&Log::read(p)?, sc)?),
+        (Some(sc), Some(p)) => Some(log_force_metrics(&Log::read(p)?, sc, &cfg)?),
         _ => None,
     };
     if ctx.json {

@@ -391,8 +391,72 @@ fn bad_cell_files_and_arguments_are_named_errors() {
         !ok && err.contains("[start] is written by railmill run"),
         "{err}"
     );
+    let reg = |a: &str, b: &str| {
+        good.replace(
+            "[rail]",
+            &format!("[rail.registration]\nedge_start_m = {a}\nedge_point_m = {b}\n[rail]"),
+        )
+    };
+    // (a sub-table before its parent is valid TOML; the parent's keys follow)
+    let p = write("reg_nan.toml", reg("[1.0, 0.0, 1.0]", "[1.5, nan, 1.0]"));
+    let (ok, err) = run_quick(&["run", p.to_str().unwrap()]);
+    assert!(
+        !ok && err.contains("rail.registration.edge_point_m") && err.contains("finite"),
+        "{err}"
+    );
+    let p = write("reg_short.toml", reg("[1.0, 0.0, 1.0]", "[1.02, 0.0, 1.0]"));
+    let (ok, err) = run_quick(&["run", p.to_str().unwrap()]);
+    assert!(
+        !ok && err.contains("0.0200 m apart") && err.contains("allowed 0.1..="),
+        "{err}"
+    );
+    let p = write("reg_turn.toml", reg("[1.0, 0.0, 1.0]", "[1.0, 0.5, 1.0]"));
+    let (ok, err) = run_quick(&["run", p.to_str().unwrap()]);
+    assert!(
+        !ok && err.contains("turns") && err.contains("≤ 20°"),
+        "{err}"
+    );
+    let p = write(
+        "reg_key.toml",
+        reg("[1.0, 0.0, 1.0]", "[1.5, 0.0, 1.0]\nedge_end_m = [0, 0, 0]"),
+    );
+    let (ok, err) = run_quick(&["run", p.to_str().unwrap()]);
+    assert!(!ok && err.contains("edge_end_m"), "{err}");
     let (ok, err) = run_quick(&["emulate", "robot-rsi", "--cycle-ms", "0", "--seconds", "1"]);
     assert!(!ok && err.contains("--cycle-ms 0"), "{err}");
     let (ok, err) = run_quick(&["emulate", "cell", "--scenario", "nope", "--seconds", "1"]);
     assert!(!ok && err.contains("--scenario \"nope\""), "{err}");
+}
+
+/// A rail registered somewhere the robot's tool is not: `run` connects, reads where the robot
+/// is, and refuses to build the controller, naming the distance and the registration. (The
+/// scenario's rail frame is the model's world frame: its path starts at the origin, where the
+/// model's home tool point is; this registration lays the edge 50 mm to the side of it.)
+#[test]
+fn a_registered_rail_away_from_the_tool_is_refused() {
+    let dir = tmpdir("registered");
+    let sc = scenario_250hz(&dir);
+    let ports = Ports {
+        rsi: free_udp(),
+        rdt: free_udp(),
+        calib: free_tcp(),
+    };
+    let cell = cell_file(&dir, &sc, &ports, "fdafc");
+    let text = std::fs::read_to_string(&cell).unwrap().replace(
+        "[watchdogs]",
+        "[rail.registration]\nedge_start_m = [0.002, 0.05, 0.0]\nedge_point_m = [0.502, 0.05, 0.0]\n\n[watchdogs]",
+    );
+    std::fs::write(&cell, text).unwrap();
+    let emu = emulator(&ports, &sc, 20.0);
+    std::thread::sleep(Duration::from_millis(700));
+    let (ok, _out, err) = Guard::spawn(&["run", cell.to_str().unwrap(), "--seconds", "2"])
+        .wait(Duration::from_secs(30));
+    drop(emu);
+    assert!(!ok, "{err}");
+    assert!(
+        err.contains("50.0")
+            && err.contains("mm from the path start")
+            && err.contains("[rail.registration]"),
+        "{err}"
+    );
 }
