@@ -259,7 +259,11 @@ impl EmulatedPlant<7> for SimPlant {
 /// The controller a cell file names, built at the robot's start posture `q0`.
 enum CellCtrl {
     Hold(HoldController<7>),
-    Cycle(Box<CycleController<7, PlacedPath<CellPath>>>),
+    /// The control cycle, and the note of what the cell changed in its parameters.
+    Cycle(
+        Box<CycleController<7, PlacedPath<CellPath>>>,
+        Option<String>,
+    ),
 }
 
 /// The rail scenario of a cell file at the cell's period, or an error naming the key.
@@ -290,7 +294,9 @@ fn build_controller(cfg: &CellConfig, q0: &JointVec<7>) -> anyhow::Result<CellCt
     }
     let cell = SimCell::build(&sc)?;
     let path = rail_path(cfg, &cell)?;
-    let cycle = ControlCycle::new(&cell.model, &cell.params, kind, path, q0)
+    let mut params = cell.params.clone();
+    let note = hand_staleness_to_the_cell(cfg, &mut params);
+    let cycle = ControlCycle::new(&cell.model, &params, kind, path, q0)
         .with_context(|| {
         let laid = if path_registered(cfg) {
             "is laid on the registered rail, [rail.registration]"
@@ -302,10 +308,42 @@ fn build_controller(cfg: &CellConfig, q0: &JointVec<7>) -> anyhow::Result<CellCt
             sc.name
         )
     })?;
-    Ok(CellCtrl::Cycle(Box::new(CycleController::new(
-        cycle,
-        &cell.model,
-    ))))
+    Ok(CellCtrl::Cycle(
+        Box::new(CycleController::new(cycle, &cell.model)),
+        note,
+    ))
+}
+
+/// In a cell with a sensor, the cell's watchdog owns the stale-sensor reaction (hold the
+/// feed, ramp, retract, and resume when samples return: `railmill_cell::cell`). The control
+/// cycle's own monitor latches `StaleRetract` for good after `safety.stale_periods` sensor
+/// periods without a sample (5 ms in the `paper` preset at 1 kHz), well before the cell's
+/// watchdog (`watchdogs.sensor_stale_periods` loop cycles) acts, so a short outage would end
+/// the pass instead of being held and resumed. The controller is not called while the cell
+/// holds, so moving its latch just past the cell's window leaves it as the backstop it is
+/// for embedded use. Returns the note the run prints when it moved it.
+fn hand_staleness_to_the_cell(
+    cfg: &CellConfig,
+    params: &mut railmill_control::ControlParams,
+) -> Option<String> {
+    if matches!(cfg.sensor, SensorSection::None) {
+        return None;
+    }
+    let window = f64::from(cfg.watchdogs.sensor_stale_periods + 1) * cfg.cell.period_s;
+    let sp = params.loop_.sensor_period_s;
+    let have = params.safety.stale_periods;
+    if f64::from(have) * sp > window {
+        return None;
+    }
+    // one more loop period of margin on top of the window
+    let need = ((window + cfg.cell.period_s) / sp).ceil() as u32;
+    params.safety.stale_periods = need;
+    Some(format!(
+        "controller safety.stale_periods raised from {have} to {need} sensor periods ({:.1} ms): the cell's watchdog (watchdogs.sensor_stale_periods = {} cycles, {:.1} ms) owns the stale-sensor reaction",
+        f64::from(need) * sp * 1e3,
+        cfg.watchdogs.sensor_stale_periods,
+        window * 1e3
+    ))
 }
 
 fn path_registered(cfg: &CellConfig) -> bool {
@@ -549,6 +587,10 @@ pub fn run(ctx: Ctx, a: RunArgs) -> anyhow::Result<()> {
     }
     let q0 = robot.read_state()?.q;
     let mut ctrl = build_controller(&cfg, &q0)?;
+    let notes: Vec<String> = match &ctrl {
+        CellCtrl::Cycle(_, Some(n)) => vec![n.clone()],
+        _ => Vec::new(),
+    };
     // the log's copy of the cell file records where the controller was built (for replay)
     let q0s: Vec<String> = q0.iter().map(|v| format!("{v:?}")).collect();
     let text = format!(
@@ -564,7 +606,7 @@ pub fn run(ctx: Ctx, a: RunArgs) -> anyhow::Result<()> {
         CellCtrl::Hold(c) => {
             drive_with_log(&cfg, &text, &lc, lp, sensor.as_mut(), &mut robot, c, &stop)?
         }
-        CellCtrl::Cycle(c) => drive_with_log(
+        CellCtrl::Cycle(c, _) => drive_with_log(
             &cfg,
             &text,
             &lc,
@@ -586,10 +628,14 @@ pub fn run(ctx: Ctx, a: RunArgs) -> anyhow::Result<()> {
             "report": report, "rdt": sensor_stats, "rsi": rs,
             "log": log_path.map(|p| p.display().to_string()),
             "metrics": metrics,
+            "notes": notes,
         }));
     } else {
         for w in &report.granted.warnings {
             eprintln!("warning: {w}");
+        }
+        for n in &notes {
+            eprintln!("note: {n}");
         }
         println!(
             "cell {} ({}): {:?} after {} cycles ({:.2} s)",
@@ -869,7 +915,7 @@ pub fn replay(ctx: Ctx, a: ReplayArgs) -> anyhow::Result<()> {
     )?;
     let r = match build_controller(&cfg, &log_start(&cfg, &a.log)?)? {
         CellCtrl::Hold(mut c) => railmill_cell::replay::replay::<7, _>(&log, &mut c)?,
-        CellCtrl::Cycle(mut c) => railmill_cell::replay::replay::<7, _>(&log, c.as_mut())?,
+        CellCtrl::Cycle(mut c, _) => railmill_cell::replay::replay::<7, _>(&log, c.as_mut())?,
     };
     if ctx.json {
         print_json(&serde_json::json!({ "replay": r }));
@@ -942,4 +988,66 @@ pub fn bench_rt(ctx: Ctx, a: BenchRtArgs) -> anyhow::Result<()> {
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use railmill_control::SafetyState;
+    use railmill_control::safety::{SafetyCfg, SafetyInput, SafetyMonitor};
+
+    /// Runs the control cycle's safety monitor through `cycles` loop periods without a sensor
+    /// sample (the controller is called every cycle until the cell's watchdog holds).
+    fn state_after_outage(
+        p: &railmill_control::ControlParams,
+        period: f64,
+        cycles: u32,
+    ) -> SafetyState {
+        let mut m = SafetyMonitor::new(SafetyCfg::from_params(p));
+        let fresh = SafetyInput {
+            finite: true,
+            new_sample: true,
+            force_norm: 60.0,
+        };
+        let none = SafetyInput {
+            new_sample: false,
+            ..fresh
+        };
+        for _ in 0..10 {
+            m.check(&fresh, period);
+        }
+        for _ in 0..cycles {
+            m.check(&none, period);
+        }
+        m.check(&fresh, period);
+        m.state()
+    }
+
+    #[test]
+    fn the_cells_watchdog_owns_a_short_sensor_outage() {
+        let (cfg, _) = CellConfig::load("kuka-netft").unwrap();
+        let sc = rail_scenario(&cfg).unwrap();
+        let mut p = SimCell::build(&sc).unwrap().params;
+        let window = cfg.watchdogs.sensor_stale_periods;
+        // as configured, the controller would latch StaleRetract inside the cell's window
+        assert_eq!(
+            state_after_outage(&p, cfg.cell.period_s, window),
+            SafetyState::StaleRetract
+        );
+        let note = hand_staleness_to_the_cell(&cfg, &mut p).expect("moved");
+        assert!(note.contains("safety.stale_periods raised"), "{note}");
+        // an outage the cell's watchdog resumes from (it calls the controller for at most
+        // `window` cycles before it holds) leaves the controller running
+        assert_eq!(
+            state_after_outage(&p, cfg.cell.period_s, window + 1),
+            SafetyState::Normal
+        );
+        // still the backstop: a longer outage with the controller called latches
+        assert_eq!(
+            state_after_outage(&p, cfg.cell.period_s, 4 * window),
+            SafetyState::StaleRetract
+        );
+        // a controller latch already beyond the window is left alone
+        assert!(hand_staleness_to_the_cell(&cfg, &mut p).is_none());
+    }
 }
