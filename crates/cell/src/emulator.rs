@@ -530,6 +530,10 @@ pub struct RsiEmulatorConfig {
     /// Stop after this many cycles (None: until stopped).
     pub max_cycles: Option<u64>,
     pub faults: RsiFaults,
+    /// Scheduling of the robot thread (a robot controller is a real-time system): by default
+    /// SCHED_FIFO 40 where permitted, below a loop at 50. Tests on one machine put it above
+    /// the loop on the loop's CPU (see `tests/common::colocated_rt`).
+    pub rt: crate::rt::RtOptions,
 }
 
 impl RsiEmulatorConfig {
@@ -545,6 +549,11 @@ impl RsiEmulatorConfig {
             timeout_packets: 100,
             max_cycles: None,
             faults: RsiFaults::default(),
+            rt: crate::rt::RtOptions {
+                lock_memory: false,
+                fifo_priority: Some(40),
+                cpu: None,
+            },
         }
     }
 }
@@ -651,11 +660,7 @@ fn rsi_robot<const N: usize, P: EmulatedPlant<N>>(
     live: &Mutex<RsiEmuStats>,
 ) -> RsiEmuStats {
     // A robot controller is a real-time system: SCHED_FIFO where permitted (else as is).
-    let _ = crate::rt::apply(&crate::rt::RtOptions {
-        lock_memory: false,
-        fifo_priority: Some(40),
-        cpu: None,
-    });
+    let _ = crate::rt::apply(&cfg.rt);
     let mut st = RsiEmuStats::default();
     let cycle = Duration::from_secs_f64(cfg.cycle_s);
     let mut out = Vec::with_capacity(TELEGRAM_CAPACITY);

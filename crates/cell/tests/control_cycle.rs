@@ -11,7 +11,6 @@ use railmill_cell::control_adapter::CycleController;
 use railmill_cell::emulator::SpringPlant;
 use railmill_cell::recorder::{Log, LogFormat, Recorder};
 use railmill_cell::replay::replay;
-use railmill_cell::rt::RtOptions;
 use railmill_control::bench::StraightEdge;
 use railmill_control::{ControlCycle, ControlParams, ControllerKind};
 use railmill_robot::{Robot7, RobotWorkspace, forward_kinematics};
@@ -65,11 +64,8 @@ fn fdafc_cycle_runs_through_both_protocols_and_replays_bit_identically() {
             sensor_stale_periods: 10,
             ..Watchdogs::default()
         },
-        rt: RtOptions {
-            lock_memory: false,
-            fifo_priority: Some(50),
-            cpu: None,
-        },
+        // below the robot emulator, on its CPU (common::colocated_rt)
+        rt: common::colocated_rt().1,
         max_cycles: Some(300),
         sensor_watchdog: true,
     };
@@ -78,8 +74,8 @@ fn fdafc_cycle_runs_through_both_protocols_and_replays_bit_identically() {
     let rs = rig.rsi.stats();
     common::finish(rig);
     assert_eq!(rep.reason, EndReason::CycleLimit, "{rep:?}");
-    // one late for the loop's end, 1 % for a shared VM (see loop_faults.rs)
-    assert!(rs.late <= 1 + rs.cycles / 100 && rs.invalid == 0, "{rs:?}");
+    // one late for the loop's end (see loop_faults.rs)
+    assert!(rs.late <= 1 && rs.invalid == 0, "{rs:?}");
     assert_eq!(rep.stale_events, 0, "{rep:?}");
     let log = Log::read(&bin).unwrap();
     let r = replay::<7, _>(&log, &mut controller(&m)).unwrap();

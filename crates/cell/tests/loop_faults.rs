@@ -9,7 +9,6 @@ use railmill_cell::cell::{EndReason, LoopConfig, Mode, RunReport, Watchdogs};
 use railmill_cell::emulator::{FtEmulatorConfig, RsiEmuStats, RsiEmulatorConfig, SpringPlant};
 use railmill_cell::recorder::{Log, LogFormat, Recorder};
 use railmill_cell::replay::replay;
-use railmill_cell::rt::RtOptions;
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -77,12 +76,8 @@ fn loop_cfg(max_cycles: u64) -> LoopConfig {
             retract_m: 0.002,
             ..Watchdogs::default()
         },
-        // SCHED_FIFO where permitted (as in production), normal scheduling otherwise
-        rt: RtOptions {
-            lock_memory: false,
-            fifo_priority: Some(50),
-            cpu: None,
-        },
+        // SCHED_FIFO where permitted (as in production), on the robot emulator's CPU, below it
+        rt: common::colocated_rt().1,
         max_cycles: Some(max_cycles),
         sensor_watchdog: true,
     }
@@ -108,14 +103,14 @@ fn run(
 }
 
 /// At the loop's end the robot may already have sent the next telegram, which nobody
-/// answers: one late telegram is the loop's end, not a fault. On a shared 2-core CI machine
-/// the emulator's own (not real-time) thread is sometimes descheduled for a cycle or two, so
-/// a budget of 2 % of the cycles is allowed on top (a real KUKA RSI also tolerates late
-/// packets up to its configured budget); every answer must still be valid, from the right
-/// peer, and the robot must not have broken off.
+/// answers: one late telegram is the loop's end, not a fault. Every other telegram must have
+/// been answered in its cycle, validly, from the right peer, and the robot must not have
+/// broken off. (Session 2 allowed 2 % late answers on top, for the emulator thread on another
+/// vCPU than the loop; with the two on one CPU, the robot above the loop, none is allowed:
+/// `common::colocated_rt`.)
 fn assert_robot_answered(rsi: &RsiEmuStats) {
     assert!(
-        rsi.late <= 1 + rsi.cycles / 50 && rsi.invalid == 0 && rsi.foreign == 0 && !rsi.broke_off,
+        rsi.late <= 1 && rsi.invalid == 0 && rsi.foreign == 0 && !rsi.broke_off,
         "{rsi:?}"
     );
 }

@@ -92,18 +92,7 @@ fn realtime_prefix() -> (Option<Vec<String>>, Option<usize>) {
             .status()
             .is_ok_and(|s| s.success())
     };
-    // the last CPU this process may run on
-    // SAFETY: cpu_set_t is plain data; sched_getaffinity writes at most size_of bytes into it.
-    let cpu = unsafe {
-        let mut set: libc::cpu_set_t = std::mem::zeroed();
-        (libc::sched_getaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &mut set) == 0)
-            .then(|| {
-                (0..libc::CPU_SETSIZE as usize)
-                    .rev()
-                    .find(|&c| libc::CPU_ISSET(c, &set))
-            })
-            .flatten()
-    };
+    let cpu = common::last_cpu();
     let mut wrap: Vec<String> = Vec::new();
     let mut pinned = None;
     if let Some(c) = cpu {

@@ -10,6 +10,7 @@ use railmill_cell::emulator::{
 use railmill_cell::netft::{NetFtConfig, NetFtDriver};
 use railmill_cell::recorder::Recorder;
 use railmill_cell::rsi_driver::{RsiConfig, RsiDriver};
+use railmill_cell::rt::RtOptions;
 use railmill_control::hw::{JointCommand, JointState, WrenchSample};
 use std::sync::atomic::AtomicBool;
 use std::sync::{Arc, Mutex};
@@ -121,6 +122,38 @@ pub struct Rig {
 
 /// A [`Rig`] around `plant`, the F/T emulator streaming at `ft_rate_hz`; the closures may
 /// change the emulator settings (faults) before they start.
+/// The last CPU this process may run on (`None` where the affinity cannot be read).
+pub fn last_cpu() -> Option<usize> {
+    // SAFETY: cpu_set_t is plain data; sched_getaffinity writes at most size_of bytes into it,
+    // and CPU_ISSET reads within it for c < CPU_SETSIZE.
+    unsafe {
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        if libc::sched_getaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &mut set) != 0 {
+            return None;
+        }
+        (0..libc::CPU_SETSIZE as usize)
+            .rev()
+            .find(|&c| libc::CPU_ISSET(c, &set))
+    }
+}
+
+/// The robot side plays a hard real-time controller that the loop must answer within its
+/// 4 ms cycle: the robot thread at SCHED_FIFO 55 and the loop at 50, both on one CPU, where
+/// permitted (else each falls back as `rt::apply` does). On one vCPU a hypervisor stall
+/// ("steal") freezes the robot's clock together with the loop instead of letting it run on
+/// while only the loop's vCPU is stalled; the robot, highest on its CPU, still preempts a
+/// slow loop when its cycle is due. See `peers.rs` (`realtime_prefix`) for the measurements.
+/// Returns (robot, loop).
+pub fn colocated_rt() -> (RtOptions, RtOptions) {
+    let cpu = last_cpu();
+    let at = |prio| RtOptions {
+        lock_memory: false,
+        fifo_priority: Some(prio),
+        cpu,
+    };
+    (at(55), at(50))
+}
+
 pub fn rig(
     plant: SpringPlant<7>,
     ft_rate_hz: f64,
@@ -146,6 +179,7 @@ pub fn rig(
     })
     .unwrap();
     let mut rc = RsiEmulatorConfig::loopback(robot.local_addr().unwrap());
+    rc.rt = colocated_rt().0;
     rsi_cfg(&mut rc);
     let rsi = RsiEmulator::spawn::<7, _>(rc, plant.clone()).unwrap();
     Rig {
