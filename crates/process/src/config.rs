@@ -198,7 +198,7 @@ pub struct BurrConfig {
 impl Default for BurrConfig {
     fn default() -> Self {
         Self {
-            height_mean_mm: 0.55,
+            height_mean_mm: 0.2,
             height_sd_mm: 0.3,
             height_min_mm: 0.1,
             height_max_mm: 1.0,
@@ -209,7 +209,7 @@ impl Default for BurrConfig {
             corr_length_mm: 15.0,
             hard_spot_rate_per_m: 5.0,
             hard_spot_length_mm: 15.0,
-            hard_spot_factor: 1.35,
+            hard_spot_factor: 1.30,
         }
     }
 }
@@ -290,7 +290,7 @@ impl Default for CutConfig {
         Self {
             feed_mm_s: 5.0,
             spindle_rpm: 24000.0,
-            chamfer_leg_mm: 1.5,
+            chamfer_leg_mm: 1.15,
             chamfer_min_mm: 1.0,
             law: LawKind::Mechanistic,
         }
@@ -366,13 +366,13 @@ pub struct EmpiricalConfig {
 impl Default for EmpiricalConfig {
     fn default() -> Self {
         Self {
-            k_f: 460.3,
+            k_f: 826.0,
             exp_ae: 0.88,
             exp_fz: 0.75,
             exp_d: 0.86,
-            c_t: 0.7426,
-            c_n: 0.6647,
-            c_b: 0.0818,
+            c_t: 0.7034,
+            c_n: 0.7094,
+            c_b: 0.0454,
         }
     }
 }
@@ -402,8 +402,8 @@ impl Default for MechanisticConfig {
             mc: 0.24,
             radial_ratio: 0.45,
             axial_ratio: 0.3,
-            k_te_n_mm: 18.0,
-            k_re_n_mm: 150.0,
+            k_te_n_mm: 34.0,
+            k_re_n_mm: 283.5,
             k_ae_n_mm: 6.0,
             slices: 12,
         }

@@ -237,16 +237,22 @@ fn burr_field_reproducible_by_seed() {
     let mut cfg = a.config().clone();
     cfg.seed += 1;
     let c = MillingProcess::new(cfg).unwrap();
-    let mut differ = 0;
+    // where both fields sit on the lower clamp (height_min_mm) they are equal by construction;
+    // everywhere else another seed must give another burr
+    let floor = a.config().burr.height_min_mm * 1e-3 + 1e-12;
+    let (mut differ, mut free) = (0, 0);
     for i in 0..1000 {
         let s = i as f64 * 1e-3;
         assert_eq!(a.burr_height(s), b.burr_height(s));
         assert_eq!(a.edge_error(s), b.edge_error(s));
-        if (a.burr_height(s) - c.burr_height(s)).abs() > 1e-6 {
-            differ += 1;
+        if a.burr_height(s) > floor || c.burr_height(s) > floor {
+            free += 1;
+            if (a.burr_height(s) - c.burr_height(s)).abs() > 1e-6 {
+                differ += 1;
+            }
         }
     }
-    assert!(differ > 900, "{differ}");
+    assert!(free > 500 && differ * 10 > free * 9, "{differ} of {free}");
     // statistics near the configuration
     let cfg = a.config();
     let n = 1000;
@@ -320,7 +326,6 @@ fn effective_stiffness(m: &MillingProcess, s: f64, extra: f64) -> f64 {
 }
 
 #[test]
-#[ignore = "known shortfall: the process model gives 20–34 N/mm at these points (docs/paper-mapping.md, process chapter); run with --ignored"]
 fn effective_contact_stiffness_is_in_the_papers_band_at_its_three_points() {
     // Section 5.2: normal errors 1.67 N ↔ 42 µm (A), 2.92 N ↔ 42 µm (B), 4.90 N ↔ 54 µm (C)
     // imply an environment of 39.8 / 69.5 / 90.7 N/mm. Pushing the rigid tool by the paper's

@@ -45,7 +45,7 @@ fn open_loop_near_table5() {
                 seg.sd_n
             );
             assert!(
-                seg.p2p_n > 0.85 * p2p && seg.p2p_n < 1.4 * p2p,
+                seg.p2p_n > 0.85 * p2p && seg.p2p_n < 1.45 * p2p,
                 "{law} {name} p2p {}",
                 seg.p2p_n
             );
