@@ -127,7 +127,7 @@ pub struct BenchArgs {
     #[arg(long, default_value_t = 101)]
     samples: usize,
     /// Calls per batch.
-    #[arg(long, default_value_t = 20000)]
+    #[arg(long, default_value_t = 5000)]
     iters: usize,
 }
 
@@ -416,88 +416,195 @@ pub fn run(ctx: Ctx, c: RobotCmd) -> anyhow::Result<()> {
     }
 }
 
-/// Median over `samples` batches of the mean thread-CPU time per call, ns (the thread's own CPU
-/// clock, so time spent descheduled on a shared machine does not count).
-fn time_ns(samples: usize, iters: usize, mut f: impl FnMut(usize)) -> f64 {
+/// The textbook nalgebra implementation the bench compares against (shared with the criterion
+/// bench and the instruction-count probe; `crates/robot/tests/baseline.rs` checks it computes
+/// the same numbers as the library).
+#[path = "../../robot/benches/baseline.rs"]
+mod baseline;
+
+/// Mean thread-CPU ns per call of one batch of `iters` calls.
+#[inline(always)]
+fn batch_ns(iters: usize, f: &mut impl FnMut(usize)) -> f64 {
     use railmill_robot::timing::thread_cpu_ns;
-    for k in 0..iters.min(1000) {
+    let t0 = thread_cpu_ns();
+    for k in 0..iters {
         f(k);
     }
-    let mut t: Vec<f64> = (0..samples)
-        .map(|_| {
-            let t0 = thread_cpu_ns();
-            for k in 0..iters {
-                f(k);
-            }
-            (thread_cpu_ns() - t0) as f64 / iters as f64
-        })
-        .collect();
-    t.sort_by(f64::total_cmp);
-    t[t.len() / 2]
+    (thread_cpu_ns() - t0) as f64 / iters as f64
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}
+
+/// One operation, library against baseline: `samples` rounds, each one batch of `iters`
+/// library calls and one of baseline calls back to back (the order alternating between rounds),
+/// so both see the same state of the machine. Returns (library median, baseline median, median
+/// of the per-round ratios library / baseline); the ratio is what does not move with the load.
+fn time_pair(
+    samples: usize,
+    iters: usize,
+    mut lib: impl FnMut(usize),
+    mut base: impl FnMut(usize),
+) -> [f64; 3] {
+    // Warm-up: caches, branch predictors, the CPU's clock.
+    batch_ns(iters.min(2000), &mut lib);
+    batch_ns(iters.min(2000), &mut base);
+    let (mut l, mut b, mut r) = (vec![], vec![], vec![]);
+    for s in 0..samples {
+        let (tl, tb) = if s % 2 == 0 {
+            let tl = batch_ns(iters, &mut lib);
+            (tl, batch_ns(iters, &mut base))
+        } else {
+            let tb = batch_ns(iters, &mut base);
+            (batch_ns(iters, &mut lib), tb)
+        };
+        l.push(tl);
+        b.push(tb);
+        r.push(tl / tb);
+    }
+    [median(l), median(b), median(r)]
 }
 
 pub fn bench(ctx: Ctx, a: BenchArgs) -> anyhow::Result<()> {
+    use baseline::{Baseline, BaselineWs};
     if a.samples == 0 || a.iters == 0 {
         bail!("--samples and --iters must be at least 1");
     }
     let m = load(&a.robot)?;
     let mut ws = RobotWorkspace::new(&m);
     let mut res = RedundancyResolver::new(&m, RedundancyParams::default())?;
-    // A small set of states near home, cycled through so nothing is constant-folded.
+    let b = Baseline::new(&m, RedundancyParams::default());
+    let mut bw = BaselineWs::<7>::new();
+    // A small set of varied states near home, cycled through so that no call sees the inputs
+    // of the previous one and nothing is constant-folded.
     let states = railmill_robot::timing::bench_states(&m);
+    let st = |k: usize| &states[k & 15];
     let twist = Vector6::new(0.01, 0.002, -0.003, 0.0, 0.01, 0.0);
     let (s, n) = (a.samples, a.iters);
-    let fk = time_ns(s, n, |k| {
-        black_box(forward_kinematics(
-            &m,
-            &mut ws,
-            black_box(&states[k & 15].0),
-        ));
-    });
-    let fkj = time_ns(s, n, |k| {
-        black_box(tool_jacobian(&m, &mut ws, black_box(&states[k & 15].0)));
-    });
-    let rn = time_ns(s, n, |k| {
-        let st = &states[k & 15];
-        black_box(rnea(&m, &mut ws, black_box(&st.0), &st.1, &st.2, None));
-    });
-    let cr = time_ns(s, n, |k| {
-        black_box(crba(&m, &mut ws, black_box(&states[k & 15].0)));
-    });
-    let fd = time_ns(s, n, |k| {
-        let st = &states[k & 15];
-        black_box(forward_dynamics(
-            &m,
-            &mut ws,
-            black_box(&st.0),
-            &st.1,
-            &st.2,
-            None,
-        ));
-    });
-    let dls = time_ns(s, n, |k| {
-        black_box(res.velocity(&m, &mut ws, black_box(&states[k & 15].0), &twist));
-    });
+    let fk = time_pair(
+        s,
+        n,
+        |k| {
+            black_box(forward_kinematics(&m, &mut ws, black_box(&st(k).0)));
+        },
+        |k| {
+            black_box(b.fk(&mut bw, black_box(&st(k).0)));
+        },
+    );
+    let fkj = time_pair(
+        s,
+        n,
+        |k| {
+            black_box(tool_jacobian(&m, &mut ws, black_box(&st(k).0)));
+        },
+        |k| {
+            black_box(b.jacobian(&mut bw, black_box(&st(k).0)));
+        },
+    );
+    let rn = time_pair(
+        s,
+        n,
+        |k| {
+            let x = st(k);
+            black_box(rnea(&m, &mut ws, black_box(&x.0), &x.1, &x.2, None));
+        },
+        |k| {
+            let x = st(k);
+            black_box(b.rnea(&mut bw, black_box(&x.0), &x.1, &x.2));
+        },
+    );
+    let cr = time_pair(
+        s,
+        n,
+        |k| {
+            black_box(crba(&m, &mut ws, black_box(&st(k).0)));
+        },
+        |k| {
+            black_box(b.mass_matrix(&mut bw, black_box(&st(k).0)));
+        },
+    );
+    let fd = time_pair(
+        s,
+        n,
+        |k| {
+            let x = st(k);
+            black_box(forward_dynamics(
+                &m,
+                &mut ws,
+                black_box(&x.0),
+                &x.1,
+                &x.2,
+                None,
+            ));
+        },
+        |k| {
+            let x = st(k);
+            black_box(b.forward_dynamics(&mut bw, black_box(&x.0), &x.1, &x.2));
+        },
+    );
+    let dls = time_pair(
+        s,
+        n,
+        |k| {
+            black_box(res.velocity(&m, &mut ws, black_box(&st(k).0), &twist));
+        },
+        |k| {
+            black_box(b.dls_velocity(&mut bw, black_box(&st(k).0), &twist));
+        },
+    );
+    let rows = [
+        ("fk", "forward kinematics", fk),
+        ("fk_jacobian", "FK + tool Jacobian", fkj),
+        ("rnea", "RNEA", rn),
+        ("crba", "mass matrix (CRBA)", cr),
+        ("fd", "forward dynamics", fd),
+        ("dls", "DLS velocity step (Eq. 3 + 5)", dls),
+    ];
     if ctx.json {
-        return print_json(&json!({
-            "robot": m.name(),
-            "fk_ns": fk, "fk_jacobian_ns": fkj, "rnea_ns": rn, "crba_ns": cr, "fd_ns": fd, "dls_ns": dls,
-            "samples": s, "iters": n, "clock": "thread_cpu",
-        }));
+        let mut out = serde_json::Map::new();
+        let mut base = serde_json::Map::new();
+        let mut ratio = serde_json::Map::new();
+        out.insert("robot".into(), json!(m.name()));
+        for (key, _, [l, bl, r]) in rows {
+            out.insert(format!("{key}_ns"), json!(l));
+            base.insert(format!("{key}_ns"), json!(bl));
+            ratio.insert(key.into(), json!(r));
+        }
+        out.insert("baseline".into(), Value::Object(base));
+        out.insert("ratio".into(), Value::Object(ratio));
+        out.insert("samples".into(), json!(s));
+        out.insert("iters".into(), json!(n));
+        out.insert("clock".into(), json!("thread_cpu"));
+        out.insert(
+            "baseline_impl".into(),
+            json!("textbook nalgebra, crates/robot/benches/baseline.rs"),
+        );
+        out.insert(
+            "ratio_def".into(),
+            json!(
+                "median over rounds of (library batch ns / baseline batch ns), timed back to back"
+            ),
+        );
+        return print_json(&Value::Object(out));
     }
     println!(
-        "robot {} — median thread-CPU ns per call ({s} batches of {n} calls)",
+        "robot {} — median thread-CPU ns per call ({s} rounds of {n} calls; library and the \
+         textbook-nalgebra baseline interleaved)",
         m.name()
     );
-    for (k, v) in [
-        ("forward kinematics", fk),
-        ("FK + tool Jacobian", fkj),
-        ("RNEA", rn),
-        ("CRBA (mass matrix)", cr),
-        ("forward dynamics (CRBA + LDLᵀ)", fd),
-        ("DLS velocity step", dls),
-    ] {
-        println!("  {k:<36} {v:>8.1} ns");
+    println!(
+        "  {:<32} {:>9} {:>9} {:>7}",
+        "", "library", "baseline", "ratio"
+    );
+    for (_, label, [l, bl, r]) in rows {
+        println!("  {label:<32} {l:>9.1} {bl:>9.1} {r:>7.3}");
     }
     Ok(())
 }

@@ -1,10 +1,17 @@
 //! `cargo bench -p railmill-robot`: the paper robot's kinematics and dynamics, ns per call.
+//! Each library function is followed by `baseline_<name>`, the textbook nalgebra version of the
+//! same computation on the same states (`benches/baseline.rs`), run seconds later; the
+//! interleaved, same-round library/baseline ratio is `railmill bench robot`'s `ratio`.
 use std::hint::black_box;
 
 use criterion::measurement::{Measurement, ValueFormatter};
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use nalgebra::Vector6;
 use railmill_robot::*;
+
+/// The textbook nalgebra baseline (`tests/baseline.rs` checks it gives the library's numbers).
+mod baseline;
+use baseline::{Baseline, BaselineWs};
 
 /// Criterion measurement: the thread's CPU time (the machine is shared; wall time would count
 /// the time this thread is descheduled).
@@ -47,6 +54,8 @@ impl Measurement for ThreadCpu {
 fn bench(c: &mut Criterion<ThreadCpu>) {
     let m = Robot7::preset("paper-7dof").unwrap();
     let mut ws = RobotWorkspace::new(&m);
+    let bl = Baseline::new(&m, RedundancyParams::default());
+    let mut bw = BaselineWs::<7>::new();
     let st = railmill_robot::timing::bench_states(&m);
     let mut k = 0usize;
     let mut next = || {
@@ -89,8 +98,14 @@ fn bench(c: &mut Criterion<ThreadCpu>) {
     c.bench_function("fk", |b| {
         b.iter(|| black_box(forward_kinematics(&m, &mut ws, black_box(&st[next()].0))))
     });
+    c.bench_function("baseline_fk", |b| {
+        b.iter(|| black_box(bl.fk(&mut bw, black_box(&st[next()].0))))
+    });
     c.bench_function("fk_jacobian", |b| {
         b.iter(|| black_box(tool_jacobian(&m, &mut ws, black_box(&st[next()].0))))
+    });
+    c.bench_function("baseline_fk_jacobian", |b| {
+        b.iter(|| black_box(bl.jacobian(&mut bw, black_box(&st[next()].0))))
     });
     c.bench_function("jdot_qdot", |b| {
         b.iter(|| {
@@ -104,11 +119,20 @@ fn bench(c: &mut Criterion<ThreadCpu>) {
             black_box(rnea(&m, &mut ws, black_box(&s.0), &s.1, &s.2, None))
         })
     });
+    c.bench_function("baseline_rnea", |b| {
+        b.iter(|| {
+            let s = &st[next()];
+            black_box(bl.rnea(&mut bw, black_box(&s.0), &s.1, &s.2))
+        })
+    });
     c.bench_function("gravity_torques", |b| {
         b.iter(|| black_box(gravity_torques(&m, &mut ws, black_box(&st[next()].0))))
     });
     c.bench_function("crba", |b| {
         b.iter(|| black_box(crba(&m, &mut ws, black_box(&st[next()].0))))
+    });
+    c.bench_function("baseline_crba", |b| {
+        b.iter(|| black_box(bl.mass_matrix(&mut bw, black_box(&st[next()].0))))
     });
     c.bench_function("forward_dynamics", |b| {
         b.iter(|| {
@@ -123,10 +147,19 @@ fn bench(c: &mut Criterion<ThreadCpu>) {
             ))
         })
     });
+    c.bench_function("baseline_forward_dynamics", |b| {
+        b.iter(|| {
+            let s = &st[next()];
+            black_box(bl.forward_dynamics(&mut bw, black_box(&s.0), &s.1, &s.2))
+        })
+    });
     let mut res = RedundancyResolver::new(&m, RedundancyParams::default()).unwrap();
     let twist = Vector6::new(0.01, 0.002, -0.003, 0.0, 0.01, 0.0);
     c.bench_function("dls_velocity", |b| {
         b.iter(|| black_box(res.velocity(&m, &mut ws, black_box(&st[next()].0), &twist)))
+    });
+    c.bench_function("baseline_dls_velocity", |b| {
+        b.iter(|| black_box(bl.dls_velocity(&mut bw, black_box(&st[next()].0), &twist)))
     });
     c.bench_function("dls_acceleration", |b| {
         b.iter(|| {

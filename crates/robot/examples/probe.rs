@@ -1,10 +1,15 @@
 //! Instruction-count probe for the hot calls (load-independent, unlike a timer on a shared
 //! machine): `valgrind --tool=cachegrind target/release/examples/probe OP N` run for two N and
-//! differenced gives instructions per call. OP: fk, fkj, rnea, crba, fd, dls, dlsa.
+//! differenced gives instructions per call. OP: fk, fkj, rnea, crba, fd, dls, dlsa; the
+//! textbook nalgebra baseline of the benches (`benches/baseline.rs`): b_fk, b_fkj, b_rnea,
+//! b_crba, b_fd, b_dls.
 use std::hint::black_box;
 
 use nalgebra::Vector6;
 use railmill_robot::*;
+
+#[path = "../benches/baseline.rs"]
+mod baseline;
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
@@ -14,6 +19,8 @@ fn main() {
     let mut ws = RobotWorkspace::new(&m);
     let mut res = RedundancyResolver::new(&m, RedundancyParams::default()).expect("params");
     let st = railmill_robot::timing::bench_states(&m);
+    let bl = baseline::Baseline::new(&m, RedundancyParams::default());
+    let mut bw = baseline::BaselineWs::<7>::new();
     let twist = Vector6::new(0.01, 0.002, -0.003, 0.0, 0.01, 0.0);
     let mut acc = 0.0;
     let t0 = railmill_robot::timing::thread_cpu_ns();
@@ -28,6 +35,12 @@ fn main() {
             "fd" => forward_dynamics(&m, &mut ws, q, &s.1, &s.2, None)[3],
             "dls" => res.velocity(&m, &mut ws, q, &twist)[4],
             "dlsa" => res.acceleration(&m, &mut ws, q, &s.1, &twist)[4],
+            "b_fk" => bl.fk(&mut bw, q).translation.vector.x,
+            "b_fkj" => bl.jacobian(&mut bw, q)[(0, 3)],
+            "b_rnea" => bl.rnea(&mut bw, q, &s.1, &s.2)[2],
+            "b_crba" => bl.mass_matrix(&mut bw, q)[(1, 2)],
+            "b_fd" => bl.forward_dynamics(&mut bw, q, &s.1, &s.2)[3],
+            "b_dls" => bl.dls_velocity(&mut bw, q, &twist)[4],
             _ => panic!("unknown op {op}"),
         };
     }
