@@ -282,7 +282,10 @@ impl Fdafc {
             rate_limit: t.rate_limit_per_s,
             force_floor: t.force_floor_n,
         };
-        let ncfg = NormalCfg::from_params(&p.normal, true);
+        let mut ncfg = NormalCfg::from_params(&p.normal, true);
+        ncfg.v_direct = p.safety.approach_speed_mm_s / 1000.0;
+        ncfg.meas_lag =
+            std::f64::consts::SQRT_2 / (2.0 * std::f64::consts::PI * p.conditioning.lowpass_hz);
         let rbf = Rbf::new(p.rbf.centre_radius, p.rbf.learning_rate);
         Self {
             compound,
@@ -346,6 +349,9 @@ impl Fdafc {
             (&mut n.w_lo, tn.w_lo),
             (&mut n.w_hi, tn.w_hi),
             (&mut n.w_ff, tn.w_ff),
+            (&mut n.est_fall, tn.est_fall),
+            (&mut n.v_direct, tn.v_direct),
+            (&mut n.meas_lag, tn.meas_lag),
             (&mut n.t_d, tn.t_d),
             (&mut n.eta_m, tn.eta_m),
             (&mut n.eta_c, tn.eta_c),
@@ -363,6 +369,9 @@ impl Fdafc {
         n.condition = tn.condition;
         n.adapt = tn.adapt;
         n.feedforward = tn.feedforward;
+        n.anchor = tn.anchor;
+        n.ff_direct = tn.ff_direct;
+        n.lag_comp = tn.lag_comp;
         mv(&mut self.gamma, tg, a);
     }
 }

@@ -38,6 +38,16 @@ pub struct NormalCfg {
     pub w_hi: f64,
     pub feedforward: bool,
     pub w_ff: f64,
+    pub anchor: bool,
+    pub est_fall: f64,
+    pub ff_direct: bool,
+    /// Speed up to which a feed-forward change is passed without the prefilter, m/s (set by
+    /// the controller from `safety.approach_speed_mm_s`; 0 = everything prefiltered).
+    pub v_direct: f64,
+    pub lag_comp: bool,
+    /// Group delay of the conditioning low-pass, s (set by the controller from
+    /// `conditioning.lowpass_hz`; 0 = none).
+    pub meas_lag: f64,
     pub t_d: f64,
     pub eta_m: f64,
     pub eta_c: f64,
@@ -81,6 +91,12 @@ impl NormalCfg {
             w_hi: 2.0 * std::f64::consts::PI * n.bandwidth_max_hz,
             feedforward: n.feedforward,
             w_ff: 2.0 * std::f64::consts::PI * n.feedforward_hz,
+            anchor: n.anchor_at_contact,
+            est_fall: n.estimator_fall_per_s,
+            ff_direct: n.feedforward_direct,
+            v_direct: 0.0,
+            lag_comp: n.lag_compensation,
+            meas_lag: 0.0,
             t_d: n.force_rate_gain_s,
             eta_m: n.eta_m_per_s,
             eta_c: n.eta_c_per_s,
@@ -170,7 +186,7 @@ impl StiffnessEstimator {
             let k = (self.pxf / self.pxx).clamp(c.k_contact_min, c.k_contact_max);
             // The estimate may rise at once but fall only with the forgetting horizon: a low
             // estimate makes the scheduled loop faster than designed (the unsafe direction).
-            self.k = k.max(self.k * (1.0 - dt / c.est_horizon));
+            self.k = k.max(self.k * (1.0 - dt * c.est_fall));
         }
         self.k
     }
@@ -231,6 +247,10 @@ pub struct NormalLoop {
     f_dd_prev: f64,
     x_prev: f64,
     f_lp: f64,
+    fr_lp: f64,
+    /// Offset rate of the direct (unfiltered) feed-forward part this cycle, m/s.
+    v_ff_direct: f64,
+    was_in_contact: bool,
     pub m: f64,
     pub c: f64,
     pub k: f64,
@@ -247,6 +267,9 @@ impl NormalLoop {
             f_dd_prev: f64::NAN,
             x_prev: 0.0,
             f_lp: 0.0,
+            fr_lp: 0.0,
+            v_ff_direct: 0.0,
+            was_in_contact: false,
             m: cfg.m0,
             c: cfg.c0,
             k: cfg.k0,
@@ -260,6 +283,9 @@ impl NormalLoop {
         self.f_dd_prev = f64::NAN;
         self.x_prev = 0.0;
         self.f_lp = 0.0;
+        self.fr_lp = 0.0;
+        self.v_ff_direct = 0.0;
+        self.was_in_contact = false;
         self.m = self.cfg.m0;
         self.c = self.cfg.c0;
         self.k = self.cfg.k0;
@@ -324,6 +350,16 @@ impl NormalLoop {
         let (x_min, x_max) = x_lim;
         let cfg = self.cfg;
         let e_f = f_dd - f_n;
+        // Bumpless re-anchoring at contact onset: the offset the admittance reached in the
+        // approach becomes part of the feed-forward offset (target and state shift together,
+        // so the prefilter sees no step and x_c, ẋ_c are unchanged); K_d then acts about the
+        // surface just found, not about the nominal path.
+        if cfg.anchor && in_contact && !self.was_in_contact {
+            self.ff.x += self.adm.x;
+            self.ff.target += self.adm.x;
+            self.adm.x = 0.0;
+        }
+        self.was_in_contact = in_contact;
         // The state that produced the force now measured.
         let xi = self.regressor();
         self.rbf.forward(&xi);
@@ -365,8 +401,20 @@ impl NormalLoop {
         // Feed-forward of the expected normal force (Fig. 2): in contact a change of F_dd moves
         // the offset by ΔF_dd/k̂ at once (through the prefilter), so the impedance only has to
         // correct what the estimate misses.
+        self.v_ff_direct = 0.0;
         if cfg.feedforward && in_contact && self.f_dd_prev.is_finite() {
-            self.ff.target = (self.ff.target + (f_dd - self.f_dd_prev) / k_env).clamp(x_min, x_max);
+            let dx = (f_dd - self.f_dd_prev) / k_env;
+            // The part a smooth change needs (up to the approach speed) is applied directly
+            // (state and target shift together: no prefilter lag); the rest is shaped.
+            let step = if cfg.ff_direct {
+                dx.clamp(-cfg.v_direct * dt, cfg.v_direct * dt)
+            } else {
+                0.0
+            };
+            let x0 = self.ff.x;
+            self.ff.x = (self.ff.x + step).clamp(x_min, x_max);
+            self.v_ff_direct = (self.ff.x - x0) / dt;
+            self.ff.target = (self.ff.target + dx).clamp(x_min, x_max);
         }
         self.f_dd_prev = f_dd;
         self.ff.step(cfg.w_ff, dt);
@@ -375,28 +423,48 @@ impl NormalLoop {
         // (M s² + (C + k_e T_d) s + K + k_e): damping that scales with the real contact
         // stiffness, so a stiffness jump the estimate has not caught yet does not leave the
         // loop underdamped. Ḟ_n by a dirty derivative with the estimator's filter. (Taking the
-        // rate the feed-forward commands, k̂ẋ_ff, out of Ḟ_n was tried and measured worse on
-        // the closed-loop plant: docs/paper-mapping.md, control chapter.)
+        // whole rate the feed-forward commands, k̂ẋ_ff, out of Ḟ_n was tried and measured worse
+        // on the closed-loop plant: the prefiltered step part needs the damping; only the
+        // direct, smooth part is taken out below. docs/paper-mapping.md, control chapter.)
         let a_f = dt / (cfg.est_filter + dt);
         let f_dot = (f_n - self.f_lp) * a_f / dt;
         self.f_lp += f_dot * dt;
-        let e_adm = e_f - cfg.t_d * f_dot;
+        // The reference as the measurement sees it: delayed by the low-pass group delay
+        // (first order, on the smooth directly fed-forward part of the change).
+        let e_m = if cfg.lag_comp && in_contact {
+            e_f - cfg.meas_lag * k_env * self.v_ff_direct
+        } else {
+            e_f
+        };
+        // The force rate the direct feed-forward commands, through the same first-order
+        // filter as Ḟ_n (matched lag): the rate term damps the deviation from it, not the
+        // commanded smooth change itself.
+        let f_dot_ref = if cfg.ff_direct && in_contact {
+            k_env * self.v_ff_direct
+        } else {
+            0.0
+        };
+        self.fr_lp += (f_dot_ref - self.fr_lp) * a_f;
+        let e_adm = e_m - cfg.t_d * (f_dot - self.fr_lp);
         let x_clamped = self.adm.step_limited(
             e_adm,
             [self.m, self.c, self.k],
             dt,
             (x_min - self.ff.x, x_max - self.ff.x),
-            (v_lim.0 - self.ff.v, v_lim.1 - self.ff.v),
+            (
+                v_lim.0 - self.ff.v - self.v_ff_direct,
+                v_lim.1 - self.ff.v - self.v_ff_direct,
+            ),
         );
         let x = self.adm.x + self.ff.x;
         self.x_prev = x;
         // Lyapunov diagnostic on the contact error coordinate e = x_c − x_eq = (K x_c − E)/K_eff.
         let k_eff = self.k + jacobian;
-        let e = (self.k * self.adm.x - e_f) / k_eff;
+        let e = (self.k * self.adm.x - e_m) / k_eff;
         let v = lyapunov(self.m, self.c, k_eff, e, self.adm.v) + 0.5 * id_error * id_error;
         NormalOut {
             x,
-            v: self.adm.v + self.ff.v,
+            v: self.adm.v + self.ff.v + self.v_ff_direct,
             a: self.adm.a + self.ff.a,
             x_clamped,
             constrained,

@@ -151,6 +151,27 @@ pub struct NormalParams {
     pub feedforward: bool,
     /// Bandwidth of the critically damped prefilter of that feed-forward, Hz.
     pub feedforward_hz: f64,
+    /// Pass the part of each feed-forward change that moves the offset no faster than the
+    /// guarded approach speed (`safety.approach_speed_mm_s`) directly, without the prefilter
+    /// (a ramp of F_dd, the coupling's smooth F_dd updates); only the excess (a step) is shaped
+    /// by the prefilter. The rate term then leaves the directly fed-forward force rate
+    /// k̂·ẋ_direct out of Ḟ_n (it damps deviations from the commanded smooth change, not the
+    /// change itself).
+    pub feedforward_direct: bool,
+    /// Compare the measured force with the reference delayed like the measurement: during a
+    /// smooth change of F_dd (the direct feed-forward part) the admittance is driven by
+    /// F_dd − τ_lp·Ḟ_direct − F_n, τ_lp = √2/ω_lp the group delay of the conditioning's
+    /// Butterworth low-pass; otherwise the loop regulates the delayed measurement onto the
+    /// reference and the true force misses it by τ_lp·Ḟ_dd on every ramp.
+    pub lag_compensation: bool,
+    /// Bumpless re-anchoring at each contact onset: the admittance offset reached in the
+    /// approach is handed to the feed-forward offset (x_c unchanged), so the desired stiffness
+    /// K_d acts about the surface where contact was declared instead of about the nominal path
+    /// (whose distance from the real edge would otherwise leave a steady error K_d·x_adm).
+    pub anchor_at_contact: bool,
+    /// Largest rate at which the stiffness estimate may fall, 1/s (k̂ ≥ k̂·(1 − rate·dt) per
+    /// cycle); it may always rise at once.
+    pub estimator_fall_per_s: f64,
     /// Force-rate feedback T_d: the admittance is driven by E − T_d·Ḟ_n, s (0 = off).
     pub force_rate_gain_s: f64,
     /// Gradient-descent rates of Eq. 27 (fraction of the bound range per second per unit of
@@ -589,6 +610,7 @@ impl ControlParams {
                 n.estimator_excitation_mm_s,
             ),
             ("normal.feedforward_hz", n.feedforward_hz),
+            ("normal.estimator_fall_per_s", n.estimator_fall_per_s),
             ("normal.x_scale_mm", n.x_scale_mm),
             ("normal.v_scale_mm_s", n.v_scale_mm_s),
             ("normal.a_scale_mm_s2", n.a_scale_mm_s2),
@@ -623,6 +645,13 @@ impl ControlParams {
             n.estimator_horizon_s,
             10.0 * l.dt_s,
             1e4,
+            false,
+        )?;
+        c.range(
+            "normal.estimator_fall_per_s",
+            n.estimator_fall_per_s,
+            0.0,
+            1.0 / l.dt_s,
             false,
         )?;
         c.pos("normal.bandwidth_min_hz", n.bandwidth_min_hz)?;

@@ -89,14 +89,15 @@ fn compare(sc: common::Scenario, beats_baselines: &[ControllerKind]) {
     assert!(res[3].1.mean_tangential_error < 0.25 * res[0].1.mean_tangential_error);
 }
 
-/// Under the common guarded approach (`safety.approach_speed_mm_s`) only fdafc-normal beats
-/// both baselines here; fdafc does NOT (1.446 N vs pi-admittance 1.418 N, measured, reported in
-/// the control chapter of docs/paper-mapping.md as an unmet target of issue 4). The assertion
-/// lists exactly the controllers for which the claim holds, so a regression still fails; the
-/// stability, bound and Lyapunov checks run for both.
+/// Under the common guarded approach (`safety.approach_speed_mm_s`) both FDAFC variants beat both
+/// baselines here since session 3's feed-forward changes (direct path for smooth F_dd changes,
+/// lag compensation, re-anchoring at contact; control chapter of docs/paper-mapping.md).
 #[test]
 fn compare_controllers_1khz_sensor() {
-    compare(common::standard(0.001), &[ControllerKind::FdafcNormal]);
+    compare(
+        common::standard(0.001),
+        &[ControllerKind::FdafcNormal, ControllerKind::Fdafc],
+    );
 }
 
 #[test]
@@ -111,8 +112,10 @@ fn compare_controllers_100hz_sensor() {
 /// in, falling ramp, softer stretch).
 ///
 /// At 1 kHz on this scenario neither FDAFC variant beats pi-admittance under the common guarded
-/// approach (2.092 / 2.171 N vs 2.016 N, measured; an unmet target of issue 4, reported in the
-/// control chapter). Only the stability, bound and Lyapunov checks are asserted here.
+/// approach (fdafc-normal 2.017 N, fdafc 2.085 N vs pi-admittance 2.016 N, measured; an unmet
+/// target of issue 4, reported in the control chapter: the error is lost at the 90 → 45 N/mm
+/// stiffness drop, where the held stiffness estimate keeps C_d high). Only the stability, bound
+/// and Lyapunov checks are asserted here.
 #[test]
 fn compare_controllers_entry_1khz_sensor() {
     compare(common::entry(0.001), &[]);
@@ -261,6 +264,12 @@ fn error_windows() {
         Ok(t) => ControlParams::from_toml_str(&t.replace("\\n", "\n"), "P").unwrap(),
         Err(_) => ControlParams::preset("paper").unwrap(),
     };
+    // `SC=entry` for the entry scenario (windows of 0.5 s), `W=<s>` for another window length.
+    let entry = std::env::var("SC").as_deref() == Ok("entry");
+    let width: f64 = std::env::var("W")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(if entry { 0.5 } else { 2.0 });
     for sp in [0.001, 0.01] {
         for k in [
             ControllerKind::Impedance,
@@ -268,18 +277,24 @@ fn error_windows() {
             ControllerKind::FdafcNormal,
             ControllerKind::Fdafc,
         ] {
-            let m = common::run(k, &p, &common::standard(sp));
-            let mut w = [0.0f64; 5];
-            let mut n = [0usize; 5];
+            let sc = if entry {
+                common::entry(sp)
+            } else {
+                common::standard(sp)
+            };
+            let m = common::run(k, &p, &sc);
+            let nw = (sc.duration / width).ceil() as usize;
+            let mut w = vec![0.0f64; nw];
+            let mut n = vec![0usize; nw];
             for (t, f_n, _, o) in &m.samples {
                 if *t < m.first_contact {
                     continue;
                 }
-                let i = ((*t / 2.0) as usize).min(4);
+                let i = ((*t / width) as usize).min(nw - 1);
                 w[i] += (o.f_n_ref - f_n).abs();
                 n[i] += 1;
             }
-            let s: Vec<String> = (0..5)
+            let s: Vec<String> = (0..nw)
                 .map(|i| format!("{:6.2}", w[i] / n[i].max(1) as f64))
                 .collect();
             println!(
@@ -299,7 +314,7 @@ fn error_windows() {
 #[ignore]
 fn ablation() {
     type Edit = fn(&mut ControlParams);
-    let variants: [(&str, Edit); 10] = [
+    let variants: [(&str, Edit); 14] = [
         ("preset", |_| {}),
         ("no leakage (sigma = 0)", |p| p.normal.leakage_per_s = 0.0),
         ("no gradient (eta = 0)", |p| {
@@ -324,6 +339,14 @@ fn ablation() {
         }),
         ("no feed-forward", |p| p.normal.feedforward = false),
         ("no force-rate term", |p| p.normal.force_rate_gain_s = 0.0),
+        ("no direct feed-forward", |p| p.normal.feedforward_direct = false),
+        ("no lag compensation", |p| p.normal.lag_compensation = false),
+        ("no re-anchoring at contact", |p| p.normal.anchor_at_contact = false),
+        ("session 2 (none of the three)", |p| {
+            p.normal.feedforward_direct = false;
+            p.normal.lag_compensation = false;
+            p.normal.anchor_at_contact = false;
+        }),
     ];
     type Make = fn(f64) -> common::Scenario;
     let scenarios: [(&str, Make); 2] = [("standard", common::standard), ("entry", common::entry)];

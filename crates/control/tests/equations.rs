@@ -249,7 +249,12 @@ fn eq21_25_28_identifier_learns_and_jacobian_matches_finite_difference() {
 
 fn normal_loop() -> NormalLoop {
     let p = ControlParams::default();
-    NormalLoop::new(NormalCfg::from_params(&p.normal, true), Rbf::new(0.5, 0.5))
+    let mut cfg = NormalCfg::from_params(&p.normal, true);
+    // These tests set the impedance state x_adm and call the loop "in contact" from the first
+    // cycle; the re-anchoring at contact onset (tested on its own below) would hand that x_adm
+    // to the feed-forward offset. They are about the laws at a given impedance state.
+    cfg.anchor = false;
+    NormalLoop::new(cfg, Rbf::new(0.5, 0.5))
 }
 
 #[test]
@@ -634,4 +639,162 @@ fn feedforward_moves_the_offset_by_the_reference_change_over_the_stiffness() {
         n.update(80.0, 80.0, true, 1e-3, -0.01, 0.02);
     }
     assert!((n.adm.x - x0).abs() < 1e-9);
+}
+
+/// Re-anchoring at contact onset (`normal.anchor_at_contact`): bumpless (the command x_c is the
+/// same as without it through the onset), and afterwards the desired stiffness acts about the
+/// surface where contact was declared. On a spring 3 mm beyond the nominal path (K_d on its
+/// floor, no adaptation) the steady force error is then K_d·(penetration) instead of
+/// K_d·(3 mm + penetration).
+#[test]
+fn anchor_at_contact_is_bumpless_and_removes_the_path_offset_error() {
+    let dt = 1e-3;
+    let (k_env, x_surf, f_ref, v_app) = (90_000.0, 3e-3, 50.0, 3e-3);
+    let run = |anchor: bool| {
+        let p = ControlParams::default();
+        let mut cfg = NormalCfg::from_params(&p.normal, true);
+        cfg.anchor = anchor;
+        cfg.adapt = false;
+        let mut n = NormalLoop::new(cfg, Rbf::new(0.5, 0.5));
+        let (mut f_n, mut in_contact) = (0.0, false);
+        let mut xs = Vec::new();
+        for _ in 0..4000 {
+            let v_lim = if in_contact {
+                (f64::NEG_INFINITY, f64::INFINITY)
+            } else {
+                (-v_app, v_app)
+            };
+            let o = n.update_guarded(f_ref, f_n, in_contact, dt, (-0.01, 0.02), v_lim);
+            xs.push((in_contact, o.x));
+            // Perfect servo, linear spring; contact declared above 5 N.
+            f_n = (k_env * (o.x - x_surf)).max(0.0);
+            in_contact = f_n > 5.0;
+        }
+        (f_ref - f_n, n.adm.x, n.k, xs)
+    };
+    let (e_a, xa_a, k_a, xs_a) = run(true);
+    let (e_n, xa_n, k_n, xs_n) = run(false);
+    let onset = xs_a.iter().position(|s| s.0).unwrap();
+    assert_eq!(onset, xs_n.iter().position(|s| s.0).unwrap());
+    for i in onset.saturating_sub(5)..onset + 5 {
+        assert!(
+            // Only the K_d floor acting about another point differs: K_d·3 mm/D per cycle.
+            (xs_a[i].1 - xs_n[i].1).abs() < 1e-7,
+            "x_c differs at the onset: {} vs {}",
+            xs_a[i].1,
+            xs_n[i].1
+        );
+    }
+    println!(
+        "steady E: anchored {e_a:.4} N (x_adm {:.3} mm), nominal-path anchor {e_n:.4} N (x_adm {:.3} mm)",
+        xa_a * 1e3,
+        xa_n * 1e3
+    );
+    // Type-1 loop: E = K_d·x_adm in steady state.
+    assert_relative_eq!(e_a, k_a * xa_a, max_relative = 0.05);
+    assert_relative_eq!(e_n, k_n * xa_n, max_relative = 0.05);
+    assert!(xa_n > x_surf && xa_a < 1e-3, "x_adm {xa_a} / {xa_n}");
+    assert!(e_a.abs() < 0.25 * e_n.abs(), "{e_a} vs {e_n}");
+}
+
+/// Direct feed-forward (`normal.feedforward_direct`): the part of a change of F_dd that moves
+/// the offset no faster than the approach speed is applied without the prefilter, so a ramp
+/// is followed without the prefilter's lag 2/ω_ff; a step is still shaped (its first cycle moves
+/// the offset by at most v_app·dt plus the prefilter's first step).
+#[test]
+fn direct_feedforward_follows_a_ramp_without_lag_and_still_shapes_a_step() {
+    let dt = 1e-3;
+    let v_app = 3e-3;
+    let mk = |direct: bool| {
+        let mut n = normal_loop();
+        n.cfg.adapt = false;
+        n.cfg.est_excitation = f64::INFINITY;
+        n.cfg.t_d = 0.0;
+        n.cfg.ff_direct = direct;
+        n.cfg.v_direct = v_app;
+        n
+    };
+    let rate = -40.0; // N/s
+    let mut lag = [0.0; 2];
+    for (i, direct) in [true, false].into_iter().enumerate() {
+        let mut n = mk(direct);
+        for _ in 0..100 {
+            n.update(80.0, 80.0, true, dt, -0.01, 0.02);
+        }
+        // Balanced (F_n = F_dd): only the feed-forward moves x_c.
+        let mut f = 80.0;
+        for _ in 0..500 {
+            f += rate * dt;
+            n.update(f, f, true, dt, -0.01, 0.02);
+        }
+        // Lag of the offset behind its target, in seconds of the ramp.
+        lag[i] = (n.ff.target - n.ff.x) / (rate / n.est.k);
+    }
+    let w_ff = normal_loop().cfg.w_ff;
+    println!(
+        "ramp lag: direct {:.3} ms, prefiltered {:.3} ms (2/ω_ff = {:.3} ms)",
+        lag[0] * 1e3,
+        lag[1] * 1e3,
+        2e3 / w_ff
+    );
+    assert!(lag[0].abs() < 1e-6, "direct lag {}", lag[0]);
+    // 2/ω_ff continuous; the semi-implicit Euler prefilter lags one cycle less.
+    assert_relative_eq!(lag[1], 2.0 / w_ff - dt, max_relative = 0.01);
+    // A 30 N step: the first cycle moves the offset by ≤ v_app·dt + ω²dt²·Δx; it completes.
+    let mut n = mk(true);
+    for _ in 0..100 {
+        n.update(50.0, 50.0, true, dt, -0.01, 0.02);
+    }
+    let x0 = n.ff.x;
+    let dx = 30.0 / n.est.k;
+    n.update(80.0, 80.0, true, dt, -0.01, 0.02);
+    let first = n.ff.x - x0;
+    assert!(
+        first <= v_app * dt + w_ff * w_ff * dt * dt * dx + 1e-12,
+        "first step {first}"
+    );
+    for _ in 0..500 {
+        n.update(80.0, 80.0, true, dt, -0.01, 0.02);
+    }
+    assert_relative_eq!(n.ff.x - x0, dx, max_relative = 1e-3);
+}
+
+/// Lag compensation (`normal.lag_compensation`): when the true force is on a ramping reference
+/// the measurement, delayed by the low-pass group delay τ, reads F_dd(t − τ); with the
+/// compensation the admittance sees no error and stays at rest, without it it sees τ·Ḟ_dd and
+/// drifts (the loop would pull the true force off the ramp by that much).
+#[test]
+fn lag_compensation_sees_no_error_when_the_true_force_is_on_a_ramp() {
+    let dt = 1e-3;
+    let tau = std::f64::consts::SQRT_2 / (2.0 * std::f64::consts::PI * 40.0);
+    // The drift the ramp causes: against the same run without the ramp (the warm-up's start in
+    // contact at 80 N leaves a small K_d pull of its own).
+    let run = |comp: bool, rate: f64| {
+        let mut n = normal_loop();
+        n.cfg.adapt = false;
+        n.cfg.est_excitation = f64::INFINITY;
+        n.cfg.ff_direct = true;
+        n.cfg.v_direct = 3e-3;
+        n.cfg.lag_comp = comp;
+        n.cfg.meas_lag = tau;
+        for _ in 0..100 {
+            n.update(80.0, 80.0, true, dt, -0.01, 0.02);
+        }
+        for i in 1..=500 {
+            let t = i as f64 * dt;
+            let f_dd = 80.0 + rate * t;
+            let f_meas = 80.0 + rate * (t - tau).max(0.0);
+            n.update(f_dd, f_meas, true, dt, -0.01, 0.02);
+        }
+        n.adm.v
+    };
+    let with = run(true, -40.0) - run(true, 0.0);
+    let without = run(false, -40.0) - run(false, 0.0);
+    println!(
+        "admittance drift on the ramp: compensated {:.5} mm/s, not {:.5} mm/s",
+        with * 1e3,
+        without * 1e3
+    );
+    assert!(without.abs() > 1e-5, "{without}");
+    assert!(with.abs() < 0.02 * without.abs(), "{with} vs {without}");
 }
