@@ -163,12 +163,27 @@ pub struct PlacementConfig {
     /// World position of the blade tip's edge point at stock-rail-top height (σ = 0, h = 0), m.
     /// The rail runs along +x; the machined (gauge) side faces +y; the lead curve bends to −y.
     pub origin_m: [f64; 3],
+    /// Which way the edge's cross-section faces the cutter: `bisector` (the blade upright, n
+    /// the wedge bisector, tilted down into the corner) or `horizontal` (the section turned about
+    /// the tangent so that n is horizontal, n = ẑ × t, +y for a pass along +x, and b = t × n
+    /// ≈ +z: a vertical cutter axis, the simulated cell's convention).
+    pub normal: NormalConvention,
+}
+
+/// See [`PlacementConfig::normal`].
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum NormalConvention {
+    #[default]
+    Bisector,
+    Horizontal,
 }
 
 impl Default for PlacementConfig {
     fn default() -> Self {
         Self {
             origin_m: [0.0, 0.0, 0.0],
+            normal: NormalConvention::Bisector,
         }
     }
 }
@@ -219,8 +234,14 @@ impl Default for BurrConfig {
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(default, deny_unknown_fields)]
 pub struct EdgeErrorConfig {
+    /// SD of the stationary random part (exponentially correlated), mm.
     pub sd_mm: f64,
     pub corr_length_mm: f64,
+    /// Deterministic part: the real edge's offset from the programmed path along n as knots
+    /// `[s_mm, offset_mm]` (+ = toward the tool, more material), piecewise linear in the pass
+    /// coordinate, held beyond the ends; added to the random part. The long-travel
+    /// registration / straightness error of the rail on its fixture (empty = none).
+    pub knots_mm: Vec<[f64; 2]>,
 }
 
 impl Default for EdgeErrorConfig {
@@ -228,6 +249,7 @@ impl Default for EdgeErrorConfig {
         Self {
             sd_mm: 0.15,
             corr_length_mm: 40.0,
+            knots_mm: Vec::new(),
         }
     }
 }
@@ -420,6 +442,11 @@ impl Default for MechanisticConfig {
 pub struct ContactConfig {
     pub k_edge_n_mm: f64,
     pub k_edge_per_width_n_mm2: f64,
+    /// Thin-edge stiffness along the pass: a factor on k_edge as knots `[s_mm, factor]`,
+    /// piecewise linear, held beyond the ends (empty = 1 everywhere). The width term above is
+    /// the section's own growth; this is what the section model does not know (a tip that is
+    /// not supported by the chairs, a clamp, a slender stretch).
+    pub k_edge_factor: Vec<[f64; 2]>,
     pub c_edge_n_s_mm: f64,
     /// Regularised Coulomb friction on the flank: μ·F_n·tanh(|v|/v_reg), plus viscous c_v·|v|.
     pub mu: f64,
@@ -432,6 +459,7 @@ impl Default for ContactConfig {
         Self {
             k_edge_n_mm: 300.0,
             k_edge_per_width_n_mm2: 20.0,
+            k_edge_factor: Vec::new(),
             c_edge_n_s_mm: 0.05,
             mu: 0.1,
             v_reg_mm_s: 0.5,
@@ -631,6 +659,20 @@ impl ProcessConfig {
             self.edge_error.corr_length_mm,
             0.1,
             100_000.0,
+        )?;
+        crate::profile::check_knots(
+            o,
+            "edge_error.knots_mm",
+            &self.edge_error.knots_mm,
+            -10.0,
+            10.0,
+        )?;
+        crate::profile::check_knots(
+            o,
+            "contact.k_edge_factor",
+            &self.contact.k_edge_factor,
+            0.01,
+            100.0,
         )?;
         let c = &self.cut;
         range(o, "cut.feed_mm_s", c.feed_mm_s, 0.01, 500.0)?;

@@ -13,7 +13,7 @@
 
 use nalgebra::Vector3;
 
-use crate::config::{BladeConfig, PassConfig, PlacementConfig};
+use crate::config::{BladeConfig, NormalConvention, PassConfig, PlacementConfig};
 use crate::error::ProcessError;
 
 /// The local cross-section of the blade at an arc length.
@@ -65,6 +65,7 @@ pub struct RailEdge {
     origin: Vector3<f64>,
     blade_start: f64,
     length: f64,
+    horizontal: bool,
 }
 
 impl RailEdge {
@@ -96,6 +97,7 @@ impl RailEdge {
             origin: Vector3::from(placement.origin_m),
             blade_start: pass.blade_start_mm * 1.0e-3,
             length: pass.length_mm * 1.0e-3,
+            horizontal: placement.normal == NormalConvention::Horizontal,
         }
     }
 
@@ -142,17 +144,15 @@ impl RailEdge {
         }
     }
 
-    /// Heading of the plan view at σ (rad, about +z; the curve bends toward −y).
-    fn plan(&self, sigma: f64) -> (f64, f64, f64) {
+    /// Plan view at σ: position (x, y) and the heading's (cos, sin) (the heading is −σ/R about
+    /// +z: the curve bends toward −y).
+    #[inline]
+    fn plan(&self, sigma: f64) -> (f64, f64, f64, f64) {
         if self.radius == 0.0 {
-            (sigma, 0.0, 0.0)
+            (sigma, 0.0, 1.0, 0.0)
         } else {
-            let psi = sigma / self.radius;
-            (
-                self.radius * psi.sin(),
-                -self.radius * (1.0 - psi.cos()),
-                -psi,
-            )
+            let (sp, cp) = (sigma / self.radius).sin_cos();
+            (self.radius * sp, -self.radius * (1.0 - cp), cp, -sp)
         }
     }
 
@@ -163,18 +163,24 @@ impl RailEdge {
         let sigma = self.sigma(s);
         let (w, dw) = self.width_sigma(sigma);
         let section = self.section_of_width(w);
-        let (x, y, heading) = self.plan(sigma);
+        let (x, y, ch, sh) = self.plan(sigma);
         let point = self.origin + Vector3::new(x, y, -section.lowering);
         // dz/dσ = −dh/dσ = (h/λ)·dw/dσ
         let dz = section.lowering / self.low_scale * dw;
-        let th = Vector3::new(heading.cos(), heading.sin(), 0.0);
+        let th = Vector3::new(ch, sh, 0.0);
         let t = (th + Vector3::new(0.0, 0.0, dz)).normalize();
-        let y_out = Vector3::z().cross(&th); // horizontal, toward the machined (outer) side
-        let e_y = (y_out - t * y_out.dot(&t)).normalize();
-        let e_z = t.cross(&e_y);
-        let theta_side = -std::f64::consts::FRAC_PI_2 + section.side_lean;
-        let theta_n = theta_side - 0.5 * section.included_angle;
-        let n = (e_y * theta_n.cos() + e_z * theta_n.sin()).normalize();
+        let y_out = Vector3::new(-sh, ch, 0.0); // ẑ × th: horizontal, toward the machined (outer) side
+        let n = if self.horizontal {
+            // the section turned about t: n horizontal (y_out ⟂ t exactly, t has no y_out part)
+            y_out
+        } else {
+            let e_y = (y_out - t * y_out.dot(&t)).normalize();
+            let e_z = t.cross(&e_y);
+            let theta_side = -std::f64::consts::FRAC_PI_2 + section.side_lean;
+            let theta_n = theta_side - 0.5 * section.included_angle;
+            let (sn, cn) = theta_n.sin_cos();
+            (e_y * cn + e_z * sn).normalize()
+        };
         let b = t.cross(&n);
         EdgeFrame {
             s,
@@ -201,16 +207,22 @@ impl RailEdge {
     /// The pass coordinate of the edge point nearest to `p`, by Newton iteration from
     /// `guess` (allocation-free; the plan curvature is small so 3 iterations suffice).
     pub fn project(&self, p: &Vector3<f64>, guess: f64) -> f64 {
+        self.project_frame(p, guess).0
+    }
+
+    /// [`RailEdge::project`] with the frame at the returned s (the last Newton evaluation: it
+    /// stops once the correction is below 1 nm, so the frame is not evaluated twice there).
+    pub fn project_frame(&self, p: &Vector3<f64>, guess: f64) -> (f64, EdgeFrame) {
         let mut s = if guess.is_finite() { guess } else { 0.0 };
         for _ in 0..4 {
             let f = self.frame_at(s);
             let ds = (p - f.point).dot(&f.t);
-            s += ds;
             if ds.abs() < 1.0e-9 {
-                break;
+                return (s, f);
             }
+            s += ds;
         }
-        s
+        (s, self.frame_at(s))
     }
 }
 
@@ -222,15 +234,30 @@ impl RailEdge {
 #[inline]
 pub fn surface_depth(b: f64, e: f64, section: &CrossSection, hb: f64, tb: f64) -> f64 {
     let half = 0.5 * section.included_angle;
-    let wedge = if section.width <= 0.0 || b < -section.width * half.sin() {
+    surface_depth_cot(b, e, section, hb, tb, 1.0 / half.tan(), half.sin())
+}
+
+/// [`surface_depth`] with cot(α/2) and sin(α/2) given (the engagement computes them once for
+/// all its slices instead of a tangent per slice).
+#[inline]
+pub fn surface_depth_cot(
+    b: f64,
+    e: f64,
+    section: &CrossSection,
+    hb: f64,
+    tb: f64,
+    cot_half: f64,
+    sin_half: f64,
+) -> f64 {
+    let wedge = if section.width <= 0.0 || b < -section.width * sin_half {
         f64::INFINITY
     } else {
-        -e + b.abs() / half.tan()
+        -e + b.abs() * cot_half
     };
     // the fin's flanks run from its tip (b = 0, ξ = −e − hb) down to the wedge faces at
     // |b| = tb/2, so the outline is continuous in b
     let fin = if hb > 0.0 && tb > 0.0 && b.abs() < 0.5 * tb && section.width > 0.0 {
-        let foot = -e + 0.5 * tb / half.tan();
+        let foot = -e + 0.5 * tb * cot_half;
         -e - hb + (b.abs() / (0.5 * tb)) * (foot + e + hb)
     } else {
         f64::INFINITY

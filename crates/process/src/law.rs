@@ -142,6 +142,8 @@ pub struct EmpiricalLaw {
     pub diameter_mm: f64,
     /// Resistance sign of the feed-direction force (−1 for up milling, +1 for climb).
     pub t_sign: f64,
+    /// K_F·9.81·Z″·d^−exp_d, precomputed (the per-step part is f_z^exp_fz·Σ a_e,k^exp_ae·Δb).
+    pub constant: f64,
 }
 
 impl EmpiricalLaw {
@@ -164,6 +166,10 @@ impl EmpiricalLaw {
                 MillingMode::Up => -1.0,
                 MillingMode::Down => 1.0,
             },
+            constant: cfg.k_f
+                * 9.81
+                * f64::from(cutter.flutes)
+                * cutter.diameter_mm.powf(-cfg.exp_d),
         }
     }
 
@@ -192,14 +198,7 @@ impl ForceLaw for EmpiricalLaw {
         if fz_mm <= 0.0 || eng.slices == 0 {
             return CutForce::ZERO;
         }
-        let base = self.k_f
-            * 9.81
-            * fz_mm.powf(self.exp_fz)
-            * self.teeth
-            * self.diameter_mm.powf(-self.exp_d)
-            * eng.db
-            * 1.0e3
-            * eng.factor;
+        let base = self.constant * fz_mm.powf(self.exp_fz) * eng.db * 1.0e3 * eng.factor;
         let mut f = 0.0;
         let mut fz = 0.0;
         for k in 0..eng.slices {

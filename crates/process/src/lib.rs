@@ -9,6 +9,8 @@
 //! - [`process`]: the model ([`MillingProcess`], immutable) and its state ([`ProcessState`],
 //!   preallocated): engagement from geometry, penalty contact with edge yield and friction,
 //!   material removal; [`MillingProcess::step`] is allocation-free and deterministic.
+//! - [`profile`]: deterministic knot profiles along s (the rail's registration / straightness
+//!   error along n, the thin edge's stiffness factor).
 //! - [`sensor`]: the six-axis force/torque sensor model.
 //! - [`openloop`]: the process-only check (rigid tool on the nominal path, no force control).
 //!
@@ -21,12 +23,14 @@ pub mod geometry;
 pub mod law;
 pub mod openloop;
 pub mod process;
+pub mod profile;
 pub mod sensor;
 
-pub use config::{LawKind, ProcessConfig};
+pub use config::{LawKind, NormalConvention, ProcessConfig};
 pub use error::ProcessError;
 pub use geometry::{CrossSection, EdgeFrame, RailEdge};
 pub use law::{CutForce, CutKinematics, EmpiricalLaw, Engagement, ForceLaw, MechanisticLaw};
 pub use openloop::{OpenLoopOptions, OpenLoopReport, SegmentStats, open_loop};
 pub use process::{Milling, MillingProcess, ProcessOutput, ProcessState, TaskSample, ToolState};
+pub use profile::Profile;
 pub use sensor::{ForceSensor, SensorInput, SensorSample};

@@ -5,8 +5,9 @@ use nalgebra::{Isometry3, Vector3};
 use crate::config::{LawKind, ProcessConfig};
 use crate::error::ProcessError;
 use crate::field::Field1D;
-use crate::geometry::{EdgeFrame, RailEdge, surface_depth};
+use crate::geometry::{EdgeFrame, RailEdge, surface_depth_cot};
 use crate::law::{CutForce, CutKinematics, EmpiricalLaw, Engagement, ForceLaw, MechanisticLaw};
+use crate::profile::Profile;
 
 /// What the simulator knows about the tool each physics sub-step (world frame).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -45,6 +46,11 @@ pub struct ProcessOutput {
     pub feed_per_tooth: f64,
     /// Elastic yield of the edge (penalty deflection), m.
     pub deflection: f64,
+    /// Local stiffness of the normal force against the tool's position along n, N/m: the
+    /// cutting stiffness ∂F_n/∂a_e (the solver's secant) in series with the edge yield k_edge;
+    /// 0 out of contact. A caller that evaluates the process once per control period can
+    /// carry the force to its sub-steps as F + stiffness_n·Δx_n.
+    pub stiffness_n: f64,
     /// Geometric interference of the cutter periphery with the intact surface at b = 0
     /// (burr included), m; > 0 means the periphery is inside the material outline.
     pub interference: f64,
@@ -72,6 +78,7 @@ impl ProcessOutput {
             a_p: 0.0,
             feed_per_tooth: 0.0,
             deflection: 0.0,
+            stiffness_n: 0.0,
             interference: f64::NEG_INFINITY,
             cut_depth: f64::NAN,
             burr_height: burr,
@@ -106,6 +113,8 @@ pub struct MillingProcess {
     burr_t: Field1D,
     hard: Field1D,
     edge_err: Field1D,
+    edge_knots: Profile,
+    k_factor: Profile,
     empirical: EmpiricalLaw,
     mechanistic: MechanisticLaw,
     law: LawKind,
@@ -203,7 +212,11 @@ impl MillingProcess {
             Field1D::constant(0.0)
         };
         let grid = cfg.pass.grid_mm * 1e-3;
+        let edge_knots = Profile::from_knots_mm(&cfg.edge_error.knots_mm, 1e-3, 0.0);
+        let k_factor = Profile::from_knots_mm(&cfg.contact.k_edge_factor, 1.0, 1.0);
         let mut m = Self {
+            edge_knots,
+            k_factor,
             empirical: EmpiricalLaw::new(&cfg.empirical, &cfg.cutter),
             mechanistic: MechanisticLaw::new(&cfg.mechanistic, &cfg.cutter),
             law: cfg.cut.law,
@@ -315,9 +328,11 @@ impl MillingProcess {
         self.hard.at(s)
     }
 
-    /// Real edge's offset toward the tool from the nominal corner at s, m.
+    /// Real edge's offset toward the tool from the nominal corner at s, m: the stationary
+    /// random part plus the deterministic knots (`edge_error.knots_mm`).
+    #[inline]
     pub fn edge_error(&self, s: f64) -> f64 {
-        self.edge_err.at(s)
+        self.edge_err.at(s) + self.edge_knots.at(s)
     }
 
     /// Nominal depth of the chamfer from the corner along n, m (legs of chamfer_leg on both faces).
@@ -326,10 +341,17 @@ impl MillingProcess {
         self.cfg.cut.chamfer_leg_mm * 1e-3 * (0.5 * a).cos()
     }
 
-    /// Edge stiffness at s, N/m.
+    /// Edge stiffness at s, N/m: (k₀ + k₁·w(s))·factor(s) (`contact.k_edge_factor`).
     pub fn edge_stiffness(&self, s: f64) -> f64 {
         let w_mm = self.edge.section(s).width * 1e3;
-        (self.cfg.contact.k_edge_n_mm + self.cfg.contact.k_edge_per_width_n_mm2 * w_mm) * 1e3
+        self.edge_stiffness_of_width(s, w_mm)
+    }
+
+    #[inline]
+    fn edge_stiffness_of_width(&self, s: f64, w_mm: f64) -> f64 {
+        (self.cfg.contact.k_edge_n_mm + self.cfg.contact.k_edge_per_width_n_mm2 * w_mm)
+            * 1e3
+            * self.k_factor.at(s)
     }
 
     /// The nominal tool point, tangent, normal, binormal and reference forces at s (checked).
@@ -445,11 +467,16 @@ impl MillingProcess {
     }
 
     fn local(&self, s: f64) -> Local {
-        let frame = self.edge.frame_at(s);
+        self.local_at(self.edge.frame_at(s))
+    }
+
+    #[inline]
+    fn local_at(&self, frame: EdgeFrame) -> Local {
+        let s = frame.s;
         let present = frame.section.width > 0.0;
         Local {
             frame,
-            e: self.edge_err.at(s),
+            e: self.edge_error(s),
             hb: if present { self.burr_h.at(s) } else { 0.0 },
             tb: self.burr_t.at(s),
             factor: self.hardness_factor * self.hard.at(s),
@@ -481,13 +508,14 @@ impl MillingProcess {
         let m = an / ab;
         let c0 = xi_axis + self.radius * (1.0 - an * an).max(0.0).sqrt() - m * b_axis;
         let xi0 = c0; // periphery depth at b = 0
-        let surf0 = surface_depth(0.0, loc.e, sec, loc.hb, loc.tb).max(r_cut);
+        let half = 0.5 * sec.included_angle;
+        let (sin_h, cos_h) = half.sin_cos();
+        let inv_t = cos_h / sin_h;
+        let surf0 = surface_depth_cot(0.0, loc.e, sec, loc.hb, loc.tb, inv_t, sin_h).max(r_cut);
         let interference = xi0 - surf0;
         if sec.width <= 0.0 {
             return (eng, xi0, interference);
         }
-        let half = 0.5 * sec.included_angle;
-        let inv_t = 1.0 / half.tan();
         let reach = c0 + loc.e;
         let mut lo = f64::INFINITY;
         let mut hi = f64::NEG_INFINITY;
@@ -498,7 +526,7 @@ impl MillingProcess {
             } else {
                 -1.0
             };
-            let cap = -sec.width * half.sin();
+            let cap = -sec.width * sin_h;
             let dn = dn.max(cap);
             if up > dn {
                 lo = lo.min(dn);
@@ -524,7 +552,7 @@ impl MillingProcess {
         for k in 0..n {
             let beta = lo + (k as f64 + 0.5) * db;
             let xi_p = c0 + m * beta;
-            let surf = surface_depth(beta, loc.e, sec, loc.hb, loc.tb).max(r_cut);
+            let surf = surface_depth_cot(beta, loc.e, sec, loc.hb, loc.tb, inv_t, sin_h).max(r_cut);
             eng.depth[k] = (xi_p - surf).min(2.0 * self.radius);
             eng.z[k] = (beta - b_axis) / ab;
         }
@@ -556,7 +584,7 @@ impl MillingProcess {
     pub fn cut_depth(&self, state: &ProcessState, s: f64) -> f64 {
         match self.cell(s) {
             Some(i) if i < state.removed.len() && state.removed[i] > UNTOUCHED => {
-                state.removed[i] + self.edge_err.at(s)
+                state.removed[i] + self.edge_error(s)
             }
             _ => f64::NAN,
         }
@@ -567,7 +595,7 @@ impl MillingProcess {
     pub fn step(&self, state: &mut ProcessState, tool: &ToolState, dt: f64) -> ProcessOutput {
         let p = tool.pose.translation.vector;
         let axis = tool.pose.rotation * Vector3::z();
-        let s = self.edge.project(&p, state.s);
+        let (s, frame) = self.edge.project_frame(&p, state.s);
         let omega = tool.spindle_rpm.max(0.0) / 60.0 * 2.0 * std::f64::consts::PI;
         let dt = dt.max(0.0);
         let s_prev = state.s;
@@ -577,7 +605,11 @@ impl MillingProcess {
         state.angle = (state.angle + omega * dt) % (2.0 * std::f64::consts::PI);
         let len = self.length();
         let in_pass = (0.0..=len).contains(&s);
-        let loc = self.local(s.clamp(0.0, len));
+        let loc = if in_pass {
+            self.local_at(frame)
+        } else {
+            self.local(s.clamp(0.0, len))
+        };
         if !in_pass || dt <= 0.0 {
             state.was_engaged = false;
             return ProcessOutput::free(s, &loc.frame, loc.hb);
@@ -598,7 +630,7 @@ impl MillingProcess {
             (eng_free, xi_free, interference_free)
         };
 
-        let k = self.edge_stiffness(s);
+        let k = self.edge_stiffness_of_width(s, f.section.width * 1e3);
         let c = self.cfg.contact.c_edge_n_s_mm * 1e3;
         let cdt = if dt > 0.0 { c / dt } else { 0.0 };
         let u_prev = state.deflection;
@@ -751,6 +783,16 @@ impl MillingProcess {
         out.a_p = eng.a_p();
         out.feed_per_tooth = ft;
         out.deflection = u;
+        out.stiffness_n = if out.in_contact {
+            let kc = state.k_cut_est;
+            if omega > 0.0 {
+                kc * k / (kc + k).max(1e-9)
+            } else {
+                k
+            }
+        } else {
+            0.0
+        };
         out.cut_depth = self.cut_depth(state, s);
         out
     }

@@ -8,8 +8,26 @@ static A: AllocDisabler = AllocDisabler;
 
 #[test]
 fn step_task_sample_and_sensor_do_not_allocate() {
-    for law in [LawKind::Empirical, LawKind::Mechanistic] {
-        let m = MillingProcess::preset("paper-sim").unwrap().with_law(law);
+    // the presets, and one with every profile of the plant's calibration set (edge-error knots,
+    // edge stiffness factor, horizontal normal)
+    let mut profiled = ProcessConfig::preset("paper-sim").unwrap();
+    profiled.edge_error.knots_mm = vec![[0.0, 0.5], [60.0, 1.0], [300.0, 0.8]];
+    profiled.contact.k_edge_factor = vec![[0.0, 0.3], [400.0, 1.0]];
+    profiled.placement.normal = NormalConvention::Horizontal;
+    let profiled = MillingProcess::new(profiled).unwrap();
+    for (law, m) in [
+        (
+            LawKind::Empirical,
+            MillingProcess::preset("paper-sim").unwrap(),
+        ),
+        (
+            LawKind::Mechanistic,
+            MillingProcess::preset("paper-sim").unwrap(),
+        ),
+        (LawKind::Empirical, profiled.clone()),
+        (LawKind::Mechanistic, profiled),
+    ] {
+        let m = m.with_law(law);
         let mut st = m.new_state();
         let mut sensor = ForceSensor::new(&m.config().sensor, 7);
         let tools: Vec<ToolState> = (0..2000)

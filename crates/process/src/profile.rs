@@ -1,0 +1,101 @@
+//! Deterministic profiles along the pass: piecewise-linear knots `[s_mm, value]`, held beyond
+//! the ends. Used for the rail's registration / straightness error along n (`edge_error.knots_mm`)
+//! and the thin edge's stiffness factor along s (`contact.k_edge_factor`).
+
+use crate::error::ProcessError;
+
+/// A piecewise-linear profile in SI arc length (m) → value (the caller's unit).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Profile {
+    s: Vec<f64>,
+    v: Vec<f64>,
+    empty_value: f64,
+}
+
+impl Profile {
+    /// From knots `[s_mm, value]` (value scaled by `scale`); `empty_value` where there are no knots.
+    pub fn from_knots_mm(knots: &[[f64; 2]], scale: f64, empty_value: f64) -> Self {
+        Self {
+            s: knots.iter().map(|k| k[0] * 1e-3).collect(),
+            v: knots.iter().map(|k| k[1] * scale).collect(),
+            empty_value,
+        }
+    }
+
+    /// Whether the profile has no knots (constant `empty_value`).
+    pub fn is_empty(&self) -> bool {
+        self.s.is_empty()
+    }
+
+    /// Value at s (m); allocation-free.
+    #[inline]
+    pub fn at(&self, s: f64) -> f64 {
+        let n = self.s.len();
+        if n == 0 {
+            return self.empty_value;
+        }
+        if s.is_nan() || s <= self.s[0] {
+            return self.v[0];
+        }
+        if s >= self.s[n - 1] {
+            return self.v[n - 1];
+        }
+        let i = self.s.partition_point(|&x| x <= s);
+        let (s0, s1) = (self.s[i - 1], self.s[i]);
+        let (v0, v1) = (self.v[i - 1], self.v[i]);
+        v0 + (v1 - v0) * (s - s0) / (s1 - s0)
+    }
+}
+
+/// Check knots `[s_mm, value]`: finite, s strictly increasing, values within `lo ..= hi`.
+pub(crate) fn check_knots(
+    origin: &str,
+    key: &str,
+    knots: &[[f64; 2]],
+    lo: f64,
+    hi: f64,
+) -> Result<(), ProcessError> {
+    for (i, k) in knots.iter().enumerate() {
+        crate::error::range(
+            origin,
+            &format!("{key}[{i}][0] (s_mm)"),
+            k[0],
+            -1.0e3,
+            4.1e4,
+        )?;
+        crate::error::range(origin, &format!("{key}[{i}][1]"), k[1], lo, hi)?;
+        if i > 0 && k[0] <= knots[i - 1][0] {
+            return Err(ProcessError::Invalid {
+                origin: origin.to_string(),
+                message: format!(
+                    "`{key}`: knot {i} at s = {} mm does not follow knot {} at s = {} mm (s must increase)",
+                    k[0],
+                    i - 1,
+                    knots[i - 1][0]
+                ),
+            });
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn knots_interpolate_and_hold() {
+        let p = Profile::from_knots_mm(&[[0.0, 1.0], [100.0, 3.0], [200.0, 2.0]], 1e-3, 0.0);
+        assert_eq!(p.at(-1.0), 1e-3);
+        assert!((p.at(0.05) - 2e-3).abs() < 1e-15);
+        assert!((p.at(0.15) - 2.5e-3).abs() < 1e-15);
+        assert_eq!(p.at(5.0), 2e-3);
+        assert_eq!(p.at(f64::INFINITY), 2e-3);
+        let e = Profile::from_knots_mm(&[], 1.0, 1.0);
+        assert!(e.is_empty());
+        assert_eq!(e.at(0.3), 1.0);
+        assert!(check_knots("t", "k", &[[0.0, 1.0], [0.0, 2.0]], 0.0, 5.0).is_err());
+        assert!(check_knots("t", "k", &[[0.0, 1.0], [1.0, 9.0]], 0.0, 5.0).is_err());
+        assert!(check_knots("t", "k", &[[0.0, 1.0], [1.0, 2.0]], 0.0, 5.0).is_ok());
+    }
+}
