@@ -2,7 +2,8 @@
 //! machine): `valgrind --tool=cachegrind target/release/examples/probe OP N` run for two N and
 //! differenced gives instructions per call. OP: fk, fkj, rnea, crba, fd, dls, dlsa; the
 //! textbook nalgebra baseline of the benches (`benches/baseline.rs`): b_fk, b_fkj, b_rnea,
-//! b_crba, b_fd, b_dls.
+//! b_crba, b_fd, b_dls. Each OP's loop is its own function (never inlined into `main`), so the
+//! count of one OP does not depend on which other OPs the probe contains.
 use std::hint::black_box;
 
 use nalgebra::Vector6;
@@ -10,6 +11,19 @@ use railmill_robot::*;
 
 #[path = "../benches/baseline.rs"]
 mod baseline;
+use baseline::{Baseline, BaselineWs};
+
+type State = (JointVec<7>, JointVec<7>, JointVec<7>);
+
+/// `n` calls of `f` on the bench states in turn; the sum of one output entry per call.
+#[inline(never)]
+fn run(n: usize, st: &[State], mut f: impl FnMut(&State) -> f64) -> f64 {
+    let mut acc = 0.0;
+    for k in 0..n {
+        acc += f(black_box(&st[k & 15]));
+    }
+    acc
+}
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
@@ -18,36 +32,38 @@ fn main() {
     let m = Robot7::preset("paper-7dof").expect("preset");
     let mut ws = RobotWorkspace::new(&m);
     let mut res = RedundancyResolver::new(&m, RedundancyParams::default()).expect("params");
+    let bl = Baseline::new(&m, RedundancyParams::default());
+    let mut bw = BaselineWs::<7>::new();
     let st = railmill_robot::timing::bench_states(&m);
-    let bl = baseline::Baseline::new(&m, RedundancyParams::default());
-    let mut bw = baseline::BaselineWs::<7>::new();
     let twist = Vector6::new(0.01, 0.002, -0.003, 0.0, 0.01, 0.0);
-    let mut acc = 0.0;
     let t0 = railmill_robot::timing::thread_cpu_ns();
-    for k in 0..n {
-        let s = &st[k & 15];
-        let q = black_box(&s.0);
-        acc += match op {
-            "fk" => forward_kinematics(&m, &mut ws, q).translation.vector.x,
-            "fkj" => tool_jacobian(&m, &mut ws, q)[(0, 3)],
-            "rnea" => rnea(&m, &mut ws, q, &s.1, &s.2, None)[2],
-            "crba" => crba(&m, &mut ws, q)[(1, 2)],
-            "fd" => forward_dynamics(&m, &mut ws, q, &s.1, &s.2, None)[3],
-            "dls" => res.velocity(&m, &mut ws, q, &twist)[4],
-            "dlsa" => res.acceleration(&m, &mut ws, q, &s.1, &twist)[4],
-            "b_fk" => bl.fk(&mut bw, q).translation.vector.x,
-            "b_fkj" => bl.jacobian(&mut bw, q)[(0, 3)],
-            "b_rnea" => bl.rnea(&mut bw, q, &s.1, &s.2)[2],
-            "b_crba" => bl.mass_matrix(&mut bw, q)[(1, 2)],
-            "b_fd" => bl.forward_dynamics(&mut bw, q, &s.1, &s.2)[3],
-            "b_dls" => bl.dls_velocity(&mut bw, q, &twist)[4],
-            _ => panic!("unknown op {op}"),
-        };
-    }
+    let (m, ws, bw) = (&m, &mut ws, &mut bw);
+    let acc = match op {
+        "fk" => run(n, &st, |s| {
+            forward_kinematics(m, ws, &s.0).translation.vector.x
+        }),
+        "fkj" => run(n, &st, |s| tool_jacobian(m, ws, &s.0)[(0, 3)]),
+        "rnea" => run(n, &st, |s| rnea(m, ws, &s.0, &s.1, &s.2, None)[2]),
+        "crba" => run(n, &st, |s| crba(m, ws, &s.0)[(1, 2)]),
+        "fd" => run(n, &st, |s| {
+            forward_dynamics(m, ws, &s.0, &s.1, &s.2, None)[3]
+        }),
+        "dls" => run(n, &st, |s| res.velocity(m, ws, &s.0, &twist)[4]),
+        "dlsa" => run(n, &st, |s| res.acceleration(m, ws, &s.0, &s.1, &twist)[4]),
+        "b_fk" => run(n, &st, |s| bl.fk(bw, &s.0).translation.vector.x),
+        "b_fkj" => run(n, &st, |s| bl.jacobian(bw, &s.0)[(0, 3)]),
+        "b_rnea" => run(n, &st, |s| bl.rnea(bw, &s.0, &s.1, &s.2)[2]),
+        "b_crba" => run(n, &st, |s| bl.mass_matrix(bw, &s.0)[(1, 2)]),
+        "b_fd" => run(n, &st, |s| bl.forward_dynamics(bw, &s.0, &s.1, &s.2)[3]),
+        "b_dls" => run(n, &st, |s| bl.dls_velocity(bw, &s.0, &twist)[4]),
+        _ => {
+            eprintln!("unknown op {op}");
+            std::process::exit(2);
+        }
+    };
     let dt = railmill_robot::timing::thread_cpu_ns() - t0;
     println!(
-        "{op} {n} calls: {:.1} thread-CPU ns per call (acc {acc:.3}, manipulability {:.3})",
-        dt as f64 / n as f64,
-        res.status().manipulability
+        "{op} {n} calls: {:.1} thread-CPU ns per call (acc {acc:.3})",
+        dt as f64 / n as f64
     );
 }

@@ -50,8 +50,26 @@ pub(crate) fn rnea_local<const N: usize>(
     } else {
         Vector3::zeros()
     };
-    // Forward recursion (Eqs. 6 and 8).
+    // Forward recursion (Eqs. 6 and 8). The base is at rest (ω = ω̇ = 0): the first joint's
+    // terms in ω and ω̇ vanish and are not computed (for a prismatic first joint, the linear
+    // axis, its link also has ω = ω̇ = 0).
     for i in 0..N {
+        if i == 0 {
+            vd = with_local_rot!(m, ws, 0, |r| r.rot_t(&vd));
+            let h = &m.first_moment[0];
+            if m.prismatic[0] {
+                vd.z += qdd[0];
+                ws.f[0] = vd * m.mass[0];
+                ws.n[0] = h.cross(&vd);
+            } else {
+                w = Vector3::new(0.0, 0.0, qd[0]);
+                wd = Vector3::new(0.0, 0.0, qdd[0]);
+                let io = &m.inertia_o[0];
+                ws.f[0] = vd * m.mass[0] + wd.cross(h) + w.cross(&w.cross(h));
+                ws.n[0] = io * wd + w.cross(&(io * w)) + h.cross(&vd);
+            }
+            continue;
+        }
         with_local_rot!(m, ws, i, |r| {
             let p = &ws.p_loc[i];
             let vd_o = vd + r.v_cross_p(&wd, p) + w.cross(&r.v_cross_p(&w, p));

@@ -166,8 +166,10 @@ pub struct RedundancyResolver<const N: usize> {
     lim_lo: JointVec<N>,
     lim_hi: JointVec<N>,
     inv_b: JointVec<N>,
-    /// 1 / (q_max − q_min), per joint (posture term).
-    inv_range: JointVec<N>,
+    /// The gradient factors 2·limit_weight/b and 2·posture_weight/range² per joint (the
+    /// posture factor is 0 for a linear axis kept under the tool).
+    lim_g: JointVec<N>,
+    post_g: JointVec<N>,
     under_tool: bool,
     /// Last solve: det(J W⁻¹ Jᵀ + λ_min² I), λ², H (square roots taken in `status()`).
     det: f64,
@@ -192,6 +194,7 @@ impl<const N: usize> RedundancyResolver<N> {
         }
         let b = JointVec::<N>::from_column_slice(&params.limit_margin);
         let (q_min, q_max) = (*model.q_min(), *model.q_max());
+        let under_tool = N > 0 && model.is_prismatic(0);
         Ok(Self {
             w_inv: JointVec::from_iterator(params.weights.iter().map(|w| 1.0 / w)),
             t: JointVec::from_column_slice(&params.joint_damping),
@@ -199,8 +202,16 @@ impl<const N: usize> RedundancyResolver<N> {
             lim_lo: q_min + b,
             lim_hi: q_max - b,
             inv_b: b.map(|b| 1.0 / b),
-            inv_range: (q_max - q_min).map(|r| 1.0 / r),
-            under_tool: N > 0 && model.is_prismatic(0),
+            lim_g: b.map(|b| 2.0 * params.limit_weight / b),
+            post_g: JointVec::from_fn(|i, _| {
+                if i == 0 && under_tool {
+                    0.0
+                } else {
+                    let r = q_max[i] - q_min[i];
+                    2.0 * params.posture_weight / (r * r)
+                }
+            }),
+            under_tool,
             params,
             det: 0.0,
             lambda2: 0.0,
@@ -232,22 +243,14 @@ impl<const N: usize> RedundancyResolver<N> {
         let mut h = 0.0;
         let mut g = JointVec::<N>::zeros();
         for i in 0..N {
-            let inv_b = self.inv_b[i];
-            let e = if q[i] < self.lim_lo[i] {
-                (q[i] - self.lim_lo[i]) * inv_b
-            } else if q[i] > self.lim_hi[i] {
-                (q[i] - self.lim_hi[i]) * inv_b
-            } else {
-                0.0
-            };
-            h += p.limit_weight * e * e;
-            g[i] += p.limit_weight * 2.0 * e * inv_b;
-            if i > 0 || !self.under_tool {
-                let inv_range = self.inv_range[i];
-                let d = (q[i] - self.home[i]) * inv_range;
-                h += p.posture_weight * d * d;
-                g[i] += p.posture_weight * 2.0 * d * inv_range;
-            }
+            // Distance into the band at either end (at most one of the two is non-zero, the
+            // bands do not overlap: b ≤ half the range), in band widths.
+            let below = (q[i] - self.lim_lo[i]).min(0.0);
+            let above = (q[i] - self.lim_hi[i]).max(0.0);
+            let e = (below + above) * self.inv_b[i];
+            let d = q[i] - self.home[i];
+            h += p.limit_weight * e * e + self.post_g[i] * 0.5 * d * d;
+            g[i] = self.lim_g[i] * e + self.post_g[i] * d;
         }
         if self.under_tool && p.under_tool_weight > 0.0 {
             // e = z₀·(p_tool − p₀) − offset; p₀ moves with q₀ along z₀, z₀ is constant.

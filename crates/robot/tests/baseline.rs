@@ -105,3 +105,48 @@ fn baseline_damping_branch_is_exercised_and_agrees() {
         assert!((v0 - v1).amax() < 1e-10 * (1.0 + v0.amax()), "{v0} vs {v1}");
     }
 }
+
+#[test]
+fn a_chain_whose_first_joint_is_revolute_agrees_with_the_baseline() {
+    // The dynamics treat the first joint specially (the base is at rest, so its ω and ω̇
+    // terms vanish); the paper robot's first joint is prismatic, so this chain, the paper robot
+    // with its linear axis turned into a revolute joint about the same axis, covers the other
+    // branch.
+    let p = paper();
+    let mut joints = p.joints().to_vec();
+    joints[0].kind = JointType::Revolute;
+    joints[0].dh = None;
+    let parts = ModelParts {
+        name: "revolute-first".into(),
+        origin: "test".into(),
+        joints,
+        world_from_base: p.world_from_base(),
+        last_to_flange: p.last_to_flange(),
+        tool: Tool {
+            inertial: Inertial {
+                mass: p.tool_mass(),
+                com: p.tool_com_flange(),
+                inertia: p.tool_inertia_flange(),
+            },
+            flange_to_tool: p.flange_to_tool(),
+            flange_to_sensor: p.flange_to_sensor(),
+        },
+        gravity: p.gravity(),
+        home: p.home().iter().copied().collect(),
+    };
+    let m = Robot7::from_parts(parts).expect("model");
+    assert!(!m.is_prismatic(0));
+    let b = Baseline::new(&m, RedundancyParams::default());
+    let mut r = rng(78);
+    for _ in 0..50 {
+        let q = JointVec::<7>::from_fn(|i, _| m.home()[i] + r_f(&mut r, 1.0));
+        let qd = random_vec(&mut r, 2.0);
+        let x = random_vec(&mut r, 50.0);
+        check_state(&m, &b, &q, &qd, &x);
+    }
+}
+
+fn r_f(r: &mut rand_chacha::ChaCha8Rng, s: f64) -> f64 {
+    use rand::Rng;
+    r.random_range(-s..s)
+}
