@@ -349,7 +349,6 @@ impl Fdafc {
             (&mut n.w_lo, tn.w_lo),
             (&mut n.w_hi, tn.w_hi),
             (&mut n.w_ff, tn.w_ff),
-            (&mut n.est_fall, tn.est_fall),
             (&mut n.v_direct, tn.v_direct),
             (&mut n.meas_lag, tn.meas_lag),
             (&mut n.t_d, tn.t_d),
@@ -372,6 +371,7 @@ impl Fdafc {
         n.anchor = tn.anchor;
         n.ff_direct = tn.ff_direct;
         n.lag_comp = tn.lag_comp;
+        n.est_fall_limit = tn.est_fall_limit;
         mv(&mut self.gamma, tg, a);
     }
 }

@@ -39,7 +39,7 @@ pub struct NormalCfg {
     pub feedforward: bool,
     pub w_ff: f64,
     pub anchor: bool,
-    pub est_fall: f64,
+    pub est_fall_limit: bool,
     pub ff_direct: bool,
     /// Speed up to which a feed-forward change is passed without the prefilter, m/s (set by
     /// the controller from `safety.approach_speed_mm_s`; 0 = everything prefiltered).
@@ -92,7 +92,7 @@ impl NormalCfg {
             feedforward: n.feedforward,
             w_ff: 2.0 * std::f64::consts::PI * n.feedforward_hz,
             anchor: n.anchor_at_contact,
-            est_fall: n.estimator_fall_per_s,
+            est_fall_limit: n.estimator_fall_limit,
             ff_direct: n.feedforward_direct,
             v_direct: 0.0,
             lag_comp: n.lag_compensation,
@@ -184,9 +184,17 @@ impl StiffnessEstimator {
         let p_min = c.est_excitation * c.est_excitation * (c.est_horizon / dt);
         if self.pxx > p_min {
             let k = (self.pxf / self.pxx).clamp(c.k_contact_min, c.k_contact_max);
-            // The estimate may rise at once but fall only with the forgetting horizon: a low
-            // estimate makes the scheduled loop faster than designed (the unsafe direction).
-            self.k = k.max(self.k * (1.0 - dt * c.est_fall));
+            // Session 2 let the estimate rise at once but fall only with the forgetting horizon
+            // (a low estimate makes the scheduled loop faster than designed). Off by default
+            // since session 3: a high estimate is not the safe side either — it schedules M_d
+            // and C_d for a stiffer contact, and the loop then answers an overforce (an entry
+            // too deep: an overcut) sluggishly, ∫E = C_d·ΔF/k_e; the force-rate term keeps the
+            // damping of an under-estimated loop (it scales with the real stiffness).
+            self.k = if c.est_fall_limit {
+                k.max(self.k * (1.0 - dt / c.est_horizon))
+            } else {
+                k
+            };
         }
         self.k
     }

@@ -169,9 +169,10 @@ pub struct NormalParams {
     /// K_d acts about the surface where contact was declared instead of about the nominal path
     /// (whose distance from the real edge would otherwise leave a steady error K_d·x_adm).
     pub anchor_at_contact: bool,
-    /// Largest rate at which the stiffness estimate may fall, 1/s (k̂ ≥ k̂·(1 − rate·dt) per
-    /// cycle); it may always rise at once.
-    pub estimator_fall_per_s: f64,
+    /// Session 2's asymmetric rule on the stiffness estimate: it may rise at once but fall only
+    /// at the forgetting rate 1/`estimator_horizon_s`. Off (the default since session 3): the
+    /// recursive least-squares estimate is used as it is, in both directions.
+    pub estimator_fall_limit: bool,
     /// Force-rate feedback T_d: the admittance is driven by E − T_d·Ḟ_n, s (0 = off).
     pub force_rate_gain_s: f64,
     /// Gradient-descent rates of Eq. 27 (fraction of the bound range per second per unit of
@@ -610,7 +611,6 @@ impl ControlParams {
                 n.estimator_excitation_mm_s,
             ),
             ("normal.feedforward_hz", n.feedforward_hz),
-            ("normal.estimator_fall_per_s", n.estimator_fall_per_s),
             ("normal.x_scale_mm", n.x_scale_mm),
             ("normal.v_scale_mm_s", n.v_scale_mm_s),
             ("normal.a_scale_mm_s2", n.a_scale_mm_s2),
@@ -645,13 +645,6 @@ impl ControlParams {
             n.estimator_horizon_s,
             10.0 * l.dt_s,
             1e4,
-            false,
-        )?;
-        c.range(
-            "normal.estimator_fall_per_s",
-            n.estimator_fall_per_s,
-            0.0,
-            1.0 / l.dt_s,
             false,
         )?;
         c.pos("normal.bandwidth_min_hz", n.bandwidth_min_hz)?;

@@ -107,7 +107,7 @@ pub fn tune(
         feedforward_direct: true,
         lag_compensation: true,
         anchor_at_contact: true,
-        estimator_fall_per_s: 1.0 / 0.2,
+        estimator_fall_limit: false,
         force_rate_gain_s: 2.0 * zeta_rate / w,
         eta_m_per_s: eta,
         eta_c_per_s: eta,

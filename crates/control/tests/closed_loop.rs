@@ -111,14 +111,15 @@ fn compare_controllers_100hz_sensor() {
 /// The harder first contact (common::entry: 3 mm approach onto 90 N/mm, reference step 0.3 s
 /// in, falling ramp, softer stretch).
 ///
-/// At 1 kHz on this scenario neither FDAFC variant beats pi-admittance under the common guarded
-/// approach (fdafc-normal 2.017 N, fdafc 2.085 N vs pi-admittance 2.016 N, measured; an unmet
-/// target of issue 4, reported in the control chapter: the error is lost at the 90 → 45 N/mm
-/// stiffness drop, where the held stiffness estimate keeps C_d high). Only the stability, bound
-/// and Lyapunov checks are asserted here.
+/// At 1 kHz on this scenario fdafc-normal beats both baselines (2.001 N vs pi-admittance
+/// 2.016 N, measured) but fdafc does NOT (2.066 N: an unmet target of issue 4, reported in the
+/// control chapter of docs/paper-mapping.md: its reference F_dd is 1.126× the others' here, the
+/// feed loop having raised the feed, and the error is lost at the 90 → 45 N/mm stiffness drop,
+/// which scales with the force level). The assertion lists exactly the controllers for which the
+/// claim holds; the stability, bound and Lyapunov checks run for both.
 #[test]
 fn compare_controllers_entry_1khz_sensor() {
-    compare(common::entry(0.001), &[]);
+    compare(common::entry(0.001), &[ControllerKind::FdafcNormal]);
 }
 
 #[test]
@@ -314,7 +315,7 @@ fn error_windows() {
 #[ignore]
 fn ablation() {
     type Edit = fn(&mut ControlParams);
-    let variants: [(&str, Edit); 14] = [
+    let variants: [(&str, Edit); 15] = [
         ("preset", |_| {}),
         ("no leakage (sigma = 0)", |p| p.normal.leakage_per_s = 0.0),
         ("no gradient (eta = 0)", |p| {
@@ -339,13 +340,21 @@ fn ablation() {
         }),
         ("no feed-forward", |p| p.normal.feedforward = false),
         ("no force-rate term", |p| p.normal.force_rate_gain_s = 0.0),
-        ("no direct feed-forward", |p| p.normal.feedforward_direct = false),
+        ("no direct feed-forward", |p| {
+            p.normal.feedforward_direct = false
+        }),
         ("no lag compensation", |p| p.normal.lag_compensation = false),
-        ("no re-anchoring at contact", |p| p.normal.anchor_at_contact = false),
-        ("session 2 (none of the three)", |p| {
+        ("no re-anchoring at contact", |p| {
+            p.normal.anchor_at_contact = false
+        }),
+        ("session 2 fall limit on k̂", |p| {
+            p.normal.estimator_fall_limit = true
+        }),
+        ("session 2 (none of the four)", |p| {
             p.normal.feedforward_direct = false;
             p.normal.lag_compensation = false;
             p.normal.anchor_at_contact = false;
+            p.normal.estimator_fall_limit = true;
         }),
     ];
     type Make = fn(f64) -> common::Scenario;

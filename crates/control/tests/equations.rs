@@ -260,8 +260,10 @@ fn normal_loop() -> NormalLoop {
 #[test]
 fn eq27_gradient_lowers_stiffness_while_force_too_low() {
     let mut n = normal_loop();
-    // The pure gradient law of Eq. 27 (the preset's leakage is tested below).
+    // The pure gradient law of Eq. 27 (the preset's leakage is tested below), with the
+    // Jacobian held at the prior (the force here is set by hand, not by a contact).
     n.cfg.sigma = 0.0;
+    n.cfg.est_excitation = f64::INFINITY;
     // Start above the floor (the preset starts on it).
     n.k = 0.5 * (n.cfg.k_lo + n.cfg.k_hi);
     let k0 = n.k;
@@ -322,6 +324,8 @@ fn eq27_leakage_returns_k_to_the_tuned_point_and_dead_zone_holds() {
     let mut d = normal_loop();
     d.cfg.sigma = 0.0;
     d.cfg.dead_zone = 1.0;
+    // Jacobian held at the prior: the force is set by hand, not by a contact.
+    d.cfg.est_excitation = f64::INFINITY;
     d.k = k_start;
     d.adm.x = 1e-3;
     for _ in 0..100 {
@@ -599,9 +603,9 @@ fn stiffness_estimator_finds_the_contact_stiffness_and_does_not_fall_on_a_force_
     for _ in 0..1000 {
         est.update(1e-3, 150.0, true, 1e-3, &cfg);
     }
-    // It may rise (a jump of the force while the lagged offset still creeps reads as a stiff
-    // contact: the safe direction, a slower loop) but it never falls faster than the
-    // forgetting horizon allows.
+    // It may rise a little (a jump of the force while the lagged offset still creeps reads as a
+    // stiffer contact); the data selection (Ḟ·ẋ < 0 rejected) and the excitation hold keep it
+    // from falling on a force change the motion did not cause.
     println!("after a force jump at rest: {:.0} N/m", est.k);
     assert!(est.k >= 0.9 * held, "held {held} → {}", est.k);
 }
@@ -797,4 +801,51 @@ fn lag_compensation_sees_no_error_when_the_true_force_is_on_a_ramp() {
     );
     assert!(without.abs() > 1e-5, "{without}");
     assert!(with.abs() < 0.02 * without.abs(), "{with} vs {without}");
+}
+
+/// `normal.estimator_fall_limit` off (the preset since session 3): excited on 90 N/mm, then at
+/// rest for 1 s (the estimate is held: no excitation), then excited again on a contact that
+/// has softened to 45 N/mm — the estimate follows the new data at once (the old ones have been
+/// forgotten meanwhile); with session 2's rule it may fall only as exp(−t/horizon) and is still
+/// far above after 0.1 s.
+#[test]
+fn stiffness_estimate_follows_a_softer_contact_without_the_fall_limit() {
+    let run = |limit: bool| {
+        let mut cfg = normal_loop().cfg;
+        cfg.est_fall_limit = limit;
+        let mut est = railmill_control::fdafc::StiffnessEstimator::new(cfg.k_contact_prior);
+        let mut x_lag = 0.0f64;
+        let mut at_01 = 0.0;
+        for i in 0..4000 {
+            let t = i as f64 * 1e-3;
+            let k_true = if t < 3.0 { 90_000.0 } else { 45_000.0 };
+            let moving = !(2.0..3.0).contains(&t);
+            let x_c = if moving {
+                1e-3 + 2e-4 * (2.0 * std::f64::consts::PI * 3.0 * t).sin()
+            } else {
+                1e-3
+            };
+            x_lag += (x_c - x_lag) * (1e-3 / (cfg.est_lag + 1e-3));
+            est.update(x_c, k_true * (x_lag - 0.5e-3), true, 1e-3, &cfg);
+            if i == 3100 {
+                at_01 = est.k;
+            }
+        }
+        (at_01, est.k)
+    };
+    let (free_01, free_end) = run(false);
+    let (lim_01, lim_end) = run(true);
+    println!(
+        "0.1 s after the drop: {:.1} N/mm (fall limit: {:.1}); after 1 s: {:.1} ({:.1})",
+        free_01 / 1e3,
+        lim_01 / 1e3,
+        free_end / 1e3,
+        lim_end / 1e3
+    );
+    assert!(
+        lim_01 >= 90_000.0 * (-0.1f64 / 0.2).exp() * 0.99,
+        "limit {lim_01}"
+    );
+    assert!(free_01 < 0.9 * lim_01, "{free_01} vs {lim_01}");
+    assert!((free_end - 45_000.0).abs() < 0.05 * 45_000.0, "{free_end}");
 }
