@@ -166,7 +166,9 @@ pub struct PlacementConfig {
     /// Which way the edge's cross-section faces the cutter: `bisector` (the blade upright, n
     /// the wedge bisector, tilted down into the corner) or `horizontal` (the section turned about
     /// the tangent so that n is horizontal, n = ẑ × t, +y for a pass along +x, and b = t × n
-    /// ≈ +z: a vertical cutter axis, the simulated cell's convention).
+    /// = +z: a vertical cutter axis, the simulated cell's convention; t is the plan tangent,
+    /// the lowering's slope (≤ 0.025, with a kink at the blade tip) is left out of the frame so
+    /// that the tool's orientation does not jump there).
     pub normal: NormalConvention,
 }
 

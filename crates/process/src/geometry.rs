@@ -168,12 +168,23 @@ impl RailEdge {
         // dz/dσ = −dh/dσ = (h/λ)·dw/dσ
         let dz = section.lowering / self.low_scale * dw;
         let th = Vector3::new(ch, sh, 0.0);
-        let t = (th + Vector3::new(0.0, 0.0, dz)).normalize();
         let y_out = Vector3::new(-sh, ch, 0.0); // ẑ × th: horizontal, toward the machined (outer) side
-        let n = if self.horizontal {
-            // the section turned about t: n horizontal (y_out ⟂ t exactly, t has no y_out part)
-            y_out
-        } else {
+        if self.horizontal {
+            // the section turned about the plan tangent: t horizontal (the lowering's slope, at
+            // most 0.025 and with a kink at the blade tip, is left out of the frame so that the
+            // cutter axis b = ẑ stays fixed along the pass), n = ẑ × t, b = t × n = ẑ
+            return EdgeFrame {
+                s,
+                sigma,
+                point,
+                t: th,
+                n: y_out,
+                b: Vector3::z(),
+                section,
+            };
+        }
+        let t = (th + Vector3::new(0.0, 0.0, dz)).normalize();
+        let n = {
             let e_y = (y_out - t * y_out.dot(&t)).normalize();
             let e_z = t.cross(&e_y);
             let theta_side = -std::f64::consts::FRAC_PI_2 + section.side_lean;
