@@ -161,3 +161,26 @@ fn reported_stiffness_matches_a_finite_difference() {
         assert_eq!(checked, 10);
     }
 }
+
+#[test]
+fn horizontal_frame_does_not_jump_at_the_blade_tip() {
+    // paper-sim starts 30 mm before the tip; the lowering's slope has a kink there (0 before,
+    // (h/λ)·dw/dσ ≈ 0.012 after). The horizontal convention keeps t in the plan, so a tool held
+    // relative to (t, n, b) is not asked to turn by 0.7° in no time at the tip.
+    let mut c = cfg("paper-sim");
+    c.placement.normal = NormalConvention::Horizontal;
+    let hz = MillingProcess::new(c).unwrap();
+    let up = MillingProcess::preset("paper-sim").unwrap();
+    let (a, b) = (0.03 - 1e-6, 0.03 + 1e-6);
+    let jump = |m: &MillingProcess| {
+        let (fa, fb) = (m.edge().frame_at(a), m.edge().frame_at(b));
+        (fa.t - fb.t).norm().max((fa.n - fb.n).norm())
+    };
+    assert!(jump(&hz) < 1e-6, "{}", jump(&hz));
+    assert!(
+        jump(&up) > 5e-3,
+        "the upright frame does turn there: {}",
+        jump(&up)
+    );
+    assert_eq!(hz.edge().frame_at(b).b, Vector3::z());
+}
