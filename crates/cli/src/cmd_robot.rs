@@ -129,6 +129,10 @@ pub struct BenchArgs {
     /// Calls per batch.
     #[arg(long, default_value_t = 5000)]
     iters: usize,
+    /// Time the library's portable code path even where the CPU has AVX2
+    /// (`railmill_robot::simd`; both paths give bit-identical results).
+    #[arg(long)]
+    portable: bool,
 }
 
 fn load(r: &RobotArg) -> anyhow::Result<Robot7> {
@@ -478,6 +482,12 @@ pub fn bench(ctx: Ctx, a: BenchArgs) -> anyhow::Result<()> {
         bail!("--samples and --iters must be at least 1");
     }
     let m = load(&a.robot)?;
+    railmill_robot::simd::force_portable(a.portable);
+    let code_path = if railmill_robot::simd::uses_avx2() {
+        "avx2"
+    } else {
+        "portable"
+    };
     let mut ws = RobotWorkspace::new(&m);
     let mut res = RedundancyResolver::new(&m, RedundancyParams::default())?;
     let b = Baseline::new(&m, RedundancyParams::default());
@@ -582,6 +592,7 @@ pub fn bench(ctx: Ctx, a: BenchArgs) -> anyhow::Result<()> {
         out.insert("samples".into(), json!(s));
         out.insert("iters".into(), json!(n));
         out.insert("clock".into(), json!("thread_cpu"));
+        out.insert("code_path".into(), json!(code_path));
         out.insert(
             "baseline_impl".into(),
             json!("textbook nalgebra, crates/robot/benches/baseline.rs"),
@@ -596,7 +607,7 @@ pub fn bench(ctx: Ctx, a: BenchArgs) -> anyhow::Result<()> {
     }
     println!(
         "robot {} — median thread-CPU ns per call ({s} rounds of {n} calls; library and the \
-         textbook-nalgebra baseline interleaved)",
+         textbook-nalgebra baseline interleaved; library code path: {code_path})",
         m.name()
     );
     println!(

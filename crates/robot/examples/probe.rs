@@ -2,7 +2,8 @@
 //! machine): `valgrind --tool=cachegrind target/release/examples/probe OP N` run for two N and
 //! differenced gives instructions per call. OP: fk, fkj, rnea, crba, fd, dls, dlsa; the
 //! textbook nalgebra baseline of the benches (`benches/baseline.rs`): b_fk, b_fkj, b_rnea,
-//! b_crba, b_fd, b_dls. Each OP's loop is its own function (never inlined into `main`), so the
+//! b_crba, b_fd, b_dls; a third argument `portable` forces the library's portable (non-AVX2)
+//! path (`railmill_robot::simd`). Each OP's loop is its own function (never inlined into `main`), so the
 //! count of one OP does not depend on which other OPs the probe contains.
 use std::hint::black_box;
 
@@ -29,6 +30,8 @@ fn main() {
     let args: Vec<String> = std::env::args().collect();
     let op = args.get(1).map(String::as_str).unwrap_or("fkj");
     let n: usize = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(1000);
+    // A third argument `portable`: the x86-64 baseline code path even where AVX2 is available.
+    railmill_robot::simd::force_portable(args.get(3).is_some_and(|a| a == "portable"));
     let m = Robot7::preset("paper-7dof").expect("preset");
     let mut ws = RobotWorkspace::new(&m);
     let mut res = RedundancyResolver::new(&m, RedundancyParams::default()).expect("params");

@@ -34,7 +34,7 @@ const EZ: Vector3<f64> = Vector3::new(0.0, 0.0, 1.0);
 /// Newton–Euler on the local transforms already in `ws`. `gravity_on` selects whether the base
 /// acceleration includes −g. `f_tool` is the wrench the environment exerts on the tool (world
 /// frame, torque about the tool point); it needs the world frames (`update_world`) in `ws`.
-#[inline]
+#[inline(always)]
 pub(crate) fn rnea_local<const N: usize>(
     m: &RobotModel<N>,
     ws: &mut RobotWorkspace<N>,
@@ -136,6 +136,18 @@ pub fn rnea<const N: usize>(
     qdd: &JointVec<N>,
     f_tool: Option<&crate::Wrench>,
 ) -> JointVec<N> {
+    crate::simd::simd_dispatch!(rnea_impl, rnea_avx2, m, ws, q, qd, qdd, f_tool)
+}
+
+#[inline(always)]
+fn rnea_impl<const N: usize>(
+    m: &RobotModel<N>,
+    ws: &mut RobotWorkspace<N>,
+    q: &JointVec<N>,
+    qd: &JointVec<N>,
+    qdd: &JointVec<N>,
+    f_tool: Option<&crate::Wrench>,
+) -> JointVec<N> {
     update_local(m, ws, q);
     if f_tool.is_some() {
         update_world(m, ws, q);
@@ -143,8 +155,30 @@ pub fn rnea<const N: usize>(
     rnea_local(m, ws, qd, qdd, f_tool, true)
 }
 
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn rnea_avx2<const N: usize>(
+    m: &RobotModel<N>,
+    ws: &mut RobotWorkspace<N>,
+    q: &JointVec<N>,
+    qd: &JointVec<N>,
+    qdd: &JointVec<N>,
+    f_tool: Option<&crate::Wrench>,
+) -> JointVec<N> {
+    rnea_impl(m, ws, q, qd, qdd, f_tool)
+}
+
 /// Gravity torques g(q).
 pub fn gravity_torques<const N: usize>(
+    m: &RobotModel<N>,
+    ws: &mut RobotWorkspace<N>,
+    q: &JointVec<N>,
+) -> JointVec<N> {
+    crate::simd::simd_dispatch!(gravity_torques_impl, gravity_torques_avx2, m, ws, q)
+}
+
+#[inline(always)]
+fn gravity_torques_impl<const N: usize>(
     m: &RobotModel<N>,
     ws: &mut RobotWorkspace<N>,
     q: &JointVec<N>,
@@ -159,15 +193,27 @@ pub fn gravity_torques<const N: usize>(
     backward(m, ws)
 }
 
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn gravity_torques_avx2<const N: usize>(
+    m: &RobotModel<N>,
+    ws: &mut RobotWorkspace<N>,
+    q: &JointVec<N>,
+) -> JointVec<N> {
+    gravity_torques_impl(m, ws, q)
+}
+
 /// Mass matrix on the local transforms already in `ws` (composite rigid bodies).
-#[inline]
+#[inline(always)]
 pub(crate) fn crba_local<const N: usize>(
     m: &RobotModel<N>,
     ws: &mut RobotWorkspace<N>,
 ) -> SMatrix<f64, N, N> {
-    ws.c_m = m.mass;
-    ws.c_h = m.first_moment;
-    ws.c_i = m.inertia_o;
+    // Composite bodies from the tip inward: c_{i−1} = link i−1 + c_i moved to frame i−1 (each
+    // written once, no copy of the model's arrays first).
+    ws.c_m[N - 1] = m.mass[N - 1];
+    ws.c_h[N - 1] = m.first_moment[N - 1];
+    ws.c_i[N - 1] = m.inertia_o[N - 1];
     for i in (1..N).rev() {
         let p = ws.p_loc[i];
         let mi = ws.c_m[i];
@@ -189,9 +235,9 @@ pub(crate) fn crba_local<const N: usize>(
             -yz,
             k - e(2, 2),
         );
-        ws.c_m[i - 1] += mi;
-        ws.c_h[i - 1] += hr + mp;
-        ws.c_i[i - 1] += ir + shift;
+        ws.c_m[i - 1] = m.mass[i - 1] + mi;
+        ws.c_h[i - 1] = m.first_moment[i - 1] + (hr + mp);
+        ws.c_i[i - 1] = m.inertia_o[i - 1] + (ir + shift);
     }
     let mut mm = SMatrix::<f64, N, N>::zeros();
     for j in 0..N {
@@ -225,13 +271,53 @@ pub fn crba<const N: usize>(
     ws: &mut RobotWorkspace<N>,
     q: &JointVec<N>,
 ) -> SMatrix<f64, N, N> {
+    crate::simd::simd_dispatch!(crba_impl, crba_avx2, m, ws, q)
+}
+
+#[inline(always)]
+fn crba_impl<const N: usize>(
+    m: &RobotModel<N>,
+    ws: &mut RobotWorkspace<N>,
+    q: &JointVec<N>,
+) -> SMatrix<f64, N, N> {
     update_local(m, ws, q);
     crba_local(m, ws)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn crba_avx2<const N: usize>(
+    m: &RobotModel<N>,
+    ws: &mut RobotWorkspace<N>,
+    q: &JointVec<N>,
+) -> SMatrix<f64, N, N> {
+    crba_impl(m, ws, q)
 }
 
 /// Forward dynamics: q̈ = M(q)⁻¹ (τ − C q̇ − g + Jᵀ f_tool), by CRBA and an LDLᵀ solve.
 /// `f_tool` as in [`rnea`]. This is the route the simulator uses.
 pub fn forward_dynamics<const N: usize>(
+    m: &RobotModel<N>,
+    ws: &mut RobotWorkspace<N>,
+    q: &JointVec<N>,
+    qd: &JointVec<N>,
+    tau: &JointVec<N>,
+    f_tool: Option<&crate::Wrench>,
+) -> JointVec<N> {
+    crate::simd::simd_dispatch!(
+        forward_dynamics_impl,
+        forward_dynamics_avx2,
+        m,
+        ws,
+        q,
+        qd,
+        tau,
+        f_tool
+    )
+}
+
+#[inline(always)]
+fn forward_dynamics_impl<const N: usize>(
     m: &RobotModel<N>,
     ws: &mut RobotWorkspace<N>,
     q: &JointVec<N>,
@@ -251,4 +337,17 @@ pub fn forward_dynamics<const N: usize>(
         // M is checked positive definite when the model is built; NaN marks a breakdown.
         None => JointVec::from_element(f64::NAN),
     }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn forward_dynamics_avx2<const N: usize>(
+    m: &RobotModel<N>,
+    ws: &mut RobotWorkspace<N>,
+    q: &JointVec<N>,
+    qd: &JointVec<N>,
+    tau: &JointVec<N>,
+    f_tool: Option<&crate::Wrench>,
+) -> JointVec<N> {
+    forward_dynamics_impl(m, ws, q, qd, tau, f_tool)
 }

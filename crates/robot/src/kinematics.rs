@@ -71,7 +71,7 @@ impl<const N: usize> RobotWorkspace<N> {
 }
 
 /// Joint-local transforms for `q` (Eq. 1 in the general fixed-transform-then-z-motion form).
-#[inline]
+#[inline(always)]
 pub(crate) fn update_local<const N: usize>(
     m: &RobotModel<N>,
     ws: &mut RobotWorkspace<N>,
@@ -106,7 +106,7 @@ pub(crate) fn update_local<const N: usize>(
 
 /// (sin, cos) of every revolute joint angle into `ws.sc` (all the kinematics needs of `q`
 /// besides the prismatic coordinates).
-#[inline]
+#[inline(always)]
 pub(crate) fn update_sc<const N: usize>(
     m: &RobotModel<N>,
     ws: &mut RobotWorkspace<N>,
@@ -124,7 +124,7 @@ pub(crate) fn update_sc<const N: usize>(
 /// R·Rx(α) mixes columns 1 and 2 with (cos α, sin α) — for α = 0, ±90° a swap and a sign flip,
 /// no arithmetic — then ·Rz(θ) mixes columns 0 and 1 with (cos θ, sin θ) (12 multiplications),
 /// and the origin moves by a along the parent's x column and by d (+ q) along the new z column.
-#[inline]
+#[inline(always)]
 pub(crate) fn update_world<const N: usize>(
     m: &RobotModel<N>,
     ws: &mut RobotWorkspace<N>,
@@ -186,7 +186,7 @@ pub(crate) fn update_world<const N: usize>(
 }
 
 /// The world frames for `q`: [`update_sc`] then [`update_world`].
-#[inline]
+#[inline(always)]
 pub(crate) fn update_frames<const N: usize>(
     m: &RobotModel<N>,
     ws: &mut RobotWorkspace<N>,
@@ -202,12 +202,31 @@ pub fn forward_kinematics<const N: usize>(
     ws: &mut RobotWorkspace<N>,
     q: &JointVec<N>,
 ) -> Isometry3<f64> {
+    crate::simd::simd_dispatch!(forward_kinematics_impl, forward_kinematics_avx2, m, ws, q)
+}
+
+#[inline(always)]
+fn forward_kinematics_impl<const N: usize>(
+    m: &RobotModel<N>,
+    ws: &mut RobotWorkspace<N>,
+    q: &JointVec<N>,
+) -> Isometry3<f64> {
     update_frames(m, ws, q);
     iso(&ws.tool_r, &ws.tool_p)
 }
 
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn forward_kinematics_avx2<const N: usize>(
+    m: &RobotModel<N>,
+    ws: &mut RobotWorkspace<N>,
+    q: &JointVec<N>,
+) -> Isometry3<f64> {
+    forward_kinematics_impl(m, ws, q)
+}
+
 /// Jacobian of the current workspace frames (after `update_world`).
-#[inline]
+#[inline(always)]
 pub(crate) fn jacobian_from_ws<const N: usize>(
     m: &RobotModel<N>,
     ws: &RobotWorkspace<N>,
@@ -233,8 +252,27 @@ pub fn tool_jacobian<const N: usize>(
     ws: &mut RobotWorkspace<N>,
     q: &JointVec<N>,
 ) -> SMatrix<f64, 6, N> {
+    crate::simd::simd_dispatch!(tool_jacobian_impl, tool_jacobian_avx2, m, ws, q)
+}
+
+#[inline(always)]
+fn tool_jacobian_impl<const N: usize>(
+    m: &RobotModel<N>,
+    ws: &mut RobotWorkspace<N>,
+    q: &JointVec<N>,
+) -> SMatrix<f64, 6, N> {
     update_frames(m, ws, q);
     jacobian_from_ws(m, ws)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn tool_jacobian_avx2<const N: usize>(
+    m: &RobotModel<N>,
+    ws: &mut RobotWorkspace<N>,
+    q: &JointVec<N>,
+) -> SMatrix<f64, 6, N> {
+    tool_jacobian_impl(m, ws, q)
 }
 
 /// `J̇(q, q̇)·q̇`: the classical acceleration of the tool point and the angular acceleration
@@ -246,11 +284,32 @@ pub fn jdot_qdot<const N: usize>(
     q: &JointVec<N>,
     qd: &JointVec<N>,
 ) -> Vector6<f64> {
+    crate::simd::simd_dispatch!(jdot_qdot_impl, jdot_qdot_avx2, m, ws, q, qd)
+}
+
+#[inline(always)]
+fn jdot_qdot_impl<const N: usize>(
+    m: &RobotModel<N>,
+    ws: &mut RobotWorkspace<N>,
+    q: &JointVec<N>,
+    qd: &JointVec<N>,
+) -> Vector6<f64> {
     update_frames(m, ws, q);
     jdot_qdot_from_ws(m, ws, qd)
 }
 
-#[inline]
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn jdot_qdot_avx2<const N: usize>(
+    m: &RobotModel<N>,
+    ws: &mut RobotWorkspace<N>,
+    q: &JointVec<N>,
+    qd: &JointVec<N>,
+) -> Vector6<f64> {
+    jdot_qdot_impl(m, ws, q, qd)
+}
+
+#[inline(always)]
 pub(crate) fn jdot_qdot_from_ws<const N: usize>(
     m: &RobotModel<N>,
     ws: &RobotWorkspace<N>,

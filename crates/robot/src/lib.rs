@@ -14,6 +14,7 @@ mod linalg;
 mod localrot;
 mod model;
 mod redundancy;
+pub mod simd;
 pub mod sincos;
 pub mod timing;
 mod toml_spec;

@@ -22,7 +22,7 @@ impl<const K: usize> Ldlt<K> {
     /// Factorise in place the symmetric matrix whose lower triangle is `l` (row-major; the
     /// upper triangle is not read). `None` unless every pivot is positive and finite.
     #[inline(always)]
-    fn factor(mut l: [[f64; K]; K]) -> Option<Self> {
+    pub(crate) fn factor(mut l: [[f64; K]; K]) -> Option<Self> {
         let mut d_inv = [0.0; K];
         let mut det = 1.0;
         // Right-looking: after step j, rows/columns > j hold the Schur complement.
@@ -69,7 +69,7 @@ impl<const K: usize> Ldlt<K> {
     }
 
     /// det(A) = Π D_kk.
-    #[inline]
+    #[inline(always)]
     pub(crate) fn det(&self) -> f64 {
         self.det
     }

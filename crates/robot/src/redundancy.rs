@@ -138,10 +138,14 @@ impl RedundancyParams {
     }
 }
 
-/// LDLᵀ of A₀ + λ² I.
+/// LDLᵀ of A₀ + λ² I (A₀ row-major; its lower triangle is read).
 #[inline(always)]
-fn damped_ldlt(a0: &SMatrix<f64, 6, 6>, lambda2: f64) -> Option<Ldlt<6>> {
-    Ldlt::shifted(a0, lambda2)
+fn damped_ldlt(a0: &[[f64; 6]; 6], lambda2: f64) -> Option<Ldlt<6>> {
+    let mut a = *a0;
+    for (i, row) in a.iter_mut().enumerate() {
+        row[i] += lambda2;
+    }
+    Ldlt::factor(a)
 }
 
 /// Diagnostics of the last solve.
@@ -233,6 +237,7 @@ impl<const N: usize> RedundancyResolver<N> {
     }
 
     /// H(q) and ∇H(q), from the frames and Jacobian in `ws` / `j`.
+    #[inline(always)]
     fn objective(
         &self,
         ws: &RobotWorkspace<N>,
@@ -266,22 +271,49 @@ impl<const N: usize> RedundancyResolver<N> {
     }
 
     /// `u + J# (task − J u)` with the damping schedule.
-    fn solve(
+    #[inline(always)]
+    fn solve<const AVX2: bool>(
         &mut self,
         j: &SMatrix<f64, 6, N>,
         task: &Vector6<f64>,
         u: &JointVec<N>,
     ) -> JointVec<N> {
         let p = &self.params;
+        // J W⁻¹ (for the final product) and A₀ = J W⁻¹ Jᵀ (symmetric; the factorisation reads
+        // its lower triangle).
         let mut jw = *j;
-        for c in 0..N {
-            let s = self.w_inv[c];
-            for r in 0..6 {
-                jw[(r, c)] *= s;
+        let mut a0 = [[0.0; 6]; 6];
+        if AVX2 {
+            // Rank-one updates A₀ = Σ_k w_k⁻¹ j_k j_kᵀ in plain arrays: contiguous rows of 6,
+            // which the AVX2 copy of this code does four at a time.
+            for k in 0..N {
+                let s = self.w_inv[k];
+                let mut t = [0.0; 6];
+                for r in 0..6 {
+                    t[r] = j[(r, k)] * s;
+                    jw[(r, k)] = t[r];
+                }
+                for (r, row) in a0.iter_mut().enumerate() {
+                    for (c, x) in row.iter_mut().enumerate() {
+                        *x += t[r] * j[(c, k)];
+                    }
+                }
+            }
+        } else {
+            // nalgebra's product (fewer instructions than the loops above without AVX2).
+            for c in 0..N {
+                let s = self.w_inv[c];
+                for r in 0..6 {
+                    jw[(r, c)] *= s;
+                }
+            }
+            let a = jw * j.transpose();
+            for (r, row) in a0.iter_mut().enumerate() {
+                for (c, x) in row.iter_mut().enumerate() {
+                    *x = a[(r, c)];
+                }
             }
         }
-        // A₀ = J W⁻¹ Jᵀ (symmetric; the factorisation reads its lower triangle).
-        let a0 = jw * j.transpose();
         let lmin2 = p.damping_min * p.damping_min;
         let mut lambda2 = lmin2;
         let mut f = damped_ldlt(&a0, lmin2);
@@ -312,17 +344,70 @@ impl<const N: usize> RedundancyResolver<N> {
         q: &JointVec<N>,
         twist: &Vector6<f64>,
     ) -> JointVec<N> {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if crate::simd::uses_avx2() {
+                // SAFETY: the only precondition of calling a function compiled with
+                // `#[target_feature(enable = "avx2")]` is that the CPU supports AVX2, and
+                // `uses_avx2()` has just checked that with `is_x86_feature_detected!`.
+                return unsafe { self.velocity_avx2(m, ws, q, twist) };
+            }
+        }
+        self.velocity_impl::<false>(m, ws, q, twist)
+    }
+
+    #[inline(always)]
+    fn velocity_impl<const AVX2: bool>(
+        &mut self,
+        m: &RobotModel<N>,
+        ws: &mut RobotWorkspace<N>,
+        q: &JointVec<N>,
+        twist: &Vector6<f64>,
+    ) -> JointVec<N> {
         update_frames(m, ws, q);
         let j = jacobian_from_ws(m, ws);
         let (h, g) = self.objective(ws, &j, q);
         self.h = h;
         let u = g * (-self.params.velocity_gradient_gain);
-        self.solve(&j, twist, &u)
+        self.solve::<AVX2>(&j, twist, &u)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn velocity_avx2(
+        &mut self,
+        m: &RobotModel<N>,
+        ws: &mut RobotWorkspace<N>,
+        q: &JointVec<N>,
+        twist: &Vector6<f64>,
+    ) -> JointVec<N> {
+        self.velocity_impl::<true>(m, ws, q, twist)
     }
 
     /// Eq. 4 (+ Eq. 5): joint accelerations for the tool acceleration `[p̈; ω̇]` (world-aligned,
     /// at the tool point), with −T q̇ − K ∇H(q) in the null space. Updates the workspace frames.
     pub fn acceleration(
+        &mut self,
+        m: &RobotModel<N>,
+        ws: &mut RobotWorkspace<N>,
+        q: &JointVec<N>,
+        qd: &JointVec<N>,
+        acc: &Vector6<f64>,
+    ) -> JointVec<N> {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if crate::simd::uses_avx2() {
+                // SAFETY: the only precondition of calling a function compiled with
+                // `#[target_feature(enable = "avx2")]` is that the CPU supports AVX2, and
+                // `uses_avx2()` has just checked that with `is_x86_feature_detected!`.
+                return unsafe { self.acceleration_avx2(m, ws, q, qd, acc) };
+            }
+        }
+        self.acceleration_impl::<false>(m, ws, q, qd, acc)
+    }
+
+    #[inline(always)]
+    fn acceleration_impl<const AVX2: bool>(
         &mut self,
         m: &RobotModel<N>,
         ws: &mut RobotWorkspace<N>,
@@ -336,7 +421,20 @@ impl<const N: usize> RedundancyResolver<N> {
         let (h, g) = self.objective(ws, &j, q);
         self.h = h;
         let u = -self.t.component_mul(qd) - g * self.params.gradient_gain;
-        self.solve(&j, &(acc - jdqd), &u)
+        self.solve::<AVX2>(&j, &(acc - jdqd), &u)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn acceleration_avx2(
+        &mut self,
+        m: &RobotModel<N>,
+        ws: &mut RobotWorkspace<N>,
+        q: &JointVec<N>,
+        qd: &JointVec<N>,
+        acc: &Vector6<f64>,
+    ) -> JointVec<N> {
+        self.acceleration_impl::<true>(m, ws, q, qd, acc)
     }
 
     /// H(q) and its gradient at `q` (updates the workspace frames).
