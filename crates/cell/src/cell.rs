@@ -50,29 +50,29 @@ pub trait CellController<const N: usize> {
         sample: Option<&WrenchSample>,
         state: &JointState<N>,
     ) -> CycleResult<N>;
-    /// One read → update → write: poll `sensor`, read `robot`, step, write the command.
-    /// The default does exactly that with [`CellController::step`]; the adapter of
-    /// railmill-control's `ControlCycle` runs `railmill_control::run_cycle` here, the same
-    /// loop body the simulator runs. `sensor` and `robot` are the loop's views of the
-    /// hardware (they record what was read for the supervisor and the log).
+    /// One read → update → write: poll `sensor`, read `robot`, step, write the command. The
+    /// default is railmill-control's one loop body, `railmill_control::run_step`, over
+    /// [`CellController::step`]; the adapter of railmill-control's `ControlCycle` runs
+    /// `railmill_control::run_cycle` (the same body, the same one the simulator runs).
+    /// `sensor` and `robot` are the loop's views of the hardware (they record what was read
+    /// for the supervisor and the log).
     fn run_cycle<S: ForceTorqueSource, R: RobotLink<N>>(
         &mut self,
         sensor: &mut S,
         robot: &mut R,
         t: f64,
         dt: f64,
-    ) -> Result<CycleResult<N>, CellError> {
-        let sample = sensor
-            .poll()
-            .map_err(|e| CellError::Sensor(e.to_string()))?;
-        let state = robot
-            .read_state()
-            .map_err(|e| CellError::Robot(e.to_string()))?;
-        let out = self.step(t, dt, sample.as_ref(), &state);
-        robot
-            .write_command(&out.command)
-            .map_err(|e| CellError::Robot(e.to_string()))?;
-        Ok(out)
+    ) -> Result<CycleResult<N>, CellError>
+    where
+        Self: Sized,
+    {
+        Ok(railmill_control::run_step(
+            &mut Stepping(self),
+            sensor,
+            robot,
+            t,
+            dt,
+        )?)
     }
     /// Joint velocity that moves the tool out of the material at 1 m/s (used to retract).
     fn retract_direction(&mut self, state: &JointState<N>) -> SVector<f64, N>;
@@ -335,6 +335,35 @@ pub enum CellError {
     Log(#[from] LogError),
     #[error("cell configuration: {0}")]
     Config(String),
+}
+
+impl From<railmill_control::CycleError> for CellError {
+    fn from(e: railmill_control::CycleError) -> Self {
+        match e {
+            railmill_control::CycleError::Sensor(e) => CellError::Sensor(e.to_string()),
+            railmill_control::CycleError::Robot(e) => CellError::Robot(e.to_string()),
+        }
+    }
+}
+
+/// A [`CellController`] seen as railmill-control's [`railmill_control::CycleStep`], so the
+/// default `run_cycle` is the one loop body.
+struct Stepping<'a, C>(&'a mut C);
+
+impl<const N: usize, C: CellController<N>> railmill_control::CycleStep<N> for Stepping<'_, C> {
+    type Out = CycleResult<N>;
+    fn step_cycle(
+        &mut self,
+        t: f64,
+        dt: f64,
+        sample: Option<&WrenchSample>,
+        state: &JointState<N>,
+    ) -> CycleResult<N> {
+        self.0.step(t, dt, sample, state)
+    }
+    fn command_of(out: &CycleResult<N>) -> &JointCommand<N> {
+        &out.command
+    }
 }
 
 /// Column names of a log row for `N` joints and the controller's diagnostic names.

@@ -5,7 +5,7 @@ use crate::cell::{CellController, CellError, CycleResult, DIAG};
 use nalgebra::{Matrix6, SVector, Vector6};
 use railmill_control::hw::{ForceTorqueSource, JointState, RobotLink, WrenchSample};
 use railmill_control::path::TaskPath;
-use railmill_control::{ControlCycle, CycleError, CycleOutput};
+use railmill_control::{ControlCycle, CycleOutput};
 use railmill_robot::{RobotModel, RobotWorkspace, tool_jacobian};
 
 /// The control cycle plus what the retract needs (the model and a workspace of its own).
@@ -80,11 +80,13 @@ impl<const N: usize, P: TaskPath> CellController<N> for CycleController<N, P> {
         t: f64,
         dt: f64,
     ) -> Result<CycleResult<N>, CellError> {
-        match railmill_control::run_cycle(&mut self.cycle, sensor, robot, t, dt) {
-            Ok(o) => Ok(result(o)),
-            Err(CycleError::Sensor(e)) => Err(CellError::Sensor(e.to_string())),
-            Err(CycleError::Robot(e)) => Err(CellError::Robot(e.to_string())),
-        }
+        Ok(result(railmill_control::run_cycle(
+            &mut self.cycle,
+            sensor,
+            robot,
+            t,
+            dt,
+        )?))
     }
 
     /// q̇ = Jᵀ (J Jᵀ + λ² I)⁻¹ [−n; 0]: the tool moves out of the material along −n at 1 m/s

@@ -404,7 +404,60 @@ impl<const N: usize, P: TaskPath> ControlCycle<N, P> {
     }
 }
 
+/// Anything that runs once per control cycle from a sensor sample and the robot state to a
+/// joint command: [`ControlCycle`], and the small controllers a cell runs (a hold, test
+/// controllers), so that all of them share the one loop body, [`run_step`].
+pub trait CycleStep<const N: usize> {
+    /// What one step produces (it carries the command).
+    type Out;
+    /// One step. Must not allocate.
+    fn step_cycle(
+        &mut self,
+        t: f64,
+        dt: f64,
+        sample: Option<&WrenchSample>,
+        state: &JointState<N>,
+    ) -> Self::Out;
+    /// The joint command in a step's output.
+    fn command_of(out: &Self::Out) -> &JointCommand<N>;
+}
+
+impl<const N: usize, P: TaskPath> CycleStep<N> for ControlCycle<N, P> {
+    type Out = CycleOutput<N>;
+    fn step_cycle(
+        &mut self,
+        t: f64,
+        dt: f64,
+        sample: Option<&WrenchSample>,
+        state: &JointState<N>,
+    ) -> CycleOutput<N> {
+        *self.step(t, dt, sample, state)
+    }
+    fn command_of(out: &CycleOutput<N>) -> &JointCommand<N> {
+        &out.command
+    }
+}
+
 /// The one loop body both worlds run: read the sensor and the robot, step, write the command.
+pub fn run_step<const N: usize, C: CycleStep<N>>(
+    c: &mut C,
+    sensor: &mut impl ForceTorqueSource,
+    robot: &mut impl RobotLink<N>,
+    t: f64,
+    dt: f64,
+) -> Result<C::Out, CycleError> {
+    let sample = sensor.poll().map_err(|e| CycleError::Sensor(Box::new(e)))?;
+    let state = robot
+        .read_state()
+        .map_err(|e| CycleError::Robot(Box::new(e)))?;
+    let out = c.step_cycle(t, dt, sample.as_ref(), &state);
+    robot
+        .write_command(C::command_of(&out))
+        .map_err(|e| CycleError::Robot(Box::new(e)))?;
+    Ok(out)
+}
+
+/// [`run_step`] of a [`ControlCycle`], returning its output by reference.
 pub fn run_cycle<'c, const N: usize, P: TaskPath>(
     cycle: &'c mut ControlCycle<N, P>,
     sensor: &mut impl ForceTorqueSource,
@@ -412,13 +465,6 @@ pub fn run_cycle<'c, const N: usize, P: TaskPath>(
     t: f64,
     dt: f64,
 ) -> Result<&'c CycleOutput<N>, CycleError> {
-    let sample = sensor.poll().map_err(|e| CycleError::Sensor(Box::new(e)))?;
-    let state = robot
-        .read_state()
-        .map_err(|e| CycleError::Robot(Box::new(e)))?;
-    let out = *cycle.step(t, dt, sample.as_ref(), &state);
-    robot
-        .write_command(&out.command)
-        .map_err(|e| CycleError::Robot(Box::new(e)))?;
+    run_step(cycle, sensor, robot, t, dt)?;
     Ok(cycle.output())
 }

@@ -24,5 +24,7 @@ pub use controller::{
     PathState, SafetyState, ToolState, UnknownController,
 };
 pub use controllers::Controller;
-pub use cycle::{ControlCycle, CycleBuildError, CycleError, CycleOutput, run_cycle};
+pub use cycle::{
+    ControlCycle, CycleBuildError, CycleError, CycleOutput, CycleStep, run_cycle, run_step,
+};
 pub use params::{ControlParams, ParamError};
