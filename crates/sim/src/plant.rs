@@ -26,7 +26,7 @@ use railmill_control::hw::{JointCommand, JointState, RobotLink};
 use railmill_robot::{JointVec, Robot7, RobotWorkspace, Wrench, crba, rnea, tool_jacobian};
 
 use crate::sensor::SimSensor;
-use crate::workpiece::{MillingForce, Workpiece};
+use crate::workpiece::{EdgeFrame, MillingForce, Workpiece};
 use railmill_process::SensorInput;
 
 /// Plant parameters (SI).
@@ -127,8 +127,9 @@ pub struct Plant<W: Workpiece> {
     f_arm_sum: Vector3<f64>,
     f_arm_n: u32,
     f_arm: Vector3<f64>,
-    // tool's place along the edge
+    // tool's place along the edge, and the edge frame there (None: not computed yet)
     s_edge: f64,
+    frame_at_s: Option<EdgeFrame>,
     report: ToolReport,
     // sensor geometry (flange frame)
     tool_in_flange: nalgebra::Isometry3<f64>,
@@ -199,6 +200,7 @@ impl<W: Workpiece> Plant<W> {
             f_arm_n: 0,
             f_arm: Vector3::zeros(),
             s_edge: 0.0,
+            frame_at_s: None,
             report: ToolReport::default(),
             tool_in_flange,
             sensor_in_flange,
@@ -224,6 +226,7 @@ impl<W: Workpiece> Plant<W> {
         };
         plant.update_sensor_pose();
         plant.s_edge = plant.project_s(-plant.p.approach);
+        plant.frame_at_s = None;
         plant.report.s_edge = plant.s_edge;
         plant
     }
@@ -328,9 +331,14 @@ impl<W: Workpiece> Plant<W> {
         let x_arm_now = self.x_arm + self.v_arm * tau_in_arm;
         let f_spring =
             (x_arm_now - self.x) * self.p.tool_stiffness + (self.v_arm - self.v) * self.c_tool;
-        let fr = self.wp.frame(self.s_edge);
+        // the frame at the last step's s (kept from that step: the same call, computed once)
+        let fr = match self.frame_at_s {
+            Some(f) => f,
+            None => self.wp.frame(self.s_edge),
+        };
         let s_edge = self.s_edge + (self.x - fr.p).dot(&fr.t);
         let fr = self.wp.frame(s_edge);
+        self.frame_at_s = Some(fr);
         let x_n = (self.x - fr.p).dot(&fr.n);
         let depth = x_n + self.wp.stock(s_edge);
         let v_t = self.v.dot(&fr.t);

@@ -102,6 +102,8 @@ pub struct EdgeWorkpiece {
     p: EdgeParams,
     burr: Vec<f64>,
     burr_dx: f64,
+    /// d^−0.86 of Eq. 11 (d in mm), a constant of the cutter.
+    d_pow: f64,
 }
 
 const BURR_DX: f64 = 0.5e-3;
@@ -174,10 +176,12 @@ impl EdgeWorkpiece {
             .iter()
             .map(|v| (p.burr_mean + p.burr_sd * (v - m) / sd).max(0.0))
             .collect();
+        let d_pow = (p.diameter * 1e3).powf(-0.86);
         Self {
             p,
             burr,
             burr_dx: BURR_DX,
+            d_pow,
         }
     }
 
@@ -270,7 +274,7 @@ impl EdgeWorkpiece {
             }
             * (a_p * 1e3)
             * self.p.flutes as f64
-            * (self.p.diameter * 1e3).powf(-0.86)
+            * self.d_pow
     }
 }
 
