@@ -112,10 +112,6 @@ impl<P: TaskPath> PlacedPath<P> {
     pub fn placement(&self) -> Option<&Isometry3<f64>> {
         self.placement.as_ref()
     }
-    /// The programmed path.
-    pub fn inner(&self) -> &P {
-        &self.inner
-    }
 }
 
 impl<P: TaskPath> TaskPath for PlacedPath<P> {

@@ -276,17 +276,26 @@ fn rail_scenario(cfg: &CellConfig) -> anyhow::Result<Scenario> {
         .with_context(|| format!("rail.scenario = {:?}", rail.scenario))
 }
 
-/// Builds the cell's controller: railmill-control's `ControlCycle` of the named kind over
-/// the rail of the scenario (the simulator's own path, `SimPath`), with the named
-/// parameters (the scenario's by default) and the cell's facts (period, sensor period,
-/// cutter, nominal feed), at the posture `q0`.
-fn build_controller(cfg: &CellConfig, q0: &JointVec<7>) -> anyhow::Result<CellCtrl> {
+/// What a cell file's controller runs on, built once per command before any link is opened:
+/// the rail scenario at the cell's period (with the cell's controller parameters), the
+/// simulated cell built from it (robot model, parameters with the cell's facts), and the
+/// controller's path (moved onto the real rail where `[rail.registration]` is given).
+struct CellRail {
+    kind: railmill_control::ControllerKind,
+    sc: Scenario,
+    cell: SimCell,
+    path: PlacedPath<CellPath>,
+}
+
+/// The cell file's rail, or `None` for the `hold` controller (which needs none); errors name
+/// the key.
+fn cell_rail(cfg: &CellConfig) -> anyhow::Result<Option<CellRail>> {
     let Some(kind) = cfg
         .controller
         .control_kind()
         .map_err(|e| anyhow::anyhow!(e))?
     else {
-        return Ok(CellCtrl::Hold(HoldController::default()));
+        return Ok(None);
     };
     let mut sc = rail_scenario(cfg)?;
     if let Some(p) = &cfg.controller.params {
@@ -294,11 +303,38 @@ fn build_controller(cfg: &CellConfig, q0: &JointVec<7>) -> anyhow::Result<CellCt
     }
     let cell = SimCell::build(&sc)?;
     let path = rail_path(cfg, &cell)?;
+    Ok(Some(CellRail {
+        kind,
+        sc,
+        cell,
+        path,
+    }))
+}
+
+/// Builds the cell's controller: railmill-control's `ControlCycle` of the named kind over
+/// the rail's path, with the named parameters (the scenario's by default) and the cell's
+/// facts (period, sensor period, cutter, nominal feed), at the posture `q0`; the `hold`
+/// controller where the cell file has no rail controller.
+fn build_controller(
+    cfg: &CellConfig,
+    rail: Option<&CellRail>,
+    q0: &JointVec<7>,
+) -> anyhow::Result<CellCtrl> {
+    let Some(CellRail {
+        kind,
+        sc,
+        cell,
+        path,
+    }) = rail
+    else {
+        return Ok(CellCtrl::Hold(HoldController::default()));
+    };
+    let kind = *kind;
     let mut params = cell.params.clone();
     let note = hand_staleness_to_the_cell(cfg, &mut params);
-    let cycle = ControlCycle::new(&cell.model, &params, kind, path, q0)
+    let cycle = ControlCycle::new(&cell.model, &params, kind, path.clone(), q0)
         .with_context(|| {
-        let laid = if path_registered(cfg) {
+        let laid = if path.placement().is_some() {
             "is laid on the registered rail, [rail.registration]"
         } else {
             "starts at the model's home tool point"
@@ -346,10 +382,6 @@ fn hand_staleness_to_the_cell(
     ))
 }
 
-fn path_registered(cfg: &CellConfig) -> bool {
-    cfg.rail.as_ref().is_some_and(|r| r.registration.is_some())
-}
-
 /// The controller's path: the scenario's, moved onto the real edge when `[rail.registration]`
 /// gives its touched-off points.
 fn rail_path(cfg: &CellConfig, cell: &SimCell) -> anyhow::Result<PlacedPath<CellPath>> {
@@ -386,17 +418,10 @@ fn log_start(cfg: &CellConfig, origin: &Path) -> anyhow::Result<JointVec<7>> {
 /// tool's weight (sensor orientation from forward kinematics of the recorded joint state),
 /// rotated into the rail's contact frame at the controller's arc length, against the
 /// controller's references of that cycle. Only cycles in which the controller ran count.
-fn log_force_metrics(
-    log: &Log,
-    sc: &Scenario,
-    cfg: &CellConfig,
-) -> anyhow::Result<serde_json::Value> {
-    let cell = SimCell::build(sc)?;
+fn log_force_metrics(log: &Log, rail: &CellRail) -> anyhow::Result<serde_json::Value> {
     // the contact frames the controller used (the registered rail's, where registered)
-    let path = rail_path(cfg, &cell)?;
-    let SimCell {
-        model, approach, ..
-    } = cell;
+    let CellRail { sc, cell, path, .. } = rail;
+    let (model, approach) = (&cell.model, cell.approach);
     let col = |n: &str| log.col(n).with_context(|| format!("log: no column {n}"));
     let (stepped, present, f0) = (col("stepped")?, col("sample_present")?, col("sensor_fx")?);
     let (q0c, sc_, ftr, fnr, feed) = (
@@ -406,7 +431,7 @@ fn log_force_metrics(
         col("f_n_ref")?,
         col("feed_speed")?,
     );
-    let mut ws = RobotWorkspace::new(&model);
+    let mut ws = RobotWorkspace::new(model);
     let r_tool_sensor = (model.flange_to_tool().inverse() * model.flange_to_sensor()).rotation;
     let weight = model.gravity() * model.tool_mass();
     let radius = sc.cutter.diameter_mm * 0.5e-3;
@@ -428,7 +453,7 @@ fn log_force_metrics(
         let new_sample = r[present] == 1.0;
         if new_sample {
             let q = JointVec::<7>::from_column_slice(&r[q0c..q0c + 7]);
-            let tool = forward_kinematics(&model, &mut ws, &q);
+            let tool = forward_kinematics(model, &mut ws, &q);
             let r_ws = tool.rotation * r_tool_sensor;
             let f_s = Vector3::new(r[f0], r[f0 + 1], r[f0 + 2]);
             let f = r_ws * f_s - weight;
@@ -552,19 +577,8 @@ pub fn run(ctx: Ctx, a: RunArgs) -> anyhow::Result<()> {
         max_cycles: seconds.map(|s| (s / cfg.cell.period_s).round() as u64),
         sensor_watchdog: !matches!(cfg.sensor, SensorSection::None),
     };
-    // the rail is checked before any link is opened
-    let scenario = match cfg
-        .controller
-        .control_kind()
-        .map_err(|e| anyhow::anyhow!(e))?
-    {
-        Some(_) => Some(rail_scenario(&cfg)?),
-        None => None,
-    };
-    if let Some(sc) = &scenario {
-        // and so is its registration
-        rail_path(&cfg, &SimCell::build(sc)?)?;
-    }
+    // the rail (and its registration) is checked before any link is opened
+    let rail = cell_rail(&cfg)?;
     let epoch = Instant::now();
     let mut sensor = match &cfg.sensor {
         SensorSection::Netft(nc) => {
@@ -586,7 +600,7 @@ pub fn run(ctx: Ctx, a: RunArgs) -> anyhow::Result<()> {
         );
     }
     let q0 = robot.read_state()?.q;
-    let mut ctrl = build_controller(&cfg, &q0)?;
+    let mut ctrl = build_controller(&cfg, rail.as_ref(), &q0)?;
     let notes: Vec<String> = match &ctrl {
         CellCtrl::Cycle(_, Some(n)) => vec![n.clone()],
         _ => Vec::new(),
@@ -618,8 +632,8 @@ pub fn run(ctx: Ctx, a: RunArgs) -> anyhow::Result<()> {
         )?,
     };
     let rs = *robot.stats();
-    let metrics = match (&scenario, &log_path) {
-        (Some(sc), Some(p)) => Some(log_force_metrics(&Log::read(p)?, sc, &cfg)?),
+    let metrics = match (&rail, &log_path) {
+        (Some(r), Some(p)) => Some(log_force_metrics(&Log::read(p)?, r)?),
         _ => None,
     };
     if ctx.json {
@@ -913,7 +927,8 @@ pub fn replay(ctx: Ctx, a: ReplayArgs) -> anyhow::Result<()> {
         &log.config_toml,
         &format!("{} (embedded cell file)", a.log.display()),
     )?;
-    let r = match build_controller(&cfg, &log_start(&cfg, &a.log)?)? {
+    let rail = cell_rail(&cfg)?;
+    let r = match build_controller(&cfg, rail.as_ref(), &log_start(&cfg, &a.log)?)? {
         CellCtrl::Hold(mut c) => railmill_cell::replay::replay::<7, _>(&log, &mut c)?,
         CellCtrl::Cycle(mut c, _) => railmill_cell::replay::replay::<7, _>(&log, c.as_mut())?,
     };
@@ -1026,8 +1041,7 @@ mod tests {
     #[test]
     fn the_cells_watchdog_owns_a_short_sensor_outage() {
         let (cfg, _) = CellConfig::load("kuka-netft").unwrap();
-        let sc = rail_scenario(&cfg).unwrap();
-        let mut p = SimCell::build(&sc).unwrap().params;
+        let mut p = cell_rail(&cfg).unwrap().unwrap().cell.params;
         let window = cfg.watchdogs.sensor_stale_periods;
         // as configured, the controller would latch StaleRetract inside the cell's window
         assert_eq!(
