@@ -102,8 +102,14 @@ fn realtime_prefix() -> (Option<Vec<String>>, Option<usize>) {
             pinned = Some(c);
         }
     }
-    if works("chrt", &["-f", "55"]) {
-        wrap.extend(["chrt".into(), "-f".into(), "55".into()]);
+    // the robot's priority of common::colocated_rt, above the loop's
+    let prio = common::colocated_rt()
+        .0
+        .fifo_priority
+        .expect("a SCHED_FIFO priority")
+        .to_string();
+    if works("chrt", &["-f", &prio]) {
+        wrap.extend(["chrt".into(), "-f".into(), prio]);
     }
     ((!wrap.is_empty()).then_some(wrap), pinned)
 }
@@ -360,9 +366,8 @@ fn rsipi_attempt(py: &PathBuf, cycles: u64, on_step: Option<fn(u64)>) -> Attempt
         // as in production: SCHED_FIFO where permitted (a normal-priority loop thread on a
         // loaded 2-core machine misses a 4 ms answer now and then)
         rt: RtOptions {
-            lock_memory: false,
-            fifo_priority: Some(50),
-            cpu, // the peer's CPU (see realtime_prefix)
+            cpu, // the peer's CPU where it could be pinned (see realtime_prefix)
+            ..common::colocated_rt().1
         },
         max_cycles: Some(cycles - 150),
         sensor_watchdog: false,
