@@ -127,9 +127,9 @@ pub struct Plant<W: Workpiece> {
     f_arm_sum: Vector3<f64>,
     f_arm_n: u32,
     f_arm: Vector3<f64>,
-    // tool's place along the edge, and the edge frame there (None: not computed yet)
+    // tool's place along the edge, and the edge frame there
     s_edge: f64,
-    frame_at_s: Option<EdgeFrame>,
+    frame_at_s: EdgeFrame,
     report: ToolReport,
     // sensor geometry (flange frame)
     tool_in_flange: nalgebra::Isometry3<f64>,
@@ -157,6 +157,7 @@ pub struct Plant<W: Workpiece> {
 impl<W: Workpiece> Plant<W> {
     /// A plant at rest at `q0`, the tool body at the rigid tool point (no load).
     pub fn new(model: Robot7, wp: W, p: PlantParams, sensor: SimSensor, q0: JointVec<7>) -> Self {
+        let frame0 = wp.frame(0.0); // replaced by the frame at the projected start below
         let mut ws = RobotWorkspace::new(&model);
         let m = crba(&model, &mut ws, &q0);
         let jac = tool_jacobian(&model, &mut ws, &q0);
@@ -200,7 +201,7 @@ impl<W: Workpiece> Plant<W> {
             f_arm_n: 0,
             f_arm: Vector3::zeros(),
             s_edge: 0.0,
-            frame_at_s: None,
+            frame_at_s: frame0,
             report: ToolReport::default(),
             tool_in_flange,
             sensor_in_flange,
@@ -226,7 +227,7 @@ impl<W: Workpiece> Plant<W> {
         };
         plant.update_sensor_pose();
         plant.s_edge = plant.project_s(-plant.p.approach);
-        plant.frame_at_s = None;
+        plant.frame_at_s = plant.wp.frame(plant.s_edge);
         plant.report.s_edge = plant.s_edge;
         plant
     }
@@ -332,13 +333,10 @@ impl<W: Workpiece> Plant<W> {
         let f_spring =
             (x_arm_now - self.x) * self.p.tool_stiffness + (self.v_arm - self.v) * self.c_tool;
         // the frame at the last step's s (kept from that step: the same call, computed once)
-        let fr = match self.frame_at_s {
-            Some(f) => f,
-            None => self.wp.frame(self.s_edge),
-        };
+        let fr = self.frame_at_s;
         let s_edge = self.s_edge + (self.x - fr.p).dot(&fr.t);
         let fr = self.wp.frame(s_edge);
-        self.frame_at_s = Some(fr);
+        self.frame_at_s = fr;
         let x_n = (self.x - fr.p).dot(&fr.n);
         let depth = x_n + self.wp.stock(s_edge);
         let v_t = self.v.dot(&fr.t);
