@@ -475,6 +475,37 @@ fn series<'a>(
     }
 }
 
+/// A force channel of a trace: its measured and reference series and axis label.
+#[derive(Clone, Copy)]
+enum Channel {
+    Tangential,
+    Normal,
+}
+
+/// A panel of one channel's measured force (in `color`) and its reference, over the window
+/// `w` of run `r`.
+fn tracking<'a>(
+    title: String,
+    (r, w, color): (&'a RunResult, &std::ops::Range<usize>, RGBColor),
+    channel: Channel,
+    reference_label: &'a str,
+) -> Panel<'a> {
+    let t = &r.trace;
+    let (measured, reference, y_label) = match channel {
+        Channel::Tangential => (&t.f_t, &t.f_t_ref, "F_t (N)"),
+        Channel::Normal => (&t.f_n, &t.f_n_ref, "F_n (N)"),
+    };
+    Panel {
+        title,
+        x_label: "s (mm)",
+        y_label,
+        series: vec![
+            series("measured", t, measured, w, color),
+            series(reference_label, t, reference, w, C_REF),
+        ],
+    }
+}
+
 /// Figures 5–10 (simulation) and 12 (experiment).
 pub fn write_figures(
     dir: &Path,
@@ -500,26 +531,18 @@ pub fn write_figures(
             let (wn, n) = cut(n, bounds);
             let (wc, c) = cut(c, bounds);
             let panels = vec![
-                Panel {
-                    title: format!("(a) without force control: normal force, segment {seg}"),
-                    x_label: "s (mm)",
-                    y_label: "F_n (N)",
-                    series: vec![
-                        series("measured", &n.trace, &n.trace.f_n, &wn, C_NONE),
-                        series("reference", &n.trace, &n.trace.f_n_ref, &wn, C_REF),
-                    ],
-                },
-                Panel {
-                    title: format!(
-                        "(b) normal force control (fdafc-normal): normal force, segment {seg}"
-                    ),
-                    x_label: "s (mm)",
-                    y_label: "F_n (N)",
-                    series: vec![
-                        series("measured", &c.trace, &c.trace.f_n, &wc, C_CTRL),
-                        series("reference", &c.trace, &c.trace.f_n_ref, &wc, C_REF),
-                    ],
-                },
+                tracking(
+                    format!("(a) without force control: normal force, segment {seg}"),
+                    (n, &wn, C_NONE),
+                    Channel::Normal,
+                    "reference",
+                ),
+                tracking(
+                    format!("(b) normal force control (fdafc-normal): normal force, segment {seg}"),
+                    (c, &wc, C_CTRL),
+                    Channel::Normal,
+                    "reference",
+                ),
             ];
             let stem = format!("fig{fig_n}-segment-{seg}-normal-only");
             figures::write_figure(
@@ -535,39 +558,30 @@ pub fn write_figures(
             let (wn, n) = cut(n, bounds);
             let (wc, c) = cut(c, bounds);
             let panels = vec![
-                Panel {
-                    title: "(a) without force control: tangential force".into(),
-                    x_label: "s (mm)",
-                    y_label: "F_t (N)",
-                    series: vec![
-                        series("measured", &n.trace, &n.trace.f_t, &wn, C_NONE),
-                        series("reference", &n.trace, &n.trace.f_t_ref, &wn, C_REF),
-                    ],
-                },
-                Panel {
-                    title: "(b) force control (fdafc): tangential force".into(),
-                    x_label: "s (mm)",
-                    y_label: "F_t (N)",
-                    series: vec![
-                        series("measured", &c.trace, &c.trace.f_t, &wc, C_CTRL),
-                        series("reference", &c.trace, &c.trace.f_t_ref, &wc, C_REF),
-                    ],
-                },
+                tracking(
+                    "(a) without force control: tangential force".into(),
+                    (n, &wn, C_NONE),
+                    Channel::Tangential,
+                    "reference",
+                ),
+                tracking(
+                    "(b) force control (fdafc): tangential force".into(),
+                    (c, &wc, C_CTRL),
+                    Channel::Tangential,
+                    "reference",
+                ),
                 Panel {
                     title: "(c) tangential force control: expected normal force F_dd".into(),
                     x_label: "s (mm)",
                     y_label: "F_dd (N)",
                     series: vec![series("F_dd", &c.trace, &c.trace.f_n_ref, &wc, C_REF)],
                 },
-                Panel {
-                    title: "(d) force control (fdafc): normal force".into(),
-                    x_label: "s (mm)",
-                    y_label: "F_n (N)",
-                    series: vec![
-                        series("measured", &c.trace, &c.trace.f_n, &wc, C_CTRL),
-                        series("reference F_dd", &c.trace, &c.trace.f_n_ref, &wc, C_REF),
-                    ],
-                },
+                tracking(
+                    "(d) force control (fdafc): normal force".into(),
+                    (c, &wc, C_CTRL),
+                    Channel::Normal,
+                    "reference F_dd",
+                ),
             ];
             let stem = format!("fig{fig_c}-segment-{seg}-compound");
             figures::write_figure(
