@@ -98,6 +98,8 @@ fn segment_json(m: &SegmentMetrics) -> Value {
         "feed_max_mm_s": m.feed_max_mm_s,
         "machining_time_s": m.machining_time_s,
         "contact_fraction": m.contact_fraction,
+        "displacement_error_um": m.displacement_error_um,
+        "contact_stiffness_n_per_um": m.contact_stiffness_n_per_um,
     })
 }
 

@@ -33,6 +33,9 @@ pub struct CycleRecord {
     pub surface_n: f64,
     /// True when the tool touches the workpiece.
     pub in_contact: bool,
+    /// The workpiece's contact stiffness along n at s, N/m, for the paper's displacement
+    /// error (normal error / stiffness); 0 or not finite where it is not known (a real cell).
+    pub contact_stiffness: f64,
 }
 
 /// ISO 4288 cut-off length λc for Ra in the 0.1–2 µm class, m.
@@ -86,6 +89,9 @@ pub struct SegmentAccumulator {
     ra_prev: (f64, f64),
     ra_abs_sum: f64,
     ra_points: u64,
+    sum_dx: f64,
+    sum_k: f64,
+    n_k: u64,
 }
 
 /// The metrics of one segment.
@@ -125,6 +131,12 @@ pub struct SegmentMetrics {
     pub roughness_deflection_um: f64,
     /// Sensor samples the force figures are taken from.
     pub samples: u64,
+    /// The paper's displacement error (Section 5.2, "based on the estimated environmental
+    /// stiffness"): mean of |F_n − F_dd| / k(s) over the samples, k(s) the contact stiffness
+    /// where each was taken, µm. `None` where the stiffness is not known.
+    pub displacement_error_um: Option<f64>,
+    /// Mean contact stiffness over those samples, N/µm.
+    pub contact_stiffness_n_per_um: Option<f64>,
 }
 
 impl SegmentAccumulator {
@@ -172,6 +184,9 @@ impl SegmentAccumulator {
             ra_prev: (f64::NAN, f64::NAN),
             ra_abs_sum: 0.0,
             ra_points: 0,
+            sum_dx: 0.0,
+            sum_k: 0.0,
+            n_k: 0,
         }
     }
 
@@ -206,6 +221,11 @@ impl SegmentAccumulator {
             self.sum_en += en;
             self.max_et = self.max_et.max(et);
             self.max_en = self.max_en.max(en);
+            if r.contact_stiffness.is_finite() && r.contact_stiffness > 0.0 {
+                self.sum_dx += en / r.contact_stiffness;
+                self.sum_k += r.contact_stiffness;
+                self.n_k += 1;
+            }
             let res = (ft * ft + fn_ * fn_ + fb * fb).sqrt();
             self.r_n += 1;
             let d = res - self.r_mean;
@@ -301,6 +321,8 @@ impl SegmentAccumulator {
             roughness_kinematic_um: ra_kin * 1e6,
             roughness_deflection_um: ra_def * 1e6,
             samples: self.n_samples,
+            displacement_error_um: (self.n_k > 0).then(|| self.sum_dx / self.n_k as f64 * 1e6),
+            contact_stiffness_n_per_um: (self.n_k > 0).then(|| self.sum_k / self.n_k as f64 * 1e-6),
         }
     }
 }
@@ -321,6 +343,7 @@ mod tests {
             surface_offset: -1e-6,
             surface_n: 0.0,
             in_contact: true,
+            contact_stiffness: 5e4,
         }
     }
 
@@ -351,6 +374,19 @@ mod tests {
         assert!((m.machining_time_s - 6e-3).abs() < 1e-15);
         assert_eq!(m.overcut_um, 0.0);
         assert!((m.feed_mean_mm_s - 5.0).abs() < 1e-12);
+        // displacement error: mean |en| / k = 3 N / 5·10⁴ N/m = 60 µm
+        assert!((m.displacement_error_um.unwrap() - 60.0).abs() < 1e-9);
+        assert!((m.contact_stiffness_n_per_um.unwrap() - 0.05).abs() < 1e-12);
+        // unknown stiffness (a real cell's records): no displacement error
+        let mut b = SegmentAccumulator::new("B", 0.0, 0.01, 5e-3);
+        b.push(
+            &CycleRecord {
+                contact_stiffness: 0.0,
+                ..rec(0.0, 12.0, 17.0, true)
+            },
+            1e-3,
+        );
+        assert_eq!(b.finish().displacement_error_um, None);
     }
 
     /// Ra of the tool-path part for a sinusoidal surface of amplitude `amp` and wavelength

@@ -113,8 +113,6 @@ pub struct RunResult {
     pub completed: bool,
     pub control_cycles: u64,
     pub physics_steps: u64,
-    /// Contact-normal stiffness of the scenario, N/µm (for the paper's displacement error).
-    pub contact_stiffness_n_per_um: f64,
     #[serde(skip)]
     pub trace: Trace,
 }

@@ -297,6 +297,7 @@ pub fn simulate(sc: &Scenario, controller: &str, opts: &RunOptions) -> Result<Ru
             },
             surface_n: rep.x_n,
             in_contact: rep.in_contact,
+            contact_stiffness: wp.normal_stiffness(rep.s_edge),
         };
         for g in &mut segs {
             g.push(&rec, dt);
@@ -338,7 +339,6 @@ pub fn simulate(sc: &Scenario, controller: &str, opts: &RunOptions) -> Result<Ru
         completed,
         control_cycles: k,
         physics_steps: k * sc.plant.substeps as u64,
-        contact_stiffness_n_per_um: sc.process.cosim.normal_stiffness_n_per_um,
         trace,
     })
 }

@@ -158,14 +158,16 @@ pub fn paper_tables(sim: &[RunResult], exp: &[RunResult]) -> anyhow::Result<Stri
                 .map(|(a, b)| format!("{:.0} %", red(a, b)))
                 .unwrap_or_default(),
         )?;
-        let k = comp
-            .map(|r| r.contact_stiffness_n_per_um)
-            .unwrap_or(f64::NAN);
+        let seg_comp = comp.and_then(|r| r.segment(seg));
         writeln!(
             out,
-            "\nDisplacement error under compound control (normal error / contact stiffness {k:.3} N/µm): paper {} µm, railmill {} µm.\n",
+            "\nDisplacement error under compound control (mean normal error / local contact stiffness, here {} N/µm on average): paper {} µm, railmill {} µm.\n",
+            seg_comp
+                .and_then(|m| m.contact_stiffness_n_per_um)
+                .map(|k| format!("{k:.4}"))
+                .unwrap_or_else(|| "–".into()),
             f2(pget(&p, &["simulation", seg, "displacement_error_um"])),
-            f2(rn_comp.map(|e| e / k)),
+            f2(seg_comp.and_then(|m| m.displacement_error_um)),
         )?;
     }
     writeln!(
