@@ -165,28 +165,27 @@ impl<L: Lanes> Col<L> {
 }
 
 /// A 6×6 symmetric positive-definite system `[A | b]` held by columns (`c[k]` = column k of A
-/// for k < 6, `c[6]` = b), solved by fraction-free (Bareiss) Gaussian elimination without
-/// pivoting, written for a short chain of dependent operations (this solve is latency-bound).
+/// for k < 6, `c[6]` = b), solved by fraction-free (Bareiss) **Gauss–Jordan** elimination
+/// without pivoting, written for a short chain of dependent operations (this solve is
+/// latency-bound).
 ///
-/// Step j replaces every later column k (b included), rows i > j, by
+/// Step j replaces every later column k (b included), in every row i ≠ j, by
 ///   c_k,i ← (Δ_{j+1} c_k,i − c_j,i c_k,j) / Δ_j,
-/// where Δ_{j+1} = c_j,j is the j-th pivot, which is the leading (j+1)×(j+1) principal minor of
-/// A (Δ_0 = 1). The entries stay minors of A (Δ_j times the ordinary Schur complement), the
-/// division is by the pivot of the step before, so its reciprocal is ready a step ahead and
-/// each step's chain is a multiply, a subtract and a multiply (no division). A is positive
-/// definite iff every Δ_k > 0 (Sylvester), and det A = Δ_6 comes out of the last step. The
-/// elimination of b is the forward substitution; the back substitution uses the symmetric
-/// lower part of each pivot column: x_i = (y_i − Σ_{k>i} c_i,k x_k) / Δ_{i+1}, the terms
-/// subtracted from k = 5 down to i + 1 (the most recent unknown last).
+/// and leaves row j as it is, where Δ_{j+1} = c_j,j is the j-th pivot, which is the leading
+/// (j+1)×(j+1) principal minor of A (Δ_0 = 1). With M the ordinary (divided) Gauss–Jordan
+/// values after step j, the entries are Δ_{j+1} M (rows below j: Δ_{j+1} times the Schur
+/// complement, as in Bareiss's Gaussian elimination; rows above: Δ_{j+1} times A₀₀⁻¹ A₀ₖ), so
+/// after the last step b holds Δ_6 x and x = b / Δ_6: no back substitution. The division is
+/// by the pivot of the step before, whose reciprocal is ready a step ahead, so each step's
+/// chain is a multiply, a subtract and a multiply. A is positive definite iff every Δ_k > 0
+/// (Sylvester), and det A = Δ_6 comes out of the last step.
 pub(crate) struct Spd6System<L: Lanes> {
     l: L,
-    /// Columns of `[A | b]`, eliminated in place by [`Spd6System::eliminate`] (the rows i ≤ j
-    /// of columns k > j are not kept meaningful after step j: they are never read again).
+    /// Columns of `[A | b]`, eliminated in place by [`Spd6System::eliminate`] (the columns
+    /// k ≤ j are not kept meaningful after step j: they are never read again).
     pub(crate) c: [Col<L>; 7],
     /// 1 / Δ_{k+1} (the reciprocal of pivot k) after elimination.
     inv: [f64; 6],
-    /// y_k: entry k of the eliminated right-hand side, as step k found it.
-    y: [f64; 6],
 }
 
 impl<L: Lanes> Clone for Spd6System<L> {
@@ -204,7 +203,6 @@ impl<L: Lanes> Spd6System<L> {
             l,
             c,
             inv: [0.0; 6],
-            y: [0.0; 6],
         }
     }
 
@@ -220,16 +218,14 @@ impl<L: Lanes> Spd6System<L> {
 
     /// Elimination step `J` with pivot `p` = Δ_{J+1} and `inv_prev` = 1/Δ_J. Returns the next
     /// pivot Δ_{J+2} (computed in scalars from the same formula, for a short chain; for J = 5
-    /// unused), or `None` unless `p` is positive and finite (`!(x > 0)` also rejects NaN).
+    /// unused). The pivots are checked together after the last step ([`Spd6System::eliminate`]):
+    /// a step after a zero, negative or non-finite pivot computes garbage (IEEE arithmetic does
+    /// not trap), which is then discarded.
     #[inline(always)]
-    fn step<const J: usize>(&mut self, p: f64, inv_prev: f64) -> Option<f64> {
+    fn step<const J: usize>(&mut self, p: f64, inv_prev: f64) -> f64 {
         let l = self.l;
-        if !(p > 0.0 && p.is_finite()) {
-            return None;
-        }
         // The reciprocal for the next step's scaling (off this step's chain).
         self.inv[J] = 1.0 / p;
-        self.y[J] = self.c[6].get(l, J);
         let cj = self.c[J];
         let next = if J < 5 {
             let d = self.c[J + 1].get(l, J + 1);
@@ -239,57 +235,62 @@ impl<L: Lanes> Spd6System<L> {
         } else {
             0.0
         };
-        // The last step has no rows below it: nothing to update.
-        for k in J + 1..if J < 5 { 7 } else { J + 1 } {
+        for k in J + 1..7 {
             let a = self.c[k].get(l, J);
             let ck = &mut self.c[k];
-            // For J ≥ 3 the rows i > J are all in the 2-lane group.
-            if J < 3 {
-                let t = l.sub4(l.mul4(ck.lo, l.splat4(p)), l.mul4(cj.lo, l.splat4(a)));
-                ck.lo = if J == 0 {
-                    t
-                } else {
-                    l.mul4(t, l.splat4(inv_prev))
-                };
-            }
+            let t = l.sub4(l.mul4(ck.lo, l.splat4(p)), l.mul4(cj.lo, l.splat4(a)));
+            ck.lo = if J == 0 {
+                t
+            } else {
+                l.mul4(t, l.splat4(inv_prev))
+            };
             let t = l.sub2(l.mul2(ck.hi, l.splat2(p)), l.mul2(cj.hi, l.splat2(a)));
             ck.hi = if J == 0 {
                 t
             } else {
                 l.mul2(t, l.splat2(inv_prev))
             };
+            // Row J (the pivot row) stays as it was (the formula would give 0 there).
+            ck.set(l, J, a);
         }
-        Some(next)
+        next
     }
 
     /// Eliminate in place; `Some(det A)` (= Δ_6), `None` unless A is positive definite (every
-    /// leading principal minor positive and finite).
+    /// leading principal minor positive and finite, Sylvester's criterion; checked once, after
+    /// the last step, so that no test sits between the steps).
     #[inline(always)]
     pub(crate) fn eliminate(&mut self) -> Option<f64> {
         let p0 = self.c[0].get(self.l, 0);
-        let p1 = self.step::<0>(p0, 1.0)?;
-        let p2 = self.step::<1>(p1, self.inv[0])?;
-        let p3 = self.step::<2>(p2, self.inv[1])?;
-        let p4 = self.step::<3>(p3, self.inv[2])?;
-        let p5 = self.step::<4>(p4, self.inv[3])?;
-        self.step::<5>(p5, self.inv[4])?;
-        Some(p5)
+        let p1 = self.step::<0>(p0, 1.0);
+        let p2 = self.step::<1>(p1, self.inv[0]);
+        let p3 = self.step::<2>(p2, self.inv[1]);
+        let p4 = self.step::<3>(p3, self.inv[2]);
+        let p5 = self.step::<4>(p4, self.inv[3]);
+        self.step::<5>(p5, self.inv[4]);
+        // x is positive and finite (subnormals included) iff its bit pattern minus one, as an
+        // unsigned integer, is below that of f64::MAX: +0 wraps round to u64::MAX, negatives
+        // have the sign bit set, +∞ and NaN lie above f64::MAX. One test for the six pivots (the
+        // compiler turns `x > 0 && x.is_finite()` into a longer integer classification each).
+        let key = |x: f64| x.to_bits().wrapping_sub(1);
+        let worst = key(p0)
+            .max(key(p1))
+            .max(key(p2))
+            .max(key(p3))
+            .max(key(p4))
+            .max(key(p5));
+        if worst < f64::MAX.to_bits() {
+            Some(p5)
+        } else {
+            None
+        }
     }
 
-    /// A⁻¹ b, after a successful [`Spd6System::eliminate`].
+    /// A⁻¹ b, after a successful [`Spd6System::eliminate`]: the eliminated b (= Δ_6 x) times
+    /// 1/Δ_6.
     #[inline(always)]
-    pub(crate) fn back_substitute(&self) -> Col<L> {
-        let l = self.l;
-        let mut x = [0.0; 6];
-        for i in (0..6).rev() {
-            let ci = self.c[i];
-            let mut s = self.y[i];
-            for k in (i + 1..6).rev() {
-                s -= ci.get(l, k) * x[k];
-            }
-            x[i] = s * self.inv[i];
-        }
-        Col::new(l, x)
+    pub(crate) fn solution(&self) -> Col<L> {
+        self.c[6].scale(self.l, self.inv[5])
     }
 }
 
@@ -359,7 +360,7 @@ mod tests {
     ) -> Option<(f64, [f64; 6])> {
         let mut s = system(l, a, b);
         let det = s.eliminate()?;
-        let x = s.back_substitute();
+        let x = s.solution();
         Some((det, std::array::from_fn(|i| x.get(l, i))))
     }
 

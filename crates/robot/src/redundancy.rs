@@ -333,7 +333,7 @@ impl<const N: usize> RedundancyResolver<N> {
         if !ok {
             return *u;
         }
-        let y = f.back_substitute();
+        let y = f.solution();
         let mut qd = *u;
         for k in 0..N {
             qd[k] += jw[k].dot(l, y);
