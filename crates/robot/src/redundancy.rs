@@ -261,24 +261,20 @@ impl<const N: usize> RedundancyResolver<N> {
         (h, g)
     }
 
-    /// `u + J# (task − J u)` with the damping schedule, on the lanes `l` (AVX2 in the AVX2
-    /// copy: the same arithmetic either way, `lanes`).
+    /// The system [J W⁻¹ Jᵀ | task − J u] (columns, on the lanes `l`).
     #[inline(always)]
-    fn solve<L: Lanes>(
-        &mut self,
+    fn system<L: Lanes>(
+        &self,
         l: L,
         j: &SMatrix<f64, 6, N>,
         task: &Vector6<f64>,
         u: &JointVec<N>,
-    ) -> JointVec<N> {
-        let p = &self.params;
-        // One pass over the columns j_k of J: J W⁻¹ (for the final product), the right-hand
-        // side task − J u, and A₀ = J W⁻¹ Jᵀ = Σ_k w_k⁻¹ j_k j_kᵀ by rank-one updates of its
+    ) -> Spd6System<L> {
+        // One pass over the columns j_k of J: the right-hand side task − J u, and A₀ = J W⁻¹ Jᵀ = Σ_k w_k⁻¹ j_k j_kᵀ by rank-one updates of its
         // blocks (t = w_k⁻¹ j_k): rows 0–3 of columns 0–3 (four 4-lane updates), rows 4 and 5
         // of columns 0–3 (two 4-lane updates, which by symmetry are also rows 0–3 of columns
         // 4 and 5) and rows 4–5 of columns 4 and 5 (two 2-lane updates).
         let zero = Col::new(l, [0.0; 6]);
-        let mut jw = [zero; N];
         let mut blk = [zero.lo; 4];
         let (mut b4, mut b5) = (zero.lo, zero.lo);
         let (mut t4, mut t5) = (zero.hi, zero.hi);
@@ -287,7 +283,6 @@ impl<const N: usize> RedundancyResolver<N> {
             let jk: [f64; 6] = j.fixed_view::<6, 1>(0, k).into_owned().into();
             let col = Col::new(l, jk);
             let t = col.scale(l, self.w_inv[k]);
-            jw[k] = t;
             for (c, bc) in blk.iter_mut().enumerate() {
                 *bc = l.add4(*bc, l.mul4(t.lo, l.splat4(jk[c])));
             }
@@ -299,20 +294,30 @@ impl<const N: usize> RedundancyResolver<N> {
             rhs = rhs.sub_scaled(l, col, u[k]);
         }
         let (r4, r5) = (l.a4(b4), l.a4(b5));
-        let mut cols = [zero; 7];
-        for (c, col) in cols.iter_mut().take(4).enumerate() {
-            *col = Col {
-                lo: blk[c],
-                hi: l.v2([r4[c], r5[c]]),
-            };
-        }
-        cols[4] = Col { lo: b4, hi: t4 };
-        cols[5] = Col { lo: b5, hi: t5 };
-        cols[6] = rhs;
-        let sys = Spd6System::new(l, cols);
+        let c = |i: usize| Col {
+            lo: blk[i],
+            hi: l.v2([r4[i], r5[i]]),
+        };
+        let (c4, c5) = (Col { lo: b4, hi: t4 }, Col { lo: b5, hi: t5 });
+        Spd6System::new(l, [c(0), c(1), c(2), c(3), c4, c5, rhs])
+    }
+
+    /// `u + J# (task − J u)` with the damping schedule, on the lanes `l` (AVX2 in the AVX2
+    /// copy: the same arithmetic either way, `lanes`).
+    #[inline(always)]
+    fn solve<L: Lanes>(
+        &mut self,
+        l: L,
+        j: &SMatrix<f64, 6, N>,
+        task: &Vector6<f64>,
+        u: &JointVec<N>,
+    ) -> JointVec<N> {
+        let p = &self.params;
+        // The system is formed again (not copied) on the rare branch where the damping grows,
+        // so that no copy of it is kept across the first elimination.
+        let mut f = self.system(l, j, task, u);
         let lmin2 = p.damping_min * p.damping_min;
         let mut lambda2 = lmin2;
-        let mut f = sys;
         f.add_diagonal(lmin2);
         // Manipulability w = √det(J W⁻¹ Jᵀ + λ_min² I) from the same elimination (det = the
         // product of its pivots); w < w₀ is tested as det < w₀² (no square root unless the
@@ -324,7 +329,7 @@ impl<const N: usize> RedundancyResolver<N> {
         if det < w0 * w0 {
             let r = 1.0 - det.sqrt() / w0;
             lambda2 = lmin2 + p.damping_max * p.damping_max * r * r;
-            f = sys;
+            f = self.system(l, j, task, u);
             f.add_diagonal(lambda2);
             ok = f.eliminate().is_some();
         }
@@ -335,8 +340,10 @@ impl<const N: usize> RedundancyResolver<N> {
         }
         let y = f.solution();
         let mut qd = *u;
+        // q̇ = u + W⁻¹ Jᵀ y.
         for k in 0..N {
-            qd[k] += jw[k].dot(l, y);
+            let jk: [f64; 6] = j.fixed_view::<6, 1>(0, k).into_owned().into();
+            qd[k] += self.w_inv[k] * Col::new(l, jk).dot(l, y);
         }
         qd
     }
