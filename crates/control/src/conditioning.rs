@@ -85,6 +85,18 @@ pub fn deadband(x: f64, d: f64) -> f64 {
     }
 }
 
+/// Inverse of [`deadband`] outside the band: the input `x` that gave the output `y ≠ 0`
+/// (y + d·sign y); inside the band (y = 0) the input is unknown within ±d and 0 is returned.
+pub fn deadband_inverse(y: f64, d: f64) -> f64 {
+    if y > 0.0 {
+        y + d
+    } else if y < 0.0 {
+        y - d
+    } else {
+        0.0
+    }
+}
+
 /// Contact detection on the normal force with hysteresis (on > off) and debounce.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ContactDetector {

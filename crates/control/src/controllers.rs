@@ -281,9 +281,19 @@ impl Fdafc {
             gain_proportional: t.gain_proportional,
             rate_limit: t.rate_limit_per_s,
             force_floor: t.force_floor_n,
+            deadband: if t.deadband_compensation {
+                p.conditioning.deadband_n
+            } else {
+                0.0
+            },
         };
         let mut ncfg = NormalCfg::from_params(&p.normal, true);
         ncfg.v_direct = p.safety.approach_speed_mm_s / 1000.0;
+        ncfg.deadband = if p.normal.deadband_compensation {
+            p.conditioning.deadband_n
+        } else {
+            0.0
+        };
         ncfg.meas_lag =
             std::f64::consts::SQRT_2 / (2.0 * std::f64::consts::PI * p.conditioning.lowpass_hz);
         let rbf = Rbf::new(p.rbf.centre_radius, p.rbf.learning_rate);
@@ -326,6 +336,7 @@ impl Fdafc {
         mv(&mut f.gain_proportional, tf.gain_proportional, a);
         mv(&mut f.rate_limit, tf.rate_limit, a);
         mv(&mut f.force_floor, tf.force_floor, a);
+        mv(&mut f.deadband, tf.deadband, a);
         let n = &mut self.normal.cfg;
         for (x, t) in [
             (&mut n.m0, tn.m0),
@@ -351,6 +362,7 @@ impl Fdafc {
             (&mut n.w_ff, tn.w_ff),
             (&mut n.v_direct, tn.v_direct),
             (&mut n.meas_lag, tn.meas_lag),
+            (&mut n.deadband, tn.deadband),
             (&mut n.t_d, tn.t_d),
             (&mut n.eta_m, tn.eta_m),
             (&mut n.eta_c, tn.eta_c),

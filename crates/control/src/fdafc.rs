@@ -9,6 +9,7 @@
 use nalgebra::Vector3;
 
 use crate::admittance::Admittance;
+use crate::conditioning::deadband_inverse;
 use crate::params::{DampingCondition, NormalParams};
 use crate::rbf::Rbf;
 
@@ -52,6 +53,9 @@ pub struct NormalCfg {
     /// Group delay of the conditioning low-pass, s (set by the controller from
     /// `conditioning.lowpass_hz`; 0 = none).
     pub meas_lag: f64,
+    /// The conditioning's deadband d the loop undoes on F_n, N (set by the controller from
+    /// `conditioning.deadband_n` when `normal.deadband_compensation`; 0 = none).
+    pub deadband: f64,
     pub t_d: f64,
     pub eta_m: f64,
     pub eta_c: f64,
@@ -104,6 +108,7 @@ impl NormalCfg {
             v_direct: 0.0,
             lag_comp: n.lag_compensation,
             meas_lag: 0.0,
+            deadband: 0.0,
             t_d: n.force_rate_gain_s,
             eta_m: n.eta_m_per_s,
             eta_c: n.eta_c_per_s,
@@ -441,6 +446,11 @@ impl NormalLoop {
     ) -> NormalOut {
         let (x_min, x_max) = x_lim;
         let cfg = self.cfg;
+        // Deadband compensation: the conditioned force is the filtered force less d·sign
+        // outside ±d; a loop with integral action (the continuous anchor) settles where the
+        // force it is given equals F_dd, i.e. with the true force d above it. The shift is
+        // undone (exact outside the band; inside it the force stays 0).
+        let f_n = deadband_inverse(f_n, cfg.deadband);
         let e_f = f_dd - f_n;
         // Bumpless re-anchoring at contact onset: the offset the admittance reached in the
         // approach becomes part of the feed-forward offset (target and state shift together,

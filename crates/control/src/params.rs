@@ -95,6 +95,11 @@ pub struct TangentialParams {
     pub rate_limit_per_s: f64,
     /// Lower bound of the force used to normalise the error, N.
     pub force_floor_n: f64,
+    /// The feed loop undoes the conditioning's deadband shift on F_t (`conditioning.deadband_n`:
+    /// outside ±d the conditioned force is the filtered force less d·sign), so that its
+    /// integral action regulates the force itself and not the force less d (session 5; a file
+    /// without the key gets it on).
+    pub deadband_compensation: bool,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -195,6 +200,10 @@ pub struct NormalParams {
     /// error K_d·x_adm within a long contact (the loop is type 1 against its own K_d spring
     /// below this rate). 0 = off (only the re-anchoring at contact onset); ≤ 0.1/dt.
     pub anchor_rate_per_s: f64,
+    /// The normal loop undoes the conditioning's deadband shift on F_n
+    /// (`conditioning.deadband_n`), so that its type-1 action (continuous anchor) regulates the
+    /// force and not the force less d (session 5; a file without the key gets it on).
+    pub deadband_compensation: bool,
     /// Force-rate feedback T_d: the admittance is driven by E − T_d·Ḟ_n, s (0 = off).
     pub force_rate_gain_s: f64,
     /// Gradient-descent rates of Eq. 27 (fraction of the bound range per second per unit of
@@ -367,6 +376,7 @@ impl Default for TangentialParams {
             gain_proportional: 1.0,
             rate_limit_per_s: 2.0,
             force_floor_n: 5.0,
+            deadband_compensation: true,
         }
     }
 }

@@ -111,6 +111,7 @@ pub fn tune(
         estimator_rest_decrease: true,
         reschedule_on_estimate: true,
         anchor_rate_per_s: lambda,
+        deadband_compensation: true,
         force_rate_gain_s: 2.0 * zeta_rate / w,
         eta_m_per_s: eta,
         eta_c_per_s: eta,

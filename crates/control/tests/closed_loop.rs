@@ -470,3 +470,41 @@ fn guarded_approach_before_after() {
         }
     }
 }
+
+/// Session 5's feed-loop switches on the test plant: mean |E_n| / mean |E_t| of fdafc for the
+/// preset and with each switch off, both scenarios, both sensor rates (the control chapter's
+/// ablation rows).
+/// `cargo test -p railmill-control --test closed_loop feed_loop_ablation -- --ignored --nocapture`
+#[test]
+#[ignore]
+fn feed_loop_ablation() {
+    type Edit = fn(&mut ControlParams);
+    let variants: [(&str, Edit); 4] = [
+        ("preset", |_| {}),
+        ("no feed-loop deadband comp.", |p| {
+            p.tangential.deadband_compensation = false
+        }),
+        ("no normal-loop deadband comp.", |p| {
+            p.normal.deadband_compensation = false
+        }),
+        ("neither (session 4)", |p| {
+            p.tangential.deadband_compensation = false;
+            p.normal.deadband_compensation = false;
+        }),
+    ];
+    type Make = fn(f64) -> common::Scenario;
+    let scenarios: [(&str, Make); 2] = [("standard", common::standard), ("entry", common::entry)];
+    for (sname, sc) in scenarios {
+        for sp in [0.001, 0.01] {
+            for (vname, edit) in variants {
+                let mut p = ControlParams::preset("paper").unwrap();
+                edit(&mut p);
+                let m = common::run(ControllerKind::Fdafc, &p, &sc(sp));
+                println!(
+                    "{sname} sp {sp} {vname:>28}: fdafc |E_n| {:.3} |E_t| {:.3}",
+                    m.mean_normal_error, m.mean_tangential_error
+                );
+            }
+        }
+    }
+}

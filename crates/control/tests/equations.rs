@@ -19,6 +19,7 @@ fn feed_cfg(mode: FeedUpdate) -> FeedLoopCfg {
         gain_proportional: t.gain_proportional,
         rate_limit: t.rate_limit_per_s,
         force_floor: t.force_floor_n,
+        deadband: 0.0,
     }
 }
 
@@ -80,6 +81,67 @@ fn eq13_incremental_has_no_steady_error_proportional_does() {
     assert!(ep.abs() > 1.0, "proportional law keeps an error ({ep})");
     // Exact incremental solution: (1+u)^0.75 = 45/54.
     assert_relative_eq!(ui, (45.0f64 / 54.0).powf(1.0 / 0.75) - 1.0, epsilon = 1e-4);
+}
+
+/// `tangential.deadband_compensation` (session 5). The conditioning's continuous deadband
+/// shifts every force above d toward zero by d; the incremental feed law is an integrator, so
+/// on the conditioned force it settles with the true force d above its reference (the bias
+/// passes one-to-one). With the shift undone the true force settles on the reference.
+#[test]
+fn feed_loop_deadband_compensation_removes_the_deadband_bias() {
+    let d = ConditioningParams::default().deadband_n;
+    assert!(d > 0.0);
+    let run = |comp: f64| {
+        let mut cfg = feed_cfg(FeedUpdate::Incremental);
+        cfg.deadband = comp;
+        let mut l = FeedLoop::new(cfg);
+        let (f0, f_ref) = (30.0, 27.0);
+        let mut u = 0.0;
+        let mut f = f0;
+        for _ in 0..20_000 {
+            f = f0 * (1.0_f64 + u).powf(0.75);
+            u = l.update(deadband(f, d), f_ref, true, 1e-3).u;
+        }
+        f - f_ref
+    };
+    let (off, on) = (run(0.0), run(d));
+    println!("steady F_t − F_dt: without compensation {off:.5} N, with {on:.2e} N (d = {d} N)");
+    assert!(
+        (off - d).abs() < 1e-4,
+        "uncompensated loop holds F_dt + d: {off}"
+    );
+    assert!(on.abs() < 1e-4, "compensated loop holds F_dt: {on}");
+    // The controller takes d from the conditioning when the switch is on, 0 when off.
+    let mut p = ControlParams::default();
+    assert_eq!(
+        railmill_control::controllers::Fdafc::new(&p, true)
+            .feed
+            .cfg
+            .deadband,
+        d
+    );
+    p.tangential.deadband_compensation = false;
+    assert_eq!(
+        railmill_control::controllers::Fdafc::new(&p, true)
+            .feed
+            .cfg
+            .deadband,
+        0.0
+    );
+}
+
+proptest! {
+    /// deadband_inverse undoes deadband outside the band, and returns 0 inside it.
+    #[test]
+    fn deadband_inverse_undoes_the_shift(x in -100.0f64..100.0, d in 0.0f64..2.0) {
+        let y = deadband(x, d);
+        let back = deadband_inverse(y, d);
+        if x.abs() > d {
+            prop_assert!((back - x).abs() < 1e-9 * (1.0 + x.abs()));
+        } else {
+            prop_assert_eq!(back, 0.0);
+        }
+    }
 }
 
 #[test]
@@ -756,6 +818,57 @@ fn continuous_anchor_removes_the_steady_error_of_a_long_contact() {
     assert!(e_on.abs() < 0.01 * e_off, "{e_on} vs {e_off}");
     assert!(xa_on.abs() < 0.01 * xa_off.abs(), "{xa_on} vs {xa_off}");
     assert!(step_on <= 1.01 * step_off, "{step_on} vs {step_off}");
+}
+
+/// `normal.deadband_compensation` (session 5). The conditioned force is the true force less d
+/// (the conditioning's deadband, outside ±d); with the continuous anchor the loop is type 1 and
+/// settles where the force it is given equals F_dd: the true force d above it. With the shift
+/// undone the true force settles on F_dd.
+#[test]
+fn normal_loop_deadband_compensation_removes_the_deadband_bias() {
+    let dt = 1e-3;
+    let d = ConditioningParams::default().deadband_n;
+    let (k_env, x_surf, f_ref) = (60_000.0, 1e-3, 50.0);
+    let run = |comp: f64| {
+        let p = ControlParams::default();
+        let mut cfg = NormalCfg::from_params(&p.normal, true);
+        cfg.deadband = comp;
+        let mut n = NormalLoop::new(cfg, Rbf::new(0.5, 0.5));
+        // Start in contact at the reference force (perfect servo, linear spring).
+        let mut x = x_surf + f_ref / k_env;
+        n.ff.x = x;
+        n.ff.target = x;
+        for _ in 0..20_000 {
+            let f_true = (k_env * (x - x_surf)).max(0.0);
+            x = n
+                .update(f_ref, deadband(f_true, d), true, dt, -0.01, 0.02)
+                .x;
+        }
+        k_env * (x - x_surf) - f_ref
+    };
+    let (off, on) = (run(0.0), run(d));
+    println!("steady F_n − F_dd: without compensation {off:.5} N, with {on:.2e} N (d = {d} N)");
+    assert!(
+        (off - d).abs() < 2e-3,
+        "uncompensated loop holds F_dd + d: {off}"
+    );
+    assert!(on.abs() < 2e-3, "compensated loop holds F_dd: {on}");
+    let mut p = ControlParams::default();
+    assert_eq!(
+        railmill_control::controllers::Fdafc::new(&p, false)
+            .normal
+            .cfg
+            .deadband,
+        d
+    );
+    p.normal.deadband_compensation = false;
+    assert_eq!(
+        railmill_control::controllers::Fdafc::new(&p, false)
+            .normal
+            .cfg
+            .deadband,
+        0.0
+    );
 }
 
 /// Direct feed-forward (`normal.feedforward_direct`): the part of a change of F_dd that moves

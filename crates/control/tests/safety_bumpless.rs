@@ -231,3 +231,37 @@ fn session4_switches_change_bumplessly() {
         }
     }
 }
+
+/// Session 5's two switches (`tangential.deadband_compensation`, `normal.deadband_compensation`)
+/// turned off, and on again, while running in a steady cut: the compensated d is slewed like
+/// every other setting, so in the 0.2 s after the switch (one slew time constant; the fixed
+/// input makes both loops drift toward their limits, and where a limit is met later the
+/// difference of two runs is the drift itself, not a bump) the command moves by less than the
+/// bumpless bound and by less than an abrupt switch would.
+#[test]
+fn session5_switches_change_bumplessly() {
+    let p = ControlParams::default();
+    let mut off = p.clone();
+    off.tangential.deadband_compensation = false;
+    off.normal.deadband_compensation = false;
+    let bump = |kind, from: &ControlParams, to: &ControlParams| {
+        let (base, _) = steps_after_change(kind, from, from);
+        let (st, _) = steps_after_change(kind, from, to);
+        st.iter()
+            .zip(&base)
+            .take(200)
+            .map(|(a, b)| (a.0 - b.0).abs() + (a.1 - b.1).abs())
+            .fold(0.0, f64::max)
+    };
+    for kind in [ControllerKind::FdafcNormal, ControllerKind::Fdafc] {
+        for (from, to) in [(&p, &off), (&off, &p)] {
+            let step = bump(kind, from, to);
+            let mut abrupt = to.clone();
+            abrupt.slew.time_constant_s = 0.0;
+            let jump = bump(kind, from, &abrupt);
+            println!("{kind}: command step after switching {step:.3e} (abrupt: {jump:.3e})");
+            assert!(step <= 1e-5, "{kind}: {step}");
+            assert!(step < jump, "{kind}: {step} vs {jump}");
+        }
+    }
+}

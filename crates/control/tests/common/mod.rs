@@ -1,12 +1,14 @@
 //! A simple test plant (NOT the paper scenario): the tool's normal position x follows the
 //! commanded offset x_c through a first-order position servo (τ = 5 ms) and meets a surface at
 //! x_s through a spring–damper whose stiffness jumps 3× (30 → 90 N/mm) half-way; the tangential
-//! force follows Eq. 11's feed law F_t = F_t0·(v/v_d)^0.75 while in contact.
+//! force follows Eq. 11's feed law F_t = F_t0·(v/v_d)^0.75 while in contact. The sensor
+//! sample is held at the sensor period with uniform noise and conditioned as the control cycle
+//! does it: second-order low-pass, deadband, contact detection.
 #![allow(dead_code)]
 
 pub mod cell;
 
-use railmill_control::conditioning::{Butterworth6, ContactDetector};
+use railmill_control::conditioning::{Butterworth6, ContactDetector, deadband};
 use railmill_control::{
     ContactWrench, ControlParams, Controller, ControllerInput, ControllerKind, ControllerOutput,
     ForceController, PathState,
@@ -166,7 +168,14 @@ pub fn run_with(ctl: &mut Controller, p: &ControlParams, sc: &Scenario) -> Metri
             &nalgebra::Vector6::new(held.0, held.1, 0.0, 0.0, 0.0, 0.0),
             dt,
         );
-        let wrench = ContactWrench::from_magnitudes(y[0], y[1]);
+        // The conditioning's order (conditioning::Conditioner::process): low-pass, then the
+        // deadband on each contact-frame component, then contact detection (session 5: the
+        // deadband stage was missing here, so the plant fed the controllers a force d higher
+        // than the real cycle would).
+        let wrench = ContactWrench::from_magnitudes(
+            deadband(y[0], c.deadband_n),
+            deadband(y[1], c.deadband_n),
+        );
         let in_contact = contact.update(wrench.normal());
         let input = ControllerInput {
             t,
@@ -219,10 +228,13 @@ pub fn run_with(ctl: &mut Controller, p: &ControlParams, sc: &Scenario) -> Metri
 }
 
 /// A steady cut at the nominal feed, in contact: F_t 30 N against a 30 N reference, F_n 45 N
-/// against 50 N (the fixed input of the bumpless and timing tests).
+/// against 50 N (the fixed input of the bumpless and timing tests). The wrench is the
+/// conditioned one, i.e. less the conditioning's deadband d (session 5: the feed loop undoes
+/// that shift, so a conditioned 30 N would be a true 30 + d N and no longer balanced).
 pub fn steady_cut_input() -> ControllerInput {
+    let d = railmill_control::params::ConditioningParams::default().deadband_n;
     ControllerInput {
-        wrench: ContactWrench::from_magnitudes(30.0, 45.0),
+        wrench: ContactWrench::from_magnitudes(30.0 - d, 45.0 - d),
         in_contact: true,
         path: PathState {
             s: 0.0,
