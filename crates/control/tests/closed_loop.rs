@@ -479,7 +479,7 @@ fn guarded_approach_before_after() {
 #[ignore]
 fn feed_loop_ablation() {
     type Edit = fn(&mut ControlParams);
-    let variants: [(&str, Edit); 4] = [
+    let variants: [(&str, Edit); 5] = [
         ("preset", |_| {}),
         ("no feed-loop deadband comp.", |p| {
             p.tangential.deadband_compensation = false
@@ -491,6 +491,8 @@ fn feed_loop_ablation() {
             p.tangential.deadband_compensation = false;
             p.normal.deadband_compensation = false;
         }),
+        // No deadband stage at all, for every controller (the plant as it was before session 5)
+        ("deadband_n = 0", |p| p.conditioning.deadband_n = 0.0),
     ];
     type Make = fn(f64) -> common::Scenario;
     let scenarios: [(&str, Make); 2] = [("standard", common::standard), ("entry", common::entry)];
@@ -499,10 +501,21 @@ fn feed_loop_ablation() {
             for (vname, edit) in variants {
                 let mut p = ControlParams::preset("paper").unwrap();
                 edit(&mut p);
-                let m = common::run(ControllerKind::Fdafc, &p, &sc(sp));
+                let e = |k| common::run(k, &p, &sc(sp));
+                let [imp, pi, a, b] = [
+                    ControllerKind::Impedance,
+                    ControllerKind::PiAdmittance,
+                    ControllerKind::FdafcNormal,
+                    ControllerKind::Fdafc,
+                ]
+                .map(e);
                 println!(
-                    "{sname} sp {sp} {vname:>28}: fdafc |E_n| {:.3} |E_t| {:.3}",
-                    m.mean_normal_error, m.mean_tangential_error
+                    "{sname} sp {sp} {vname:>30}: |E_n| impedance {:.3} pi-admittance {:.3} fdafc-normal {:.3} fdafc {:.3}, fdafc |E_t| {:.3}",
+                    imp.mean_normal_error,
+                    pi.mean_normal_error,
+                    a.mean_normal_error,
+                    b.mean_normal_error,
+                    b.mean_tangential_error
                 );
             }
         }
