@@ -336,7 +336,9 @@ impl Fdafc {
         mv(&mut f.gain_proportional, tf.gain_proportional, a);
         mv(&mut f.rate_limit, tf.rate_limit, a);
         mv(&mut f.force_floor, tf.force_floor, a);
-        mv(&mut f.deadband, tf.deadband, a);
+        // The deadband compensation is the inverse of the conditioning's map, not a gain: it
+        // follows the conditioning at once (ControlCycle::set_params changes both in one cycle).
+        f.deadband = tf.deadband;
         let n = &mut self.normal.cfg;
         for (x, t) in [
             (&mut n.m0, tn.m0),
@@ -362,7 +364,6 @@ impl Fdafc {
             (&mut n.w_ff, tn.w_ff),
             (&mut n.v_direct, tn.v_direct),
             (&mut n.meas_lag, tn.meas_lag),
-            (&mut n.deadband, tn.deadband),
             (&mut n.t_d, tn.t_d),
             (&mut n.eta_m, tn.eta_m),
             (&mut n.eta_c, tn.eta_c),
@@ -387,6 +388,7 @@ impl Fdafc {
         n.est_fall_limit = tn.est_fall_limit;
         n.est_rest = tn.est_rest;
         n.reschedule = tn.reschedule;
+        n.deadband = tn.deadband;
         mv(&mut self.gamma, tg, a);
     }
 }

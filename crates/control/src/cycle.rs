@@ -193,9 +193,18 @@ impl<const N: usize, P: TaskPath> ControlCycle<N, P> {
         &self.model
     }
     /// Bumpless parameter change (gains slew toward the new values). Safety limits, motion gains
-    /// and conditioning settings take effect at once.
+    /// and the conditioning's deadband, contact thresholds and gravity switch take effect at
+    /// once (the low-pass cutoff and the tare count keep the values the cycle was built with;
+    /// a new tare is `tare`). FDAFC's deadband compensation changes with the deadband in the
+    /// same cycle, so its loops see no step.
     pub fn set_params(&mut self, params: &ControlParams) -> Result<(), crate::params::ParamError> {
         params.validate("controller parameters")?;
+        let c = &params.conditioning;
+        self.conditioner.deadband = c.deadband_n;
+        self.conditioner.gravity_compensation = c.gravity_compensation;
+        self.conditioner.contact.on = c.contact_on_n;
+        self.conditioner.contact.off = c.contact_off_n;
+        self.conditioner.contact.debounce = c.debounce_cycles;
         self.controller.set_params(params);
         self.safety.cfg = SafetyCfg::from_params(params);
         self.motion = params.motion.clone();

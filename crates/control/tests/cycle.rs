@@ -80,6 +80,68 @@ fn cycle_advances_path_follows_pose_and_makes_contact() {
     );
 }
 
+/// `ControlCycle::set_params` with a new `conditioning.deadband_n` in a cut: the conditioner's
+/// deadband and FDAFC's compensation change in the same cycle, so both FDAFC loops see the same
+/// force as before and the command is the one of the run without the change (to rounding);
+/// a baseline sees the step of the conditioned force.
+#[test]
+fn deadband_change_leaves_fdafc_unmoved() {
+    let go = |kind: ControllerKind, change: bool| {
+        let m = robot();
+        let path = line(&m);
+        let p = ControlParams::default();
+        let mut q_p = p.clone();
+        q_p.conditioning.deadband_n = 0.6;
+        let mut cyc = ControlCycle::new(&m, &p, kind, path, &m.home()).unwrap();
+        let mut ws = RobotWorkspace::new(&m);
+        let (mut q, mut qd) = (m.home(), nalgebra::SVector::<f64, 7>::zeros());
+        let dt = p.loop_.dt_s;
+        let mut outs = Vec::new();
+        for i in 0..3000 {
+            if change && i == 2000 {
+                cyc.set_params(&q_p).unwrap();
+            }
+            let t = i as f64 * dt;
+            let tool = forward_kinematics(&m, &mut ws, &q);
+            let x_n = (-Vector3::z()).dot(&(tool.translation.vector - path.p0));
+            let f_n = if x_n > 0.5e-3 {
+                60_000.0 * (x_n - 0.5e-3)
+            } else {
+                0.0
+            };
+            let f_world = Vector3::z() * f_n - Vector3::x() * (0.5 * f_n);
+            let sample =
+                (i % 10 == 0).then(|| sensor_reading(&m, &mut ws, &q, f_world, i as u64, t));
+            let out = *cyc.step(t, dt, sample.as_ref(), &state(q, qd, t));
+            q = out.command.q;
+            qd = out.command.qd;
+            outs.push(out);
+        }
+        outs
+    };
+    for kind in [ControllerKind::Fdafc, ControllerKind::PiAdmittance] {
+        let (a, b) = (go(kind, false), go(kind, true));
+        assert!(
+            a[1999].in_contact && a[1999].wrench.normal() > 5.0,
+            "{kind}: in the cut"
+        );
+        let d = a[2000..]
+            .iter()
+            .zip(&b[2000..])
+            .map(|(x, y)| {
+                (x.controller.x_c - y.controller.x_c).abs()
+                    + (x.controller.feed_speed - y.controller.feed_speed).abs()
+            })
+            .fold(0.0, f64::max);
+        println!("{kind}: largest command difference after the deadband change {d:.3e}");
+        if kind == ControllerKind::Fdafc {
+            assert!(d < 1e-9, "{kind}: {d}");
+        } else {
+            assert!(d > 1e-7, "{kind}: the baseline should see the step ({d})");
+        }
+    }
+}
+
 #[test]
 fn step_does_not_allocate() {
     let m = robot();

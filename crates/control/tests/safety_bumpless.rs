@@ -233,11 +233,14 @@ fn session4_switches_change_bumplessly() {
 }
 
 /// Session 5's two switches (`tangential.deadband_compensation`, `normal.deadband_compensation`)
-/// turned off, and on again, while running in a steady cut: the compensated d is slewed like
-/// every other setting, so in the 0.2 s after the switch (one slew time constant; the fixed
-/// input makes both loops drift toward their limits, and where a limit is met later the
+/// turned off, and on again, while running in a steady cut. The compensation is the inverse of
+/// the conditioning's map, not a gain, so it changes at once (it must match the conditioning's
+/// deadband in every cycle; `ControlCycle::set_params` changes both together, tested in
+/// `cycle::deadband_change_leaves_fdafc_unmoved`). Switching it alone is a step of d = 0.2 N in the
+/// force the loops regulate, which they answer smoothly: in the 0.2 s after the switch (the
+/// fixed input makes both loops drift toward their limits, and where a limit is met later the
 /// difference of two runs is the drift itself, not a bump) the command moves by less than the
-/// bumpless bound and by less than an abrupt switch would.
+/// bumpless bound of 10 µm per cycle.
 #[test]
 fn session5_switches_change_bumplessly() {
     let p = ControlParams::default();
@@ -256,12 +259,9 @@ fn session5_switches_change_bumplessly() {
     for kind in [ControllerKind::FdafcNormal, ControllerKind::Fdafc] {
         for (from, to) in [(&p, &off), (&off, &p)] {
             let step = bump(kind, from, to);
-            let mut abrupt = to.clone();
-            abrupt.slew.time_constant_s = 0.0;
-            let jump = bump(kind, from, &abrupt);
-            println!("{kind}: command step after switching {step:.3e} (abrupt: {jump:.3e})");
+            println!("{kind}: command step after switching {step:.3e} m");
+            assert!(step > 0.0, "{kind}: the switch changed nothing");
             assert!(step <= 1e-5, "{kind}: {step}");
-            assert!(step < jump, "{kind}: {step} vs {jump}");
         }
     }
 }
