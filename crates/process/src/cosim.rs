@@ -314,11 +314,21 @@ impl CosimContact {
 
     /// The desired forces at s: the nominal engagement (radial depth plus the mean burr, the
     /// edge where it was programmed, no deflection) at the nominal feed, (f_dt, f_dn), N.
+    /// Where the program has no material to cut (before the blade's end, after the pass) the
+    /// desired force is zero, and over the lead-in chamfer at the start of the material it
+    /// grows with the nominal stock, as the stock itself does ([`CosimContact::stock`]): a
+    /// force loop is not asked to push into free space.
     pub fn reference(&self, s: f64) -> (f64, f64) {
-        // (not `clamp`: a pass that ends before the blade tip has start > length)
-        let s = s.min(self.length).max(self.start);
+        if !self.on_material(s) {
+            return (0.0, 0.0);
+        }
+        let a = self.radial_depth + self.burr_mean;
+        if s < self.start + self.chamfer {
+            let f = self.force_at(s, a * self.lead_in(s), 0.0, self.fz_nominal);
+            return (f.f_t, f.f_n);
+        }
         // force_at at the nominal engagement, with Eq. 11's constant part computed once
-        let f_n = self.normal_stiffness(s) * (self.radial_depth + self.burr_mean);
+        let f_n = self.normal_stiffness(s) * a;
         (self.hard.at(s) * self.eq11_nominal + self.mu * f_n, f_n)
     }
 
@@ -440,11 +450,32 @@ mod tests {
     #[test]
     fn reference_is_the_force_at_the_nominal_engagement() {
         let c = contact();
-        for &s in &[0.0, 0.1, 0.3, 1.0, 2.0] {
-            let f = c.force_at(s, c.radial_depth + c.burr_mean, 0.0, c.fz_nominal);
+        let a = c.radial_depth + c.burr_mean;
+        let s0 = c.material_start() + c.chamfer;
+        for &s in &[s0, 0.1, 0.3, 1.0, 2.0] {
+            let f = c.force_at(s, a, 0.0, c.fz_nominal);
             let (t, n) = c.reference(s);
             assert!((t - f.f_t).abs() < 1e-9 * f.f_t && (n - f.f_n).abs() < 1e-9 * f.f_n);
         }
+        // no material, no desired force: before the blade's end and after the pass
+        for s in [
+            c.material_start() - 1e-3,
+            c.material_start() - 1e-9,
+            c.length() + 1e-6,
+        ] {
+            assert_eq!(c.reference(s), (0.0, 0.0), "at s = {s}");
+        }
+        // over the lead-in it grows from zero with the nominal stock
+        let mut last = (0.0, 0.0);
+        for k in 0..=20 {
+            let s = c.material_start() + c.chamfer * k as f64 / 20.0;
+            let r = c.reference(s);
+            let f = c.force_at(s, a * c.lead_in(s), 0.0, c.fz_nominal);
+            assert!((r.0 - f.f_t).abs() <= 1e-12 && (r.1 - f.f_n).abs() <= 1e-12);
+            assert!(r.0 >= last.0 && r.1 >= last.1, "not monotone at s = {s}");
+            last = r;
+        }
+        assert_eq!(c.reference(c.material_start()), (0.0, 0.0));
         let cfg = MillingProcess::preset("paper-sim")
             .unwrap()
             .config()

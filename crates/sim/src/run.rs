@@ -74,7 +74,7 @@ impl<W: Workpiece> TaskPath for SimPath<W> {
     fn sample(&self, s: f64) -> PathSample {
         let se = s - self.approach;
         let f = self.wp.frame(se);
-        let (f_t_ref, f_n_ref) = self.wp.reference(se.max(0.0));
+        let (f_t_ref, f_n_ref) = self.wp.reference(se);
         PathSample {
             p: f.p,
             t: f.t,
