@@ -2,6 +2,7 @@
 
 use nalgebra::{Isometry3, Matrix3, SMatrix, Vector3, Vector6};
 
+use crate::lanes::Lanes;
 use crate::model::{JointFrame, JointVec, RobotModel, Twist, iso};
 use crate::sincos::sin_cos;
 
@@ -117,6 +118,46 @@ pub(crate) fn update_sc<const N: usize>(
             ws.sc[i] = sin_cos(q[i] + m.offset[i]);
         }
     }
+}
+
+/// [`update_sc`] four angles at a time on the lanes `l` (`Lanes::sin_cos4`: the same values
+/// bit for bit, whatever the lanes).
+#[inline(always)]
+pub(crate) fn update_sc_lanes<L: Lanes, const N: usize>(
+    l: L,
+    m: &RobotModel<N>,
+    ws: &mut RobotWorkspace<N>,
+    q: &JointVec<N>,
+) {
+    let mut i = 0;
+    while i < N {
+        let revolute = |k: usize| i + k < N && !m.prismatic[i + k];
+        let mut x = [0.0; 4];
+        for (k, x) in x.iter_mut().enumerate() {
+            if revolute(k) {
+                *x = q[i + k] + m.offset[i + k];
+            }
+        }
+        let (s, c) = l.sin_cos4(x);
+        for k in 0..4 {
+            if revolute(k) {
+                ws.sc[i + k] = (s[k], c[k]);
+            }
+        }
+        i += 4;
+    }
+}
+
+/// [`update_frames`] with the sines and cosines from [`update_sc_lanes`].
+#[inline(always)]
+pub(crate) fn update_frames_lanes<L: Lanes, const N: usize>(
+    l: L,
+    m: &RobotModel<N>,
+    ws: &mut RobotWorkspace<N>,
+    q: &JointVec<N>,
+) {
+    update_sc_lanes(l, m, ws, q);
+    update_world(m, ws, q);
 }
 
 /// World frames (Eq. 2) from `ws.sc` (see [`update_sc`]) and the prismatic coordinates of `q`.

@@ -24,6 +24,17 @@ pub(crate) trait Lanes: Copy {
     fn add2(self, a: Self::V2, b: Self::V2) -> Self::V2;
     fn sub2(self, a: Self::V2, b: Self::V2) -> Self::V2;
     fn mul2(self, a: Self::V2, b: Self::V2) -> Self::V2;
+    /// `sincos::sin_cos` of four angles, as (sines, cosines). Lane by lane here; the AVX2
+    /// lanes evaluate the same operations on four lanes at once (the same bits).
+    #[inline(always)]
+    fn sin_cos4(self, x: [f64; 4]) -> ([f64; 4], [f64; 4]) {
+        let mut s = [0.0; 4];
+        let mut c = [0.0; 4];
+        for i in 0..4 {
+            (s[i], c[i]) = crate::sincos::sin_cos(x[i]);
+        }
+        (s, c)
+    }
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -207,6 +218,75 @@ mod x86 {
             unsafe { _mm256_mul_pd(a, b) }
         }
         sse_v2!();
+
+        #[inline(always)]
+        fn sin_cos4(self, x: [f64; 4]) -> ([f64; 4], [f64; 4]) {
+            use crate::sincos::{in_kernel_range, kernel, sin_cos};
+            if !x.iter().all(|&x| in_kernel_range(x)) {
+                let mut s = [0.0; 4];
+                let mut c = [0.0; 4];
+                for i in 0..4 {
+                    (s[i], c[i]) = sin_cos(x[i]);
+                }
+                return (s, c);
+            }
+            let v = Y(self, self.v4(x));
+            let (t, s, c) = kernel(v);
+            // SAFETY (each block): AVX2 intrinsics; `self` proves the CPU has AVX2 (see the
+            // impl comment above).
+            // The quadrant as in `sin_cos`: swap on odd k (the sign bit of t's bits shifted
+            // left by 63 selects in `blendv`), sign flips from bit 1 of k and of k + 1.
+            let ki = unsafe { _mm256_castpd_si256(t.1) };
+            let odd = unsafe { _mm256_castsi256_pd(_mm256_slli_epi64::<63>(ki)) };
+            let (a, b) = unsafe {
+                (
+                    _mm256_blendv_pd(s.1, c.1, odd),
+                    _mm256_blendv_pd(c.1, s.1, odd),
+                )
+            };
+            let sign = unsafe { _mm256_set1_epi64x(i64::MIN) };
+            let fs = unsafe { _mm256_and_si256(_mm256_slli_epi64::<62>(ki), sign) };
+            let one = unsafe { _mm256_set1_epi64x(1) };
+            let fc = unsafe {
+                _mm256_and_si256(_mm256_slli_epi64::<62>(_mm256_add_epi64(ki, one)), sign)
+            };
+            let sin = unsafe { _mm256_xor_pd(a, _mm256_castsi256_pd(fs)) };
+            let cos = unsafe { _mm256_xor_pd(b, _mm256_castsi256_pd(fc)) };
+            (self.a4(sin), self.a4(cos))
+        }
+    }
+
+    /// Four f64 in a 256-bit register, for `sincos::kernel`; made only in `Avx2::sin_cos4`
+    /// (with the `Avx2` proof it carries, which the operations' `unsafe` blocks rely on).
+    #[derive(Clone, Copy)]
+    struct Y(Avx2, __m256d);
+
+    impl std::ops::Add for Y {
+        type Output = Y;
+        #[inline(always)]
+        fn add(self, b: Y) -> Y {
+            Y(self.0, self.0.add4(self.1, b.1))
+        }
+    }
+    impl std::ops::Sub for Y {
+        type Output = Y;
+        #[inline(always)]
+        fn sub(self, b: Y) -> Y {
+            Y(self.0, self.0.sub4(self.1, b.1))
+        }
+    }
+    impl std::ops::Mul for Y {
+        type Output = Y;
+        #[inline(always)]
+        fn mul(self, b: Y) -> Y {
+            Y(self.0, self.0.mul4(self.1, b.1))
+        }
+    }
+    impl crate::sincos::Real for Y {
+        #[inline(always)]
+        fn c(self, x: f64) -> Y {
+            Y(self.0, self.0.splat4(x))
+        }
     }
 }
 

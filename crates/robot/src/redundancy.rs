@@ -14,7 +14,9 @@ use nalgebra::{SMatrix, Vector6};
 use serde::{Deserialize, Serialize};
 
 use crate::error::RobotError;
-use crate::kinematics::{RobotWorkspace, jacobian_from_ws, jdot_qdot_from_ws, update_frames};
+use crate::kinematics::{
+    RobotWorkspace, jacobian_from_ws, jdot_qdot_from_ws, update_frames, update_frames_lanes,
+};
 use crate::lanes::Lanes;
 use crate::linalg::{Col, Spd6System};
 use crate::model::{JointVec, RobotModel};
@@ -359,7 +361,7 @@ impl<const N: usize> RedundancyResolver<N> {
             q: &JointVec<N>,
             twist: &Vector6<f64>,
         ) -> JointVec<N> => velocity_impl(lanes) in RedundancyResolver<N> {
-            update_frames(m, ws, q);
+            update_frames_lanes(lanes, m, ws, q);
             let j = jacobian_from_ws(m, ws);
             let (h, g) = self.objective(ws, &j, q);
             self.h = h;
@@ -380,7 +382,7 @@ impl<const N: usize> RedundancyResolver<N> {
             qd: &JointVec<N>,
             acc: &Vector6<f64>,
         ) -> JointVec<N> => acceleration_impl(lanes) in RedundancyResolver<N> {
-            update_frames(m, ws, q);
+            update_frames_lanes(lanes, m, ws, q);
             let j = jacobian_from_ws(m, ws);
             let jdqd = jdot_qdot_from_ws(m, ws, qd);
             let (h, g) = self.objective(ws, &j, q);
