@@ -168,10 +168,13 @@ pub struct RedundancyResolver<const N: usize> {
     lim_g: JointVec<N>,
     post_g: JointVec<N>,
     under_tool: bool,
-    /// Last solve: det(J W⁻¹ Jᵀ + λ_min² I), λ², H (square roots taken in `status()`).
+    /// Last solve: det(J W⁻¹ Jᵀ + λ_min² I), λ² (square roots taken in `status()`), and q
+    /// and the under-tool error that give H (evaluated in `status()`).
     det: f64,
     lambda2: f64,
-    h: f64,
+    last_q: JointVec<N>,
+    last_e_under: f64,
+    solved: bool,
 }
 
 impl<const N: usize> RedundancyResolver<N> {
@@ -212,7 +215,9 @@ impl<const N: usize> RedundancyResolver<N> {
             params,
             det: 0.0,
             lambda2: 0.0,
-            h: 0.0,
+            last_q: JointVec::zeros(),
+            last_e_under: 0.0,
+            solved: false,
         })
     }
 
@@ -225,42 +230,68 @@ impl<const N: usize> RedundancyResolver<N> {
         ResolverStatus {
             manipulability: self.det.max(0.0).sqrt(),
             damping: self.lambda2.sqrt(),
-            h: self.h,
+            // Before the first solve: 0, as the other two.
+            h: if self.solved {
+                self.h_at(&self.last_q, self.last_e_under)
+            } else {
+                0.0
+            },
         }
     }
 
-    /// H(q) and ∇H(q), from the frames and Jacobian in `ws` / `j`.
+    /// Distance of joint i into the band at either end of its range (at most one of the two
+    /// is non-zero, the bands do not overlap: b ≤ half the range), in band widths.
     #[inline(always)]
-    fn objective(
+    fn band(&self, q: &JointVec<N>, i: usize) -> f64 {
+        let below = (q[i] - self.lim_lo[i]).min(0.0);
+        let above = (q[i] - self.lim_hi[i]).max(0.0);
+        (below + above) * self.inv_b[i]
+    }
+
+    /// ∇H(q), from the frames and Jacobian in `ws` / `j`, and the under-tool offset error e
+    /// (0 when that term is off), which with q gives H ([`Self::h_at`]).
+    #[inline(always)]
+    fn gradient(
         &self,
         ws: &RobotWorkspace<N>,
         j: &SMatrix<f64, 6, N>,
         q: &JointVec<N>,
-    ) -> (f64, JointVec<N>) {
+    ) -> (JointVec<N>, f64) {
         let p = &self.params;
-        let mut h = 0.0;
         let mut g = JointVec::<N>::zeros();
         for i in 0..N {
-            // Distance into the band at either end (at most one of the two is non-zero, the
-            // bands do not overlap: b ≤ half the range), in band widths.
-            let below = (q[i] - self.lim_lo[i]).min(0.0);
-            let above = (q[i] - self.lim_hi[i]).max(0.0);
-            let e = (below + above) * self.inv_b[i];
+            let e = self.band(q, i);
             let d = q[i] - self.home[i];
-            h += p.limit_weight * e * e + self.post_g[i] * 0.5 * d * d;
             g[i] = self.lim_g[i] * e + self.post_g[i] * d;
         }
+        let mut e_under = 0.0;
         if self.under_tool && p.under_tool_weight > 0.0 {
             // e = z₀·(p_tool − p₀) − offset; p₀ moves with q₀ along z₀, z₀ is constant.
             let z0 = ws.r_w[0].column(2);
             let e = z0.dot(&(ws.tool_p - ws.p_w[0])) - p.under_tool_offset;
-            h += p.under_tool_weight * e * e;
             for k in 0..N {
                 let de = z0.dot(&j.fixed_view::<3, 1>(0, k)) - if k == 0 { 1.0 } else { 0.0 };
                 g[k] += p.under_tool_weight * 2.0 * e * de;
             }
+            e_under = e;
         }
-        (h, g)
+        (g, e_under)
+    }
+
+    /// H(q) for the under-tool error `e_under` of [`Self::gradient`] (not on the hot path: the
+    /// solves keep q and e, and `status()` evaluates H from them).
+    fn h_at(&self, q: &JointVec<N>, e_under: f64) -> f64 {
+        let p = &self.params;
+        let mut h = 0.0;
+        for i in 0..N {
+            let e = self.band(q, i);
+            let d = q[i] - self.home[i];
+            h += p.limit_weight * e * e + self.post_g[i] * 0.5 * d * d;
+        }
+        if self.under_tool && p.under_tool_weight > 0.0 {
+            h += p.under_tool_weight * e_under * e_under;
+        }
+        h
     }
 
     /// The system [J W⁻¹ Jᵀ | task − J u] (columns, on the lanes `l`).
@@ -363,8 +394,8 @@ impl<const N: usize> RedundancyResolver<N> {
         ) -> JointVec<N> => velocity_impl(lanes) in RedundancyResolver<N> {
             update_frames_lanes(lanes, m, ws, q);
             let j = jacobian_from_ws(m, ws);
-            let (h, g) = self.objective(ws, &j, q);
-            self.h = h;
+            let (g, e_under) = self.gradient(ws, &j, q);
+            (self.last_q, self.last_e_under, self.solved) = (*q, e_under, true);
             let u = g * (-self.params.velocity_gradient_gain);
             self.solve(lanes, &j, twist, &u)
         }
@@ -385,8 +416,8 @@ impl<const N: usize> RedundancyResolver<N> {
             update_frames_lanes(lanes, m, ws, q);
             let j = jacobian_from_ws(m, ws);
             let jdqd = jdot_qdot_from_ws(m, ws, qd);
-            let (h, g) = self.objective(ws, &j, q);
-            self.h = h;
+            let (g, e_under) = self.gradient(ws, &j, q);
+            (self.last_q, self.last_e_under, self.solved) = (*q, e_under, true);
             let u = -self.t.component_mul(qd) - g * self.params.gradient_gain;
             self.solve(lanes, &j, &(acc - jdqd), &u)
         }
@@ -401,6 +432,7 @@ impl<const N: usize> RedundancyResolver<N> {
     ) -> (f64, JointVec<N>) {
         update_frames(m, ws, q);
         let j = jacobian_from_ws(m, ws);
-        self.objective(ws, &j, q)
+        let (g, e_under) = self.gradient(ws, &j, q);
+        (self.h_at(q, e_under), g)
     }
 }

@@ -37,3 +37,33 @@ fn acceleration_solution_tracks_the_acceleration() {
         j * qdd + jdqd - acc
     );
 }
+
+/// `status().h` (evaluated from the q and the under-tool error the last solve kept) is the H of
+/// `objective_at` at that q, bit for bit, after velocity and acceleration solves on random
+/// states (near the limits too, where the barrier acts); 0 before any solve.
+#[test]
+fn status_h_is_the_objective_at_the_last_q() {
+    let m = paper();
+    let mut ws = RobotWorkspace::new(&m);
+    let mut res = RedundancyResolver::new(&m, RedundancyParams::default()).unwrap();
+    assert_eq!(res.status().h, 0.0);
+    let mut r = rng(31);
+    let twist = Vector6::new(0.05, 0.01, -0.02, 0.01, 0.02, -0.03);
+    let mut barrier = 0;
+    for k in 0..200 {
+        let q = random_q(&m, &mut r);
+        if k % 2 == 0 {
+            res.velocity(&m, &mut ws, &q, &twist);
+        } else {
+            res.acceleration(&m, &mut ws, &q, &random_vec(&mut r, 0.3), &twist);
+        }
+        let h = res.status().h;
+        let (h0, _) = res.objective_at(&m, &mut ws, &q);
+        assert_eq!(h.to_bits(), h0.to_bits(), "{h} vs {h0}");
+        let margin = &RedundancyParams::default().limit_margin;
+        if (0..7).any(|i| q[i] < m.q_min()[i] + margin[i] || q[i] > m.q_max()[i] - margin[i]) {
+            barrier += 1;
+        }
+    }
+    assert!(barrier > 20, "only {barrier} states inside a limit band");
+}
