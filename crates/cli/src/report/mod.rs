@@ -315,10 +315,10 @@ pub fn verdict(sim: &[RunResult], exp: &[RunResult]) -> anyhow::Result<String> {
     }
     writeln!(
         out,
-        "\nFDAFC against the baselines (mean tangential and normal error, resultant SD):\n"
+        "\nFDAFC against the baselines (mean and maximum tangential and normal error; in the experiment also the resultant SD and peak-to-peak):\n"
     )?;
     let mut all_ok = true;
-    for (runs, segs, sd) in [(sim, ["A", "B", "C"], false), (exp, ["X", "Y", "Z"], true)] {
+    for (runs, segs, exp_figures) in [(sim, ["A", "B", "C"], false), (exp, ["X", "Y", "Z"], true)] {
         let Some(f) = find(runs, "fdafc") else {
             continue;
         };
@@ -330,6 +330,7 @@ pub fn verdict(sim: &[RunResult], exp: &[RunResult]) -> anyhow::Result<String> {
                 ) else {
                     continue;
                 };
+                let only_exp = |x: f64| if exp_figures { x } else { f64::NAN };
                 let worse: Vec<String> = [
                     (
                         "tangential error",
@@ -338,10 +339,17 @@ pub fn verdict(sim: &[RunResult], exp: &[RunResult]) -> anyhow::Result<String> {
                     ),
                     ("normal error", fm.normal_error_n, b.normal_error_n),
                     (
-                        "resultant SD",
-                        if sd { fm.sd_n } else { f64::NAN },
-                        if sd { b.sd_n } else { f64::NAN },
+                        "max tangential error",
+                        fm.max_tangential_error_n,
+                        b.max_tangential_error_n,
                     ),
+                    (
+                        "max normal error",
+                        fm.max_normal_error_n,
+                        b.max_normal_error_n,
+                    ),
+                    ("resultant SD", only_exp(fm.sd_n), only_exp(b.sd_n)),
+                    ("resultant p2p", only_exp(fm.p2p_n), only_exp(b.p2p_n)),
                 ]
                 .iter()
                 .filter(|(_, x, y)| x.is_finite() && x > y)
