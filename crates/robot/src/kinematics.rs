@@ -129,6 +129,10 @@ pub(crate) fn update_sc_lanes<L: Lanes, const N: usize>(
     ws: &mut RobotWorkspace<N>,
     q: &JointVec<N>,
 ) {
+    if !L::WIDE_SIN_COS {
+        // One angle at a time: no work for prismatic joints and unused lanes.
+        return update_sc(m, ws, q);
+    }
     let mut i = 0;
     while i < N {
         let revolute = |k: usize| i + k < N && !m.prismatic[i + k];

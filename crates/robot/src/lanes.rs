@@ -24,6 +24,9 @@ pub(crate) trait Lanes: Copy {
     fn add2(self, a: Self::V2, b: Self::V2) -> Self::V2;
     fn sub2(self, a: Self::V2, b: Self::V2) -> Self::V2;
     fn mul2(self, a: Self::V2, b: Self::V2) -> Self::V2;
+    /// Whether [`Lanes::sin_cos4`] evaluates the four angles at once (otherwise callers with
+    /// fewer angles, or some lanes unused, call `sincos::sin_cos` per angle).
+    const WIDE_SIN_COS: bool = false;
     /// `sincos::sin_cos` of four angles, as (sines, cosines). Lane by lane here; the AVX2
     /// lanes evaluate the same operations on four lanes at once (the same bits).
     #[inline(always)]
@@ -218,6 +221,8 @@ mod x86 {
             unsafe { _mm256_mul_pd(a, b) }
         }
         sse_v2!();
+
+        const WIDE_SIN_COS: bool = true;
 
         #[inline(always)]
         fn sin_cos4(self, x: [f64; 4]) -> ([f64; 4], [f64; 4]) {
