@@ -8,7 +8,7 @@
 
 use nalgebra::{Matrix3, SMatrix, Vector3};
 
-use crate::kinematics::{RobotWorkspace, update_local, update_world};
+use crate::kinematics::{RobotWorkspace, update_local_lanes, update_world};
 use crate::linalg::Ldlt;
 use crate::localrot::{LocalRot, with_local_rot};
 use crate::model::{JointVec, RobotModel};
@@ -136,8 +136,8 @@ crate::simd::simd_entry! {
         qd: &JointVec<N>,
         qdd: &JointVec<N>,
         f_tool: Option<&crate::Wrench>,
-    ) -> JointVec<N> {
-        update_local(m, ws, q);
+    ) -> JointVec<N> => (lanes) {
+        update_local_lanes(lanes, m, ws, q);
         if f_tool.is_some() {
             update_world(m, ws, q);
         }
@@ -151,8 +151,8 @@ crate::simd::simd_entry! {
         m: &RobotModel<N>,
         ws: &mut RobotWorkspace<N>,
         q: &JointVec<N>,
-    ) -> JointVec<N> {
-        update_local(m, ws, q);
+    ) -> JointVec<N> => (lanes) {
+        update_local_lanes(lanes, m, ws, q);
         let mut vd = m.base_rot.tr_mul(&(-m.gravity));
         for i in 0..N {
             vd = with_local_rot!(m, ws, i, |r| r.rot_t(&vd));
@@ -231,8 +231,8 @@ crate::simd::simd_entry! {
         m: &RobotModel<N>,
         ws: &mut RobotWorkspace<N>,
         q: &JointVec<N>,
-    ) -> SMatrix<f64, N, N> {
-        update_local(m, ws, q);
+    ) -> SMatrix<f64, N, N> => (lanes) {
+        update_local_lanes(lanes, m, ws, q);
         crba_local(m, ws)
     }
 }
@@ -247,8 +247,8 @@ crate::simd::simd_entry! {
         qd: &JointVec<N>,
         tau: &JointVec<N>,
         f_tool: Option<&crate::Wrench>,
-    ) -> JointVec<N> {
-        update_local(m, ws, q);
+    ) -> JointVec<N> => (lanes) {
+        update_local_lanes(lanes, m, ws, q);
         if f_tool.is_some() {
             update_world(m, ws, q);
         }

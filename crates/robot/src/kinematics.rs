@@ -78,6 +78,33 @@ pub(crate) fn update_local<const N: usize>(
     ws: &mut RobotWorkspace<N>,
     q: &JointVec<N>,
 ) {
+    update_local_with(m, ws, q, |x, _| sin_cos(x));
+}
+
+/// [`update_local`] with the sines and cosines four at a time where the lanes `l` do that
+/// (`Lanes::sin_cos4`, the same values bit for bit).
+#[inline(always)]
+pub(crate) fn update_local_lanes<L: Lanes, const N: usize>(
+    l: L,
+    m: &RobotModel<N>,
+    ws: &mut RobotWorkspace<N>,
+    q: &JointVec<N>,
+) {
+    if !L::WIDE_SIN_COS {
+        return update_local(m, ws, q);
+    }
+    update_sc_lanes(l, m, ws, q);
+    update_local_with(m, ws, q, |_, sc| sc);
+}
+
+/// [`update_local`] with `sc(x, ws.sc[i])` giving (sin, cos) of revolute joint i's angle x.
+#[inline(always)]
+fn update_local_with<const N: usize>(
+    m: &RobotModel<N>,
+    ws: &mut RobotWorkspace<N>,
+    q: &JointVec<N>,
+    sc: impl Fn(f64, (f64, f64)) -> (f64, f64),
+) {
     for i in 0..N {
         let fr = &m.fixed_rot[i];
         let x = q[i] + m.offset[i];
@@ -90,7 +117,7 @@ pub(crate) fn update_local<const N: usize>(
             }
             ws.p_loc[i] = m.fixed_pos[i] + fr.column(2) * x;
         } else {
-            let (s, c) = sin_cos(x);
+            let (s, c) = sc(x, ws.sc[i]);
             ws.sc[i] = (s, c);
             if general {
                 let c0 = fr.column(0);
@@ -247,8 +274,8 @@ crate::simd::simd_entry! {
         m: &RobotModel<N>,
         ws: &mut RobotWorkspace<N>,
         q: &JointVec<N>,
-    ) -> Isometry3<f64> {
-        update_frames(m, ws, q);
+    ) -> Isometry3<f64> => (lanes) {
+        update_frames_lanes(lanes, m, ws, q);
         iso(&ws.tool_r, &ws.tool_p)
     }
 }
@@ -280,8 +307,8 @@ crate::simd::simd_entry! {
         m: &RobotModel<N>,
         ws: &mut RobotWorkspace<N>,
         q: &JointVec<N>,
-    ) -> SMatrix<f64, 6, N> {
-        update_frames(m, ws, q);
+    ) -> SMatrix<f64, 6, N> => (lanes) {
+        update_frames_lanes(lanes, m, ws, q);
         jacobian_from_ws(m, ws)
     }
 }
@@ -295,8 +322,8 @@ crate::simd::simd_entry! {
         ws: &mut RobotWorkspace<N>,
         q: &JointVec<N>,
         qd: &JointVec<N>,
-    ) -> Vector6<f64> {
-        update_frames(m, ws, q);
+    ) -> Vector6<f64> => (lanes) {
+        update_frames_lanes(lanes, m, ws, q);
         jdot_qdot_from_ws(m, ws, qd)
     }
 }

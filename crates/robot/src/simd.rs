@@ -53,7 +53,8 @@ pub fn uses_avx2() -> bool {
 /// `pub fn velocity(&mut self, q: &JointVec<N>, …) -> R => velocity_impl(lanes) in
 /// Resolver<N> { … }` generates `fn velocity_impl<L: Lanes>(&mut self, lanes: L, …)` from the
 /// body, called with the AVX2 lanes in the AVX2 copy and the portable ones otherwise, and
-/// `velocity` as above.
+/// `velocity` as above. A free function that needs the lanes names them after its return
+/// type: `pub fn tool_jacobian(…) -> R => (lanes) { … }`.
 ///
 /// SAFETY (the `unsafe` blocks of each expansion): the only precondition of calling a function
 /// compiled with `#[target_feature(enable = "avx2")]`, and of `lanes::Avx2::new_unchecked`,
@@ -63,6 +64,38 @@ pub fn uses_avx2() -> bool {
 /// `is_x86_feature_detected!("avx2")` to be `true` on this CPU. The AVX2 copy is not compiled
 /// at all off x86-64.
 macro_rules! simd_entry {
+    (
+        $(#[$meta:meta])*
+        $vis:vis fn $name:ident($($arg:ident: $ty:ty),* $(,)?) -> $ret:ty => ($lanes:ident)
+            $body:block
+    ) => {
+        $(#[$meta])*
+        $vis fn $name<const N: usize>($($arg: $ty),*) -> $ret {
+            #[inline(always)]
+            fn imp<L: $crate::lanes::Lanes, const N: usize>($lanes: L, $($arg: $ty),*) -> $ret
+                $body
+            // Out of line, so that the dispatch itself stays a test and a call.
+            #[inline(never)]
+            fn portable<const N: usize>($($arg: $ty),*) -> $ret {
+                imp($crate::lanes::Portable::new(), $($arg),*)
+            }
+            #[cfg(target_arch = "x86_64")]
+            {
+                #[target_feature(enable = "avx2")]
+                fn avx2<const N: usize>($($arg: $ty),*) -> $ret {
+                    // SAFETY: see `simd_entry!` — this function runs only after `uses_avx2()`
+                    // detected AVX2, the contract of `Avx2::new_unchecked`.
+                    let lanes = unsafe { $crate::lanes::Avx2::new_unchecked() };
+                    imp(lanes, $($arg),*)
+                }
+                if $crate::simd::uses_avx2() {
+                    // SAFETY: see `simd_entry!` — `uses_avx2()` has just detected AVX2.
+                    return unsafe { avx2($($arg),*) };
+                }
+            }
+            portable($($arg),*)
+        }
+    };
     (
         $(#[$meta:meta])*
         $vis:vis fn $name:ident($($arg:ident: $ty:ty),* $(,)?) -> $ret:ty $body:block
