@@ -147,10 +147,13 @@ impl Field1D {
         if u <= 0.0 || !u.is_finite() {
             return self.values[0];
         }
-        let i = u.floor() as usize;
-        if i + 1 >= self.values.len() {
-            return self.values[self.values.len() - 1];
+        let last = self.values.len() - 1;
+        // u > 0: truncation is the floor (without a libm call); u ≥ last is held at the end
+        // value (and keeps the cast in range)
+        if u >= last as f64 {
+            return self.values[last];
         }
+        let i = u as usize;
         let f = u - i as f64;
         self.values[i] * (1.0 - f) + self.values[i + 1] * f
     }
@@ -158,5 +161,60 @@ impl Field1D {
     /// Grid spacing, m.
     pub fn spacing(&self) -> f64 {
         self.dx
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The interpolation as first written (`floor`, then the end check), to hold `at` to. (As
+    /// first written, `i + 1` overflowed for u ≥ 2⁶⁴ (x ≈ 1e16 m on a 1 mm grid) and the
+    /// index then panicked; `at` holds the end value there, as here with the saturating add.)
+    fn at_by_floor(f: &Field1D, x: f64) -> f64 {
+        let u = (x - f.x0) / f.dx;
+        if u <= 0.0 || !u.is_finite() {
+            return f.values[0];
+        }
+        let i = u.floor() as usize;
+        if i.saturating_add(1) >= f.values.len() {
+            return f.values[f.values.len() - 1];
+        }
+        let fr = u - i as f64;
+        f.values[i] * (1.0 - fr) + f.values[i + 1] * fr
+    }
+
+    #[test]
+    fn at_is_the_floor_interpolation_bit_for_bit_and_holds_its_ends() {
+        let f = Field1D::gaussian(3, 1, 0.1, 0.2, 1e-3, 0.0, 1.0, -5.0, 5.0);
+        let n = f.values.len();
+        let last = *f.values.last().unwrap();
+        let mut xs = vec![
+            -1e300,
+            -1.0,
+            0.0,
+            0.1,
+            f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        ];
+        xs.extend([1e300, 0.2, 0.3, f64::MAX]);
+        // every grid point, just below and above it, and between
+        for i in 0..n {
+            let x = f.x0 + i as f64 * f.dx;
+            xs.extend([x, x.next_down(), x.next_up(), x + 0.37 * f.dx]);
+        }
+        for x in xs {
+            let (a, b) = (f.at(x), at_by_floor(&f, x));
+            assert!(
+                a == b || (a.is_nan() && b.is_nan()),
+                "x = {x:e}: {a} vs {b}"
+            );
+        }
+        assert_eq!(f.at(1e300), last);
+        assert_eq!(f.at(f.x0 + (n - 1) as f64 * f.dx), last);
+        let c = Field1D::constant(2.5);
+        assert_eq!(c.at(0.5), 2.5);
+        assert_eq!(c.at(7.0), 2.5);
     }
 }

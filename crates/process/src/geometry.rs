@@ -107,11 +107,13 @@ impl RailEdge {
     }
 
     /// Blade coordinate at pass coordinate s, m.
+    #[inline]
     pub fn sigma(&self, s: f64) -> f64 {
         s + self.blade_start
     }
 
     /// Top width w(σ) and dw/dσ.
+    #[inline]
     fn width_sigma(&self, sigma: f64) -> (f64, f64) {
         if sigma <= 0.0 {
             (0.0, 0.0)
@@ -134,6 +136,7 @@ impl RailEdge {
         self.section_of_width(w)
     }
 
+    #[inline]
     fn section_of_width(&self, w: f64) -> CrossSection {
         let f = (w / self.w_head).clamp(0.0, 1.0);
         CrossSection {
@@ -159,6 +162,7 @@ impl RailEdge {
     /// The edge frame at pass coordinate s. Defined for every finite s (the curve is
     /// extended smoothly beyond the pass); allocation-free. Use [`RailEdge::frame_checked`]
     /// for user input.
+    #[inline]
     pub fn frame_at(&self, s: f64) -> EdgeFrame {
         let sigma = self.sigma(s);
         let (w, dw) = self.width_sigma(sigma);

@@ -40,7 +40,14 @@ impl Profile {
         if s >= self.s[n - 1] {
             return self.v[n - 1];
         }
-        let i = self.s.partition_point(|&x| x <= s);
+        // the first knot beyond s (s[0] < s < s[n−1], so 1 ≤ i ≤ n−1): the knots are sorted, so
+        // it is the number of knots at or before s, which a short profile (the presets have
+        // 6) counts without the binary search's branches
+        let i = if n <= 16 {
+            self.s.iter().filter(|&&x| x <= s).count()
+        } else {
+            self.s.partition_point(|&x| x <= s)
+        };
         let (s0, s1) = (self.s[i - 1], self.s[i]);
         let (v0, v1) = (self.v[i - 1], self.v[i]);
         v0 + (v1 - v0) * (s - s0) / (s1 - s0)
@@ -97,5 +104,41 @@ mod tests {
         assert!(check_knots("t", "k", &[[0.0, 1.0], [0.0, 2.0]], 0.0, 5.0).is_err());
         assert!(check_knots("t", "k", &[[0.0, 1.0], [1.0, 9.0]], 0.0, 5.0).is_err());
         assert!(check_knots("t", "k", &[[0.0, 1.0], [1.0, 2.0]], 0.0, 5.0).is_ok());
+    }
+
+    #[test]
+    fn the_knot_count_and_the_binary_search_give_the_same_values() {
+        use rand::{Rng, SeedableRng};
+        let mut r = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+        for n in [1usize, 2, 3, 6, 15, 16, 17, 40] {
+            let mut s_mm = 0.0;
+            let knots: Vec<[f64; 2]> = (0..n)
+                .map(|_| {
+                    s_mm += r.random_range(0.5..50.0);
+                    [s_mm, r.random_range(-3.0..3.0)]
+                })
+                .collect();
+            let p = Profile::from_knots_mm(&knots, 1e-3, 0.0);
+            let by_search = |s: f64| {
+                if s.is_nan() || s <= p.s[0] {
+                    return p.v[0];
+                }
+                if s >= p.s[n - 1] {
+                    return p.v[n - 1];
+                }
+                let i = p.s.partition_point(|&x| x <= s);
+                let (s0, s1) = (p.s[i - 1], p.s[i]);
+                let (v0, v1) = (p.v[i - 1], p.v[i]);
+                v0 + (v1 - v0) * (s - s0) / (s1 - s0)
+            };
+            let mut xs: Vec<f64> =
+                p.s.iter()
+                    .flat_map(|&x| [x, x.next_down(), x.next_up()])
+                    .collect();
+            xs.extend((0..200).map(|_| r.random_range(-0.01..s_mm * 1e-3 + 0.01)));
+            for s in xs {
+                assert_eq!(p.at(s), by_search(s), "n = {n}, s = {s}");
+            }
+        }
     }
 }

@@ -87,6 +87,7 @@ impl Butter {
         self.a = [2.0 * (k * k - 1.0) * norm, (1.0 - q * k + k * k) * norm];
     }
 
+    #[inline]
     fn step(&mut self, x: &Vector6<f64>, fc: f64, dt: f64) -> Vector6<f64> {
         if (dt - self.dt).abs() > 1e-15 {
             self.design(fc, dt);
@@ -160,6 +161,7 @@ impl ForceSensor {
     }
 
     /// The true wrench at the sensor (sensor frame, before filter and errors).
+    #[inline]
     pub fn true_wrench(input: &SensorInput) -> Vector6<f64> {
         let p_s = input.sensor_pose.translation.vector;
         let weight = input.gravity * input.tool_mass;
@@ -175,6 +177,7 @@ impl ForceSensor {
 
     /// Advance by one physics step of length `dt` ending at the current world state; returns
     /// the sample delivered during this step, if any (the newest one).
+    #[inline]
     pub fn step(&mut self, input: &SensorInput, dt: f64) -> Option<SensorSample> {
         let w = Self::true_wrench(input);
         let y = self.filter.step(&w, self.cfg.cutoff_hz, dt);

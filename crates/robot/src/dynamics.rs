@@ -262,3 +262,40 @@ crate::simd::simd_entry! {
         }
     }
 }
+
+crate::simd::simd_entry! {
+    /// Forward dynamics with a joint-space armature: q̈ = (M(q) + diag(a))⁻¹ (τ − C q̇ − g +
+    /// Jᵀ f_tool), by the bias RNEA and CRBA of [`forward_dynamics`] on one set of link
+    /// transforms and a Cholesky solve (nalgebra's: bit for bit what `crba`, `rnea` and
+    /// `cholesky()` give when called one by one, which is how the simulator's plant did it).
+    /// `armature` a ≥ 0 is the standard armature term of rigid-body dynamics (the reflected
+    /// rotor inertia of each joint's drive, added to the diagonal of M); a linearly implicit
+    /// ("stable PD") servo integrated over a step h adds h K_d + h² K_p there. NaN when
+    /// M + diag(a) is not positive definite (a negative armature). Allocation-free.
+    // (forward_dynamics' arguments and the armature: 7, and the body's lanes make 8)
+    #[allow(clippy::too_many_arguments)]
+    pub fn forward_dynamics_with_armature(
+        m: &RobotModel<N>,
+        ws: &mut RobotWorkspace<N>,
+        q: &JointVec<N>,
+        qd: &JointVec<N>,
+        tau: &JointVec<N>,
+        f_tool: Option<&crate::Wrench>,
+        armature: &JointVec<N>,
+    ) -> JointVec<N> => (lanes) {
+        update_local_lanes(lanes, m, ws, q);
+        if f_tool.is_some() {
+            update_world(m, ws, q);
+        }
+        let bias = rnea_local(m, ws, qd, &JointVec::zeros(), f_tool, true);
+        let mut mm = crba_local(m, ws);
+        for i in 0..N {
+            mm[(i, i)] += armature[i];
+        }
+        let rhs = tau - bias;
+        match mm.cholesky() {
+            Some(ch) => ch.solve(&rhs),
+            None => JointVec::from_element(f64::NAN),
+        }
+    }
+}

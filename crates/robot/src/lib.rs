@@ -21,7 +21,9 @@ pub mod timing;
 mod toml_spec;
 mod urdf;
 
-pub use dynamics::{Wrench, crba, forward_dynamics, gravity_torques, rnea};
+pub use dynamics::{
+    Wrench, crba, forward_dynamics, forward_dynamics_with_armature, gravity_torques, rnea,
+};
 pub use error::RobotError;
 pub use ik::{IkOptions, inverse_kinematics};
 pub use kinematics::{RobotWorkspace, forward_kinematics, jdot_qdot, tool_jacobian};

@@ -266,13 +266,24 @@ impl SegmentAccumulator {
 
     fn ra_push(&mut self, z: f64) {
         self.ra_ring[self.ra_head] = z;
-        self.ra_head = (self.ra_head + 1) % RA_SPAN;
+        self.ra_head += 1;
+        if self.ra_head == RA_SPAN {
+            self.ra_head = 0;
+        }
         self.ra_len = (self.ra_len + 1).min(RA_SPAN);
         if self.ra_len == RA_SPAN {
-            // the oldest point is at ra_head; the centre RA_HALF after it
+            // the oldest point is at ra_head; the centre RA_HALF after it. The ring read
+            // oldest first is its two contiguous pieces [head..] then [..head]: the weights
+            // go over them in that order (the same products summed in the same order as an
+            // index taken mod RA_SPAN, without an integer division per point).
+            let (newer, older) = self.ra_ring.split_at(self.ra_head);
+            let (w_older, w_newer) = self.ra_weights.split_at(older.len());
             let mut mean_line = 0.0;
-            for (k, w) in self.ra_weights.iter().enumerate() {
-                mean_line += w * self.ra_ring[(self.ra_head + k) % RA_SPAN];
+            for (w, z) in w_older.iter().zip(older) {
+                mean_line += w * z;
+            }
+            for (w, z) in w_newer.iter().zip(newer) {
+                mean_line += w * z;
             }
             let centre = self.ra_ring[(self.ra_head + RA_HALF) % RA_SPAN];
             self.ra_abs_sum += (centre - mean_line).abs();
@@ -431,5 +442,30 @@ mod tests {
         assert!(m.roughness_deflection_um < 1e-6, "{m:?}");
         let fz: f64 = 5e-3 / 1600.0;
         assert!((m.roughness_kinematic_um - fz * fz / (31.2 * 5e-3) * 1e6).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_ring_read_in_two_pieces_sums_as_the_modulo_index_did() {
+        let mut a = SegmentAccumulator::new("R", 0.0, 1.0, 5e-3);
+        let mut ring = vec![0.0; RA_SPAN];
+        let (mut head, mut len, mut abs_sum) = (0usize, 0usize, 0.0f64);
+        for k in 0..(3 * RA_SPAN + 17) {
+            let z = 1e-6 * ((k as f64 * 0.731).sin() + 0.1 * (k as f64 * 7.3).cos());
+            a.ra_push(z);
+            // the sum as first written: every ring index taken mod RA_SPAN
+            ring[head] = z;
+            head = (head + 1) % RA_SPAN;
+            len = (len + 1).min(RA_SPAN);
+            if len == RA_SPAN {
+                let mut mean_line = 0.0;
+                for (j, w) in a.ra_weights.iter().enumerate() {
+                    mean_line += w * ring[(head + j) % RA_SPAN];
+                }
+                abs_sum += (ring[(head + RA_HALF) % RA_SPAN] - mean_line).abs();
+            }
+            assert_eq!(a.ra_head, head);
+            assert_eq!(a.ra_abs_sum.to_bits(), abs_sum.to_bits(), "push {k}");
+        }
+        assert_eq!(a.ra_points, (2 * RA_SPAN + 18) as u64);
     }
 }

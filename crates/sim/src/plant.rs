@@ -3,8 +3,9 @@
 //! * A joint servo turns the controller's joint references into torques: the command's RNEA
 //!   feed-forward τ_ff plus PD feedback, τ = τ_ff + K_p (q_ref − q) + K_d (q̇_ref − q̇), with
 //!   K_p = M_ii ω², K_d = 2ζ M_ii ω from the diagonal of the mass matrix at the start posture.
-//! * The 7-DOF arm moves by its forward dynamics (railmill-robot `forward_dynamics`: CRBA +
-//!   Cholesky, the full model with gravity), integrated semi-implicitly (symplectic Euler).
+//! * The 7-DOF arm moves by its forward dynamics (railmill-robot
+//!   `forward_dynamics_with_armature`: bias RNEA, CRBA on one set of link transforms and a
+//!   Cholesky solve, the full model with gravity), integrated semi-implicitly (symplectic Euler).
 //! * The arm is compliant at the tool: a Cartesian spring–damper (stiffness k_tool, about
 //!   1 N/µm) joins the rigid arm's tool point to a tool body of modal mass m_tool. This is the
 //!   arm's structural compliance lumped where it matters for milling (the joint servo adds its
@@ -23,7 +24,9 @@
 
 use nalgebra::{Matrix3, Vector3};
 use railmill_control::hw::{JointCommand, JointState, RobotLink};
-use railmill_robot::{JointVec, Robot7, RobotWorkspace, Wrench, crba, rnea, tool_jacobian};
+use railmill_robot::{
+    JointVec, Robot7, RobotWorkspace, Wrench, crba, forward_dynamics_with_armature, tool_jacobian,
+};
 
 use crate::sensor::SimSensor;
 use crate::workpiece::{EdgeFrame, MillingForce, Workpiece};
@@ -111,10 +114,15 @@ pub struct Plant<W: Workpiece> {
     p: PlantParams,
     kp: JointVec<7>,
     kd: JointVec<7>,
+    /// h_a K_d + h_a² K_p: the stable-PD servo's share of the arm step's effective inertia
+    /// (added to M's diagonal as an armature), h_a = arm_every·h.
+    servo_armature: JointVec<7>,
     q: JointVec<7>,
     qd: JointVec<7>,
     t: f64,
     steps: u64,
+    /// Physics steps taken in the current arm step (steps mod arm_every, kept as a counter).
+    arm_sub: u64,
     // rigid-arm tool point (at the start of the current arm step) and its velocity
     x_arm: Vector3<f64>,
     v_arm: Vector3<f64>,
@@ -167,6 +175,8 @@ impl<W: Workpiece> Plant<W> {
             m[(i, i)] * w * w + p.servo_stiffness * lever2
         });
         let kd = JointVec::from_fn(|i, _| 2.0 * p.servo_zeta * (kp[i] * m[(i, i)]).sqrt());
+        let ha = p.arm_every as f64 * p.h;
+        let servo_armature = JointVec::from_fn(|i, _| ha * kd[i] + ha * ha * kp[i]);
         let x_arm = *ws.tool_position();
         let r_tool = *ws.tool_rotation();
         let c_tool = 2.0 * p.tool_zeta * (p.tool_stiffness * p.tool_mass).sqrt();
@@ -187,10 +197,12 @@ impl<W: Workpiece> Plant<W> {
             wp,
             kp,
             kd,
+            servo_armature,
             q: q0,
             qd: JointVec::zeros(),
             t: 0.0,
             steps: 0,
+            arm_sub: 0,
             x_arm,
             v_arm: Vector3::zeros(),
             r_tool,
@@ -250,6 +262,12 @@ impl<W: Workpiece> Plant<W> {
     /// The latest tool report.
     pub fn report(&self) -> &ToolReport {
         &self.report
+    }
+
+    /// The edge frame at the report's `s_edge` (the one the last physics step computed:
+    /// `workpiece().frame(report().s_edge)`, without computing it again).
+    pub fn edge_frame(&self) -> &EdgeFrame {
+        &self.frame_at_s
     }
 
     /// The noisy measured milling force of the newest sensor sample taken in the last
@@ -316,7 +334,7 @@ impl<W: Workpiece> Plant<W> {
     fn physics_step(&mut self) {
         let h = self.p.h;
         let arm_every = self.p.arm_every as u64;
-        if self.steps % arm_every == 0 {
+        if self.arm_sub == 0 {
             // (re)start an arm step: rigid tool point and its velocity from the arm state
             let j = tool_jacobian(&self.model, &mut self.ws, &self.q);
             self.x_arm = *self.ws.tool_position();
@@ -327,7 +345,7 @@ impl<W: Workpiece> Plant<W> {
             self.f_arm_sum = Vector3::zeros();
             self.f_arm_n = 0;
         }
-        let tau_in_arm = (self.steps % arm_every) as f64 * h;
+        let tau_in_arm = self.arm_sub as f64 * h;
         // ---- tool body and contact at h
         let x_arm_now = self.x_arm + self.v_arm * tau_in_arm;
         let f_spring =
@@ -363,8 +381,13 @@ impl<W: Workpiece> Plant<W> {
         };
         self.steps += 1;
         self.t = self.steps as f64 * h;
+        // (the counter wraps where steps % arm_every would: no integer division per step)
+        self.arm_sub += 1;
+        if self.arm_sub == arm_every {
+            self.arm_sub = 0;
+        }
         // ---- arm dynamics at arm_every·h, with the spring force averaged over the step
-        if self.steps % arm_every == 0 {
+        if self.arm_sub == 0 {
             let ha = arm_every as f64 * h;
             self.f_arm = self.f_arm_sum / self.f_arm_n as f64;
             let c = &self.arm.command;
@@ -378,26 +401,20 @@ impl<W: Workpiece> Plant<W> {
                 force: self.f_arm,
                 torque: Vector3::zeros(),
             };
-            let bias = rnea(
+            // the servo's h K_d + h² K_p is a constant armature on M's diagonal; the bias RNEA
+            // and CRBA share one set of link transforms (bit for bit the separate calls)
+            let tau = c.tau_ff
+                + self.kp.component_mul(&(q_ref - self.q - self.qd * ha))
+                + self.kd.component_mul(&(c.qd - self.qd));
+            let qdd = forward_dynamics_with_armature(
                 &self.model,
                 &mut self.ws,
                 &self.q,
                 &self.qd,
-                &JointVec::zeros(),
+                &tau,
                 Some(&w),
+                &self.servo_armature,
             );
-            let mut mm = crba(&self.model, &mut self.ws, &self.q);
-            for i in 0..7 {
-                mm[(i, i)] += ha * self.kd[i] + ha * ha * self.kp[i];
-            }
-            let rhs = c.tau_ff
-                + self.kp.component_mul(&(q_ref - self.q - self.qd * ha))
-                + self.kd.component_mul(&(c.qd - self.qd))
-                - bias;
-            let qdd = match mm.cholesky() {
-                Some(ch) => ch.solve(&rhs),
-                None => JointVec::from_element(f64::NAN),
-            };
             self.qd += qdd * ha;
             self.q += self.qd * ha;
         }
