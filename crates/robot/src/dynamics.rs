@@ -266,14 +266,15 @@ crate::simd::simd_entry! {
 crate::simd::simd_entry! {
     /// Forward dynamics with a joint-space armature: q̈ = (M(q) + diag(a))⁻¹ (τ − C q̇ − g +
     /// Jᵀ f_tool), by the bias RNEA and CRBA of [`forward_dynamics`] on one set of link
-    /// transforms and a Cholesky solve (nalgebra's: bit for bit what `crba`, `rnea` and
-    /// `cholesky()` give when called one by one, which is how the simulator's plant did it).
+    /// transforms and a Cholesky solve (bit for bit what `crba`, `rnea` and nalgebra's
+    /// `cholesky()` and `solve()` give when called one by one, as the simulator's plant did).
     /// `armature` a ≥ 0 is the standard armature term of rigid-body dynamics (the reflected
     /// rotor inertia of each joint's drive, added to the diagonal of M); a linearly implicit
     /// ("stable PD") servo integrated over a step h adds h K_d + h² K_p there. NaN when
     /// M + diag(a) is not positive definite (a negative armature). Allocation-free.
-    // (forward_dynamics' arguments and the armature: 7, and the body's lanes make 8)
-    #[allow(clippy::too_many_arguments)]
+    // (forward_dynamics' arguments and the armature: 7, and the body's lanes make 8; the
+    // triangular recurrences index rows and columns as the textbook does)
+    #[allow(clippy::too_many_arguments, clippy::needless_range_loop)]
     pub fn forward_dynamics_with_armature(
         m: &RobotModel<N>,
         ws: &mut RobotWorkspace<N>,
@@ -293,9 +294,55 @@ crate::simd::simd_entry! {
             mm[(i, i)] += armature[i];
         }
         let rhs = tau - bias;
-        match mm.cholesky() {
-            Some(ch) => ch.solve(&rhs),
-            None => JointVec::from_element(f64::NAN),
+        // Cholesky M + diag(a) = L Lᵀ and the two triangular solves on plain arrays, each
+        // operation in the order of nalgebra's `cholesky()` and `solve()` (column j less the
+        // earlier columns k < j one at a time as y += (−L_jk)·L_ik, then √ and a division;
+        // forward substitution by columns, back substitution by dot products from 0): bit for
+        // bit nalgebra's result, with the loops unrolled for the constant N (its generic loops
+        // over dynamic views cost more than the arithmetic at N = 7).
+        let mut l = [[0.0f64; N]; N];
+        for (r, row) in l.iter_mut().enumerate() {
+            for (c, x) in row.iter_mut().enumerate().take(r + 1) {
+                *x = mm[(r, c)];
+            }
         }
+        for j in 0..N {
+            for k in 0..j {
+                let factor = -l[j][k];
+                for r in j..N {
+                    l[r][j] += factor * l[r][k];
+                }
+            }
+            let diag = l[j][j];
+            // as nalgebra: a zero, negative or NaN pivot is not positive definite (NaN marks it;
+            // M itself is checked positive definite when the model is built, a ≥ 0 keeps it so)
+            if diag == 0.0 || diag.is_nan() || diag < 0.0 {
+                return JointVec::from_element(f64::NAN);
+            }
+            let denom = diag.sqrt();
+            l[j][j] = denom;
+            for row in l.iter_mut().skip(j + 1) {
+                row[j] /= denom;
+            }
+        }
+        let mut x = [0.0f64; N];
+        for (r, v) in x.iter_mut().enumerate() {
+            *v = rhs[r];
+        }
+        for c in 0..N {
+            let coeff = x[c] / l[c][c];
+            x[c] = coeff;
+            for r in c + 1..N {
+                x[r] += -coeff * l[r][c];
+            }
+        }
+        for c in (0..N).rev() {
+            let mut dot = 0.0;
+            for r in c + 1..N {
+                dot += l[r][c] * x[r];
+            }
+            x[c] = (x[c] - dot) / l[c][c];
+        }
+        JointVec::from(x)
     }
 }
