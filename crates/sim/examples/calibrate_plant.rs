@@ -1,6 +1,6 @@
 //! Calibration helper: run a scenario (optionally cut to LENGTH mm) with a controller and print
 //! the per-segment figures next to the paper's uncontrolled ones.
-//! `cargo run --profile test -p railmill-sim --example calibrate -- paper-sim none [LENGTH]`
+//! `cargo run --profile test -p railmill-sim --example calibrate_plant -- paper-sim none [LENGTH]`
 
 use railmill_sim::Scenario;
 use railmill_sim::run::{RunOptions, simulate};
