@@ -81,6 +81,9 @@ pub struct ControlCycle<const N: usize, P: TaskPath> {
     r_rel: Rotation3<f64>,
     raw: Vector6<f64>,
     s: f64,
+    /// The path sample at `s`. The path is immutable and `s` changes only at the end of a
+    /// cycle, where that sample is taken anyway, so the next cycle starts from it.
+    at_s: PathSample,
     last_feed: f64,
     dt_nominal: f64,
     out: CycleOutput<N>,
@@ -159,6 +162,7 @@ impl<const N: usize, P: TaskPath> ControlCycle<N, P> {
             r_rel,
             raw: Vector6::zeros(),
             s: 0.0,
+            at_s: ps,
             last_feed: 0.0,
             dt_nominal: dt,
             out: CycleOutput {
@@ -275,7 +279,7 @@ impl<const N: usize, P: TaskPath> ControlCycle<N, P> {
             UnitQuaternion::from_rotation_matrix(&r_meas),
         );
         let r_ws = r_meas * self.r_tool_sensor;
-        let ps = self.path.sample(self.s);
+        let ps = self.at_s;
         let frame = ContactFrame {
             t: ps.t,
             n: ps.n,
@@ -345,6 +349,7 @@ impl<const N: usize, P: TaskPath> ControlCycle<N, P> {
         self.last_feed = c.feed_speed;
         self.s = s_new;
         let pn = self.path.sample(s_new);
+        self.at_s = pn;
         let r_d = frame_rotation(&pn) * self.r_rel;
         let p_d = pn.p + pn.n * c.x_c;
         // Desired velocity/acceleration of the reference (feed along t, x_c along n).

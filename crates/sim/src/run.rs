@@ -3,7 +3,6 @@
 //! The loop body is railmill-control's `run_cycle` (the same one the real cell runs) on the
 //! plant's two ports, then `Plant::advance` over the control period.
 
-use std::cell::Cell;
 use std::sync::Arc;
 
 use nalgebra::Vector3;
@@ -62,42 +61,23 @@ impl<W: Workpiece + ?Sized> Workpiece for Arc<W> {
 
 /// The rail edge as the controller's [`TaskPath`]: arc length from the start of the approach
 /// (s_path = s_edge + approach), the edge continued along its start tangent before it.
-///
-/// `sample` is a pure function of s; the control cycle asks at the start of each cycle for
-/// an s it asked for near the end of the previous one, so the last two samples are kept
-/// (keyed by the bits of s: the answer is the one computed, never an approximation).
 #[derive(Clone)]
 pub struct SimPath<W: Workpiece> {
     wp: W,
     approach: f64,
-    keys: Cell<[Option<u64>; 2]>,
-    values: [Cell<PathSample>; 2],
-    next: Cell<usize>,
 }
 
 impl<W: Workpiece> SimPath<W> {
     pub fn new(wp: W, approach: f64) -> Self {
-        Self {
-            wp,
-            approach,
-            keys: Cell::new([None; 2]),
-            values: [(); 2].map(|_| {
-                // (never read before a key is set)
-                let z = Vector3::zeros();
-                Cell::new(PathSample {
-                    p: z,
-                    t: z,
-                    n: z,
-                    b: z,
-                    f_t_ref: 0.0,
-                    f_n_ref: 0.0,
-                })
-            }),
-            next: Cell::new(0),
-        }
+        Self { wp, approach }
     }
+}
 
-    fn compute(&self, s: f64) -> PathSample {
+impl<W: Workpiece> TaskPath for SimPath<W> {
+    fn length(&self) -> f64 {
+        self.wp.length() + self.approach
+    }
+    fn sample(&self, s: f64) -> PathSample {
         let se = s - self.approach;
         let f = self.wp.frame(se);
         let (f_t_ref, f_n_ref) = self.wp.reference(se);
@@ -109,30 +89,6 @@ impl<W: Workpiece> SimPath<W> {
             f_t_ref,
             f_n_ref,
         }
-    }
-}
-
-impl<W: Workpiece> TaskPath for SimPath<W> {
-    fn length(&self) -> f64 {
-        self.wp.length() + self.approach
-    }
-    fn sample(&self, s: f64) -> PathSample {
-        let bits = s.to_bits();
-        let keys = self.keys.get();
-        for (k, v) in keys.iter().zip(&self.values) {
-            if *k == Some(bits) {
-                return v.get();
-            }
-        }
-        let ps = self.compute(s);
-        // the entries are replaced in turn (the newer one stays)
-        let slot = self.next.get();
-        let mut keys = keys;
-        keys[slot] = Some(bits);
-        self.keys.set(keys);
-        self.values[slot].set(ps);
-        self.next.set(slot ^ 1);
-        ps
     }
 }
 
