@@ -52,6 +52,7 @@ fn hot_calls_do_not_allocate() {
     let qd = JointVec::<7>::from_column_slice(&[0.1, 0.2, -0.1, 0.3, 0.5, -0.4, 0.7]);
     let w = Wrench::new(Vector3::new(10.0, 20.0, -30.0), Vector3::new(0.5, 0.0, 1.0));
     let twist = Vector6::new(0.01, 0.0, 0.0, 0.0, 0.0, 0.01);
+    let arm = JointVec::<7>::from_element(0.3);
     let mut ws_t = RobotWorkspace::new(&m);
     let target: Isometry3<f64> = {
         let p = forward_kinematics(&m, &mut ws_t, &(q0 + qd * 0.1));
@@ -72,6 +73,8 @@ fn hot_calls_do_not_allocate() {
         acc += gravity_torques(&m, &mut ws, &q)[2];
         acc += crba(&m, &mut ws, &q)[(1, 1)];
         acc += forward_dynamics(&m, &mut ws, &q, &qd, &qd, Some(&w))[4];
+        acc += forward_dynamics_with_armature(&m, &mut ws, &q, &qd, &qd, Some(&w), &arm)[4];
+        acc += forward_dynamics_with_armature(&m, &mut ws, &q, &qd, &qd, None, &arm)[2];
         acc += res.velocity(&m, &mut ws, &q, &twist)[0];
         acc += res.acceleration(&m, &mut ws, &q, &qd, &twist)[0];
         acc += res.status().damping;

@@ -1,46 +1,13 @@
 //! `forward_dynamics_with_armature`: (M + diag(a)) q̈ = τ − b, checked against the mass
 //! matrix (CRBA) and bias (RNEA) solved densely by nalgebra's LU, bit for bit against the
-//! calls one by one with nalgebra's Cholesky, against `forward_dynamics` for a = 0, by
-//! inversion through RNEA, and under a counting allocator.
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-
+//! calls one by one with nalgebra's Cholesky, against `forward_dynamics` for a = 0, and by
+//! inversion through RNEA. (Allocation-free: `tests/alloc.rs`; its AVX2 and portable copies
+//! bit-identical: `tests/simd.rs`.)
 mod common;
 use common::*;
 use nalgebra::Vector3;
 use railmill_robot::*;
 use rand::Rng;
-
-struct Counting;
-thread_local! {
-    /// Allocations made by this thread (only the thread running the hot calls counts).
-    static ALLOCS: Cell<usize> = const { Cell::new(0) };
-}
-
-fn allocs() -> usize {
-    ALLOCS.with(Cell::get)
-}
-
-// SAFETY: forwards every call unchanged to the system allocator; only counts.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        let _ = ALLOCS.try_with(|c| c.set(c.get() + 1));
-        // SAFETY: same contract as the caller's.
-        unsafe { System.alloc(l) }
-    }
-    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
-        // SAFETY: same contract as the caller's.
-        unsafe { System.dealloc(p, l) }
-    }
-    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
-        let _ = ALLOCS.try_with(|c| c.set(c.get() + 1));
-        // SAFETY: same contract as the caller's.
-        unsafe { System.realloc(p, l, n) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
 
 fn random_wrench(r: &mut rand_chacha::ChaCha8Rng) -> Wrench {
     let mut v = |s: f64| r.random_range(-s..s);
@@ -50,6 +17,28 @@ fn random_wrench(r: &mut rand_chacha::ChaCha8Rng) -> Wrench {
     )
 }
 
+/// A random state, torque and armature (from 10⁻³ to well above the links' own diagonal, as
+/// a stiff servo's h²K_p is), and a tool wrench on every other `k`.
+#[allow(clippy::type_complexity)]
+fn random_case(
+    m: &Robot7,
+    r: &mut rand_chacha::ChaCha8Rng,
+    k: usize,
+) -> (
+    JointVec<7>,
+    JointVec<7>,
+    JointVec<7>,
+    JointVec<7>,
+    Option<Wrench>,
+) {
+    let q = random_q(m, r);
+    let qd = random_vec(r, 2.0);
+    let tau = random_vec(r, 200.0);
+    let a = JointVec::<7>::from_fn(|_, _| 10f64.powf(r.random_range(-3.0..2.0)));
+    let w = (k % 2 == 0).then(|| random_wrench(r));
+    (q, qd, tau, a, w)
+}
+
 #[test]
 fn armature_adds_to_the_mass_matrix_diagonal() {
     let m = paper();
@@ -57,12 +46,7 @@ fn armature_adds_to_the_mass_matrix_diagonal() {
     let mut r = rng(51);
     let mut worst: f64 = 0.0;
     for k in 0..300 {
-        let q = random_q(&m, &mut r);
-        let qd = random_vec(&mut r, 2.0);
-        let tau = random_vec(&mut r, 200.0);
-        // armatures from 0 to well above the links' own diagonal (a stiff servo's h²K_p)
-        let a = JointVec::<7>::from_fn(|_, _| 10f64.powf(r.random_range(-3.0..2.0)));
-        let w = (k % 2 == 0).then(|| random_wrench(&mut r));
+        let (q, qd, tau, a, w) = random_case(&m, &mut r, k);
         let got = forward_dynamics_with_armature(&m, &mut ws, &q, &qd, &tau, w.as_ref(), &a);
         // reference: CRBA + RNEA bias, (M + diag a) solved by nalgebra's LU
         let bias = rnea(&m, &mut ws, &q, &qd, &JointVec::zeros(), w.as_ref());
@@ -90,11 +74,7 @@ fn it_is_crba_rnea_and_cholesky_one_by_one_bit_for_bit() {
     let mut ws = RobotWorkspace::new(&m);
     let mut r = rng(53);
     for k in 0..200 {
-        let q = random_q(&m, &mut r);
-        let qd = random_vec(&mut r, 2.0);
-        let tau = random_vec(&mut r, 200.0);
-        let a = JointVec::<7>::from_fn(|_, _| 10f64.powf(r.random_range(-3.0..2.0)));
-        let w = (k % 2 == 0).then(|| random_wrench(&mut r));
+        let (q, qd, tau, a, w) = random_case(&m, &mut r, k);
         let got = forward_dynamics_with_armature(&m, &mut ws, &q, &qd, &tau, w.as_ref(), &a);
         let bias = rnea(&m, &mut ws, &q, &qd, &JointVec::zeros(), w.as_ref());
         let mut mm = crba(&m, &mut ws, &q);
@@ -154,48 +134,4 @@ fn a_negative_armature_that_breaks_definiteness_gives_nan_not_a_panic() {
     let z = JointVec::zeros();
     let qdd = forward_dynamics_with_armature(&m, &mut ws, &q, &z, &z, None, &a);
     assert!(qdd.iter().all(|x| x.is_nan()), "{qdd}");
-}
-
-#[test]
-fn forward_dynamics_with_armature_does_not_allocate() {
-    let m = paper();
-    let mut ws = RobotWorkspace::new(&m);
-    let q0 = m.home();
-    let qd = JointVec::<7>::from_column_slice(&[0.1, 0.2, -0.1, 0.3, 0.5, -0.4, 0.7]);
-    let a = JointVec::<7>::from_element(0.3);
-    let w = Wrench::new(Vector3::new(10.0, 20.0, -30.0), Vector3::new(0.5, 0.0, 1.0));
-    let before = allocs();
-    let mut acc = 0.0;
-    for k in 0..500 {
-        let q = q0 + qd * (k as f64 * 1e-3);
-        acc += forward_dynamics_with_armature(&m, &mut ws, &q, &qd, &qd, Some(&w), &a)[4];
-        acc += forward_dynamics_with_armature(&m, &mut ws, &q, &qd, &qd, None, &a)[2];
-    }
-    let after = allocs();
-    assert!(acc.is_finite());
-    assert_eq!(after - before, 0, "{} allocations", after - before);
-    // The counter works: a Vec allocates.
-    let v: Vec<u8> = Vec::with_capacity(16);
-    assert!(allocs() > after);
-    drop(v);
-}
-
-#[test]
-fn the_portable_and_avx2_copies_agree_bit_for_bit() {
-    // (force_portable is process-wide; every other test here holds for either copy)
-    let m = paper();
-    let mut ws = RobotWorkspace::new(&m);
-    let mut r = rng(54);
-    for k in 0..100 {
-        let q = random_q(&m, &mut r);
-        let qd = random_vec(&mut r, 2.0);
-        let tau = random_vec(&mut r, 200.0);
-        let a = JointVec::<7>::from_fn(|_, _| 10f64.powf(r.random_range(-3.0..2.0)));
-        let w = (k % 2 == 0).then(|| random_wrench(&mut r));
-        simd::force_portable(true);
-        let portable = forward_dynamics_with_armature(&m, &mut ws, &q, &qd, &tau, w.as_ref(), &a);
-        simd::force_portable(false);
-        let fast = forward_dynamics_with_armature(&m, &mut ws, &q, &qd, &tau, w.as_ref(), &a);
-        assert_eq!(portable, fast, "k = {k} (AVX2 path: {})", simd::uses_avx2());
-    }
 }

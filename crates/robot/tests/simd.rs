@@ -28,6 +28,20 @@ fn outputs(m: &Robot7, q: &JointVec<7>, qd: &JointVec<7>, x: &JointVec<7>) -> Ve
     out.extend(bits(&crba(m, &mut ws, q)));
     out.extend(bits(&forward_dynamics(m, &mut ws, q, qd, x, None)));
     out.extend(bits(&forward_dynamics(m, &mut ws, q, qd, x, Some(&w))));
+    // an armature from 10⁻³ to ≈ 50, above the links' own diagonal (a stiff servo's h²K_p)
+    let arm = x.map(|v| 1e-3 + v.abs());
+    out.extend(bits(&forward_dynamics_with_armature(
+        m, &mut ws, q, qd, x, None, &arm,
+    )));
+    out.extend(bits(&forward_dynamics_with_armature(
+        m,
+        &mut ws,
+        q,
+        qd,
+        x,
+        Some(&w),
+        &arm,
+    )));
     out.extend(bits(&res.velocity(m, &mut ws, q, &twist)));
     out.extend(bits(&res.acceleration(m, &mut ws, q, qd, &twist)));
     out
