@@ -9,6 +9,7 @@
 use nalgebra::{Matrix3, SMatrix, Vector3};
 
 use crate::kinematics::{RobotWorkspace, update_local_lanes, update_world};
+use crate::lanes::Lanes;
 use crate::linalg::Ldlt;
 use crate::localrot::{LocalRot, with_local_rot};
 use crate::model::{JointVec, RobotModel};
@@ -237,9 +238,29 @@ crate::simd::simd_entry! {
     }
 }
 
+/// The bias torques b(q, q̇) − Jᵀ f_tool (RNEA at q̈ = 0) and the mass matrix M(q) (CRBA) of
+/// the forward dynamics, on one set of link transforms.
+#[inline(always)]
+fn bias_and_mass_matrix<L: Lanes, const N: usize>(
+    lanes: L,
+    m: &RobotModel<N>,
+    ws: &mut RobotWorkspace<N>,
+    q: &JointVec<N>,
+    qd: &JointVec<N>,
+    f_tool: Option<&crate::Wrench>,
+) -> (JointVec<N>, SMatrix<f64, N, N>) {
+    update_local_lanes(lanes, m, ws, q);
+    if f_tool.is_some() {
+        update_world(m, ws, q);
+    }
+    let bias = rnea_local(m, ws, qd, &JointVec::zeros(), f_tool, true);
+    (bias, crba_local(m, ws))
+}
+
 crate::simd::simd_entry! {
     /// Forward dynamics: q̈ = M(q)⁻¹ (τ − C q̇ − g + Jᵀ f_tool), by CRBA and an LDLᵀ solve.
-    /// `f_tool` as in [`rnea`]. This is the route the simulator uses.
+    /// `f_tool` as in [`rnea`]. (The simulator's arm step, whose implicit servo adds to the
+    /// diagonal of M, uses [`forward_dynamics_with_armature`].)
     pub fn forward_dynamics(
         m: &RobotModel<N>,
         ws: &mut RobotWorkspace<N>,
@@ -248,12 +269,7 @@ crate::simd::simd_entry! {
         tau: &JointVec<N>,
         f_tool: Option<&crate::Wrench>,
     ) -> JointVec<N> => (lanes) {
-        update_local_lanes(lanes, m, ws, q);
-        if f_tool.is_some() {
-            update_world(m, ws, q);
-        }
-        let bias = rnea_local(m, ws, qd, &JointVec::zeros(), f_tool, true);
-        let mm = crba_local(m, ws);
+        let (bias, mm) = bias_and_mass_matrix(lanes, m, ws, q, qd, f_tool);
         let rhs = tau - bias;
         match Ldlt::from_matrix(&mm) {
             Some(f) => f.solve(&rhs),
@@ -284,12 +300,7 @@ crate::simd::simd_entry! {
         f_tool: Option<&crate::Wrench>,
         armature: &JointVec<N>,
     ) -> JointVec<N> => (lanes) {
-        update_local_lanes(lanes, m, ws, q);
-        if f_tool.is_some() {
-            update_world(m, ws, q);
-        }
-        let bias = rnea_local(m, ws, qd, &JointVec::zeros(), f_tool, true);
-        let mut mm = crba_local(m, ws);
+        let (bias, mut mm) = bias_and_mass_matrix(lanes, m, ws, q, qd, f_tool);
         for i in 0..N {
             mm[(i, i)] += armature[i];
         }
