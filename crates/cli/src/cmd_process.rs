@@ -66,8 +66,8 @@ pub struct ForcesArgs {
     #[arg(long)]
     feed_mm_s: Option<f64>,
     /// Also run the seeds after the rail's (N in all, 1–100) and report each segment's
-    /// figures averaged over them with their smallest and largest (`over_seeds`): one pass
-    /// is one realisation of the rail's random fields.
+    /// figures averaged over them, with their smallest, largest and 10th/50th/90th
+    /// percentiles (`over_seeds`): one pass is one realisation of the rail's random fields.
     #[arg(long, default_value_t = 1)]
     seeds: u64,
 }
@@ -411,23 +411,23 @@ fn forces(ctx: Ctx, a: ForcesArgs) -> anyhow::Result<()> {
     }
     if let Some(over) = over {
         println!(
-            "over {} seeds from {} (average [smallest…largest]):",
+            "over {} seeds from {} (average [smallest · 10th–90th percentile · largest]):",
             a.seeds,
             m.config().seed
         );
         for s in &over {
+            let fig = |j: usize, avg: f64| {
+                format!(
+                    "{avg:7.2} [{:.1} · {:.1}–{:.1} · {:.1}]",
+                    s.min_n[j], s.p10_n[j], s.p90_n[j], s.max_n[j]
+                )
+            };
             println!(
-                "{:>8} mean {:7.2} [{:.1}…{:.1}]  sd {:6.2} [{:.1}…{:.1}]  p2p {:7.2} [{:.1}…{:.1}]",
+                "{:>8} mean {}  sd {}  p2p {}",
                 s.name,
-                s.mean_n,
-                s.min_n[0],
-                s.max_n[0],
-                s.sd_n,
-                s.min_n[1],
-                s.max_n[1],
-                s.p2p_n,
-                s.min_n[2],
-                s.max_n[2]
+                fig(0, s.mean_n),
+                fig(1, s.sd_n),
+                fig(2, s.p2p_n)
             );
         }
     }

@@ -147,6 +147,41 @@ segments = [ { name = "P", from_mm = 0.0, to_mm = 60.0 }, { name = "Q", from_mm 
             assert!(s["p2p_n"].as_f64().unwrap() >= s["sd_n"].as_f64().unwrap());
         }
     }
+    // over seeds: each segment's average, extremes and percentiles, in order
+    let (ok, out, err) = railmill(&[
+        "--json",
+        "process",
+        "forces",
+        "--rail",
+        f.to_str().unwrap(),
+        "--dt-ms",
+        "2",
+        "--seeds",
+        "3",
+    ]);
+    assert!(ok, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v["seeds"], 3);
+    let over = v["over_seeds"].as_array().unwrap();
+    assert_eq!(over.len(), 2);
+    for s in over {
+        assert_eq!(s["seeds"], 3);
+        let fig = |k: &str, j: usize| s[k][j].as_f64().unwrap();
+        for (j, avg) in ["mean_n", "sd_n", "p2p_n"].into_iter().enumerate() {
+            let chain = [
+                fig("min_n", j),
+                fig("p10_n", j),
+                fig("p50_n", j),
+                fig("p90_n", j),
+                fig("max_n", j),
+            ];
+            assert!(chain.windows(2).all(|w| w[0] <= w[1]), "{avg}: {chain:?}");
+            let a = s[avg].as_f64().unwrap();
+            assert!(chain[0] <= a && a <= chain[4], "{avg}: {a} vs {chain:?}");
+        }
+    }
+    let (ok, _, err) = railmill(&["process", "forces", "--seeds", "0"]);
+    assert!(!ok && err.contains("--seeds must be in 1..=100"), "{err}");
     let (ok, _, err) = railmill(&["process", "forces", "--rail", "paper-sim", "--law", "magic"]);
     assert!(!ok && err.contains("magic"), "{err}");
 }

@@ -260,8 +260,9 @@ pub fn open_loop_observed(
 }
 
 /// The segment figures of [`open_loop`] over several seeds of the random fields (burrs, hard
-/// spots, edge error, sensor noise): per segment the average over the seeds and the smallest
-/// and largest value of each figure.
+/// spots, edge error, sensor noise): per segment the average over the seeds, the smallest and
+/// largest value of each figure, and its 10th, 50th and 90th percentiles (linear between the
+/// order statistics: with N seeds the p-th percentile sits at rank p·(N − 1)).
 #[derive(Debug, Clone, Serialize, PartialEq)]
 pub struct SeedSpread {
     pub name: String,
@@ -273,6 +274,23 @@ pub struct SeedSpread {
     /// Smallest and largest over the seeds: [mean, SD, p2p], N.
     pub min_n: [f64; 3],
     pub max_n: [f64; 3],
+    /// Percentiles over the seeds: [mean, SD, p2p], N.
+    pub p10_n: [f64; 3],
+    pub p50_n: [f64; 3],
+    pub p90_n: [f64; 3],
+}
+
+/// The p-th quantile (0 ≤ p ≤ 1) of sorted values, linear between order statistics.
+fn quantile(sorted: &[f64], p: f64) -> f64 {
+    match sorted.len() {
+        0 => f64::NAN,
+        n => {
+            let r = p * (n - 1) as f64;
+            let (i, f) = (r.floor() as usize, r - r.floor());
+            let next = sorted[(i + 1).min(n - 1)];
+            sorted[i] + (next - sorted[i]) * f
+        }
+    }
 }
 
 /// Run [`open_loop`] for the seeds `cfg.seed, cfg.seed + 1, …` (`seeds` of them), hand each
@@ -284,6 +302,8 @@ pub fn open_loop_seeds(
     mut each: impl FnMut(u64, &OpenLoopReport),
 ) -> Result<Vec<SeedSpread>, crate::ProcessError> {
     let mut out: Vec<SeedSpread> = Vec::new();
+    // per segment, per figure: the value of every seed (for the percentiles)
+    let mut values: Vec<[Vec<f64>; 3]> = Vec::new();
     for k in 0..seeds.max(1) {
         let mut c = cfg.clone();
         c.seed = cfg.seed.wrapping_add(k);
@@ -301,11 +321,18 @@ pub fn open_loop_seeds(
                     p2p_n: 0.0,
                     min_n: [f64::INFINITY; 3],
                     max_n: [f64::NEG_INFINITY; 3],
+                    p10_n: [f64::NAN; 3],
+                    p50_n: [f64::NAN; 3],
+                    p90_n: [f64::NAN; 3],
                 })
                 .collect();
+            values = vec![Default::default(); out.len()];
         }
-        for (o, s) in out.iter_mut().zip(&r.segments) {
+        for ((o, s), all) in out.iter_mut().zip(&r.segments).zip(&mut values) {
             let v = [s.mean_n, s.sd_n, s.p2p_n];
+            for (a, x) in all.iter_mut().zip(v) {
+                a.push(x);
+            }
             o.seeds += 1;
             o.mean_n += v[0];
             o.sd_n += v[1];
@@ -316,11 +343,34 @@ pub fn open_loop_seeds(
             }
         }
     }
-    for o in &mut out {
+    for (o, all) in out.iter_mut().zip(&mut values) {
         let n = o.seeds.max(1) as f64;
         o.mean_n /= n;
         o.sd_n /= n;
         o.p2p_n /= n;
+        for (j, a) in all.iter_mut().enumerate() {
+            a.sort_by(f64::total_cmp);
+            o.p10_n[j] = quantile(a, 0.1);
+            o.p50_n[j] = quantile(a, 0.5);
+            o.p90_n[j] = quantile(a, 0.9);
+        }
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::quantile;
+
+    #[test]
+    fn quantile_is_linear_between_order_statistics() {
+        let v = [1.0, 2.0, 3.0, 4.0, 5.0];
+        assert_eq!(quantile(&v, 0.0), 1.0);
+        assert_eq!(quantile(&v, 1.0), 5.0);
+        assert_eq!(quantile(&v, 0.5), 3.0);
+        assert!((quantile(&v, 0.1) - 1.4).abs() < 1e-12);
+        assert!((quantile(&v, 0.9) - 4.6).abs() < 1e-12);
+        assert_eq!(quantile(&[7.0], 0.9), 7.0);
+        assert!(quantile(&[], 0.5).is_nan());
+    }
 }

@@ -288,23 +288,42 @@ fn width_matches_blade_data() {
     assert!(w(-0.01) == 0.0);
 }
 
+/// The rigid tool pushed the paper's displacement further into the edge at the probe points of
+/// each segment of `paper-sim` (`probe::PAPER_STIFFNESS`), per law (empirical, mechanistic):
+/// measured once (≈ 18 s per law) for the two tests below.
+fn paper_sim_stiffness() -> &'static [(LawKind, MillingProcess, Vec<probe::SegmentStiffness>)] {
+    static MEASURED: std::sync::OnceLock<
+        Vec<(LawKind, MillingProcess, Vec<probe::SegmentStiffness>)>,
+    > = std::sync::OnceLock::new();
+    MEASURED.get_or_init(|| {
+        [LawKind::Empirical, LawKind::Mechanistic]
+            .into_iter()
+            .map(|law| {
+                let m = MillingProcess::preset("paper-sim").unwrap().with_law(law);
+                let segs = probe::PAPER_STIFFNESS
+                    .iter()
+                    .map(|paper| probe::SegmentStiffness::measure(&m, paper))
+                    .collect();
+                (law, m, segs)
+            })
+            .collect()
+    })
+}
+
 #[test]
 fn effective_contact_stiffness_rises_from_a_to_c_as_in_the_paper() {
     // Section 5.2: normal errors 1.67 N ↔ 42 µm (A), 2.92 N ↔ 42 µm (B), 4.90 N ↔ 54 µm (C)
     // imply an environment of 39.8 / 69.5 / 90.7 N/mm: ×1.75 from A to B, ×2.28 from A to C.
-    // The rigid tool pushed the paper's displacement further into the edge at the probe points
-    // of each segment of `paper-sim` (probe::PAPER_STIFFNESS), ΔF_n/Δx averaged per segment.
-    // What the model meets (docs/paper-mapping.md, process chapter): the rise (the thin tip
-    // offers less material per µm of push than the full chamfer: its top face and the burr
-    // fin on it are narrow), B/A ≥ 1.4 and C/A ≥ 1.8 with A < B < C; the level is 0.5–0.7 of
-    // the paper's in every segment (asserted 0.5–1.1: the cutting stiffness ≈ 1.5·F_n/a_e is
-    // bounded by Table 5's forces and the chamfer standard's depth).
+    // ΔF_n/Δx averaged per segment. What the model meets (docs/paper-mapping.md, process
+    // chapter): the rise (the thin tip offers less material per µm of push than the full
+    // chamfer: its top face and the burr fin on it are narrow), B/A ≥ 1.4 and C/A ≥ 1.8 with
+    // A < B < C; the level is 0.5–0.7 of the paper's in every segment (asserted 0.5–1.1; why
+    // the paper's level cannot be met is the next test).
     let mut bad = Vec::new();
-    for law in [LawKind::Empirical, LawKind::Mechanistic] {
-        let m = MillingProcess::preset("paper-sim").unwrap().with_law(law);
+    for (law, _, segs) in paper_sim_stiffness() {
         let mut k = [0.0; 3];
-        for (ki, paper) in k.iter_mut().zip(&probe::PAPER_STIFFNESS) {
-            let seg = probe::SegmentStiffness::measure(&m, paper);
+        for (ki, seg) in k.iter_mut().zip(segs) {
+            let paper = &seg.paper;
             *ki = seg.stiffness();
             let ratio = *ki / paper.stiffness();
             let line = format!(
@@ -327,6 +346,60 @@ fn effective_contact_stiffness_rises_from_a_to_c_as_in_the_paper() {
         eprintln!("{line}");
         if !(k[0] < k[1] && k[1] < k[2] && k[1] >= 1.4 * k[0] && k[2] >= 1.8 * k[0]) {
             bad.push(line);
+        }
+    }
+    assert!(bad.is_empty(), "{bad:#?}");
+}
+
+#[test]
+fn papers_stiffness_at_the_models_forces_needs_a_cut_shallower_than_the_chamfer_standard() {
+    // The reading taken for Section 5.2's stiffness (docs/paper-mapping.md, process chapter,
+    // "Effective contact stiffness"). Locally the cut's normal force is a power of its radial
+    // depth, F_n ∝ a_e^n (n measured by the push: ln(F₁/F₀)/ln(a₁/a₀)), so its stiffness is
+    // dF_n/da_e = n·F_n/a_e, and an edge yield in series only lowers it. At the forces the
+    // model is calibrated to (Table 5's level; A's is the paper's Table 2 level too) the
+    // paper's stiffness k_p therefore needs a_e = n·F_n/k_p, whatever the cutting coefficients
+    // and the yield. In every segment that is shallower than the depth along n of the
+    // standard's smallest chamfer (1 mm legs: cos(α/2)·1 mm), which the cut must remove below
+    // the burr: the paper's stiffness and a cut that leaves the standard chamfer cannot both
+    // hold at these forces. For C it holds even with Eq. 11's largest exponent on a wedge
+    // (n = 1.88: a_e^0.88 per slice over a width that grows with the depth).
+    let mut bad = Vec::new();
+    for (law, m, segs) in paper_sim_stiffness() {
+        let leg = m.config().cut.chamfer_min_mm * 1e-3;
+        for seg in segs {
+            let k_p = seg.paper.stiffness();
+            let np = seg.probes.len() as f64;
+            let mean = |f: &dyn Fn(&probe::StiffnessProbe) -> f64| {
+                seg.probes.iter().map(f).sum::<f64>() / np
+            };
+            let f_n = mean(&|p| p.nominal.f_n);
+            let a_e = mean(&|p| p.nominal.a_e);
+            let n = mean(&|p| {
+                (p.pushed.f_n / p.nominal.f_n).ln() / (p.pushed.a_e / p.nominal.a_e).ln()
+            });
+            let standard = mean(&|p| leg * (0.5 * m.edge().section(p.s).included_angle).cos());
+            let need = n * f_n / k_p;
+            let need_188 = 1.88 * f_n / k_p;
+            let line = format!(
+                "{law} {}: F_n {f_n:.1} N, a_e {:.0} µm, n {n:.2}: the paper's {:.1} N/mm needs a_e {:.0} µm \
+                 ({:.0} µm at n = 1.88) against the standard chamfer's {:.0} µm",
+                seg.paper.segment,
+                a_e * 1e6,
+                k_p * 1e-3,
+                need * 1e6,
+                need_188 * 1e6,
+                standard * 1e6
+            );
+            eprintln!("{line}");
+            // the measured exponent is the law's on this section (0.5–1.88: between a
+            // ploughing edge force and Eq. 11 on a full wedge)
+            if !(0.5..=1.88).contains(&n) || need >= standard {
+                bad.push(line.clone());
+            }
+            if seg.paper.segment == "C" && need_188 >= standard {
+                bad.push(line);
+            }
         }
     }
     assert!(bad.is_empty(), "{bad:#?}");

@@ -12,7 +12,9 @@
 //! printed (the first is the preset's own, the CLI's `process forces`) and its chamfer checked:
 //! without force control the path-to-edge error leaves the chamfer short of the 1 mm standard
 //! in places (and one segment of one seed short on its average, 0.94 mm); the mean over the
-//! seeds stays above 1 mm.
+//! seeds stays above 1 mm. And the paper's pass is one the model produces: each of Table 5's
+//! nine figures lies between the smallest and the largest of the seeds' (over 30 seeds they
+//! sit at the 40th–80th percentiles of the seeds' figures; docs/paper-mapping.md).
 use railmill_process::probe::TABLE5_OPEN_LOOP;
 use railmill_process::{LawKind, OpenLoopOptions, OpenLoopReport, ProcessConfig, open_loop_seeds};
 
@@ -77,6 +79,23 @@ fn open_loop_near_table5() {
                 s.max_n[2]
             );
             println!("{line}");
+            for (j, (fig, paper)) in [("mean", mean), ("sd", sd), ("p2p", p2p)]
+                .into_iter()
+                .enumerate()
+            {
+                let (lo, hi) = (s.min_n[j], s.max_n[j]);
+                println!(
+                    "  {fig}: seeds {lo:.1} · p10–p90 {:.1}–{:.1} · {hi:.1}, paper {paper}",
+                    s.p10_n[j], s.p90_n[j]
+                );
+                assert!(lo <= s.p10_n[j] && s.p10_n[j] <= s.p50_n[j]);
+                assert!(s.p50_n[j] <= s.p90_n[j] && s.p90_n[j] <= hi);
+                if !(lo..=hi).contains(&paper) {
+                    bad.push(format!(
+                        "{law} {name} {fig}: paper {paper} outside the seeds' {lo:.1}…{hi:.1}"
+                    ));
+                }
+            }
             if rel(s.mean_n, mean).abs() > 0.15
                 || rel(s.sd_n, sd).abs() > 0.15
                 || rel(s.p2p_n, p2p).abs() > 0.15
@@ -85,5 +104,5 @@ fn open_loop_near_table5() {
             }
         }
     }
-    assert!(bad.is_empty(), "outside ±15 % of Table 5: {bad:#?}");
+    assert!(bad.is_empty(), "Table 5 not met: {bad:#?}");
 }
