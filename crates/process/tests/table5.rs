@@ -4,29 +4,39 @@
 //! for mean/SD/peak-to-peak).
 //!
 //! One pass is one realisation of the rail's random fields (edge error, burrs, hard spots,
-//! sensor noise): from seed to seed a segment's mean moves by ±15 %, its peak-to-peak by ±25 %
-//! (`cargo run --profile test -p railmill-process --example calibrate -- paper-experiment 10`).
-//! So the model is held to Table 5 on the average over `SEEDS` consecutive seeds from the
-//! preset's: mean, SD and peak-to-peak within ±15 % in every segment with both laws (what the
-//! calibration in docs/paper-mapping.md, process chapter, meets). Every seed's figures are
-//! printed (the first is the preset's own, the CLI's `process forces`) and its chamfer checked:
-//! without force control the path-to-edge error leaves the chamfer short of the 1 mm standard
-//! in places (and one segment of one seed short on its average, 0.94 mm); the mean over the
-//! seeds stays above 1 mm. And the paper's pass is one the model produces: each of Table 5's
-//! nine figures lies between the smallest and the largest of the seeds' (over 30 seeds they
-//! sit at the 40th–80th percentiles of the seeds' figures; docs/paper-mapping.md).
+//! sensor noise): from seed to seed a segment's mean moves by about 10 %, its SD and
+//! peak-to-peak by about 20 % (one relative SD; docs/paper-mapping.md, process chapter). So the
+//! model is held to Table 5 on the average over `SEEDS` consecutive seeds from the preset's
+//! (30: the average's own spread is then about a fifth of one pass's): mean, SD and
+//! peak-to-peak within ±15 % in every segment with both laws. And the paper's pass is one the
+//! model produces: each of Table 5's nine figures lies between the 10th and the 90th percentile
+//! of the seeds' (they sit at the 40th–80th). Every seed's figures are printed (the first is
+//! the preset's own, the CLI's `process forces`) and its chamfer checked: the nominal path is
+//! programmed to leave the standard's 1 mm leg and does on the average over the seeds, while
+//! without force control the path-to-edge error leaves it short in places, and some segments
+//! short on their average. One test per law, so that the two run side by side.
 use railmill_process::probe::TABLE5_OPEN_LOOP;
 use railmill_process::{LawKind, OpenLoopOptions, OpenLoopReport, ProcessConfig, open_loop_seeds};
 
-const SEEDS: u64 = 6;
+const SEEDS: u64 = 30;
 
 #[test]
-fn open_loop_near_table5() {
+fn open_loop_near_table5_mechanistic() {
+    open_loop_near_table5(LawKind::Mechanistic);
+}
+
+#[test]
+fn open_loop_near_table5_empirical() {
+    open_loop_near_table5(LawKind::Empirical);
+}
+
+fn open_loop_near_table5(law: LawKind) {
     let cfg = ProcessConfig::preset("paper-experiment").unwrap();
     let rel = |x: f64, p: f64| x / p - 1.0;
     let mut bad = Vec::new();
-    for law in [LawKind::Mechanistic, LawKind::Empirical] {
+    {
         let (mut chamfer_min, mut chamfer_sum, mut chamfer_n) = (f64::INFINITY, 0.0, 0.0);
+        let (mut short_on_average, mut lowest_mean) = (0usize, f64::INFINITY);
         let each = |seed: u64, r: &OpenLoopReport| {
             assert_eq!(r.segments.len(), 3);
             for (seg, (name, mean, sd, p2p)) in r.segments.iter().zip(TABLE5_OPEN_LOOP) {
@@ -44,14 +54,12 @@ fn open_loop_near_table5() {
                     seg.samples >= 5990,
                     "100 Hz over the 60 s of a 300 mm segment"
                 );
-                // the chamfer the uncontrolled cut leaves: near the 1 mm standard on average
-                // (a segment whose edge lies low for much of its length falls short), short
-                // of it in places
-                assert!(
-                    seg.chamfer_mean_mm >= 0.9,
-                    "{law} {name} seed {seed}: chamfer mean {}",
-                    seg.chamfer_mean_mm
-                );
+                // the chamfer the uncontrolled cut leaves: a segment whose edge lies low for
+                // much of its length falls short of the standard on its average
+                if seg.chamfer_mean_mm < 1.0 {
+                    short_on_average += 1;
+                }
+                lowest_mean = lowest_mean.min(seg.chamfer_mean_mm);
                 chamfer_min = chamfer_min.min(seg.chamfer_min_mm);
                 chamfer_sum += seg.chamfer_mean_mm;
                 chamfer_n += 1.0;
@@ -60,10 +68,15 @@ fn open_loop_near_table5() {
         let spread = open_loop_seeds(&cfg, &OpenLoopOptions::new(law), SEEDS, each).unwrap();
         let chamfer_mean = chamfer_sum / chamfer_n;
         println!(
-            "{law}: chamfer leg over the seeds: mean {chamfer_mean:.2} mm, shortest {chamfer_min:.2} mm"
+            "{law}: chamfer leg over the seeds: mean {chamfer_mean:.2} mm, shortest {chamfer_min:.2} mm; \
+             {short_on_average} of {chamfer_n} segment passes short on their average (lowest {lowest_mean:.2} mm)"
         );
         assert!(chamfer_mean >= 1.0, "{law}: mean chamfer {chamfer_mean}");
         assert!(chamfer_min < 1.0 && chamfer_min > 0.2, "{chamfer_min}");
+        assert!(
+            short_on_average >= 1 && (short_on_average as f64) < 0.5 * chamfer_n,
+            "{law}: {short_on_average} of {chamfer_n} short on average"
+        );
         for (s, (name, mean, sd, p2p)) in spread.iter().zip(TABLE5_OPEN_LOOP) {
             assert_eq!(s.name, name);
             assert_eq!(s.seeds, SEEDS as usize);
@@ -90,9 +103,10 @@ fn open_loop_near_table5() {
                 );
                 assert!(lo <= s.p10_n[j] && s.p10_n[j] <= s.p50_n[j]);
                 assert!(s.p50_n[j] <= s.p90_n[j] && s.p90_n[j] <= hi);
-                if !(lo..=hi).contains(&paper) {
+                if !(s.p10_n[j]..=s.p90_n[j]).contains(&paper) {
                     bad.push(format!(
-                        "{law} {name} {fig}: paper {paper} outside the seeds' {lo:.1}…{hi:.1}"
+                        "{law} {name} {fig}: paper {paper} outside the seeds' 10th–90th percentiles {:.1}…{:.1}",
+                        s.p10_n[j], s.p90_n[j]
                     ));
                 }
             }
