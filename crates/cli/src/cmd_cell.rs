@@ -1,6 +1,7 @@
 //! `railmill run|emulate|replay` and `railmill bench rt`: the real cell, its protocol
 //! emulators, offline replay of a cell log, and the real-time loop's jitter.
 use crate::Ctx;
+use crate::output::print_json;
 use anyhow::{Context, bail};
 use clap::{Args, Subcommand};
 use nalgebra::Vector3;
@@ -34,7 +35,7 @@ pub struct RunArgs {
     /// Cell file (TOML) or preset name (`railmill presets list`): loopback-emulators, kuka-netft.
     pub cell: String,
     /// Stop after this many seconds (overrides cell.max_seconds).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub seconds: Option<f64>,
     /// Log file (overrides recorder.path; .csv = CSV, else binary).
     #[arg(long)]
@@ -59,31 +60,43 @@ pub struct FtArgs {
     /// Address to serve on (loopback by default).
     #[arg(long, default_value = "127.0.0.1")]
     pub host: String,
-    #[arg(long, default_value_t = 49152)]
+    /// UDP port of the RDT stream (0 = any free port).
+    #[arg(long, default_value_t = 49152, allow_negative_numbers = true)]
     pub rdt_port: u16,
-    #[arg(long, default_value_t = 49151)]
+    /// TCP port of the calibration query (0 = any free port).
+    #[arg(long, default_value_t = 49151, allow_negative_numbers = true)]
     pub calib_port: u16,
     /// HTTP port of netftapi2.xml (0 = any free port).
-    #[arg(long, default_value_t = 8080)]
+    #[arg(long, default_value_t = 8080, allow_negative_numbers = true)]
     pub http_port: u16,
-    /// Records per second while streaming.
-    #[arg(long, default_value_t = 1000.0)]
+    /// Records per second while streaming, Hz (0 < rate ≤ 10000).
+    #[arg(long, default_value_t = 1000.0, allow_negative_numbers = true)]
     pub rate_hz: f64,
     /// Play the sensor columns of a cell log instead of the simulated plant.
     #[arg(long)]
     pub replay: Option<PathBuf>,
     /// A constant force FX,FY,FZ (N, sensor frame) instead of the simulated plant.
-    #[arg(long, value_delimiter = ',', conflicts_with = "replay")]
+    #[arg(
+        long,
+        value_delimiter = ',',
+        conflicts_with = "replay",
+        allow_hyphen_values = true
+    )]
     pub force: Option<Vec<f64>>,
     /// The simulated cell whose sensor is served (railmill scenario preset or file): the
     /// plant stands at the robot's home posture, advanced in real time every `--cycle-ms`.
-    #[arg(long, default_value = "paper-sim")]
+    #[arg(long, default_value = "paper-sim", conflicts_with_all = ["replay", "force"])]
     pub scenario: String,
-    /// Period the plant is advanced with, ms (its control period in the scenario).
-    #[arg(long, default_value_t = 4.0)]
+    /// Period the plant is advanced with, ms, 0.5..=100 (its control period in the scenario).
+    #[arg(
+        long,
+        default_value_t = 4.0,
+        allow_negative_numbers = true,
+        conflicts_with_all = ["replay", "force"]
+    )]
     pub cycle_ms: f64,
-    /// Stop after this many seconds (default: until SIGINT/SIGTERM).
-    #[arg(long)]
+    /// Stop after this many seconds, 0 < s ≤ 1e6 (default: until SIGINT/SIGTERM).
+    #[arg(long, allow_negative_numbers = true)]
     pub seconds: Option<f64>,
 }
 
@@ -95,18 +108,20 @@ pub struct RsiArgs {
     /// Where the PC (railmill run) listens: the robot's IP_NUMBER:PORT.
     #[arg(long, default_value = "127.0.0.1:49001")]
     pub sensor: String,
-    /// Interpolation cycle, ms.
-    #[arg(long, default_value_t = 4.0)]
+    /// Interpolation cycle, ms (0.5..=100).
+    #[arg(long, default_value_t = 4.0, allow_negative_numbers = true)]
     pub cycle_ms: f64,
     /// Late or invalid answers tolerated before RSI breaks off.
-    #[arg(long, default_value_t = 100)]
+    #[arg(long, default_value_t = 100, allow_negative_numbers = true)]
     pub timeout_packets: u64,
     /// The simulated cell the robot moves (railmill scenario preset or file): its robot
     /// model, rail edge, plant and sensor; run with the interpolation cycle as the control
     /// period (sub-steps scaled to keep the scenario's physics step).
     #[arg(long, default_value = "paper-sim")]
     pub scenario: String,
-    #[arg(long)]
+    /// Stop after this many seconds, 0 < s ≤ 1e6 (default: until SIGINT/SIGTERM, or until
+    /// RSI breaks off).
+    #[arg(long, allow_negative_numbers = true)]
     pub seconds: Option<f64>,
 }
 
@@ -114,15 +129,20 @@ pub struct RsiArgs {
 pub struct CellEmuArgs {
     #[command(flatten)]
     pub rsi: RsiArgs,
+    /// Address the Net F/T sensor is served on.
     #[arg(long, default_value = "127.0.0.1")]
     pub ft_host: String,
-    #[arg(long, default_value_t = 49152)]
+    /// UDP port of the RDT stream (0 = any free port).
+    #[arg(long, default_value_t = 49152, allow_negative_numbers = true)]
     pub rdt_port: u16,
-    #[arg(long, default_value_t = 49151)]
+    /// TCP port of the calibration query (0 = any free port).
+    #[arg(long, default_value_t = 49151, allow_negative_numbers = true)]
     pub calib_port: u16,
-    #[arg(long, default_value_t = 8080)]
+    /// HTTP port of netftapi2.xml (0 = any free port).
+    #[arg(long, default_value_t = 8080, allow_negative_numbers = true)]
     pub http_port: u16,
-    #[arg(long, default_value_t = 1000.0)]
+    /// RDT records per second while streaming, Hz (0 < rate ≤ 10000).
+    #[arg(long, default_value_t = 1000.0, allow_negative_numbers = true)]
     pub rate_hz: f64,
 }
 
@@ -134,22 +154,18 @@ pub struct ReplayArgs {
 
 #[derive(Args)]
 pub struct BenchRtArgs {
-    /// Seconds per run.
-    #[arg(long, default_value_t = 10.0)]
+    /// Seconds per run (0 < s ≤ 3600).
+    #[arg(long, default_value_t = 10.0, allow_negative_numbers = true)]
     pub seconds: f64,
-    /// Loop period, µs.
-    #[arg(long, default_value_t = 1000)]
+    /// Loop period, µs (50..=100000).
+    #[arg(long, default_value_t = 1000, allow_negative_numbers = true)]
     pub period_us: u64,
     /// Pin the loop to this CPU in the real-time run.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub cpu: Option<usize>,
     /// SCHED_FIFO priority of the real-time run.
-    #[arg(long, default_value_t = 80)]
+    #[arg(long, default_value_t = 80, allow_negative_numbers = true)]
     pub priority: i32,
-}
-
-fn print_json(v: &serde_json::Value) {
-    println!("{}", serde_json::to_string_pretty(v).unwrap_or_default());
 }
 
 /// The scenario of a cell run at the cell's control period: the control rate set to
@@ -636,68 +652,87 @@ pub fn run(ctx: Ctx, a: RunArgs) -> anyhow::Result<()> {
         (Some(r), Some(p)) => Some(log_force_metrics(&Log::read(p)?, r)?),
         _ => None,
     };
-    if ctx.json {
-        print_json(&serde_json::json!({
-            "cell": cfg.cell.name, "controller": cfg.controller.kind,
-            "report": report, "rdt": sensor_stats, "rsi": rs,
-            "log": log_path.map(|p| p.display().to_string()),
-            "metrics": metrics,
-            "notes": notes,
-        }));
-    } else {
-        for w in &report.granted.warnings {
-            eprintln!("warning: {w}");
-        }
-        for n in &notes {
-            eprintln!("note: {n}");
-        }
-        println!(
-            "cell {} ({}): {:?} after {} cycles ({:.2} s)",
-            cfg.cell.name, cfg.controller.kind, report.reason, report.cycles, report.seconds
-        );
-        println!(
-            "  exec p50 {:.1} µs, p99 {:.1} µs, max {:.1} µs; period p50 {:.1} µs, max {:.1} µs",
-            report.exec.p50_us,
-            report.exec.p99_us,
-            report.exec.max_us,
-            report.period.p50_us,
-            report.period.max_us
-        );
-        println!(
-            "  RSI: {} telegrams, {} replies, {} malformed, {} foreign, {} unanswered, robot Delay {}",
-            rs.telegrams, rs.replies, rs.malformed, rs.foreign, rs.unanswered, rs.robot_delay
-        );
-        if let Some(s) = sensor_stats {
-            println!(
-                "  RDT: {} records, {} lost, {} malformed, {} foreign, {} non-zero status",
-                s.records, s.lost, s.malformed, s.foreign, s.status_nonzero
+    // The report is printed before the end reason is judged, and a failed print (stdout
+    // closed) never hides a fault stop: the stop's error wins.
+    let printed = (|| -> anyhow::Result<()> {
+        if ctx.json {
+            print_json(&serde_json::json!({
+                "cell": cfg.cell.name, "controller": cfg.controller.kind,
+                "report": report, "rdt": sensor_stats, "rsi": rs,
+                "log": log_path.as_ref().map(|p| p.display().to_string()),
+                "metrics": metrics,
+                "notes": notes,
+            }))?;
+        } else {
+            for w in &report.granted.warnings {
+                eprintln!("warning: {w}");
+            }
+            for n in &notes {
+                eprintln!("note: {n}");
+            }
+            outln!(
+                "cell {} ({}): {:?} after {} cycles ({:.2} s)",
+                cfg.cell.name,
+                cfg.controller.kind,
+                report.reason,
+                report.cycles,
+                report.seconds
             );
-        }
-        println!(
-            "  stale-sensor events {}, recovered {}",
-            report.stale_events, report.stale_recovered
-        );
-        if let Some(p) = &log_path {
-            println!(
-                "  log {} ({} rows, {} dropped; a crash loses at most {} rows)",
-                p.display(),
-                report.log_rows,
-                report.log_rows_dropped,
-                report.log_max_rows_lost_on_crash
+            outln!(
+                "  exec p50 {:.1} µs, p99 {:.1} µs, max {:.1} µs; period p50 {:.1} µs, max {:.1} µs",
+                report.exec.p50_us,
+                report.exec.p99_us,
+                report.exec.max_us,
+                report.period.p50_us,
+                report.period.max_us
             );
-        }
-        if let Some(m) = metrics.as_ref().and_then(|m| m["segments"].as_object()) {
-            for (name, v) in m {
-                println!(
-                    "  segment {name}: mean |F_t − f_dt| {:.2} N, mean |F_n − F_dd| {:.2} N, mean |F| {:.2} N ({} samples)",
-                    v["tangential_error_n"].as_f64().unwrap_or(f64::NAN),
-                    v["normal_error_n"].as_f64().unwrap_or(f64::NAN),
-                    v["mean_n"].as_f64().unwrap_or(f64::NAN),
-                    v["samples"]
+            outln!(
+                "  RSI: {} telegrams, {} replies, {} malformed, {} foreign, {} unanswered, robot Delay {}",
+                rs.telegrams,
+                rs.replies,
+                rs.malformed,
+                rs.foreign,
+                rs.unanswered,
+                rs.robot_delay
+            );
+            if let Some(s) = sensor_stats {
+                outln!(
+                    "  RDT: {} records, {} lost, {} malformed, {} foreign, {} non-zero status",
+                    s.records,
+                    s.lost,
+                    s.malformed,
+                    s.foreign,
+                    s.status_nonzero
                 );
             }
+            outln!(
+                "  stale-sensor events {}, recovered {}",
+                report.stale_events,
+                report.stale_recovered
+            );
+            if let Some(p) = &log_path {
+                outln!(
+                    "  log {} ({} rows, {} dropped; a crash loses at most {} rows)",
+                    p.display(),
+                    report.log_rows,
+                    report.log_rows_dropped,
+                    report.log_max_rows_lost_on_crash
+                );
+            }
+            if let Some(m) = metrics.as_ref().and_then(|m| m["segments"].as_object()) {
+                for (name, v) in m {
+                    outln!(
+                        "  segment {name}: mean |F_t − f_dt| {:.2} N, mean |F_n − F_dd| {:.2} N, mean |F| {:.2} N ({} samples)",
+                        v["tangential_error_n"].as_f64().unwrap_or(f64::NAN),
+                        v["normal_error_n"].as_f64().unwrap_or(f64::NAN),
+                        v["mean_n"].as_f64().unwrap_or(f64::NAN),
+                        v["samples"]
+                    );
+                }
+            }
         }
-    }
+        Ok(())
+    })();
     match report.reason {
         railmill_cell::cell::EndReason::SensorStale => {
             bail!("stopped: sensor stale (held, ramped, retracted)")
@@ -708,7 +743,7 @@ pub fn run(ctx: Ctx, a: RunArgs) -> anyhow::Result<()> {
                 cfg.watchdogs.robot_late_budget_ms
             )
         }
-        _ => Ok(()),
+        _ => printed,
     }
 }
 
@@ -732,6 +767,17 @@ fn ft_config(
     c.calib_bind = Some(SocketAddr::new(ip, calib));
     c.http_bind = Some(SocketAddr::new(ip, http));
     Ok(c)
+}
+
+/// `--seconds` of an emulator, checked: `Duration::from_secs_f64` panics on a negative,
+/// NaN or too large value.
+fn emulator_seconds(seconds: Option<f64>) -> anyhow::Result<Option<f64>> {
+    match seconds {
+        Some(s) if !(s.is_finite() && s > 0.0 && s <= 1e6) => {
+            bail!("--seconds {s}: allowed 0 < s ≤ 1e6 (leave it out to run until SIGINT/SIGTERM)")
+        }
+        other => Ok(other),
+    }
 }
 
 fn wait_until(
@@ -794,6 +840,11 @@ fn rsi_config(a: &RsiArgs) -> anyhow::Result<RsiEmulatorConfig> {
 }
 
 pub fn emulate(ctx: Ctx, c: EmulateCmd) -> anyhow::Result<()> {
+    emulator_seconds(match &c {
+        EmulateCmd::FtSensor(a) => a.seconds,
+        EmulateCmd::RobotRsi(a) => a.seconds,
+        EmulateCmd::Cell(a) => a.rsi.seconds,
+    })?;
     let stop =
         railmill_cell::signals::stop_on_signals().context("installing SIGINT/SIGTERM handlers")?;
     match c {
@@ -829,6 +880,13 @@ pub fn emulate(ctx: Ctx, c: EmulateCmd) -> anyhow::Result<()> {
                         if force.len() != 3 {
                             bail!("--force takes 3 values FX,FY,FZ (got {})", force.len());
                         }
+                        if let Some((i, v)) = force.iter().enumerate().find(|(_, v)| !v.is_finite())
+                        {
+                            bail!(
+                                "--force: value {} is {v}; it must be a finite force in N",
+                                i + 1
+                            );
+                        }
                         let f = Vector3::new(force[0], force[1], force[2]);
                         FtEmulator::spawn(
                             cfg,
@@ -856,11 +914,15 @@ pub fn emulate(ctx: Ctx, c: EmulateCmd) -> anyhow::Result<()> {
                 let _ = h.join();
             }
             if ctx.json {
-                print_json(&serde_json::json!({ "ft_sensor": s }));
+                print_json(&serde_json::json!({ "ft_sensor": s }))?;
             } else {
-                println!(
+                outln!(
                     "served {} records, {} starts, {} stops, {} calibration, {} http",
-                    s.records_sent, s.starts, s.stops, s.calib_served, s.http_served
+                    s.records_sent,
+                    s.starts,
+                    s.stops,
+                    s.calib_served,
+                    s.http_served
                 );
             }
         }
@@ -876,11 +938,15 @@ pub fn emulate(ctx: Ctx, c: EmulateCmd) -> anyhow::Result<()> {
             emu.stop_flag().store(true, Ordering::SeqCst);
             let s = emu.join();
             if ctx.json {
-                print_json(&serde_json::json!({ "robot_rsi": s }));
+                print_json(&serde_json::json!({ "robot_rsi": s }))?;
             } else {
-                println!(
+                outln!(
                     "{} cycles, {} accepted, {} late, {} invalid, broke off: {}",
-                    s.cycles, s.accepted, s.late, s.invalid, s.broke_off
+                    s.cycles,
+                    s.accepted,
+                    s.late,
+                    s.invalid,
+                    s.broke_off
                 );
             }
         }
@@ -909,11 +975,15 @@ pub fn emulate(ctx: Ctx, c: EmulateCmd) -> anyhow::Result<()> {
             if ctx.json {
                 print_json(
                     &serde_json::json!({ "robot_rsi": rs, "ft_sensor": fs, "final_force_n": [force.x, force.y, force.z] }),
-                );
+                )?;
             } else {
-                println!(
+                outln!(
                     "RSI: {} cycles, {} accepted, {} late, {} invalid; RDT: {} records",
-                    rs.cycles, rs.accepted, rs.late, rs.invalid, fs.records_sent
+                    rs.cycles,
+                    rs.accepted,
+                    rs.late,
+                    rs.invalid,
+                    fs.records_sent
                 );
             }
         }
@@ -932,33 +1002,40 @@ pub fn replay(ctx: Ctx, a: ReplayArgs) -> anyhow::Result<()> {
         CellCtrl::Hold(mut c) => railmill_cell::replay::replay::<7, _>(&log, &mut c)?,
         CellCtrl::Cycle(mut c, _) => railmill_cell::replay::replay::<7, _>(&log, c.as_mut())?,
     };
-    if ctx.json {
-        print_json(&serde_json::json!({ "replay": r }));
-    } else {
-        println!(
-            "{}: {} rows, controller re-run on {}, {} values compared, {} differ — {}",
-            a.log.display(),
-            r.rows,
-            r.stepped,
-            r.compared,
-            r.mismatches,
-            if r.bit_identical {
-                "bit-identical"
-            } else {
-                "NOT identical"
-            }
-        );
-        if let Some(m) = &r.first_mismatch {
-            println!(
-                "  first difference: row {} column {}: recorded {:e}, replayed {:e}",
-                m.row, m.column, m.recorded, m.replayed
+    // a failed print (stdout closed) never hides a replay that did not reproduce the log
+    let printed = (|| -> anyhow::Result<()> {
+        if ctx.json {
+            print_json(&serde_json::json!({ "replay": r }))?;
+        } else {
+            outln!(
+                "{}: {} rows, controller re-run on {}, {} values compared, {} differ — {}",
+                a.log.display(),
+                r.rows,
+                r.stepped,
+                r.compared,
+                r.mismatches,
+                if r.bit_identical {
+                    "bit-identical"
+                } else {
+                    "NOT identical"
+                }
             );
+            if let Some(m) = &r.first_mismatch {
+                outln!(
+                    "  first difference: row {} column {}: recorded {:e}, replayed {:e}",
+                    m.row,
+                    m.column,
+                    m.recorded,
+                    m.replayed
+                );
+            }
         }
-    }
+        Ok(())
+    })();
     if !r.bit_identical {
         bail!("replay did not reproduce the log");
     }
-    Ok(())
+    printed
 }
 
 pub fn bench_rt(ctx: Ctx, a: BenchRtArgs) -> anyhow::Result<()> {
@@ -986,19 +1063,25 @@ pub fn bench_rt(ctx: Ctx, a: BenchRtArgs) -> anyhow::Result<()> {
             "period_us": a.period_us, "seconds": a.seconds,
             "without_rt": normal, "with_rt": realtime,
             "measure": "wake-up latency after the absolute deadline (clock_nanosleep TIMER_ABSTIME), µs",
-        }));
+        }))?;
     } else {
         for w in &realtime.granted.warnings {
             eprintln!("warning: {w}");
         }
-        println!(
+        outln!(
             "loop period {} µs, {} s each (wake-up latency after the deadline):",
-            a.period_us, a.seconds
+            a.period_us,
+            a.seconds
         );
         for r in [&normal, &realtime] {
-            println!(
+            outln!(
                 "  {:<16} p50 {:>7.1} µs  p99 {:>7.1} µs  max {:>8.1} µs  ({} cycles, {} overruns)",
-                r.scheduling, r.p50_us, r.p99_us, r.max_us, r.cycles, r.overruns
+                r.scheduling,
+                r.p50_us,
+                r.p99_us,
+                r.max_us,
+                r.cycles,
+                r.overruns
             );
         }
     }

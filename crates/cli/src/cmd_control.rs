@@ -23,10 +23,10 @@ pub struct ShowArgs {
 #[derive(Args)]
 pub struct BenchArgs {
     /// Cycles to time per sample.
-    #[arg(long, default_value_t = 2000)]
+    #[arg(long, default_value_t = 2000, allow_negative_numbers = true)]
     cycles: usize,
     /// Samples (the median is reported).
-    #[arg(long, default_value_t = 31)]
+    #[arg(long, default_value_t = 31, allow_negative_numbers = true)]
     samples: usize,
     /// Controller to time.
     #[arg(long, default_value = "fdafc")]
@@ -128,13 +128,13 @@ fn show(ctx: Ctx, a: ShowArgs) -> anyhow::Result<()> {
         }
         crate::output::print_json(&obj)
     } else {
-        println!("# railmill controller parameters (from `{}`)", a.params);
+        outln!("# railmill controller parameters (from `{}`)", a.params);
         if let Some(k) = kind {
-            println!(
+            outln!(
                 "# sections used by the `{k}` controller; omitted sections take the paper defaults"
             );
         }
-        print!("{}", toml::to_string(&table)?);
+        out!("{}", toml::to_string(&table)?);
         Ok(())
     }
 }
@@ -170,7 +170,7 @@ pub fn bench(ctx: Ctx, a: BenchArgs) -> anyhow::Result<()> {
             "max_ns": per_cycle[per_cycle.len() - 1],
         }))
     } else {
-        println!(
+        outln!(
             "control cycle ({kind}): median {median:.0} ns per cycle (min {:.0}, max {:.0}; {} samples × {} cycles)",
             per_cycle[0],
             per_cycle[per_cycle.len() - 1],

@@ -24,10 +24,10 @@ pub struct ShowArgs {
     #[arg(long, default_value = "paper-sim")]
     rail: String,
     /// Arc length along the pass, mm (one sample only).
-    #[arg(long, value_name = "S_MM")]
+    #[arg(long, value_name = "S_MM", allow_negative_numbers = true)]
     at: Option<f64>,
     /// Spacing of the samples along the pass, mm (when --at is not given).
-    #[arg(long, default_value_t = 100.0)]
+    #[arg(long, default_value_t = 100.0, allow_negative_numbers = true)]
     step_mm: f64,
 }
 
@@ -40,7 +40,7 @@ pub struct PlotArgs {
     #[arg(long, default_value = "rail")]
     out: PathBuf,
     /// Samples along the pass.
-    #[arg(long, default_value_t = 2000)]
+    #[arg(long, default_value_t = 2000, allow_negative_numbers = true)]
     samples: usize,
 }
 
@@ -60,15 +60,15 @@ pub struct ForcesArgs {
     #[arg(long)]
     law: Option<LawKind>,
     /// Physics step, ms.
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
     dt_ms: f64,
     /// Feed, mm/s (default: the nominal feed of the rail file).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     feed_mm_s: Option<f64>,
     /// Also run the seeds after the rail's (N in all, 1–100) and report each segment's
     /// figures averaged over them, with their smallest, largest and 10th/50th/90th
     /// percentiles (`over_seeds`): one pass is one realisation of the rail's random fields.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, allow_negative_numbers = true)]
     seeds: u64,
 }
 
@@ -171,16 +171,26 @@ fn show(ctx: Ctx, a: ShowArgs) -> anyhow::Result<()> {
     if ctx.json {
         return print_json(&rep);
     }
-    println!(
+    outln!(
         "rail {} (pass {:.1} mm, reference forces: {} law)",
-        rep.rail, rep.length_mm, rep.law
+        rep.rail,
+        rep.length_mm,
+        rep.law
     );
-    println!(
+    outln!(
         "{:>9} {:>9} {:>8} {:>8} {:>7} {:>7} {:>7} {:>8} {:>8}",
-        "s_mm", "blade_mm", "w_mm", "h_mm", "angle°", "burr", "e_mm", "f_t_ref", "f_n_ref"
+        "s_mm",
+        "blade_mm",
+        "w_mm",
+        "h_mm",
+        "angle°",
+        "burr",
+        "e_mm",
+        "f_t_ref",
+        "f_n_ref"
     );
     for s in &rep.samples {
-        println!(
+        outln!(
             "{:9.1} {:9.1} {:8.3} {:8.3} {:7.2} {:7.3} {:7.3} {:8.2} {:8.2}",
             s.s_mm,
             s.blade_mm,
@@ -242,7 +252,7 @@ fn plot(ctx: Ctx, a: PlotArgs) -> anyhow::Result<()> {
     if ctx.json {
         print_json(&w)
     } else {
-        println!(
+        outln!(
             "wrote {} and {}{}",
             w.png,
             w.svg,
@@ -372,7 +382,7 @@ fn forces(ctx: Ctx, a: ForcesArgs) -> anyhow::Result<()> {
             None => print_json(&rep),
         };
     }
-    println!(
+    outln!(
         "rail {} · {} law · {:.2} mm/s · {:.0} rpm · dt {:.3} ms · sensor {:.0} Hz (resultant, tared)",
         rep.rail,
         rep.law,
@@ -381,7 +391,7 @@ fn forces(ctx: Ctx, a: ForcesArgs) -> anyhow::Result<()> {
         rep.dt_s * 1e3,
         rep.sample_rate_hz
     );
-    println!(
+    outln!(
         "{:>8} {:>9} {:>9} {:>8} {:>8} {:>8} {:>8} {:>8} {:>8} {:>10}",
         "segment",
         "from_mm",
@@ -395,7 +405,7 @@ fn forces(ctx: Ctx, a: ForcesArgs) -> anyhow::Result<()> {
         "chamfer_min"
     );
     for s in &rep.segments {
-        println!(
+        outln!(
             "{:>8} {:9.1} {:9.1} {:8.2} {:8.2} {:8.2} {:8.2} {:8.2} {:8.2} {:10.3}",
             s.name,
             s.from_mm,
@@ -410,7 +420,7 @@ fn forces(ctx: Ctx, a: ForcesArgs) -> anyhow::Result<()> {
         );
     }
     if let Some(over) = over {
-        println!(
+        outln!(
             "over {} seeds from {} (average [smallest · 10th–90th percentile · largest]):",
             a.seeds,
             m.config().seed
@@ -422,7 +432,7 @@ fn forces(ctx: Ctx, a: ForcesArgs) -> anyhow::Result<()> {
                     s.min_n[j], s.p10_n[j], s.p90_n[j], s.max_n[j]
                 )
             };
-            println!(
+            outln!(
                 "{:>8} mean {}  sd {}  p2p {}",
                 s.name,
                 fig(0, s.mean_n),

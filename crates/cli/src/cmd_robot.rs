@@ -124,10 +124,10 @@ pub struct BenchArgs {
     #[command(flatten)]
     robot: RobotArg,
     /// Number of timed batches (the median is reported).
-    #[arg(long, default_value_t = 101)]
+    #[arg(long, default_value_t = 101, allow_negative_numbers = true)]
     samples: usize,
     /// Calls per batch.
-    #[arg(long, default_value_t = 5000)]
+    #[arg(long, default_value_t = 5000, allow_negative_numbers = true)]
     iters: usize,
     /// Time the library's portable code path even where the CPU has AVX2
     /// (`railmill_robot::simd`; both paths give bit-identical results).
@@ -275,17 +275,19 @@ fn show_json(m: &Robot7) -> Value {
     })
 }
 
-fn print_matrix(name: &str, rows: &[Vec<f64>]) {
-    println!("{name}:");
+fn print_matrix(name: &str, rows: &[Vec<f64>]) -> anyhow::Result<()> {
+    outln!("{name}:");
     for r in rows {
         let cells: Vec<String> = r.iter().map(|v| format!("{v:>12.6}")).collect();
-        println!("  {}", cells.join(" "));
+        outln!("  {}", cells.join(" "));
     }
+    Ok(())
 }
 
-fn print_vec(name: &str, v: &JointVec<7>) {
+fn print_vec(name: &str, v: &JointVec<7>) -> anyhow::Result<()> {
     let cells: Vec<String> = v.iter().map(|x| format!("{x:.6}")).collect();
-    println!("{name}: [{}]", cells.join(", "));
+    outln!("{name}: [{}]", cells.join(", "));
+    Ok(())
 }
 
 pub fn run(ctx: Ctx, c: RobotCmd) -> anyhow::Result<()> {
@@ -295,15 +297,24 @@ pub fn run(ctx: Ctx, c: RobotCmd) -> anyhow::Result<()> {
             if ctx.json {
                 return print_json(&show_json(&m));
             }
-            println!(
+            outln!(
                 "robot {} ({} joints), gravity {:?}",
                 m.name(),
                 m.joints().len(),
                 m.gravity().as_slice()
             );
-            println!(
+            outln!(
                 "{:<12} {:<9} {:>8} {:>8} {:>8} {:>8} {:>9} {:>9} {:>9} {:>8}",
-                "joint", "type", "a", "alpha", "d", "theta", "q_min", "q_max", "home", "mass"
+                "joint",
+                "type",
+                "a",
+                "alpha",
+                "d",
+                "theta",
+                "q_min",
+                "q_max",
+                "home",
+                "mass"
             );
             for (i, j) in m.joints().iter().enumerate() {
                 let dh = j.dh.unwrap_or(railmill_robot::DhRow {
@@ -312,7 +323,7 @@ pub fn run(ctx: Ctx, c: RobotCmd) -> anyhow::Result<()> {
                     d: f64::NAN,
                     theta: f64::NAN,
                 });
-                println!(
+                outln!(
                     "{:<12} {:<9} {:>8.4} {:>8.2} {:>8.4} {:>8.2} {:>9.3} {:>9.3} {:>9.4} {:>8.2}",
                     j.name,
                     format!("{:?}", j.kind).to_lowercase(),
@@ -326,8 +337,8 @@ pub fn run(ctx: Ctx, c: RobotCmd) -> anyhow::Result<()> {
                     j.link.mass
                 );
             }
-            println!("(a, d in m; alpha, theta in deg; q in m / rad; mass in kg)");
-            println!(
+            outln!("(a, d in m; alpha, theta in deg; q in m / rad; mass in kg)");
+            outln!(
                 "tool: {:.2} kg, com {:?} m (flange frame), tool point {:?} m",
                 m.tool_mass(),
                 m.tool_com_flange().as_slice(),
@@ -342,7 +353,7 @@ pub fn run(ctx: Ctx, c: RobotCmd) -> anyhow::Result<()> {
             if ctx.json {
                 return print_json(&json!({ "q": list(&q), "pose": rows }));
             }
-            print_matrix("tool pose (world)", &rows);
+            print_matrix("tool pose (world, translation in m)", &rows)?;
             Ok(())
         }
         RobotCmd::Jacobian { robot, q } => {
@@ -357,7 +368,7 @@ pub fn run(ctx: Ctx, c: RobotCmd) -> anyhow::Result<()> {
             print_matrix(
                 "tool Jacobian (world-aligned, at the tool point; rows vx vy vz wx wy wz)",
                 &rows,
-            );
+            )?;
             Ok(())
         }
         RobotCmd::Rnea { state: st, qdd } => {
@@ -373,7 +384,7 @@ pub fn run(ctx: Ctx, c: RobotCmd) -> anyhow::Result<()> {
             if ctx.json {
                 return print_json(&json!({ "q": list(&q), "tau": list(&tau) }));
             }
-            print_vec("tau (N, N·m)", &tau);
+            print_vec("tau (N, N·m)", &tau)?;
             Ok(())
         }
         RobotCmd::Aba { state: st, tau } => {
@@ -394,7 +405,7 @@ pub fn run(ctx: Ctx, c: RobotCmd) -> anyhow::Result<()> {
             if ctx.json {
                 return print_json(&json!({ "q": list(&q), "qdd": list(&qdd) }));
             }
-            print_vec("qdd (m/s², rad/s²)", &qdd);
+            print_vec("qdd (m/s², rad/s²)", &qdd)?;
             Ok(())
         }
         RobotCmd::Ik { robot, q, xyz, rpy } => {
@@ -413,8 +424,8 @@ pub fn run(ctx: Ctx, c: RobotCmd) -> anyhow::Result<()> {
             if ctx.json {
                 return print_json(&json!({ "q": list(&sol), "pose": pose_rows(&pose) }));
             }
-            print_vec("q (m, rad)", &sol);
-            print_matrix("tool pose (world)", &pose_rows(&pose));
+            print_vec("q (m, rad)", &sol)?;
+            print_matrix("tool pose (world, translation in m)", &pose_rows(&pose))?;
             Ok(())
         }
     }
@@ -605,17 +616,20 @@ pub fn bench(ctx: Ctx, a: BenchArgs) -> anyhow::Result<()> {
         );
         return print_json(&Value::Object(out));
     }
-    println!(
+    outln!(
         "robot {} — median thread-CPU ns per call ({s} rounds of {n} calls; library and the \
          textbook-nalgebra baseline interleaved; library code path: {code_path})",
         m.name()
     );
-    println!(
+    outln!(
         "  {:<32} {:>9} {:>9} {:>7}",
-        "", "library", "baseline", "ratio"
+        "",
+        "library",
+        "baseline",
+        "ratio"
     );
     for (_, label, [l, bl, r]) in rows {
-        println!("  {label:<32} {l:>9.1} {bl:>9.1} {r:>7.3}");
+        outln!("  {label:<32} {l:>9.1} {bl:>9.1} {r:>7.3}");
     }
     Ok(())
 }

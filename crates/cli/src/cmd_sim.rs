@@ -56,7 +56,7 @@ pub struct SweepArgs {
     #[arg(long, required = true)]
     pub vary: Vec<String>,
     /// Shorten the machined length to this many mm (segments are clipped), for quick studies.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub length_mm: Option<f64>,
 }
 
@@ -66,8 +66,43 @@ pub struct BenchArgs {
     #[arg(long, default_value = "fdafc")]
     pub controller: String,
     /// Number of timed passes (the median is reported).
-    #[arg(long, default_value_t = 3)]
+    #[arg(long, default_value_t = 3, allow_negative_numbers = true)]
     pub runs: usize,
+}
+
+/// The file that marks an output directory whose writing has not finished.
+pub const INCOMPLETE: &str = "INCOMPLETE";
+
+/// Creates `--out` and marks it incomplete, before anything is simulated: an unwritable
+/// directory fails at once instead of after the run, and a directory whose writing is cut
+/// short (an error, a full disk, a kill) says so.
+fn open_out(dir: &std::path::Path) -> anyhow::Result<()> {
+    std::fs::create_dir_all(dir)
+        .with_context(|| format!("--out {}: cannot create the directory", dir.display()))?;
+    let marker = dir.join(INCOMPLETE);
+    std::fs::write(
+        &marker,
+        "railmill is writing this directory, or was stopped while writing it: its files are \
+         incomplete or from an earlier run. The file is removed when the writing is done.\n",
+    )
+    .with_context(|| format!("--out {}: cannot write {}", dir.display(), marker.display()))
+}
+
+/// Writes the output with `write`, then removes the marker of [`open_out`]; on an error the
+/// marker stays and the error says the directory is incomplete.
+fn write_out<T>(
+    dir: &std::path::Path,
+    write: impl FnOnce() -> anyhow::Result<T>,
+) -> anyhow::Result<T> {
+    let incomplete = || {
+        format!(
+            "--out {}: the directory is incomplete (marked by its {INCOMPLETE} file)",
+            dir.display()
+        )
+    };
+    let v = write().with_context(incomplete)?;
+    std::fs::remove_file(dir.join(INCOMPLETE)).with_context(incomplete)?;
+    Ok(v)
 }
 
 fn check_controller(c: &str) -> anyhow::Result<()> {
@@ -138,6 +173,9 @@ pub fn simulate(ctx: Ctx, a: SimulateArgs) -> anyhow::Result<()> {
         .clone()
         .unwrap_or_else(|| sc.control.controller.clone());
     check_controller(&controller)?;
+    if let Some(dir) = &a.out {
+        open_out(dir)?;
+    }
     let pb = progress_bar(ctx, 1000, &format!("{} / {controller}", sc.name));
     let cb = |f: f64| pb.set_position((f * 1000.0) as u64);
     let t0 = Instant::now();
@@ -161,21 +199,21 @@ pub fn simulate(ctx: Ctx, a: SimulateArgs) -> anyhow::Result<()> {
         "segments": segments_json(&r),
     });
     if let Some(dir) = &a.out {
-        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-        report::write_trace_csv(
-            &dir.join(format!("{}-{}.csv", r.scenario, r.controller)),
-            &r.trace,
-        )?;
-        report::write_metrics_csv(&dir.join("metrics.csv"), std::slice::from_ref(&r))?;
-        std::fs::write(
-            dir.join("summary.json"),
-            serde_json::to_string_pretty(&summary)?,
-        )?;
+        write_out(dir, || {
+            report::write_trace_csv(
+                &dir.join(format!("{}-{}.csv", r.scenario, r.controller)),
+                &r.trace,
+            )?;
+            report::write_metrics_csv(&dir.join("metrics.csv"), std::slice::from_ref(&r))?;
+            let p = dir.join("summary.json");
+            std::fs::write(&p, serde_json::to_string_pretty(&summary)?)
+                .with_context(|| format!("writing {}", p.display()))
+        })?;
     }
     if ctx.json {
         return crate::output::print_json(&summary);
     }
-    println!(
+    outln!(
         "{} with `{}`: {:.1} s simulated ({}), {:.0} mm reached, {:.2} s wall",
         r.scenario,
         r.controller,
@@ -188,9 +226,9 @@ pub fn simulate(ctx: Ctx, a: SimulateArgs) -> anyhow::Result<()> {
         r.reached_mm,
         wall
     );
-    print!("{}", report::peer_table(std::slice::from_ref(&r)));
+    out!("{}", report::peer_table(std::slice::from_ref(&r)));
     if let Some(dir) = &a.out {
-        println!("wrote {}", dir.display());
+        outln!("wrote {}", dir.display());
     }
     Ok(())
 }
@@ -202,6 +240,7 @@ pub fn reproduce(ctx: Ctx, a: ReproduceArgs) -> anyhow::Result<()> {
         .into_iter()
         .flat_map(|s| CONTROLLERS.iter().map(move |c| (s, *c)))
         .collect();
+    open_out(&a.out)?;
     let pb = progress_bar(ctx, 1000 * jobs.len() as u64, "reproduce");
     let done: Vec<AtomicU64> = jobs.iter().map(|_| AtomicU64::new(0)).collect();
     let t0 = Instant::now();
@@ -247,31 +286,33 @@ pub fn reproduce(ctx: Ctx, a: ReproduceArgs) -> anyhow::Result<()> {
         exp_sc.length_mm(),
         exp_sc.sensor.rate_hz
     );
-    let report_path = if a.no_figures {
-        std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
-        let p = a.out.join("report.md");
-        std::fs::write(
-            &p,
-            format!("{header}\n{}", report::paper_tables(&sim, &exp)?),
-        )?;
-        p
-    } else {
-        report::write_report(&a.out, &sim, &exp, &header)?
-    };
+    let report_path = write_out(&a.out, || {
+        if a.no_figures {
+            let p = a.out.join("report.md");
+            std::fs::write(
+                &p,
+                format!("{header}\n{}", report::paper_tables(&sim, &exp)?),
+            )
+            .with_context(|| format!("writing {}", p.display()))?;
+            Ok(p)
+        } else {
+            report::write_report(&a.out, &sim, &exp, &header)
+        }
+    })?;
     if ctx.json {
         return crate::output::print_json(&report::reproduce_json(&sim, &exp));
     }
-    println!("{header}");
-    print!("{}", report::paper_tables(&sim, &exp)?);
-    println!(
+    outln!("{header}");
+    out!("{}", report::paper_tables(&sim, &exp)?);
+    outln!(
         "\n## All controllers: paper-sim\n\n{}",
         report::peer_table(&sim)
     );
-    println!(
+    outln!(
         "## All controllers: paper-experiment\n\n{}",
         report::peer_table(&exp)
     );
-    println!("report: {}", report_path.display());
+    outln!("report: {}", report_path.display());
     Ok(())
 }
 
@@ -308,7 +349,7 @@ pub fn scenarios(ctx: Ctx, _a: ScenariosArgs) -> anyhow::Result<()> {
                 )
             })
             .collect();
-        println!(
+        outln!(
             "{:<18} {}\n{:<18} segments (mm): {}   (railmill presets print scenario/{})",
             p.name,
             v["description"].as_str().unwrap_or(""),
@@ -373,23 +414,23 @@ pub fn sweep(ctx: Ctx, a: SweepArgs) -> anyhow::Result<()> {
         .first()
         .map(|(set, _, _)| set.iter().map(|(k, _)| k.clone()).collect())
         .unwrap_or_default();
-    println!(
+    outln!(
         "sweep of {} with `{controller}`: {} points",
         sc.name,
         rows.len()
     );
-    println!(
+    outln!(
         "| {} | segment | tangential err (N) | normal err (N) | mean (N) | SD (N) | p2p (N) | overcut (µm) | Ra (µm) |",
         keys.join(" | ")
     );
-    println!(
+    outln!(
         "|{}---|---|---|---|---|---|---|---|",
         "---|".repeat(keys.len())
     );
     for (set, r, _) in &rows {
         let vals: Vec<String> = set.iter().map(|(_, v)| format!("{v:.4}")).collect();
         for m in &r.segments {
-            println!(
+            outln!(
                 "| {} | {} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.1} | {:.2} |",
                 vals.join(" | "),
                 m.name,
@@ -438,7 +479,7 @@ pub fn bench(ctx: Ctx, a: BenchArgs) -> anyhow::Result<()> {
     if ctx.json {
         return crate::output::print_json(&out);
     }
-    println!(
+    outln!(
         "paper-sim with `{}` ({:.0} s simulated, {} control cycles, {} physics steps): median {:.3} s wall over {} runs; {:.0}× real time; {:.0} ns per physics step",
         a.controller,
         r.sim_time_s,

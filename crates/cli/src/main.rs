@@ -1,12 +1,13 @@
 //! `railmill`: the command-line tool. Library crates return typed errors; this binary reports
 //! them for people (anyhow) and exits non-zero.
 
+#[macro_use]
+mod output;
 mod cmd_cell;
 mod cmd_control;
 mod cmd_process;
 mod cmd_robot;
 mod cmd_sim;
-mod output;
 mod report;
 
 use clap::{Parser, Subcommand};
@@ -100,9 +101,34 @@ fn main() -> std::process::ExitCode {
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,
+        // the reader of stdout is gone (`railmill … | head`): nothing left to tell it
+        Err(e) if e.downcast_ref::<output::StdoutClosed>().is_some() => {
+            std::process::ExitCode::SUCCESS
+        }
         Err(e) => {
-            eprintln!("error: {e:#}");
+            eprintln!("error: {}", error_text(&e));
             std::process::ExitCode::FAILURE
         }
     }
+}
+
+/// The error and its causes, `: `-separated as anyhow's `{:#}` gives them, without a cause
+/// its predecessor already quoted: several library errors put their source's text into their
+/// own message and also return it as `source()`, which printed every such cause twice
+/// (`… No such file or directory (os error 2): No such file or directory (os error 2)`).
+fn error_text(e: &anyhow::Error) -> String {
+    let mut text = String::new();
+    let mut last = String::new();
+    for cause in e.chain() {
+        let c = cause.to_string();
+        if !last.is_empty() && last.contains(c.trim()) {
+            continue;
+        }
+        if !text.is_empty() {
+            text.push_str(": ");
+        }
+        text.push_str(&c);
+        last = c;
+    }
+    text
 }

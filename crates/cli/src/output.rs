@@ -10,20 +10,63 @@ use crate::Ctx;
 /// Every built-in preset file, embedded from the repository's `presets/` folder.
 static PRESETS: Dir<'static> = include_dir!("$CARGO_MANIFEST_DIR/../../presets");
 
-/// Print a serialisable value as pretty JSON on stdout.
-///
-/// A reader that closes the pipe early (`railmill --json … | head`) is not an error: the rest
-/// is dropped quietly. (`println!` would panic there; SIGPIPE is deliberately left ignored, as
+/// `stdout` closed by its reader (`railmill … | head`): not a failure of the command. `main`
+/// ends quietly when a command returns this.
+#[derive(Debug)]
+pub struct StdoutClosed;
+
+impl std::fmt::Display for StdoutClosed {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("stdout was closed by its reader")
+    }
+}
+
+impl std::error::Error for StdoutClosed {}
+
+/// The error of a failed write to stdout: [`StdoutClosed`] for a closed pipe, else the I/O
+/// error, said to be stdout's.
+pub fn stdout_error(e: std::io::Error) -> anyhow::Error {
+    if e.kind() == std::io::ErrorKind::BrokenPipe {
+        anyhow::Error::new(StdoutClosed)
+    } else {
+        anyhow::Error::new(e).context("writing to stdout")
+    }
+}
+
+/// `println!` for command output: a failed write is returned (with `?`, so only inside a
+/// function returning `anyhow::Result`) instead of a panic. `println!` panics when the reader
+/// closes the pipe (`railmill rail show | head`); SIGPIPE is deliberately left ignored, as
 /// Rust sets it, so that the real cell's sockets report a closed peer as an error instead of
-/// killing the process.)
+/// killing the process.
+macro_rules! outln {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        writeln!(std::io::stdout().lock(), $($arg)*).map_err($crate::output::stdout_error)?
+    }};
+}
+
+/// `print!` for command output; see [`outln!`].
+macro_rules! out {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let mut o = std::io::stdout().lock();
+        write!(o, $($arg)*)
+            .and_then(|()| o.flush())
+            .map_err($crate::output::stdout_error)?
+    }};
+}
+
+/// Print a serialisable value as pretty JSON on stdout: one document, nothing else.
+///
+/// A reader that closes the pipe early (`railmill --json … | head -c 100`) gets
+/// [`StdoutClosed`], which `main` ends on quietly.
 pub fn print_json<T: Serialize>(value: &T) -> anyhow::Result<()> {
     use std::io::Write;
     let text = serde_json::to_string_pretty(value)?;
     let mut out = std::io::stdout().lock();
-    match writeln!(out, "{text}").and_then(|()| out.flush()) {
-        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
-        other => Ok(other?),
-    }
+    writeln!(out, "{text}")
+        .and_then(|()| out.flush())
+        .map_err(stdout_error)
 }
 
 #[derive(Subcommand)]
@@ -31,7 +74,8 @@ pub enum PresetsCmd {
     /// List the built-in preset files.
     List,
     /// Print one preset file to start your own from (e.g. `robot/paper-7dof.toml`;
-    /// the extension may be left out when only one file has that name).
+    /// the extension may be left out: a name with a `.toml` file is that file, as the
+    /// commands' preset names are, `robot/paper-7dof.urdf` only with its extension).
     Print {
         /// KIND/NAME as `presets list` shows it.
         name: String,
@@ -85,6 +129,18 @@ fn find(name: &str) -> anyhow::Result<&'static str> {
             e.path == wanted || e.path.rsplit_once('.').map(|(stem, _)| stem) == Some(wanted)
         })
         .collect();
+    // `robot/paper-7dof` names the TOML preset, as `--robot paper-7dof` does; its URDF
+    // twin is asked for with the extension.
+    let toml_only: Vec<&PresetEntry> = hits
+        .iter()
+        .copied()
+        .filter(|e| e.path.ends_with(".toml"))
+        .collect();
+    let hits = if hits.len() > 1 && toml_only.len() == 1 {
+        toml_only
+    } else {
+        hits
+    };
     match hits.as_slice() {
         [one] => {
             let file = PRESETS
@@ -118,7 +174,7 @@ pub fn presets(ctx: Ctx, cmd: PresetsCmd) -> anyhow::Result<()> {
                 print_json(&all)
             } else {
                 for e in &all {
-                    println!("{:<40} {:>7} bytes", e.path, e.bytes);
+                    outln!("{:<40} {:>7} bytes", e.path, e.bytes);
                 }
                 Ok(())
             }
@@ -128,7 +184,7 @@ pub fn presets(ctx: Ctx, cmd: PresetsCmd) -> anyhow::Result<()> {
             if ctx.json {
                 print_json(&serde_json::json!({ "name": name, "text": text }))
             } else {
-                print!("{text}");
+                out!("{text}");
                 Ok(())
             }
         }

@@ -1,0 +1,293 @@
+//! A user's walk through the CLI (session 6): what the README and `--help` promise, bad input
+//! named clearly, output that other tools can take. Each test failed before its fix.
+
+use std::io::Read;
+use std::process::{Command, Output, Stdio};
+
+fn railmill(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_railmill"))
+        .args(args)
+        .output()
+        .expect("railmill runs")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// A failed command: non-zero exit, no panic, an `error:` line naming each of `names`.
+fn assert_named_error(o: &Output, names: &[&str]) {
+    let e = stderr(o);
+    assert!(!o.status.success(), "succeeded: {e}");
+    assert_eq!(
+        o.status.code(),
+        Some(1),
+        "exit code (2 = clap, 101 = panic): {e}"
+    );
+    assert!(!e.contains("panicked"), "{e}");
+    assert!(e.starts_with("error: "), "{e}");
+    for n in names {
+        assert!(e.contains(n), "`{n}` not in: {e}");
+    }
+}
+
+fn tmpdir(name: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("railmill-ux-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// Runs railmill with its stdout a pipe whose reader reads `keep` bytes and then closes it
+/// (`railmill … | head -c KEEP`); returns the exit status and stderr.
+fn into_closed_pipe(args: &[&str], keep: usize) -> (std::process::ExitStatus, String) {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_railmill"))
+        .args(args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("railmill starts");
+    let mut out = child.stdout.take().unwrap();
+    let mut buf = vec![0u8; keep];
+    if keep > 0 {
+        out.read_exact(&mut buf).expect("the first bytes");
+    }
+    drop(out);
+    let mut err = String::new();
+    child
+        .stderr
+        .take()
+        .unwrap()
+        .read_to_string(&mut err)
+        .unwrap();
+    (child.wait().unwrap(), err)
+}
+
+#[test]
+fn text_output_into_a_closed_pipe_ends_quietly() {
+    // 21 000 lines, far more than a pipe holds: the writes after `head` left fail with EPIPE
+    let (status, err) = into_closed_pipe(&["rail", "show", "--step-mm", "0.1"], 100);
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(status.success(), "{status}: {err}");
+    assert!(err.is_empty(), "{err}");
+}
+
+#[test]
+fn json_of_the_cell_commands_into_a_closed_pipe_ends_quietly() {
+    // the cell commands printed their JSON with println!: a closed stdout was a panic (101)
+    let (status, err) = into_closed_pipe(
+        &[
+            "--json",
+            "emulate",
+            "ft-sensor",
+            "--force",
+            "0,0,1",
+            "--seconds",
+            "0.2",
+            "--rdt-port",
+            "0",
+            "--calib-port",
+            "0",
+            "--http-port",
+            "0",
+        ],
+        0,
+    );
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(status.success(), "{status}: {err}");
+}
+
+#[test]
+fn negative_values_reach_the_range_checks() {
+    // a negative force is a force: it was refused as "unexpected argument '-5'"
+    let o = railmill(&[
+        "--json",
+        "emulate",
+        "ft-sensor",
+        "--force",
+        "-5,0,30",
+        "--seconds",
+        "0.2",
+        "--rdt-port",
+        "0",
+        "--calib-port",
+        "0",
+        "--http-port",
+        "0",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("one JSON document");
+    assert!(v["ft_sensor"].is_object(), "{v}");
+    // a negative duration or position is named with its allowed range
+    assert_named_error(
+        &railmill(&["bench", "rt", "--seconds", "-1"]),
+        &["--seconds -1", "allowed 0 < s ≤ 3600"],
+    );
+    assert_named_error(
+        &railmill(&["rail", "show", "--at", "-5"]),
+        &["-5.000 mm", "outside the pass [0, 2098.000] mm"],
+    );
+    assert_named_error(
+        &railmill(&["process", "forces", "--feed-mm-s", "-1"]),
+        &["--feed-mm-s", "(0, 500]", "-1"],
+    );
+    assert_named_error(
+        &railmill(&["sweep", "--vary", "duration_s=1:2:2", "--length-mm", "-3"]),
+        &["--length-mm -3", "allowed 1 ..= 2098"],
+    );
+}
+
+#[test]
+fn emulator_durations_and_forces_are_checked() {
+    // Duration::from_secs_f64 panicked on these
+    for s in ["-1", "nan", "inf"] {
+        assert_named_error(
+            &railmill(&["emulate", "cell", "--seconds", s]),
+            &["--seconds", "allowed 0 < s ≤ 1e6"],
+        );
+        assert_named_error(
+            &railmill(&["emulate", "robot-rsi", "--seconds", s]),
+            &["--seconds", "allowed 0 < s ≤ 1e6"],
+        );
+    }
+    // a NaN force was served
+    assert_named_error(
+        &railmill(&[
+            "emulate",
+            "ft-sensor",
+            "--force",
+            "1,nan,3",
+            "--seconds",
+            "0.1",
+        ]),
+        &["--force", "value 2 is NaN", "finite"],
+    );
+    // a scenario next to a constant force would be ignored: refused
+    let o = railmill(&[
+        "emulate",
+        "ft-sensor",
+        "--force",
+        "1,2,3",
+        "--scenario",
+        "x",
+    ]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("cannot be used with"), "{}", stderr(&o));
+}
+
+#[test]
+fn the_readmes_preset_print_gives_the_toml_robot() {
+    // README: `railmill presets print robot/paper-7dof > my-robot.toml` (it was ambiguous
+    // with the URDF twin and printed nothing)
+    let o = railmill(&["presets", "print", "robot/paper-7dof"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = String::from_utf8(o.stdout).unwrap();
+    assert_eq!(
+        text,
+        String::from_utf8(railmill(&["presets", "print", "robot/paper-7dof.toml"]).stdout).unwrap()
+    );
+    let d = tmpdir("preset");
+    let f = d.join("my-robot.toml");
+    std::fs::write(&f, &text).unwrap();
+    let o = railmill(&["--json", "robot", "show", "--robot", f.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["joints"].as_array().map(Vec::len), Some(7), "{v}");
+    // the URDF is there with its extension
+    let o = railmill(&["presets", "print", "robot/paper-7dof.urdf"]);
+    assert!(String::from_utf8_lossy(&o.stdout).contains("<robot"));
+}
+
+#[test]
+fn an_error_cause_is_said_once() {
+    let o = railmill(&["robot", "show", "--robot", "/nonexistent/robot.toml"]);
+    assert_named_error(
+        &o,
+        &["/nonexistent/robot.toml", "No such file or directory"],
+    );
+    assert_eq!(
+        stderr(&o).matches("No such file or directory").count(),
+        1,
+        "{}",
+        stderr(&o)
+    );
+    let d = tmpdir("cause");
+    let f = d.join("cell.toml");
+    std::fs::write(&f, "[cell]\nname = \"x\"\nperiod_s = 0.004\nbogus = 1\n").unwrap();
+    let o = railmill(&["run", f.to_str().unwrap()]);
+    assert_named_error(&o, &["cell.toml", "unknown field `bogus`"]);
+    assert_eq!(
+        stderr(&o).matches("unknown field `bogus`").count(),
+        1,
+        "{}",
+        stderr(&o)
+    );
+}
+
+#[test]
+fn an_unwritable_out_fails_before_the_simulation() {
+    // a path under a regular file can never be a directory (root can write anywhere else)
+    let d = tmpdir("out");
+    let file = d.join("a-file");
+    std::fs::write(&file, "x").unwrap();
+    let bad = file.join("report");
+    let bad = bad.to_str().unwrap();
+    // reproduce simulated both scenarios with every controller first, then failed
+    let o = railmill(&["--json", "reproduce", "--out", bad]);
+    assert_named_error(
+        &o,
+        &[&format!("--out {bad}"), "cannot create the directory"],
+    );
+    assert!(o.stdout.is_empty());
+    let o = railmill(&["simulate", "--out", bad]);
+    assert_named_error(
+        &o,
+        &[&format!("--out {bad}"), "cannot create the directory"],
+    );
+}
+
+/// The paper-sim preset cut to its first 30 mm (segment A only), as a file.
+fn short_scenario(dir: &std::path::Path) -> std::path::PathBuf {
+    let text = String::from_utf8(railmill(&["presets", "print", "scenario/paper-sim"]).stdout)
+        .unwrap()
+        .replace("length_mm = 2098.0", "length_mm = 30.0");
+    let cut = text.find("[[segments]]").unwrap();
+    let text = format!(
+        "{}[[segments]]\nname = \"A\"\nfrom_mm = 0.0\nto_mm = 30.0\n",
+        &text[..cut]
+    );
+    let path = dir.join("short.toml");
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+#[test]
+fn a_half_written_out_directory_says_so() {
+    let d = tmpdir("half");
+    let sc = short_scenario(&d);
+    let sc = sc.to_str().unwrap();
+    let good = d.join("good");
+    let o = railmill(&[
+        "simulate",
+        "--scenario",
+        sc,
+        "--out",
+        good.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(good.join("summary.json").is_file());
+    assert!(!good.join("INCOMPLETE").exists(), "marker left on success");
+    // metrics.csv cannot be written (a directory is in its place): the trace CSV already is
+    let half = d.join("half");
+    std::fs::create_dir_all(half.join("metrics.csv")).unwrap();
+    let o = railmill(&[
+        "simulate",
+        "--scenario",
+        sc,
+        "--out",
+        half.to_str().unwrap(),
+    ]);
+    assert_named_error(&o, &["the directory is incomplete", "metrics.csv"]);
+    assert!(half.join("INCOMPLETE").is_file());
+    assert!(half.join("paper-sim-fdafc.csv").is_file());
+}
