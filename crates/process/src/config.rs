@@ -6,7 +6,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::{ProcessError, range};
+use crate::error::{ProcessError, above, range, range_because};
 
 /// The built-in rail presets: (name, TOML text).
 pub const PRESETS: &[(&str, &str)] = &[
@@ -621,10 +621,48 @@ impl ProcessConfig {
             40_000.0,
         )?;
         range(o, "pass.grid_mm", p.grid_mm, 0.01, 10.0)?;
+        // Named stretches: in order along the pass, each non-empty, none overlapping the one
+        // before it (a sample counts in one stretch only), names unique (reports key on them).
         for (i, s) in p.segments.iter().enumerate() {
             let key = format!("pass.segments[{i}] ({})", s.name);
-            range(o, &format!("{key}.from_mm"), s.from_mm, 0.0, p.length_mm)?;
-            range(o, &format!("{key}.to_mm"), s.to_mm, s.from_mm, p.length_mm)?;
+            if s.name.trim().is_empty() {
+                return Err(ProcessError::Inconsistent {
+                    origin: o.into(),
+                    key: format!("pass.segments[{i}].name"),
+                    message: "must not be empty (the reports name each segment)".into(),
+                });
+            }
+            if let Some(j) = p.segments[..i].iter().position(|g| g.name == s.name) {
+                return Err(ProcessError::Inconsistent {
+                    origin: o.into(),
+                    key: format!("pass.segments[{i}].name"),
+                    message: format!(
+                        "`{}` is already the name of pass.segments[{j}] (the reports name each segment)",
+                        s.name
+                    ),
+                });
+            }
+            match i.checked_sub(1).map(|j| (j, &p.segments[j])) {
+                None => range(o, &format!("{key}.from_mm"), s.from_mm, 0.0, p.length_mm)?,
+                Some((j, prev)) => range_because(
+                    o,
+                    &format!("{key}.from_mm"),
+                    s.from_mm,
+                    (prev.to_mm, p.length_mm),
+                    &format!(
+                        "segments follow each other along the pass without overlapping \
+                         (pass.segments[{j}].to_mm = {}, pass.length_mm = {})",
+                        prev.to_mm, p.length_mm
+                    ),
+                )?,
+            }
+            above(
+                o,
+                &format!("{key}.to_mm"),
+                s.to_mm,
+                (s.from_mm, p.length_mm),
+                "a segment ends after it starts and within the pass (from_mm, pass.length_mm)",
+            )?;
         }
         for (i, v) in self.placement.origin_m.iter().enumerate() {
             range(o, &format!("placement.origin_m[{i}]"), *v, -1.0e3, 1.0e3)?;

@@ -1,0 +1,83 @@
+//! Configurations whose values are each in range but do not fit together, found while
+//! probing `ProcessConfig::validate` (session 6): each is now refused with the key, the value
+//! and the allowed range (and the other key that sets the bound), and the configuration just
+//! inside the new bound still builds and runs.
+
+use railmill_process::config::SegmentConfig;
+use railmill_process::{LawKind, MillingProcess, OpenLoopOptions, ProcessConfig, open_loop};
+
+fn base() -> ProcessConfig {
+    let mut c = ProcessConfig::preset("paper-experiment").unwrap();
+    c.pass.length_mm = 30.0;
+    c.pass.segments.clear();
+    c
+}
+
+fn refused(c: &ProcessConfig) -> String {
+    match c.validate("f.toml") {
+        Ok(()) => panic!("accepted: {c:#?}"),
+        Err(e) => e.to_string(),
+    }
+}
+
+fn has_all(msg: &str, parts: &[&str]) {
+    for p in parts {
+        assert!(msg.contains(p), "`{p}` is not in: {msg}");
+    }
+}
+
+/// The force statistics of a short open-loop pass are finite.
+fn runs_finite(c: &ProcessConfig) {
+    let m = MillingProcess::new(c.clone()).unwrap();
+    let r = open_loop(&m, &OpenLoopOptions::new(LawKind::Mechanistic));
+    for s in &r.segments {
+        assert!(s.samples > 0, "{}: no sample", s.name);
+        for v in [s.mean_n, s.sd_n, s.p2p_n, s.mean_ft_n, s.mean_fn_n] {
+            assert!(v.is_finite(), "{}: {v}", s.name);
+        }
+    }
+}
+
+/// The named stretches: an empty one, one that overlaps the one before, a duplicated or empty
+/// name were accepted (the open-loop report then had a 0-sample segment with mean 0 N, or two
+/// rows under one name).
+#[test]
+fn segments_must_follow_each_other_be_nonempty_and_named_once() {
+    let seg = |name: &str, from_mm: f64, to_mm: f64| SegmentConfig {
+        name: name.into(),
+        from_mm,
+        to_mm,
+        what: String::new(),
+    };
+    let mut c = base();
+    c.pass.segments = vec![seg("X", 5.0, 5.0)];
+    has_all(
+        &refused(&c),
+        &["pass.segments[0] (X).to_mm", "= 5", "above 5, up to 30"],
+    );
+    c.pass.segments = vec![seg("X", 0.0, 20.0), seg("Y", 10.0, 30.0)];
+    has_all(
+        &refused(&c),
+        &[
+            "pass.segments[1] (Y).from_mm",
+            "= 10",
+            "20 ..= 30",
+            "pass.segments[0].to_mm = 20",
+        ],
+    );
+    c.pass.segments = vec![seg("X", 0.0, 10.0), seg("X", 10.0, 30.0)];
+    has_all(
+        &refused(&c),
+        &["pass.segments[1].name", "`X`", "pass.segments[0]"],
+    );
+    c.pass.segments = vec![seg(" ", 0.0, 10.0)];
+    has_all(&refused(&c), &["pass.segments[0].name", "empty"]);
+    // touching stretches in order, and gaps between them, are fine
+    c.pass.segments = vec![
+        seg("X", 0.0, 10.0),
+        seg("Y", 10.0, 20.0),
+        seg("Z", 25.0, 30.0),
+    ];
+    c.validate("f.toml").unwrap();
+    runs_finite(&c);
+}
