@@ -80,6 +80,10 @@ pub struct ProcessConfig {
     pub cosim: crate::cosim::CosimConfig,
 }
 
+/// Length of the sensor model's queue of samples in flight (`sensor::DELAY_CAP`; a test in
+/// `tests/config_sensor.rs` holds the two together: a delay at the limit loses no sample).
+pub const SENSOR_QUEUE: usize = 64;
+
 fn default_seed() -> u64 {
     20260527
 }
@@ -847,7 +851,32 @@ impl ProcessConfig {
         range(o, "sensor.delay_s", s.delay_s, 0.0, 1.0)?;
         range(o, "sensor.cutoff_hz", s.cutoff_hz, 0.0, s.rate_hz / 2.0)?;
         self.cosim.validate(o)?;
+        self.validate_together(o)
+    }
+
+    /// The checks of values that are each in range but do not fit together (called by
+    /// [`ProcessConfig::validate`] once every value is known to be finite and in its range).
+    fn validate_together(&self, o: &str) -> Result<(), ProcessError> {
+        self.check_sensor_queue(o)?;
         Ok(())
+    }
+
+    /// The sensor holds the samples in flight (measured, not yet delivered) in a queue of
+    /// [`SENSOR_QUEUE`]; a longer delay dropped samples without a word (a 1 s delay at 1 kHz
+    /// delivered none at all).
+    fn check_sensor_queue(&self, o: &str) -> Result<(), ProcessError> {
+        let s = &self.sensor;
+        let in_flight_max = (SENSOR_QUEUE - 2) as f64;
+        range_because(
+            o,
+            "sensor.delay_s",
+            s.delay_s,
+            (0.0, in_flight_max / s.rate_hz),
+            &format!(
+                "at most {in_flight_max} sample periods in flight (sensor.rate_hz = {})",
+                s.rate_hz
+            ),
+        )
     }
 
     /// Serialize back to TOML (for `presets print`-style output).
