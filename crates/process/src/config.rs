@@ -84,6 +84,9 @@ pub struct ProcessConfig {
 /// `tests/config_sensor.rs` holds the two together: a delay at the limit loses no sample).
 pub const SENSOR_QUEUE: usize = 64;
 
+/// Most hard spots per hard-spot length (`burr.hard_spot_rate_per_m · hard_spot_length`).
+pub const MAX_HARD_SPOTS_PER_LENGTH: f64 = 0.5;
+
 fn default_seed() -> u64 {
     20260527
 }
@@ -858,6 +861,7 @@ impl ProcessConfig {
     /// [`ProcessConfig::validate`] once every value is known to be finite and in its range).
     fn validate_together(&self, o: &str) -> Result<(), ProcessError> {
         self.check_sensor_queue(o)?;
+        self.check_hard_spots(o)?;
         Ok(())
     }
 
@@ -877,6 +881,31 @@ impl ProcessConfig {
                 s.rate_hz
             ),
         )
+    }
+
+    /// Overlapping hard spots multiply their factors: more than [`MAX_HARD_SPOTS_PER_LENGTH`]
+    /// spots per spot length gives products of many factors (1000 spots of 1 m per metre at a
+    /// factor of 3 gave forces of 1e277 N).
+    fn check_hard_spots(&self, o: &str) -> Result<(), ProcessError> {
+        let r = &self.burr;
+        let per_spot = r.hard_spot_rate_per_m * r.hard_spot_length_mm * 1e-3;
+        if r.hard_spot_factor > 1.0 && per_spot > MAX_HARD_SPOTS_PER_LENGTH {
+            range_because(
+                o,
+                "burr.hard_spot_rate_per_m",
+                r.hard_spot_rate_per_m,
+                (
+                    0.0,
+                    MAX_HARD_SPOTS_PER_LENGTH / (r.hard_spot_length_mm * 1e-3),
+                ),
+                &format!(
+                    "at most {MAX_HARD_SPOTS_PER_LENGTH} spots per spot length \
+                     (burr.hard_spot_length_mm = {}; overlapping spots multiply their factors)",
+                    r.hard_spot_length_mm
+                ),
+            )?;
+        }
+        Ok(())
     }
 
     /// Serialize back to TOML (for `presets print`-style output).

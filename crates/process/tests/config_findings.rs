@@ -3,7 +3,7 @@
 //! and the allowed range (and the other key that sets the bound), and the configuration just
 //! inside the new bound still builds and runs.
 
-use railmill_process::config::SegmentConfig;
+use railmill_process::config::{MAX_HARD_SPOTS_PER_LENGTH, SegmentConfig};
 use railmill_process::{LawKind, MillingProcess, OpenLoopOptions, ProcessConfig, open_loop};
 
 fn base() -> ProcessConfig {
@@ -36,6 +36,36 @@ fn runs_finite(c: &ProcessConfig) {
             assert!(v.is_finite(), "{}: {v}", s.name);
         }
     }
+}
+
+/// Overlapping hard spots multiply: 1000 spots per metre of 1 m each at a factor of 3 gave
+/// forces of 1e277 N and a NaN mean in `process forces` (each value within its own range).
+#[test]
+fn hard_spots_that_overlap_by_hundreds_are_refused() {
+    let mut c = base();
+    c.burr.hard_spot_rate_per_m = 1000.0;
+    c.burr.hard_spot_length_mm = 1000.0;
+    c.burr.hard_spot_factor = 3.0;
+    let msg = refused(&c);
+    has_all(
+        &msg,
+        &[
+            "f.toml",
+            "burr.hard_spot_rate_per_m",
+            "= 1000",
+            "0 ..= 0.5",
+            "burr.hard_spot_length_mm = 1000",
+        ],
+    );
+    // at the bound: accepted and finite (a 30 mm pass with 30 spots per metre of 16.7 mm)
+    c.burr.hard_spot_length_mm = 16.0;
+    c.burr.hard_spot_rate_per_m = MAX_HARD_SPOTS_PER_LENGTH / 16.0e-3;
+    c.validate("f.toml").unwrap();
+    runs_finite(&c);
+    // a factor of 1 (no hard spots) does not need the bound
+    c.burr.hard_spot_factor = 1.0;
+    c.burr.hard_spot_rate_per_m = 1000.0;
+    c.validate("f.toml").unwrap();
 }
 
 /// The named stretches: an empty one, one that overlaps the one before, a duplicated or empty
