@@ -862,6 +862,7 @@ impl ProcessConfig {
     fn validate_together(&self, o: &str) -> Result<(), ProcessError> {
         self.check_sensor_queue(o)?;
         self.check_hard_spots(o)?;
+        self.check_grid(o)?;
         Ok(())
     }
 
@@ -906,6 +907,38 @@ impl ProcessConfig {
             )?;
         }
         Ok(())
+    }
+
+    /// The removed-material record: the step reads it max(half chord, 1.5 cells) ahead of the
+    /// cutter axis, which must stay within the cutter's reach (1.5 cells ≤ its radius), and a
+    /// cell must resolve the fields the cut follows (at most half a correlation length).
+    fn check_grid(&self, o: &str) -> Result<(), ProcessError> {
+        let mut grid_max = (
+            self.cutter.diameter_mm / 3.0,
+            "cutter.diameter_mm / 3".to_string(),
+        );
+        let mut tighter = |v: f64, why: &str| {
+            if v < grid_max.0 {
+                grid_max = (v, why.to_string());
+            }
+        };
+        tighter(self.burr.corr_length_mm / 2.0, "burr.corr_length_mm / 2");
+        if self.edge_error.sd_mm > 0.0 {
+            tighter(
+                self.edge_error.corr_length_mm / 2.0,
+                "edge_error.corr_length_mm / 2",
+            );
+        }
+        range_because(
+            o,
+            "pass.grid_mm",
+            self.pass.grid_mm,
+            (0.01, grid_max.0.min(10.0)),
+            &format!(
+                "a cell of the removed-material record at most {} = {} mm",
+                grid_max.1, grid_max.0
+            ),
+        )
     }
 
     /// Serialize back to TOML (for `presets print`-style output).

@@ -111,3 +111,42 @@ fn segments_must_follow_each_other_be_nonempty_and_named_once() {
     c.validate("f.toml").unwrap();
     runs_finite(&c);
 }
+
+/// The removed-material record: a cell coarser than a third of the cutter's diameter or half
+/// the correlation length of the fields the cut follows.
+#[test]
+fn a_grid_coarser_than_the_cutter_or_the_fields_allow_is_refused() {
+    let mut c = base();
+    c.pass.grid_mm = 10.0;
+    has_all(
+        &refused(&c),
+        &[
+            "pass.grid_mm",
+            "= 10",
+            "0.01 ..= 2",
+            "cutter.diameter_mm / 3",
+        ],
+    );
+    let mut c = base();
+    c.burr.corr_length_mm = 0.1;
+    has_all(
+        &refused(&c),
+        &[
+            "pass.grid_mm",
+            "= 0.1",
+            "0.01 ..= 0.05",
+            "burr.corr_length_mm / 2",
+        ],
+    );
+    c.pass.grid_mm = 0.05;
+    c.validate("f.toml").unwrap();
+    // the edge error's correlation counts only when there is an edge error
+    let mut c = base();
+    c.edge_error.corr_length_mm = 0.1;
+    has_all(
+        &refused(&c),
+        &["pass.grid_mm", "edge_error.corr_length_mm / 2"],
+    );
+    c.edge_error.sd_mm = 0.0;
+    c.validate("f.toml").unwrap();
+}
