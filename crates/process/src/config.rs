@@ -84,6 +84,10 @@ pub struct ProcessConfig {
 /// `tests/config_sensor.rs` holds the two together: a delay at the limit loses no sample).
 pub const SENSOR_QUEUE: usize = 64;
 
+/// Longest nominal pass (`pass.length_mm / cut.feed_mm_s`), s: the simulator's cap on a run's
+/// duration (`duration_s ≤ 1e5`).
+pub const MAX_PASS_TIME_S: f64 = 1.0e5;
+
 /// Most hard spots per hard-spot length (`burr.hard_spot_rate_per_m · hard_spot_length`).
 pub const MAX_HARD_SPOTS_PER_LENGTH: f64 = 0.5;
 
@@ -863,6 +867,7 @@ impl ProcessConfig {
         self.check_sensor_queue(o)?;
         self.check_hard_spots(o)?;
         self.check_grid(o)?;
+        self.check_pass_time(o)?;
         Ok(())
     }
 
@@ -937,6 +942,21 @@ impl ProcessConfig {
             &format!(
                 "a cell of the removed-material record at most {} = {} mm",
                 grid_max.1, grid_max.0
+            ),
+        )
+    }
+
+    /// The nominal pass must end within the simulator's time cap [`MAX_PASS_TIME_S`] (and the
+    /// open-loop check within 1e8 steps of 1 ms): a 40 m pass at 0.01 mm/s took 4e9 steps.
+    fn check_pass_time(&self, o: &str) -> Result<(), ProcessError> {
+        let length = self.pass.length_mm;
+        range_because(
+            o,
+            "cut.feed_mm_s",
+            self.cut.feed_mm_s,
+            ((length / MAX_PASS_TIME_S).max(0.01), 500.0),
+            &format!(
+                "the pass of pass.length_mm = {length} mm must take at most {MAX_PASS_TIME_S} s"
             ),
         )
     }

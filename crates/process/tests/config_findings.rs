@@ -3,7 +3,7 @@
 //! and the allowed range (and the other key that sets the bound), and the configuration just
 //! inside the new bound still builds and runs.
 
-use railmill_process::config::{MAX_HARD_SPOTS_PER_LENGTH, SegmentConfig};
+use railmill_process::config::{MAX_HARD_SPOTS_PER_LENGTH, MAX_PASS_TIME_S, SegmentConfig};
 use railmill_process::{LawKind, MillingProcess, OpenLoopOptions, ProcessConfig, open_loop};
 
 fn base() -> ProcessConfig {
@@ -148,5 +148,25 @@ fn a_grid_coarser_than_the_cutter_or_the_fields_allow_is_refused() {
         &["pass.grid_mm", "edge_error.corr_length_mm / 2"],
     );
     c.edge_error.sd_mm = 0.0;
+    c.validate("f.toml").unwrap();
+}
+
+/// A 40 m pass at 0.01 mm/s is 4·10⁶ s of machining: the open loop would take 4·10⁹ steps of
+/// 1 ms (hours of wall time) and the simulator could never finish it (its duration cap is 1e5 s).
+#[test]
+fn a_pass_longer_than_the_time_cap_at_its_feed_is_refused() {
+    let mut c = base();
+    c.pass.length_mm = 40_000.0;
+    c.cut.feed_mm_s = 0.01;
+    has_all(
+        &refused(&c),
+        &[
+            "cut.feed_mm_s",
+            "= 0.01",
+            "0.4 ..= 500",
+            "pass.length_mm = 40000",
+        ],
+    );
+    c.cut.feed_mm_s = 40_000.0 / MAX_PASS_TIME_S;
     c.validate("f.toml").unwrap();
 }
