@@ -868,6 +868,7 @@ impl ProcessConfig {
         self.check_hard_spots(o)?;
         self.check_grid(o)?;
         self.check_pass_time(o)?;
+        self.check_cosim_engagement(o)?;
         Ok(())
     }
 
@@ -957,6 +958,31 @@ impl ProcessConfig {
             ((length / MAX_PASS_TIME_S).max(0.01), 500.0),
             &format!(
                 "the pass of pass.length_mm = {length} mm must take at most {MAX_PASS_TIME_S} s"
+            ),
+        )
+    }
+
+    /// The reduced (co-simulation) model's engagement must lie on the cutter.
+    fn check_cosim_engagement(&self, o: &str) -> Result<(), ProcessError> {
+        let (c, t) = (&self.cosim, &self.cutter);
+        range_because(
+            o,
+            "cosim.radial_depth_mm",
+            c.radial_depth_mm,
+            (0.0, t.diameter_mm.min(10.0)),
+            &format!(
+                "a radial depth of cut at most the cutter's diameter (cutter.diameter_mm = {})",
+                t.diameter_mm
+            ),
+        )?;
+        range_because(
+            o,
+            "cosim.axial_depth_mm",
+            c.axial_depth_mm,
+            (0.01, t.flute_length_mm.min(50.0)),
+            &format!(
+                "an axial depth of cut at most the fluted length (cutter.flute_length_mm = {})",
+                t.flute_length_mm
             ),
         )
     }

@@ -170,3 +170,30 @@ fn a_pass_longer_than_the_time_cap_at_its_feed_is_refused() {
     c.cut.feed_mm_s = 40_000.0 / MAX_PASS_TIME_S;
     c.validate("f.toml").unwrap();
 }
+
+/// The reduced (co-simulation) model's engagement must lie on the cutter.
+#[test]
+fn the_cosim_depths_must_fit_the_cutter() {
+    let mut c = base();
+    c.cosim.radial_depth_mm = 8.0; // a 6 mm cutter
+    has_all(
+        &refused(&c),
+        &[
+            "cosim.radial_depth_mm",
+            "= 8",
+            "0 ..= 6",
+            "cutter.diameter_mm = 6",
+        ],
+    );
+    let mut c = base();
+    c.cosim.axial_depth_mm = 20.0; // 16 mm of flutes
+    has_all(
+        &refused(&c),
+        &[
+            "cosim.axial_depth_mm",
+            "= 20",
+            "0.01 ..= 16",
+            "cutter.flute_length_mm = 16",
+        ],
+    );
+}
