@@ -581,14 +581,22 @@ impl ProcessConfig {
             100.0,
         )?;
         range(o, "blade.taper_end_m", b.taper_end_m, 0.01, 40.0)?;
-        range(o, "blade.head_start_m", b.head_start_m, b.taper_end_m, 40.0)?;
+        range_because(
+            o,
+            "blade.head_start_m",
+            b.head_start_m,
+            (b.taper_end_m, 40.0),
+            "from blade.taper_end_m",
+        )?;
         range(o, "blade.head_width_mm", b.head_width_mm, 1.0, 200.0)?;
         let w1 = b.taper_slope_mm_per_m * b.taper_end_m;
         if w1 >= b.head_width_mm {
-            return Err(ProcessError::Invalid {
+            return Err(ProcessError::Inconsistent {
                 origin: o.into(),
+                key: "blade.head_width_mm".into(),
                 message: format!(
-                    "blade: width at the taper end ({w1:.2} mm) must be below head_width_mm ({})",
+                    "{} must be above the width at the taper end ({w1:.2} mm = \
+                     blade.taper_slope_mm_per_m · blade.taper_end_m)",
                     b.head_width_mm
                 ),
             });
@@ -599,11 +607,15 @@ impl ProcessConfig {
             let c = (b.head_width_mm - w1 - b.taper_slope_mm_per_m * d) / (d * d);
             let end_slope = b.taper_slope_mm_per_m + 2.0 * c * d;
             if end_slope < 0.0 {
-                return Err(ProcessError::Invalid {
+                return Err(ProcessError::Inconsistent {
                     origin: o.into(),
+                    key: "blade.head_start_m".into(),
                     message: format!(
-                        "blade: the curved zone would make the width shrink (end slope {end_slope:.3} mm/m); \
-                         raise head_width_mm or shorten head_start_m"
+                        "{}: the curved zone from the taper end (blade.taper_end_m = {}, width \
+                         {w1:.2} mm at blade.taper_slope_mm_per_m = {}) to the head would make the \
+                         width shrink (end slope {end_slope:.3} mm/m); raise blade.head_width_mm \
+                         (= {}) or shorten blade.head_start_m",
+                        b.head_start_m, b.taper_end_m, b.taper_slope_mm_per_m, b.head_width_mm
                     ),
                 });
             }
@@ -680,29 +692,35 @@ impl ProcessConfig {
         }
         let r = &self.burr;
         range(o, "burr.height_min_mm", r.height_min_mm, 0.0, 5.0)?;
-        range(
+        range_because(
             o,
             "burr.height_max_mm",
             r.height_max_mm,
-            r.height_min_mm,
-            5.0,
+            (r.height_min_mm, 5.0),
+            "from burr.height_min_mm",
         )?;
-        range(
+        range_because(
             o,
             "burr.height_mean_mm",
             r.height_mean_mm,
-            r.height_min_mm,
-            r.height_max_mm,
+            (r.height_min_mm, r.height_max_mm),
+            "burr.height_min_mm ..= burr.height_max_mm",
         )?;
         range(o, "burr.height_sd_mm", r.height_sd_mm, 0.0, 5.0)?;
         range(o, "burr.root_min_mm", r.root_min_mm, 0.0, 5.0)?;
-        range(o, "burr.root_max_mm", r.root_max_mm, r.root_min_mm, 5.0)?;
-        range(
+        range_because(
+            o,
+            "burr.root_max_mm",
+            r.root_max_mm,
+            (r.root_min_mm, 5.0),
+            "from burr.root_min_mm",
+        )?;
+        range_because(
             o,
             "burr.root_mean_mm",
             r.root_mean_mm,
-            r.root_min_mm,
-            r.root_max_mm,
+            (r.root_min_mm, r.root_max_mm),
+            "burr.root_min_mm ..= burr.root_max_mm",
         )?;
         range(o, "burr.root_sd_mm", r.root_sd_mm, 0.0, 5.0)?;
         range(o, "burr.corr_length_mm", r.corr_length_mm, 0.1, 10_000.0)?;
@@ -747,12 +765,12 @@ impl ProcessConfig {
         range(o, "cut.feed_mm_s", c.feed_mm_s, 0.01, 500.0)?;
         range(o, "cut.spindle_rpm", c.spindle_rpm, 100.0, 100_000.0)?;
         range(o, "cut.chamfer_leg_mm", c.chamfer_leg_mm, 0.05, 10.0)?;
-        range(
+        range_because(
             o,
             "cut.chamfer_min_mm",
             c.chamfer_min_mm,
-            0.0,
-            c.chamfer_leg_mm,
+            (0.0, c.chamfer_leg_mm),
+            "up to cut.chamfer_leg_mm",
         )?;
         let t = &self.cutter;
         range(o, "cutter.diameter_mm", t.diameter_mm, 0.5, 50.0)?;
@@ -768,10 +786,11 @@ impl ProcessConfig {
         )?;
         range(o, "cutter.flute_length_mm", t.flute_length_mm, 1.0, 100.0)?;
         if c.chamfer_leg_mm * 2.0 > t.diameter_mm {
-            return Err(ProcessError::Invalid {
+            return Err(ProcessError::Inconsistent {
                 origin: o.into(),
+                key: "cut.chamfer_leg_mm".into(),
                 message: format!(
-                    "cut.chamfer_leg_mm = {} needs a cutter of at least twice that diameter (cutter.diameter_mm = {})",
+                    "{} needs a cutter of at least twice that diameter (cutter.diameter_mm = {})",
                     c.chamfer_leg_mm, t.diameter_mm
                 ),
             });
@@ -793,10 +812,13 @@ impl ProcessConfig {
         range(o, "empirical.c_b", e.c_b, 0.0, 1.0)?;
         let norm = (e.c_t * e.c_t + e.c_n * e.c_n + e.c_b * e.c_b).sqrt();
         if (norm - 1.0).abs() > 0.01 {
-            return Err(ProcessError::Invalid {
+            return Err(ProcessError::Inconsistent {
                 origin: o.into(),
+                key: "empirical.c_t, empirical.c_n, empirical.c_b".into(),
                 message: format!(
-                    "empirical: c_t² + c_n² + c_b² must be 1 (Eq. 11 is the resultant); got |c| = {norm:.4}"
+                    "c_t² + c_n² + c_b² must be 1 within 0.01 (Eq. 11 is the resultant); \
+                     got |c| = {norm:.4} from {}, {}, {}",
+                    e.c_t, e.c_n, e.c_b
                 ),
             });
         }
@@ -856,7 +878,13 @@ impl ProcessConfig {
             1.0,
         )?;
         range(o, "sensor.delay_s", s.delay_s, 0.0, 1.0)?;
-        range(o, "sensor.cutoff_hz", s.cutoff_hz, 0.0, s.rate_hz / 2.0)?;
+        range_because(
+            o,
+            "sensor.cutoff_hz",
+            s.cutoff_hz,
+            (0.0, s.rate_hz / 2.0),
+            "up to sensor.rate_hz / 2",
+        )?;
         self.cosim.validate(o)?;
         self.validate_together(o)
     }

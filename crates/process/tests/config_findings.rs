@@ -197,3 +197,24 @@ fn the_cosim_depths_must_fit_the_cutter() {
         ],
     );
 }
+
+/// The messages that were `Invalid` without a key now name the key (the scenario loader maps
+/// the key to `process.*`).
+#[test]
+fn inconsistent_values_are_named_by_key() {
+    let mut c = base();
+    c.cut.chamfer_leg_mm = 4.0;
+    has_all(
+        &refused(&c),
+        &["`cut.chamfer_leg_mm`", "4", "cutter.diameter_mm = 6"],
+    );
+    let mut c = base();
+    c.empirical.c_t = 0.2;
+    has_all(&refused(&c), &["empirical.c_t", "0.2"]);
+    let mut c = base();
+    c.blade.head_width_mm = 10.0;
+    has_all(
+        &refused(&c),
+        &["`blade.head_width_mm`", "10", "blade.taper_end_m"],
+    );
+}
