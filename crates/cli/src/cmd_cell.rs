@@ -34,7 +34,7 @@ use std::time::{Duration, Instant};
 pub struct RunArgs {
     /// Cell file (TOML) or preset name (`railmill presets list`): loopback-emulators, kuka-netft.
     pub cell: String,
-    /// Stop after this many seconds (overrides cell.max_seconds).
+    /// Stop after this many seconds, > 0 (overrides cell.max_seconds).
     #[arg(long, allow_negative_numbers = true)]
     pub seconds: Option<f64>,
     /// Log file (overrides recorder.path; .csv = CSV, else binary).
@@ -594,7 +594,7 @@ pub fn run(ctx: Ctx, a: RunArgs) -> anyhow::Result<()> {
         sensor_watchdog: !matches!(cfg.sensor, SensorSection::None),
     };
     // the rail (and its registration) is checked before any link is opened
-    let rail = cell_rail(&cfg)?;
+    let rail = cell_rail(&cfg).with_context(|| format!("cell {}", a.cell))?;
     let epoch = Instant::now();
     let mut sensor = match &cfg.sensor {
         SensorSection::Netft(nc) => {

@@ -23,11 +23,16 @@ pub struct ShowArgs {
     /// Rail preset (paper-sim, paper-experiment, full-blade) or a .toml file.
     #[arg(long, default_value = "paper-sim")]
     rail: String,
-    /// Arc length along the pass, mm (one sample only).
+    /// Arc length along the pass, mm, 0 ..= the pass length (one sample only).
     #[arg(long, value_name = "S_MM", allow_negative_numbers = true)]
     at: Option<f64>,
-    /// Spacing of the samples along the pass, mm (when --at is not given).
-    #[arg(long, default_value_t = 100.0, allow_negative_numbers = true)]
+    /// Spacing of the samples along the pass, mm (> 0; not with --at).
+    #[arg(
+        long,
+        default_value_t = 100.0,
+        allow_negative_numbers = true,
+        conflicts_with = "at"
+    )]
     step_mm: f64,
 }
 
@@ -39,7 +44,7 @@ pub struct PlotArgs {
     /// Output path without extension; writes OUT.png and OUT.svg.
     #[arg(long, default_value = "rail")]
     out: PathBuf,
-    /// Samples along the pass.
+    /// Samples along the pass (2 ..= 1000000).
     #[arg(long, default_value_t = 2000, allow_negative_numbers = true)]
     samples: usize,
 }
@@ -59,10 +64,10 @@ pub struct ForcesArgs {
     /// Force law (default: the one the rail file names).
     #[arg(long)]
     law: Option<LawKind>,
-    /// Physics step, ms.
+    /// Physics step, ms, in (0, 10].
     #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
     dt_ms: f64,
-    /// Feed, mm/s (default: the nominal feed of the rail file).
+    /// Feed, mm/s, in (0, 500] (default: the nominal feed of the rail file).
     #[arg(long, allow_negative_numbers = true)]
     feed_mm_s: Option<f64>,
     /// Also run the seeds after the rail's (N in all, 1–100) and report each segment's
@@ -157,7 +162,16 @@ fn show(ctx: Ctx, a: ShowArgs) -> anyhow::Result<()> {
         if !(a.step_mm.is_finite() && a.step_mm > 0.0) {
             anyhow::bail!("--step-mm must be > 0 (got {})", a.step_mm);
         }
-        let n = ((len * 1e3) / a.step_mm).floor() as usize;
+        let n = ((len * 1e3) / a.step_mm).floor();
+        if n >= 1e6 {
+            anyhow::bail!(
+                "--step-mm {} gives {n} samples over the {:.1} mm pass: at most 1000000 (a step of at least {:.6} mm)",
+                a.step_mm,
+                len * 1e3,
+                len * 1e3 / 999_999.0
+            );
+        }
+        let n = n as usize;
         for i in 0..=n {
             samples.push(sample(&m, (i as f64 * a.step_mm * 1e-3).min(len))?);
         }
@@ -184,10 +198,10 @@ fn show(ctx: Ctx, a: ShowArgs) -> anyhow::Result<()> {
         "w_mm",
         "h_mm",
         "angle°",
-        "burr",
+        "burr_mm",
         "e_mm",
-        "f_t_ref",
-        "f_n_ref"
+        "f_t_ref_N",
+        "f_n_ref_N"
     );
     for s in &rep.samples {
         outln!(

@@ -36,7 +36,7 @@ pub struct ReproduceArgs {
     /// Report directory.
     #[arg(long, default_value = "railmill-report")]
     pub out: PathBuf,
-    /// Skip the PNG/SVG figures (tables and CSV only).
+    /// Skip the PNG/SVG figures (report.md, metrics.csv and traces/*.csv only).
     #[arg(long)]
     pub no_figures: bool,
 }
@@ -55,7 +55,8 @@ pub struct SweepArgs {
     /// KEY=LO:HI:N (absolute) or KEY*=LO:HI:N (times the scenario's value); repeat for a grid.
     #[arg(long, required = true)]
     pub vary: Vec<String>,
-    /// Shorten the machined length to this many mm (segments are clipped), for quick studies.
+    /// Shorten the machined length to this many mm, 1 ..= the scenario's length (segments
+    /// are clipped), for quick studies.
     #[arg(long, allow_negative_numbers = true)]
     pub length_mm: Option<f64>,
 }
@@ -287,17 +288,7 @@ pub fn reproduce(ctx: Ctx, a: ReproduceArgs) -> anyhow::Result<()> {
         exp_sc.sensor.rate_hz
     );
     let report_path = write_out(&a.out, || {
-        if a.no_figures {
-            let p = a.out.join("report.md");
-            std::fs::write(
-                &p,
-                format!("{header}\n{}", report::paper_tables(&sim, &exp)?),
-            )
-            .with_context(|| format!("writing {}", p.display()))?;
-            Ok(p)
-        } else {
-            report::write_report(&a.out, &sim, &exp, &header)
-        }
+        report::write_report(&a.out, &sim, &exp, &header, !a.no_figures)
     })?;
     if ctx.json {
         return crate::output::print_json(&report::reproduce_json(&sim, &exp));

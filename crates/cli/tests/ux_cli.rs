@@ -291,3 +291,68 @@ fn a_half_written_out_directory_says_so() {
     assert!(half.join("INCOMPLETE").is_file());
     assert!(half.join("paper-sim-fdafc.csv").is_file());
 }
+
+#[test]
+fn reproduce_without_figures_writes_the_csv_its_help_names() {
+    // `--no-figures`: "report.md, metrics.csv and traces/*.csv only"; it wrote report.md only
+    let d = tmpdir("nofig");
+    let out = d.join("report");
+    let o = railmill(&[
+        "--json",
+        "reproduce",
+        "--no-figures",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("one JSON document");
+    assert!(v["simulation"]["A"]["fdafc"].is_object(), "{v}");
+    let metrics = std::fs::read_to_string(out.join("metrics.csv")).expect("metrics.csv");
+    let header = metrics.lines().next().unwrap();
+    assert!(
+        header.starts_with("scenario,controller,") && header.contains("tangential_error_n"),
+        "{header}"
+    );
+    // 5 controllers × (3 + 3 segments) rows and the header
+    assert_eq!(metrics.lines().count(), 1 + 5 * 6, "{metrics}");
+    for sc in ["paper-sim", "paper-experiment"] {
+        let trace = std::fs::read_to_string(out.join("traces").join(format!("{sc}-fdafc.csv")))
+            .expect("trace");
+        assert!(trace.starts_with("t_s,s_mm,f_t_n,"), "{}", &trace[..80]);
+        assert!(trace.lines().count() > 100);
+    }
+    assert!(out.join("report.md").is_file());
+    assert!(!out.join("figures").exists());
+    assert!(!out.join("INCOMPLETE").exists());
+}
+
+#[test]
+fn rail_show_refuses_what_it_would_ignore_or_not_survive() {
+    // --step-mm was ignored next to --at
+    let o = railmill(&["rail", "show", "--at", "5", "--step-mm", "3"]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("cannot be used with"), "{}", stderr(&o));
+    // a tiny step asked for 2·10⁹ samples (tens of GB) before printing any
+    assert_named_error(
+        &railmill(&["rail", "show", "--step-mm", "0.000001"]),
+        &["--step-mm 0.000001", "at most 1000000"],
+    );
+}
+
+#[test]
+fn a_bad_rail_in_a_cell_file_names_the_cell_file() {
+    let d = tmpdir("cellrail");
+    let text = String::from_utf8(railmill(&["presets", "print", "cell/loopback-emulators"]).stdout)
+        .unwrap()
+        .replace("scenario = \"paper-sim\"", "scenario = \"no-such-rail\"");
+    let f = d.join("my-cell.toml");
+    std::fs::write(&f, text).unwrap();
+    assert_named_error(
+        &railmill(&["run", f.to_str().unwrap(), "--seconds", "1"]),
+        &[
+            "my-cell.toml",
+            "rail.scenario = \"no-such-rail\"",
+            "paper-sim",
+        ],
+    );
+}

@@ -648,17 +648,21 @@ pub fn write_figures(
     Ok(written)
 }
 
-/// Write the whole report directory; returns the report.md path.
+/// Write the whole report directory (the figures only with `figures`); returns the
+/// report.md path.
 pub fn write_report(
     dir: &Path,
     sim: &[RunResult],
     exp: &[RunResult],
     header: &str,
+    figures: bool,
 ) -> anyhow::Result<std::path::PathBuf> {
     std::fs::create_dir_all(dir.join("traces"))
         .with_context(|| format!("creating {}", dir.display()))?;
-    std::fs::create_dir_all(dir.join("figures"))
-        .with_context(|| format!("creating {}", dir.display()))?;
+    if figures {
+        std::fs::create_dir_all(dir.join("figures"))
+            .with_context(|| format!("creating {}", dir.display()))?;
+    }
     for r in sim.iter().chain(exp) {
         write_trace_csv(
             &dir.join("traces")
@@ -670,7 +674,11 @@ pub fn write_report(
         &dir.join("metrics.csv"),
         &sim.iter().chain(exp).cloned().collect::<Vec<_>>(),
     )?;
-    let figs = write_figures(&dir.join("figures"), sim, exp)?;
+    let figs = if figures {
+        write_figures(&dir.join("figures"), sim, exp)?
+    } else {
+        Vec::new()
+    };
     let mut md = String::new();
     writeln!(
         md,
@@ -683,9 +691,13 @@ pub fn write_report(
     md.push_str(&peer_table(sim));
     writeln!(md, "\n## All controllers: paper-experiment\n")?;
     md.push_str(&peer_table(exp));
-    writeln!(md, "\n## Figures\n")?;
-    for f in &figs {
-        writeln!(md, "![{f}](figures/{f}.png) ([SVG](figures/{f}.svg))\n")?;
+    if figures {
+        writeln!(md, "\n## Figures\n")?;
+        for f in &figs {
+            writeln!(md, "![{f}](figures/{f}.png) ([SVG](figures/{f}.svg))\n")?;
+        }
+    } else {
+        writeln!(md, "\n(Figures not drawn: `--no-figures`.)\n")?;
     }
     writeln!(
         md,
