@@ -595,6 +595,14 @@ pub fn run(ctx: Ctx, a: RunArgs) -> anyhow::Result<()> {
     };
     // the rail (and its registration) is checked before any link is opened
     let rail = cell_rail(&cfg).with_context(|| format!("cell {}", a.cell))?;
+    let log_path = a
+        .log
+        .clone()
+        .or(cfg.recorder.path.clone().map(PathBuf::from));
+    // and so is the log's folder (the log itself is opened once the controller is built)
+    if let Some(p) = &log_path {
+        check_log_folder(p, a.log.is_some())?;
+    }
     let epoch = Instant::now();
     let mut sensor = match &cfg.sensor {
         SensorSection::Netft(nc) => {
@@ -627,10 +635,6 @@ pub fn run(ctx: Ctx, a: RunArgs) -> anyhow::Result<()> {
         "{text}\n# written by railmill run: the posture the controller was built at\n[start]\nq0 = [{}]\n",
         q0s.join(", ")
     );
-    let log_path = a
-        .log
-        .clone()
-        .or(cfg.recorder.path.clone().map(PathBuf::from));
     let lp = log_path.as_deref();
     let (report, sensor_stats) = match &mut ctrl {
         CellCtrl::Hold(c) => {
@@ -747,6 +751,27 @@ pub fn run(ctx: Ctx, a: RunArgs) -> anyhow::Result<()> {
     }
 }
 
+/// The folder a run's log goes into must exist and be a folder, and the log path must not
+/// be one: checked before any link is opened, so a typo does not cost a connection.
+fn check_log_folder(p: &Path, from_flag: bool) -> anyhow::Result<()> {
+    let what = if from_flag { "--log" } else { "recorder.path" };
+    let dir = match p.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    if !dir.is_dir() {
+        bail!(
+            "{what} {}: the folder {} does not exist or is not a folder",
+            p.display(),
+            dir.display()
+        );
+    }
+    if p.is_dir() {
+        bail!("{what} {}: is a folder, not a log file", p.display());
+    }
+    Ok(())
+}
+
 fn parse_addr(what: &str, s: &str) -> anyhow::Result<SocketAddr> {
     s.parse()
         .with_context(|| format!("{what} {s:?} is not an IP:port"))
@@ -778,6 +803,23 @@ fn emulator_seconds(seconds: Option<f64>) -> anyhow::Result<Option<f64>> {
         }
         other => Ok(other),
     }
+}
+
+/// What an F/T emulator failing to start was binding (an "Address already in use" of its
+/// own names no address).
+fn ft_spawn_context(c: &FtEmulatorConfig) -> String {
+    let opt = |a: Option<SocketAddr>| a.map(|a| a.to_string()).unwrap_or_else(|| "-".into());
+    format!(
+        "starting the Net F/T emulator on RDT udp {}, calibration tcp {}, netftapi2.xml http {} (--rdt-port, --calib-port, --http-port; 0 = any free port)",
+        c.rdt_bind,
+        opt(c.calib_bind),
+        opt(c.http_bind)
+    )
+}
+
+/// What an RSI emulator failing to start was binding.
+fn rsi_spawn_context(c: &RsiEmulatorConfig) -> String {
+    format!("starting the RSI robot emulator on udp {} (--bind)", c.bind)
 }
 
 fn wait_until(
@@ -850,6 +892,7 @@ pub fn emulate(ctx: Ctx, c: EmulateCmd) -> anyhow::Result<()> {
     match c {
         EmulateCmd::FtSensor(a) => {
             let cfg = ft_config(&a.host, a.rdt_port, a.calib_port, a.http_port, a.rate_hz)?;
+            let ft_context = ft_spawn_context(&cfg);
             let mut plant_clock = None;
             let emu = match &a.replay {
                 Some(p) => {
@@ -873,7 +916,7 @@ pub fn emulate(ctx: Ctx, c: EmulateCmd) -> anyhow::Result<()> {
                     if samples.is_empty() {
                         bail!("{}: the log has no sensor samples", p.display());
                     }
-                    FtEmulator::spawn(cfg, RecordedFeed { samples })?
+                    FtEmulator::spawn(cfg, RecordedFeed { samples }).context(ft_context)?
                 }
                 None => match &a.force {
                     Some(force) => {
@@ -891,13 +934,14 @@ pub fn emulate(ctx: Ctx, c: EmulateCmd) -> anyhow::Result<()> {
                         FtEmulator::spawn(
                             cfg,
                             railmill_cell::emulator::FnFeed(move |_t| (f, Vector3::zeros())),
-                        )?
+                        )
+                        .context(ft_context)?
                     }
                     None => {
                         let cycle_s = cycle_s(a.cycle_ms)?;
                         let plant = shared_plant(&a.scenario, cycle_s)?;
                         plant_clock = Some(spawn_plant_clock(plant.clone(), cycle_s));
-                        FtEmulator::spawn(cfg, PlantFeed::<7, _>(plant))?
+                        FtEmulator::spawn(cfg, PlantFeed::<7, _>(plant)).context(ft_context)?
                     }
                 },
             };
@@ -929,7 +973,8 @@ pub fn emulate(ctx: Ctx, c: EmulateCmd) -> anyhow::Result<()> {
         EmulateCmd::RobotRsi(a) => {
             let cfg = rsi_config(&a)?;
             let plant = shared_plant(&a.scenario, cfg.cycle_s)?;
-            let mut emu = RsiEmulator::spawn::<7, _>(cfg, plant)?;
+            let rsi_context = rsi_spawn_context(&cfg);
+            let mut emu = RsiEmulator::spawn::<7, _>(cfg, plant).context(rsi_context)?;
             eprintln!(
                 "RSI robot emulator on {}, sending to {}",
                 emu.addr, a.sensor
@@ -955,11 +1000,12 @@ pub fn emulate(ctx: Ctx, c: EmulateCmd) -> anyhow::Result<()> {
             // interpolation cycle per telegram), the sensor streams its sensor port.
             let cfg = rsi_config(&a.rsi)?;
             let plant = shared_plant(&a.rsi.scenario, cfg.cycle_s)?;
-            let ft = FtEmulator::spawn(
-                ft_config(&a.ft_host, a.rdt_port, a.calib_port, a.http_port, a.rate_hz)?,
-                PlantFeed::<7, _>(plant.clone()),
-            )?;
-            let mut emu = RsiEmulator::spawn::<7, _>(cfg, plant.clone())?;
+            let ft_cfg = ft_config(&a.ft_host, a.rdt_port, a.calib_port, a.http_port, a.rate_hz)?;
+            let ft_context = ft_spawn_context(&ft_cfg);
+            let ft =
+                FtEmulator::spawn(ft_cfg, PlantFeed::<7, _>(plant.clone())).context(ft_context)?;
+            let rsi_context = rsi_spawn_context(&cfg);
+            let mut emu = RsiEmulator::spawn::<7, _>(cfg, plant.clone()).context(rsi_context)?;
             eprintln!(
                 "cell emulator: RSI robot {} → {}, Net F/T RDT {} (calibration {})",
                 emu.addr,

@@ -356,3 +356,47 @@ fn a_bad_rail_in_a_cell_file_names_the_cell_file() {
         ],
     );
 }
+
+#[test]
+fn a_log_into_a_missing_folder_is_refused_before_connecting() {
+    // it was found only after the sensor and robot links were opened (here: no emulator
+    // running, so the user saw "calibration query … Connection refused" instead)
+    let o = railmill(&[
+        "run",
+        "loopback-emulators",
+        "--seconds",
+        "1",
+        "--log",
+        "/nonexistent-railmill-dir/pass.bin",
+    ]);
+    assert_named_error(
+        &o,
+        &["--log /nonexistent-railmill-dir/pass.bin", "does not exist"],
+    );
+    assert!(!stderr(&o).contains("calibration"), "{}", stderr(&o));
+}
+
+#[test]
+fn an_emulator_port_in_use_is_named() {
+    // "Address already in use (os error 98)" named no address
+    let taken = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+    let port = taken.local_addr().unwrap().port().to_string();
+    let o = railmill(&[
+        "emulate",
+        "ft-sensor",
+        "--force",
+        "0,0,1",
+        "--rdt-port",
+        &port,
+        "--calib-port",
+        "0",
+        "--http-port",
+        "0",
+        "--seconds",
+        "0.2",
+    ]);
+    assert_named_error(&o, &[&format!("RDT udp 127.0.0.1:{port}"), "--rdt-port"]);
+    let bind = format!("127.0.0.1:{port}");
+    let o = railmill(&["emulate", "robot-rsi", "--bind", &bind, "--seconds", "0.2"]);
+    assert_named_error(&o, &[&format!("udp {bind} (--bind)")]);
+}
