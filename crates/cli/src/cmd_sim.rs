@@ -52,7 +52,8 @@ pub struct SweepArgs {
     /// Controller (default: the scenario's).
     #[arg(long)]
     pub controller: Option<String>,
-    /// KEY=LO:HI:N (absolute) or KEY*=LO:HI:N (times the scenario's value); repeat for a grid.
+    /// KEY=LO:HI:N (absolute) or KEY*=LO:HI:N (times the scenario's value); repeat with
+    /// other keys for a grid (at most 10000 points).
     #[arg(long, required = true)]
     pub vary: Vec<String>,
     /// Shorten the machined length to this many mm, 1 ..= the scenario's length (segments
@@ -352,6 +353,9 @@ pub fn scenarios(ctx: Ctx, _a: ScenariosArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// The largest grid `sweep` builds: every point is a whole scenario in memory and a run.
+pub const MAX_SWEEP_POINTS: usize = 10_000;
+
 pub fn sweep(ctx: Ctx, a: SweepArgs) -> anyhow::Result<()> {
     let mut sc = Scenario::load(&a.scenario)?;
     if let Some(l) = a.length_mm {
@@ -374,6 +378,26 @@ pub fn sweep(ctx: Ctx, a: SweepArgs) -> anyhow::Result<()> {
         .iter()
         .map(|v| Vary::parse(v))
         .collect::<Result<_, _>>()?;
+    for (i, v) in vary.iter().enumerate() {
+        if let Some(w) = vary[..i].iter().find(|w| w.key == v.key) {
+            anyhow::bail!(
+                "--vary: `{}` is varied twice ({} and {} values): the later grid would overwrite the earlier one; give each key once",
+                v.key,
+                w.values.len(),
+                v.values.len()
+            );
+        }
+    }
+    let n_points = vary.iter().map(|v| v.values.len() as f64).product::<f64>();
+    if n_points > MAX_SWEEP_POINTS as f64 {
+        anyhow::bail!(
+            "--vary: the grid has {n_points} points ({}); at most {MAX_SWEEP_POINTS}",
+            vary.iter()
+                .map(|v| format!("{} × {}", v.key, v.values.len()))
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+    }
     let points = grid(&sc, &vary)?;
     let pb = progress_bar(ctx, points.len() as u64, "sweep");
     let results: Vec<anyhow::Result<RunResult>> = points

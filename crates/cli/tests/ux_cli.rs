@@ -400,3 +400,31 @@ fn an_emulator_port_in_use_is_named() {
     let o = railmill(&["emulate", "robot-rsi", "--bind", &bind, "--seconds", "0.2"]);
     assert_named_error(&o, &[&format!("udp {bind} (--bind)")]);
 }
+
+#[test]
+fn a_sweep_grid_is_checked_before_it_is_built() {
+    // 10^9 points were built in memory (the command never answered); a key varied twice
+    // ran the later grid twice over, the earlier one silently lost
+    assert_named_error(
+        &railmill(&[
+            "sweep",
+            "--vary",
+            "duration_s=1:2:1000",
+            "--vary",
+            "sensor.noise_sd_n=0:1:1000",
+            "--vary",
+            "plant.servo_damping_ratio=0.5:1:1000",
+        ]),
+        &["1000000000 points", "duration_s × 1000", "at most 10000"],
+    );
+    assert_named_error(
+        &railmill(&[
+            "sweep",
+            "--vary",
+            "duration_s=1:2:2",
+            "--vary",
+            "duration_s*=3:4:2",
+        ]),
+        &["`duration_s` is varied twice"],
+    );
+}
