@@ -41,7 +41,8 @@ pub struct PlotArgs {
     /// Rail preset or a .toml file.
     #[arg(long, default_value = "paper-sim")]
     rail: String,
-    /// Output path without extension; writes OUT.png and OUT.svg.
+    /// Output path without extension; writes OUT.png and OUT.svg (OUT/rail.png and
+    /// OUT/rail.svg when OUT is a folder).
     #[arg(long, default_value = "rail")]
     out: PathBuf,
     /// Samples along the pass (2 ..= 1000000).
@@ -236,8 +237,27 @@ fn plot(ctx: Ctx, a: PlotArgs) -> anyhow::Result<()> {
         cols[2].push((x, sec.included_angle.to_degrees()));
         cols[3].push((x, m.burr_height(s) * 1e3));
     }
-    let png = a.out.with_extension("png");
-    let svg = a.out.with_extension("svg");
+    // an existing folder (or a name ending in `/`) gets rail.png and rail.svg inside it,
+    // instead of FOLDER.png beside it
+    let out_text = a.out.to_string_lossy();
+    let base = if a.out.is_dir() || out_text.ends_with('/') {
+        a.out.join("rail")
+    } else {
+        a.out.clone()
+    };
+    let dir = match base.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    if !dir.is_dir() {
+        anyhow::bail!(
+            "--out {}: the folder {} does not exist or is not a folder",
+            a.out.display(),
+            dir.display()
+        );
+    }
+    let png = base.with_extension("png");
+    let svg = base.with_extension("svg");
     let title = format!("rail {}", m.config().name);
     {
         let root = plotters::prelude::SVGBackend::new(&svg, (1000, 900));

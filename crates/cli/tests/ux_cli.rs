@@ -428,3 +428,37 @@ fn a_sweep_grid_is_checked_before_it_is_built() {
         &["`duration_s` is varied twice"],
     );
 }
+
+#[test]
+fn rail_plot_into_a_folder_writes_inside_it() {
+    // `--out FOLDER` wrote FOLDER.png and FOLDER.svg beside the folder
+    let d = tmpdir("plot");
+    let folder = d.join("plots");
+    std::fs::create_dir_all(&folder).unwrap();
+    let o = railmill(&[
+        "--json",
+        "rail",
+        "plot",
+        "--samples",
+        "50",
+        "--out",
+        folder.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let png = std::fs::read(folder.join("rail.png")).expect("rail.png in the folder");
+    assert_eq!(&png[1..4], b"PNG");
+    assert!(
+        std::fs::read_to_string(folder.join("rail.svg"))
+            .unwrap()
+            .contains("<svg")
+    );
+    assert_eq!(v["png"], folder.join("rail.png").to_str().unwrap());
+    assert!(!d.join("plots.png").exists());
+    // a missing folder is named before anything is drawn
+    let missing = d.join("no-such-folder").join("rail");
+    assert_named_error(
+        &railmill(&["rail", "plot", "--out", missing.to_str().unwrap()]),
+        &["no-such-folder", "does not exist"],
+    );
+}
