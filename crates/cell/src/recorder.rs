@@ -365,6 +365,9 @@ pub struct Log {
     pub columns: Vec<String>,
     /// Row-major values.
     pub data: Vec<f64>,
+    /// The file ended in a partial row (a write cut short, e.g. by a crash), which was not
+    /// read: a reader should say so (`replay` does).
+    pub partial_last_row: bool,
 }
 
 impl Log {
@@ -427,8 +430,9 @@ impl Log {
             if ncols == 0 {
                 return Err(fmt("no columns".into()));
             }
-            // a crash can leave a partial last row: drop it
+            // a crash can leave a partial last row: not read, and reported
             let whole = body.len() / row_bytes * row_bytes;
+            let partial_last_row = whole != body.len();
             let data = body[..whole]
                 .chunks_exact(8)
                 .map(|c| f64::from_le_bytes([c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7]]))
@@ -438,15 +442,28 @@ impl Log {
                 config_toml,
                 columns,
                 data,
+                partial_last_row,
             });
         }
-        // CSV
-        let f = BufReader::new(File::open(path).map_err(io)?);
+        // CSV. Every row is a line ending in '\n'; a crash can leave the last line without
+        // its end (and a number cut short): that line is not read, and reported.
+        let mut file = File::open(path).map_err(io)?;
+        let len = file.metadata().map_err(io)?.len();
+        let ends_in_newline = len == 0 || {
+            use std::io::{Seek, SeekFrom};
+            let mut last = [0u8; 1];
+            file.seek(SeekFrom::End(-1)).map_err(io)?;
+            file.read_exact(&mut last).map_err(io)?;
+            file.seek(SeekFrom::Start(0)).map_err(io)?;
+            last[0] == b'\n'
+        };
         let mut joints = 0;
         let mut config = String::new();
         let mut columns: Vec<String> = Vec::new();
         let mut data = Vec::new();
-        for (ln, line) in f.lines().enumerate() {
+        let mut partial_last_row = false;
+        let mut lines = BufReader::new(file).lines().enumerate().peekable();
+        while let Some((ln, line)) = lines.next() {
             let line = line.map_err(io)?;
             if let Some(rest) = line.strip_prefix("#| ") {
                 config.push_str(rest);
@@ -462,6 +479,8 @@ impl Log {
                 continue;
             } else if columns.is_empty() {
                 columns = line.split(',').map(str::to_string).collect();
+            } else if lines.peek().is_none() && !ends_in_newline {
+                partial_last_row = true;
             } else {
                 let before = data.len();
                 for (i, v) in line.split(',').enumerate() {
@@ -476,9 +495,13 @@ impl Log {
                         }
                     }
                 }
-                if data.len() - before != columns.len() {
-                    // a partial last line (crash): drop it
-                    data.truncate(before);
+                let got = data.len() - before;
+                if got != columns.len() {
+                    return Err(fmt(format!(
+                        "line {}: {got} values where the header has {} columns",
+                        ln + 1,
+                        columns.len()
+                    )));
                 }
             }
         }
@@ -490,6 +513,7 @@ impl Log {
             config_toml: config,
             columns,
             data,
+            partial_last_row,
         })
     }
 }
@@ -535,6 +559,64 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn a_partial_last_row_is_reported_and_a_partial_inner_row_is_an_error() {
+        let dir = std::env::temp_dir().join(format!("railmill-part-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        for name in ["p.bin", "p.csv"] {
+            let p = dir.join(name);
+            {
+                let fmt = LogFormat::from_path(&p);
+                let mut r = Recorder::create(&p, fmt, 7, "", &cols(), 10).unwrap();
+                for i in 0..3 {
+                    r.write(&[i as f64, 1.5, -2.0]).unwrap();
+                }
+            }
+            let whole = Log::read(&p).unwrap();
+            assert_eq!((whole.rows(), whole.partial_last_row), (3, false), "{name}");
+            // cut the file inside its last row
+            let bytes = std::fs::read(&p).unwrap();
+            let cut = if name.ends_with(".bin") {
+                bytes.len() - 5
+            } else {
+                bytes.len() - 4
+            };
+            std::fs::write(&p, &bytes[..cut]).unwrap();
+            let part = Log::read(&p).unwrap();
+            assert_eq!((part.rows(), part.partial_last_row), (2, true), "{name}");
+            assert_eq!(part.row(1), whole.row(1));
+        }
+        // a short line with lines after it is not a crash's tail: an error naming the line
+        let p = dir.join("inner.csv");
+        {
+            let mut r = Recorder::create(&p, LogFormat::Csv, 7, "", &cols(), 10).unwrap();
+            for i in 0..3 {
+                r.write(&[i as f64, 1.5, -2.0]).unwrap();
+            }
+        }
+        let text = std::fs::read_to_string(&p).unwrap();
+        let lines: Vec<&str> = text.lines().collect();
+        let n = lines.len();
+        let short = lines[n - 2].rsplit_once(',').unwrap().0.to_string();
+        let mut broken: Vec<String> = lines.iter().map(|l| l.to_string()).collect();
+        broken[n - 2] = short;
+        std::fs::write(&p, broken.join("\n") + "\n").unwrap();
+        let e = Log::read(&p).unwrap_err().to_string();
+        assert!(
+            e.contains(&format!(
+                "line {}: 2 values where the header has 3 columns",
+                n - 1
+            )),
+            "{e}"
+        );
+        // and a complete last line with too few values is not a cut: an error too
+        let mut broken: Vec<String> = lines.iter().map(|l| l.to_string()).collect();
+        broken[n - 1] = lines[n - 1].rsplit_once(',').unwrap().0.to_string();
+        std::fs::write(&p, broken.join("\n") + "\n").unwrap();
+        let e = Log::read(&p).unwrap_err().to_string();
+        assert!(e.contains(&format!("line {n}: 2 values")), "{e}");
     }
 
     /// The child half of the crash test: writes rows, notes how many the recorder

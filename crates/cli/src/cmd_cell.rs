@@ -1051,8 +1051,18 @@ pub fn replay(ctx: Ctx, a: ReplayArgs) -> anyhow::Result<()> {
     // a failed print (stdout closed) never hides a replay that did not reproduce the log
     let printed = (|| -> anyhow::Result<()> {
         if ctx.json {
-            print_json(&serde_json::json!({ "replay": r }))?;
+            print_json(&serde_json::json!({
+                "replay": r,
+                "partial_last_row_dropped": log.partial_last_row,
+            }))?;
         } else {
+            if log.partial_last_row {
+                outln!(
+                    "{}: the log ends in a partial row (its writing was cut short, e.g. by a crash); replayed the {} complete rows",
+                    a.log.display(),
+                    log.rows()
+                );
+            }
             outln!(
                 "{}: {} rows, controller re-run on {}, {} values compared, {} differ — {}",
                 a.log.display(),

@@ -320,6 +320,25 @@ fn a_10_s_pass_through_the_protocols_matches_simulate_and_replays() {
         let r = json(&String::from_utf8_lossy(&out.stdout));
         assert_eq!(r["replay"]["bit_identical"], true, "{r}");
         assert_eq!(f(&r["replay"], "stepped"), 2500.0, "{r}");
+        assert_eq!(r["partial_last_row_dropped"], false, "{r}");
+        // a log whose writing was cut short inside its last row replays the complete rows
+        // and says so
+        let cut = log.with_extension("cut.bin");
+        let bytes = std::fs::read(&log).unwrap();
+        std::fs::write(&cut, &bytes[..bytes.len() - 3]).unwrap();
+        let out = Command::new(BIN)
+            .args(["--json", "replay", cut.to_str().unwrap()])
+            .output()
+            .unwrap();
+        let rc = json(&String::from_utf8_lossy(&out.stdout));
+        assert!(out.status.success(), "{rc}");
+        assert_eq!(rc["partial_last_row_dropped"], true, "{rc}");
+        assert_eq!(rc["replay"]["bit_identical"], true, "{rc}");
+        assert_eq!(
+            f(&rc["replay"], "rows") + 1.0,
+            f(&r["replay"], "rows"),
+            "{rc}"
+        );
         let off: Vec<String> = ["tangential_error_n", "normal_error_n", "mean_n"]
             .iter()
             .filter_map(|k| {
