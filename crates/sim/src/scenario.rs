@@ -180,6 +180,10 @@ pub struct Segment {
     pub to_mm: f64,
 }
 
+/// Most trace samples a run may record (`duration_s · trace.rate_hz`): 13 columns of f64, so
+/// 5·10⁶ samples are 520 MB (the full-blade preset records 3·10⁵).
+pub const MAX_TRACE_SAMPLES: f64 = 5.0e6;
+
 /// The controller names the scenario accepts (those of railmill-control's `ControllerKind`).
 pub const CONTROLLERS: &[&str] = &[
     "none",
@@ -205,6 +209,29 @@ impl Checker<'_> {
                 range: format!("{lo} ..= {hi}"),
             })
         }
+    }
+    /// [`Checker::range`] with a bound another key sets (`why` names it).
+    fn range_by(
+        &self,
+        key: &str,
+        v: f64,
+        (lo, hi): (f64, f64),
+        why: &str,
+    ) -> Result<(), ScenarioError> {
+        self.range(key, v, lo, hi).map_err(|e| match e {
+            ScenarioError::Range {
+                origin,
+                key,
+                value,
+                range,
+            } => ScenarioError::Range {
+                origin,
+                key,
+                value,
+                range: format!("{range}: {why}"),
+            },
+            other => other,
+        })
     }
     fn invalid(&self, key: &str, message: impl Into<String>) -> ScenarioError {
         ScenarioError::Invalid {
@@ -307,11 +334,11 @@ impl Scenario {
             ));
         }
         c.range("control.rate_hz", self.control.rate_hz, 50.0, 20_000.0)?;
-        c.range(
+        c.range_by(
             "sensor.rate_hz",
             self.sensor.rate_hz,
-            1.0,
-            self.control.rate_hz,
+            (1.0, self.control.rate_hz),
+            "up to control.rate_hz",
         )?;
         c.range("sensor.noise_sd_n", self.sensor.noise_sd_n, 0.0, 100.0)?;
         c.range("sensor.bandwidth_hz", self.sensor.bandwidth_hz, 1.0, 1.0e5)?;
@@ -327,11 +354,11 @@ impl Scenario {
         }
         let pl = &self.plant;
         c.range("plant.substeps", pl.substeps as f64, 1.0, 1000.0)?;
-        c.range(
+        c.range_by(
             "plant.arm_substeps",
             pl.arm_substeps as f64,
-            1.0,
-            pl.substeps as f64,
+            (1.0, pl.substeps as f64),
+            "up to plant.substeps",
         )?;
         if pl.substeps % pl.arm_substeps != 0 {
             return Err(c.invalid(
@@ -371,40 +398,151 @@ impl Scenario {
             return Err(c.invalid(
                 "plant.substeps",
                 format!(
-                    "{} sub-steps give a step of {:.3e} s, too coarse for the tool mode \
-                     ({:.0} Hz); need ω·h ≤ 0.5, i.e. at least {} sub-steps",
+                    "{} sub-steps of control.rate_hz = {} Hz give a step of {:.3e} s, too coarse \
+                     for the tool mode ({:.0} Hz: plant.tool_stiffness_n_per_um + \
+                     process.cosim.normal_stiffness_n_per_um on plant.tool_modal_mass_kg); need \
+                     ω·h ≤ 0.5, i.e. at least {} sub-steps",
                     pl.substeps,
+                    self.control.rate_hz,
                     h,
                     omega / std::f64::consts::TAU,
                     (omega / (0.5 * self.control.rate_hz)).ceil()
                 ),
             ));
         }
-        c.range(
+        // Its damping is explicit in the symplectic Euler step (the tool's and the contact's):
+        // the step is stable only for c·h/m < 2 (and ω²h² + 2c·h/m < 4); c·h/m ≤ 1 keeps it
+        // accurate too. A damping ratio of 4 on a 3.5 N/µm tool at 5 kHz (c·h/m = 2.1, every
+        // value in range) diverged in free space within 42 ms.
+        let c_tool = 2.0
+            * pl.tool_damping_ratio
+            * (pl.tool_stiffness_n_per_um * 1e6 * pl.tool_modal_mass_kg).sqrt();
+        let ch_m = (c_tool + p.cosim.normal_damping_n_s_per_m) * h / pl.tool_modal_mass_kg;
+        if ch_m > 1.0 {
+            return Err(c.invalid(
+                "plant.substeps",
+                format!(
+                    "{} sub-steps of control.rate_hz = {} Hz give a step of {:.3e} s, too coarse \
+                     for the tool's damping (plant.tool_damping_ratio = {} on \
+                     plant.tool_stiffness_n_per_um and plant.tool_modal_mass_kg, plus \
+                     process.cosim.normal_damping_n_s_per_m: c·h/m = {:.3}); need c·h/m ≤ 1, \
+                     i.e. at least {} sub-steps",
+                    pl.substeps,
+                    self.control.rate_hz,
+                    h,
+                    pl.tool_damping_ratio,
+                    ch_m,
+                    (ch_m * pl.substeps as f64).ceil()
+                ),
+            ));
+        }
+        // The sensor's anti-alias filter runs at the physics step: at or above its Nyquist
+        // frequency the filter is not built (the signal passed unfiltered, without a word).
+        let nyquist = 0.5 / self.physics_dt();
+        if self.sensor.bandwidth_hz >= nyquist {
+            return Err(ScenarioError::Range {
+                origin: origin.to_string(),
+                key: "sensor.bandwidth_hz".into(),
+                value: format!("{}", self.sensor.bandwidth_hz),
+                range: format!(
+                    "1 ..< {nyquist}: below the physics step's Nyquist frequency \
+                     (control.rate_hz = {} × plant.substeps = {}, halved)",
+                    self.control.rate_hz, pl.substeps
+                ),
+            });
+        }
+        c.range_by(
             "trace.rate_hz",
             self.trace.rate_hz,
-            0.0,
-            self.control.rate_hz,
+            (0.0, self.control.rate_hz),
+            "up to control.rate_hz",
         )?;
+        if self.trace.rate_hz > 0.0 {
+            // The trace is recorded every control.rate_hz / trace.rate_hz cycles: a rate that
+            // does not divide the control rate was rounded to one that does.
+            let every = self.control.rate_hz / self.trace.rate_hz;
+            if (every - every.round()).abs() > 1e-9 * every {
+                return Err(c.invalid(
+                    "trace.rate_hz",
+                    format!(
+                        "{} Hz does not divide control.rate_hz = {} Hz (the trace is recorded \
+                         every whole number of control cycles; {} Hz would be recorded at {} Hz)",
+                        self.trace.rate_hz,
+                        self.control.rate_hz,
+                        self.trace.rate_hz,
+                        self.control.rate_hz / every.round()
+                    ),
+                ));
+            }
+            // The run reserves and fills the trace in memory.
+            let cap = MAX_TRACE_SAMPLES / self.duration_s;
+            if self.trace.rate_hz > cap {
+                return Err(ScenarioError::Range {
+                    origin: origin.to_string(),
+                    key: "trace.rate_hz".into(),
+                    value: format!("{}", self.trace.rate_hz),
+                    range: format!(
+                        "0 ..= {cap}: at most {MAX_TRACE_SAMPLES} trace samples over \
+                         duration_s = {} s",
+                        self.duration_s
+                    ),
+                });
+            }
+        }
         if self.segments.is_empty() {
-            return Err(c.invalid("segments", "at least one segment is needed"));
+            return Err(c.invalid(
+                "segments",
+                format!(
+                    "at least one segment is needed within the pass (process.pass.length_mm = {})",
+                    self.length_mm()
+                ),
+            ));
         }
         for (i, sg) in self.segments.iter().enumerate() {
             let key = format!("segments[{i}]");
-            if sg.name.is_empty() {
+            if sg.name.trim().is_empty() {
                 return Err(c.invalid(&format!("{key}.name"), "must not be empty"));
             }
-            c.range(&format!("{key}.from_mm"), sg.from_mm, 0.0, self.length_mm())?;
-            c.range(
+            if let Some(j) = self.segments[..i].iter().position(|g| g.name == sg.name) {
+                return Err(c.invalid(
+                    &format!("{key}.name"),
+                    format!(
+                        "`{}` is already the name of segments[{j}] (the results are keyed by \
+                         segment name; evaluation windows may overlap, names may not repeat)",
+                        sg.name
+                    ),
+                ));
+            }
+            c.range_by(
+                &format!("{key}.from_mm"),
+                sg.from_mm,
+                (0.0, self.length_mm()),
+                "within the pass, process.pass.length_mm",
+            )?;
+            c.range_by(
                 &format!("{key}.to_mm"),
                 sg.to_mm,
-                sg.from_mm,
-                self.length_mm(),
+                (sg.from_mm, self.length_mm()),
+                "from its from_mm to process.pass.length_mm",
             )?;
             if sg.to_mm <= sg.from_mm {
                 return Err(c.invalid(&format!("{key}.to_mm"), "must be greater than from_mm"));
             }
         }
+        // The controller's parameters with the facts the scenario sets in them: a combination
+        // they refuse (a nominal feed above the safety's feed limit, …) is a scenario error at
+        // load, not a failure to build the cell.
+        crate::run::control_params(self).map_err(|e| {
+            c.invalid(
+                "control.params",
+                format!(
+                    "{e} (the scenario sets loop.dt_s from control.rate_hz, loop.sensor_period_s \
+                     from sensor.rate_hz, and tangential.flutes, .spindle_rpm and \
+                     .feed_nominal_mm_s from process.cutter.flutes, process.cut.spindle_rpm and \
+                     process.cut.feed_mm_s)"
+                ),
+            )
+        })?;
         Ok(())
     }
 
@@ -506,6 +644,9 @@ fn resolve_process(value: &mut toml::Value, origin: &str) -> Result<bool, Scenar
     let cut_stretches = overlay
         .get("pass")
         .is_some_and(|p| p.get("length_mm").is_some() && p.get("segments").is_none());
+    // the rail's own values of the keys the simulated cell sets itself (None: a rail that does
+    // not parse, which is reported below)
+    let rail: Option<ProcessConfig> = base.clone().try_into().ok();
     merge(&mut base, overlay);
     let seed = table
         .get("seed")
@@ -514,12 +655,35 @@ fn resolve_process(value: &mut toml::Value, origin: &str) -> Result<bool, Scenar
     let base_table = base.as_table_mut().expect("a process file is a table");
     base_table.insert("seed".into(), seed);
     // Check it alone first, so that a wrong key is reported as a process key.
-    let _: ProcessConfig = base.clone().try_into().map_err(|e: toml::de::Error| {
+    let merged: ProcessConfig = base.clone().try_into().map_err(|e: toml::de::Error| {
         parse(format!(
             "[process] over rail `{edge}`: {}",
             e.to_string().trim_end()
         ))
     })?;
+    // Keys the simulated cell replaces: a scenario that changes them would be ignored without
+    // a word (a scenario written back by `to_toml_string` carries the rail's values, which pass).
+    if let Some(rail) = rail {
+        if merged.sensor != rail.sensor {
+            return Err(ScenarioError::Invalid {
+                origin: origin.to_string(),
+                key: "process.sensor".into(),
+                message: "the simulated cell's sensor is the scenario's [sensor] table; \
+                          process.sensor (the open-loop check's sensor model) would be ignored: \
+                          set it in the rail file for `railmill process forces`"
+                    .into(),
+            });
+        }
+        if merged.placement.origin_m != rail.placement.origin_m {
+            return Err(ScenarioError::Invalid {
+                origin: origin.to_string(),
+                key: "process.placement.origin_m".into(),
+                message: "the simulated cell lays the rail from the robot's home tool point \
+                          (rail.approach_mm ahead of it); this value would be ignored"
+                    .into(),
+            });
+        }
+    }
     table.insert("process".into(), base);
     Ok(cut_stretches)
 }
@@ -563,6 +727,11 @@ fn process_error(origin: &str, e: ProcessError) -> ScenarioError {
             key: format!("process.{key}"),
             value: format!("{value}"),
             range: allowed,
+        },
+        ProcessError::Inconsistent { key, message, .. } => ScenarioError::Invalid {
+            origin: origin.to_string(),
+            key: format!("process.{key}"),
+            message,
         },
         other => ScenarioError::Invalid {
             origin: origin.to_string(),
