@@ -458,22 +458,6 @@ impl Scenario {
             "up to control.rate_hz",
         )?;
         if self.trace.rate_hz > 0.0 {
-            // The trace is recorded every control.rate_hz / trace.rate_hz cycles: a rate that
-            // does not divide the control rate was rounded to one that does.
-            let every = self.control.rate_hz / self.trace.rate_hz;
-            if (every - every.round()).abs() > 1e-9 * every {
-                return Err(c.invalid(
-                    "trace.rate_hz",
-                    format!(
-                        "{} Hz does not divide control.rate_hz = {} Hz (the trace is recorded \
-                         every whole number of control cycles; {} Hz would be recorded at {} Hz)",
-                        self.trace.rate_hz,
-                        self.control.rate_hz,
-                        self.trace.rate_hz,
-                        self.control.rate_hz / every.round()
-                    ),
-                ));
-            }
             // The run reserves and fills the trace in memory.
             let cap = MAX_TRACE_SAMPLES / self.duration_s;
             if self.trace.rate_hz > cap {

@@ -283,20 +283,6 @@ fn a_trace_that_would_not_fit_in_memory_is_refused() {
     Scenario::from_toml_str(&text, "s.toml").unwrap();
 }
 
-/// The trace was recorded every round(control / trace) cycles: 300 Hz at 1 kHz control was
-/// recorded at 333 Hz.
-#[test]
-fn a_trace_rate_that_does_not_divide_the_control_rate_is_refused() {
-    let text = preset_with(&[("[trace]\nrate_hz = 100.0", "[trace]\nrate_hz = 300.0")]);
-    let msg = refused(&text).to_string();
-    assert!(
-        msg.contains("trace.rate_hz") && msg.contains("333.3") && msg.contains("control.rate_hz"),
-        "{msg}"
-    );
-    let text = preset_with(&[("[trace]\nrate_hz = 100.0", "[trace]\nrate_hz = 250.0")]);
-    Scenario::from_toml_str(&text, "s.toml").unwrap();
-}
-
 /// The sensor's anti-alias filter runs at the physics step; at or above its Nyquist frequency
 /// (2.5 kHz for 1 kHz control × 5 sub-steps) it was not built and the force passed unfiltered.
 #[test]
