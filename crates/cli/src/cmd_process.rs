@@ -388,6 +388,17 @@ fn forces(ctx: Ctx, a: ForcesArgs) -> anyhow::Result<()> {
     {
         anyhow::bail!("--feed-mm-s must be in (0, 500] mm/s (got {f})");
     }
+    if let Some(f) = a.feed_mm_s {
+        // the rail file's own feed is held to the same cap (cut.feed_mm_s)
+        let (len_mm, cap) = (m.length() * 1e3, railmill_process::config::MAX_PASS_TIME_S);
+        if len_mm / f > cap {
+            anyhow::bail!(
+                "--feed-mm-s {f}: the {len_mm} mm pass would take {:.3e} s, more than {cap:e} s (allowed: at least {} mm/s for this rail)",
+                len_mm / f,
+                len_mm / cap
+            );
+        }
+    }
     let law = a.law.unwrap_or(m.law());
     let opts = OpenLoopOptions {
         law,

@@ -180,6 +180,12 @@ segments = [ { name = "P", from_mm = 0.0, to_mm = 60.0 }, { name = "Q", from_mm 
             assert!(chain[0] <= a && a <= chain[4], "{avg}: {a} vs {chain:?}");
         }
     }
+    let (ok, _, err) = railmill(&["process", "forces", "--feed-mm-s", "0.001"]);
+    assert!(
+        !ok && err.contains("--feed-mm-s 0.001") && err.contains("at least"),
+        "{err}"
+    );
+    assert!(v["segments"][0]["to_mm"] == 60.0, "{v}");
     let (ok, _, err) = railmill(&["process", "forces", "--seeds", "0"]);
     assert!(!ok && err.contains("--seeds must be in 1..=100"), "{err}");
     let (ok, _, err) = railmill(&["process", "forces", "--rail", "paper-sim", "--law", "magic"]);

@@ -128,6 +128,16 @@ pub fn open_loop_observed(
     if segs.is_empty() {
         segs.push(("all".into(), 0.0, len));
     }
+    // the bounds as the file gives them (m → mm would print 350.00000000000006)
+    let bounds_mm: Vec<(f64, f64)> = if cfg.pass.segments.is_empty() {
+        vec![(0.0, len * 1e3)]
+    } else {
+        cfg.pass
+            .segments
+            .iter()
+            .map(|s| (s.from_mm, s.to_mm))
+            .collect()
+    };
     let mut acc: Vec<Acc> = segs
         .iter()
         .map(|_| Acc {
@@ -208,7 +218,8 @@ pub fn open_loop_observed(
     let segments = segs
         .iter()
         .zip(acc.iter())
-        .map(|((name, a, b), c)| {
+        .zip(&bounds_mm)
+        .map(|(((name, a, b), c), &(from_mm, to_mm))| {
             let n = c.n.max(1) as f64;
             let mean = c.sum / n;
             let var = (c.sum2 / n - mean * mean).max(0.0);
@@ -231,8 +242,8 @@ pub fn open_loop_observed(
             }
             SegmentStats {
                 name: name.clone(),
-                from_mm: a * 1e3,
-                to_mm: b * 1e3,
+                from_mm,
+                to_mm,
                 samples: c.n,
                 mean_n: mean,
                 sd_n: var.sqrt(),
