@@ -658,6 +658,17 @@ fn resolve_process(value: &mut toml::Value, origin: &str) -> Result<bool, Scenar
                     .into(),
             });
         }
+        if let Some(key) = full_model_key_changed(&rail, &merged) {
+            return Err(ScenarioError::Invalid {
+                origin: origin.to_string(),
+                key: format!("process.{key}"),
+                message: "a key of the full process model (`railmill process forces`): the \
+                          simulated cell cuts the co-simulation contact (Section 5.2: penalty \
+                          normal force, Eq. 11 with process.cosim.k_f), which does not use it, so \
+                          it would be ignored; set it in a rail file, or use process.cosim.*"
+                    .into(),
+            });
+        }
         if merged.placement.origin_m != rail.placement.origin_m {
             return Err(ScenarioError::Invalid {
                 origin: origin.to_string(),
@@ -670,6 +681,68 @@ fn resolve_process(value: &mut toml::Value, origin: &str) -> Result<bool, Scenar
     }
     table.insert("process".into(), base);
     Ok(cut_stretches)
+}
+
+/// The keys of a process file that only the full model (`MillingProcess::step`) reads and the
+/// simulated cell's co-simulation contact (`CosimContact`) does not: the law and its
+/// coefficients, the fin's root, the cutter's helix and run-out, the hardness, the edge yield
+/// and flank friction, the removed-material grid, the nominal chamfer. (A prefix stands for
+/// every key under it.)
+const FULL_MODEL_ONLY: &[&str] = &[
+    "cut.law",
+    "cut.chamfer_leg_mm",
+    "cut.chamfer_min_mm",
+    "burr.root_mean_mm",
+    "burr.root_sd_mm",
+    "burr.root_min_mm",
+    "burr.root_max_mm",
+    "cutter.helix_deg",
+    "cutter.runout_um",
+    "cutter.runout_phase_deg",
+    "cutter.mode",
+    "material",
+    "empirical.k_f",
+    "empirical.c_t",
+    "empirical.c_n",
+    "empirical.c_b",
+    "mechanistic",
+    "contact.k_edge_n_mm",
+    "contact.k_edge_per_width_n_mm2",
+    "contact.c_edge_n_s_mm",
+    "contact.mu",
+    "contact.v_reg_mm_s",
+    "contact.viscous_n_s_mm",
+    "pass.grid_mm",
+];
+
+/// The first key of [`FULL_MODEL_ONLY`] (dotted, down to the value) whose value differs
+/// between the rail and the rail with the scenario's `[process]` laid over it.
+fn full_model_key_changed(rail: &ProcessConfig, merged: &ProcessConfig) -> Option<String> {
+    fn at<'a>(v: &'a toml::Value, key: &str) -> Option<&'a toml::Value> {
+        key.split('.').try_fold(v, |v, part| v.get(part))
+    }
+    fn first_difference(a: &toml::Value, b: &toml::Value, key: &str) -> Option<String> {
+        match (a, b) {
+            (toml::Value::Table(ta), toml::Value::Table(tb)) => {
+                ta.iter().find_map(|(k, va)| match tb.get(k) {
+                    Some(vb) => first_difference(va, vb, &format!("{key}.{k}")),
+                    None => Some(format!("{key}.{k}")),
+                })
+            }
+            _ => (a != b).then(|| key.to_string()),
+        }
+    }
+    let (r, m) = (
+        toml::Value::try_from(rail).ok()?,
+        toml::Value::try_from(merged).ok()?,
+    );
+    FULL_MODEL_ONLY
+        .iter()
+        .find_map(|key| match (at(&r, key), at(&m, key)) {
+            (Some(a), Some(b)) => first_difference(a, b, key),
+            (None, None) => None,
+            _ => Some(key.to_string()),
+        })
 }
 
 /// Cut the rail's named stretches to a pass of `mm`: those that start beyond it are dropped,
@@ -881,6 +954,49 @@ mod tests {
                 .to_string()
                 .contains("segments[1].to_mm")
         );
+    }
+
+    #[test]
+    fn a_full_model_key_in_the_process_overlay_is_refused_by_name() {
+        let text = PRESETS[0].text;
+        // one line added to a table of the preset (appended with its header if it has none)
+        let with = |table: &str, line: &str| match text.find(&format!("{table}\n")) {
+            Some(i) => {
+                let at = i + table.len() + 1;
+                format!("{}{line}\n{}", &text[..at], &text[at..])
+            }
+            None => format!("{text}\n{table}\n{line}\n"),
+        };
+        for (table, line, key) in [
+            (
+                "[process.mechanistic]",
+                "kc11_n_mm2 = 2000.0",
+                "process.mechanistic.kc11_n_mm2",
+            ),
+            ("[process.cut]", "law = \"empirical\"", "process.cut.law"),
+            ("[process.contact]", "mu = 0.3", "process.contact.mu"),
+            ("[process.pass]", "grid_mm = 0.2", "process.pass.grid_mm"),
+        ] {
+            match Scenario::from_toml_str(&with(table, line), "s.toml") {
+                Err(ScenarioError::Invalid {
+                    key: k, message, ..
+                }) => {
+                    assert_eq!(k, key);
+                    assert!(message.contains("process.cosim"), "{message}");
+                }
+                other => panic!("{key}: {other:?}"),
+            }
+        }
+        // what the co-simulation contact reads is taken
+        let ok = text.replace("friction = 0.05", "friction = 0.07");
+        assert_ne!(ok, text);
+        assert!(Scenario::from_toml_str(&ok, "s.toml").is_ok());
+        // and a sweep over such a key is refused the same way (it ran identical points)
+        let sc = Scenario::preset("paper-sim").unwrap();
+        let e = crate::sweep::apply(&sc, "process.mechanistic.kc11_n_mm2", 2000.0, false)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("process.mechanistic.kc11_n_mm2"), "{e}");
     }
 
     #[test]
