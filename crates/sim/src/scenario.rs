@@ -296,6 +296,18 @@ impl Scenario {
             let mm = s.length_mm();
             cut_rail_stretches(&mut s.process.pass, mm);
         }
+        // a relative controller file is taken from the scenario file's folder when it is there
+        // (as rail.edge is)
+        let params = std::path::Path::new(&s.control.params);
+        if s.control.params.ends_with(".toml") && params.is_relative() {
+            if let Some(beside) = std::path::Path::new(origin)
+                .parent()
+                .map(|d| d.join(params))
+                .filter(|p| p.is_file())
+            {
+                s.control.params = beside.to_string_lossy().into_owned();
+            }
+        }
         s.validate(origin)?;
         Ok(s)
     }
@@ -997,6 +1009,35 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("process.mechanistic.kc11_n_mm2"), "{e}");
+    }
+
+    #[test]
+    fn a_relative_controller_file_is_found_beside_the_scenario() {
+        let dir = std::env::temp_dir().join(format!("railmill-params-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let params = railmill_control::ControlParams::load("paper").unwrap();
+        std::fs::write(dir.join("my-ctrl.toml"), params.to_toml_string()).unwrap();
+        let text = PRESETS[0]
+            .text
+            .replace("params = \"paper\"", "params = \"my-ctrl.toml\"");
+        assert_ne!(text, PRESETS[0].text);
+        let path = dir.join("s.toml");
+        std::fs::write(&path, &text).unwrap();
+        let s = Scenario::load(path.to_str().unwrap()).unwrap();
+        assert_eq!(
+            std::path::Path::new(&s.control.params),
+            dir.join("my-ctrl.toml")
+        );
+        // a file that is nowhere is named with its key
+        let text = text.replace("my-ctrl.toml", "nowhere.toml");
+        std::fs::write(&path, &text).unwrap();
+        let e = Scenario::load(path.to_str().unwrap())
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("control.params") && e.contains("nowhere.toml"),
+            "{e}"
+        );
     }
 
     #[test]
