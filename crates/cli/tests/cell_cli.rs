@@ -11,7 +11,8 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-const BIN: &str = env!("CARGO_BIN_EXE_railmill");
+mod common;
+use common::BIN;
 
 /// A child process killed and reaped on drop.
 struct Guard(Option<Child>);
@@ -66,9 +67,7 @@ impl Drop for Guard {
 }
 
 fn tmpdir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("railmill-cell-cli-{name}-{}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    common::tmpdir("cell-cli", name)
 }
 
 fn free_udp() -> u16 {

@@ -1,11 +1,8 @@
 //! CLI tests of `railmill rail …` and `railmill process …`.
-use std::process::Command;
+mod common;
 
 fn railmill(args: &[&str]) -> (bool, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_railmill"))
-        .args(args)
-        .output()
-        .expect("run railmill");
+    let out = common::railmill(args);
     (
         out.status.success(),
         String::from_utf8_lossy(&out.stdout).into_owned(),

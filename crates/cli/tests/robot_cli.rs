@@ -1,14 +1,11 @@
 //! `railmill robot …` and `railmill bench robot` through the built binary: JSON shapes and
 //! error cases (non-zero exit, a message naming the problem, never a panic).
-use std::process::Command;
+mod common;
 
 use serde_json::Value;
 
 fn run(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_railmill"))
-        .args(args)
-        .output()
-        .expect("run railmill");
+    let out = common::railmill(args);
     (
         out.status.code().unwrap_or(-1),
         String::from_utf8_lossy(&out.stdout).into_owned(),

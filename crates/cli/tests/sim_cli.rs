@@ -1,38 +1,10 @@
 //! `railmill simulate|scenarios|sweep` from the outside: JSON shape and errors.
 
-use std::process::Command;
-
-fn railmill(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_railmill"))
-        .args(args)
-        .output()
-        .expect("railmill runs")
-}
-
-/// The paper-sim preset cut to its first 30 mm (segment A only), as a file.
-fn short_scenario(dir: &std::path::Path) -> std::path::PathBuf {
-    let out = railmill(&["presets", "print", "scenario/paper-sim"]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let text = String::from_utf8(out.stdout).unwrap();
-    let text = text.replace("length_mm = 2098.0", "length_mm = 30.0");
-    let cut = text.find("[[segments]]").unwrap();
-    let text = format!(
-        "{}[[segments]]\nname = \"A\"\nfrom_mm = 0.0\nto_mm = 30.0\n",
-        &text[..cut]
-    );
-    let path = dir.join("short.toml");
-    std::fs::write(&path, text).unwrap();
-    path
-}
+mod common;
+use common::{railmill, short_scenario};
 
 fn tmpdir(name: &str) -> std::path::PathBuf {
-    let d = std::env::temp_dir().join(format!("railmill-sim-cli-{name}-{}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    common::tmpdir("sim-cli", name)
 }
 
 #[test]

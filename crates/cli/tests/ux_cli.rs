@@ -4,12 +4,8 @@
 use std::io::Read;
 use std::process::{Command, Output, Stdio};
 
-fn railmill(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_railmill"))
-        .args(args)
-        .output()
-        .expect("railmill runs")
-}
+mod common;
+use common::{railmill, short_scenario};
 
 fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
@@ -32,10 +28,7 @@ fn assert_named_error(o: &Output, names: &[&str]) {
 }
 
 fn tmpdir(name: &str) -> std::path::PathBuf {
-    let d = std::env::temp_dir().join(format!("railmill-ux-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    common::tmpdir("ux", name)
 }
 
 /// Runs railmill with its stdout a pipe whose reader reads `keep` bytes and then closes it
@@ -244,21 +237,6 @@ fn an_unwritable_out_fails_before_the_simulation() {
         &o,
         &[&format!("--out {bad}"), "cannot create the directory"],
     );
-}
-
-/// The paper-sim preset cut to its first 30 mm (segment A only), as a file.
-fn short_scenario(dir: &std::path::Path) -> std::path::PathBuf {
-    let text = String::from_utf8(railmill(&["presets", "print", "scenario/paper-sim"]).stdout)
-        .unwrap()
-        .replace("length_mm = 2098.0", "length_mm = 30.0");
-    let cut = text.find("[[segments]]").unwrap();
-    let text = format!(
-        "{}[[segments]]\nname = \"A\"\nfrom_mm = 0.0\nto_mm = 30.0\n",
-        &text[..cut]
-    );
-    let path = dir.join("short.toml");
-    std::fs::write(&path, text).unwrap();
-    path
 }
 
 #[test]
