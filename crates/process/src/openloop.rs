@@ -119,25 +119,20 @@ pub fn open_loop_observed(
     let cfg = model.config().clone();
     let feed = opts.feed.unwrap_or_else(|| model.nominal_feed());
     let len = model.length();
-    let mut segs: Vec<(String, f64, f64)> = cfg
+    // (name, from, to in m for the pass, and from, to in mm as the file gives them: m → mm
+    // would print 350.00000000000006)
+    let mut segs: Vec<(String, f64, f64, (f64, f64))> = cfg
         .pass
         .segments
         .iter()
-        .map(|s| (s.name.clone(), s.from_mm * 1e-3, s.to_mm * 1e-3))
+        .map(|s| {
+            let mm = (s.from_mm, s.to_mm);
+            (s.name.clone(), s.from_mm * 1e-3, s.to_mm * 1e-3, mm)
+        })
         .collect();
     if segs.is_empty() {
-        segs.push(("all".into(), 0.0, len));
+        segs.push(("all".into(), 0.0, len, (0.0, len * 1e3)));
     }
-    // the bounds as the file gives them (m → mm would print 350.00000000000006)
-    let bounds_mm: Vec<(f64, f64)> = if cfg.pass.segments.is_empty() {
-        vec![(0.0, len * 1e3)]
-    } else {
-        cfg.pass
-            .segments
-            .iter()
-            .map(|s| (s.from_mm, s.to_mm))
-            .collect()
-    };
     let mut acc: Vec<Acc> = segs
         .iter()
         .map(|_| Acc {
@@ -181,7 +176,7 @@ pub fn open_loop_observed(
             let f = smp.force - Vector3::new(bias[0], bias[1], bias[2]);
             observe(&OpenLoopSample {
                 s,
-                segment: segs.iter().position(|(_, a, b)| s >= *a && s < *b),
+                segment: segs.iter().position(|(_, a, b, _)| s >= *a && s < *b),
                 resultant_n: f.norm(),
                 f_t: out.f_t,
                 f_n: out.f_n,
@@ -192,7 +187,7 @@ pub fn open_loop_observed(
                 hard_spot: model.hard_spot_factor(s),
             });
         }
-        for (k, (_, a, b)) in segs.iter().enumerate() {
+        for (k, (_, a, b, _)) in segs.iter().enumerate() {
             if s >= *a && s < *b {
                 let c = &mut acc[k];
                 c.np += 1;
@@ -218,8 +213,7 @@ pub fn open_loop_observed(
     let segments = segs
         .iter()
         .zip(acc.iter())
-        .zip(&bounds_mm)
-        .map(|(((name, a, b), c), &(from_mm, to_mm))| {
+        .map(|((name, a, b, (from_mm, to_mm)), c)| {
             let n = c.n.max(1) as f64;
             let mean = c.sum / n;
             let var = (c.sum2 / n - mean * mean).max(0.0);
@@ -242,8 +236,8 @@ pub fn open_loop_observed(
             }
             SegmentStats {
                 name: name.clone(),
-                from_mm,
-                to_mm,
+                from_mm: *from_mm,
+                to_mm: *to_mm,
                 samples: c.n,
                 mean_n: mean,
                 sd_n: var.sqrt(),
