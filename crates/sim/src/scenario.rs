@@ -298,15 +298,10 @@ impl Scenario {
         }
         // a relative controller file is taken from the scenario file's folder when it is there
         // (as rail.edge is)
-        let params = std::path::Path::new(&s.control.params);
-        if s.control.params.ends_with(".toml") && params.is_relative() {
-            if let Some(beside) = std::path::Path::new(origin)
-                .parent()
-                .map(|d| d.join(params))
-                .filter(|p| p.is_file())
-            {
-                s.control.params = beside.to_string_lossy().into_owned();
-            }
+        if s.control.params.ends_with(".toml")
+            && let Some(p) = beside_scenario(origin, &s.control.params)
+        {
+            s.control.params = p.to_string_lossy().into_owned();
         }
         s.validate(origin)?;
         Ok(s)
@@ -602,12 +597,8 @@ fn resolve_process(value: &mut toml::Value, origin: &str) -> Result<bool, Scenar
     let base_text = match railmill_process::config::preset_text(&edge) {
         Ok(t) => t.to_string(),
         Err(_) if edge.ends_with(".toml") || std::path::Path::new(&edge).exists() => {
-            // a relative path is taken from the scenario file's folder when it is there
-            let beside = std::path::Path::new(origin)
-                .parent()
-                .map(|d| d.join(&edge))
-                .filter(|p| std::path::Path::new(&edge).is_relative() && p.is_file());
-            let path = beside.unwrap_or_else(|| std::path::PathBuf::from(&edge));
+            let path =
+                beside_scenario(origin, &edge).unwrap_or_else(|| std::path::PathBuf::from(&edge));
             std::fs::read_to_string(&path).map_err(|e| ScenarioError::Io {
                 origin: format!("{origin}: rail.edge `{}`", path.display()),
                 message: e.to_string(),
@@ -755,6 +746,17 @@ fn full_model_key_changed(rail: &ProcessConfig, merged: &ProcessConfig) -> Optio
             (None, None) => None,
             _ => Some(key.to_string()),
         })
+}
+
+/// A relative file named in the scenario file `origin`, found in that file's folder (None when
+/// the name is absolute or no such file is there: it is then taken as given, from the working
+/// directory).
+fn beside_scenario(origin: &str, name: &str) -> Option<std::path::PathBuf> {
+    let name = std::path::Path::new(name);
+    std::path::Path::new(origin)
+        .parent()
+        .map(|d| d.join(name))
+        .filter(|p| name.is_relative() && p.is_file())
 }
 
 /// Cut the rail's named stretches to a pass of `mm`: those that start beyond it are dropped,
