@@ -1,5 +1,5 @@
 //! Runs the benchmark cycle (`railmill bench control`'s fixture) for a given number of cycles,
-//! optionally with session 5's deadband compensation switched off, for a load-independent
+//! optionally with the deadband compensation switched off, for a load-independent
 //! instruction count under callgrind (the machine's wall-clock figures move 3-4x with load):
 //! `valgrind --tool=callgrind target/release/examples/cycle_count fdafc on 20000`, and the same
 //! with 0 cycles; the difference over the cycles is the per-cycle count.

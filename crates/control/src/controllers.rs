@@ -74,7 +74,7 @@ impl Common {
     /// step. In contact none (`x` at the cycle contact is declared is remembered as the touch
     /// point). Out of contact |ẋ_c| ≤ v_approach, except that up to the last touch point (a
     /// contact lost in the cut) the loop may return at its own speed: that is where the
-    /// surface was just found (docs/paper-mapping.md, control chapter). Before the first
+    /// surface was just found (docs/fdafc.md, "The guarded approach"). Before the first
     /// contact the whole approach is guarded.
     pub fn rate_bounds(&mut self, in_contact: bool, x: f64, dt: f64) -> (f64, f64) {
         let rising = in_contact && !self.was_in_contact;

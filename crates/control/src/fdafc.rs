@@ -236,9 +236,9 @@ impl StiffnessEstimator {
         let k_prev = self.k;
         if self.pxx > p_min {
             let k = (self.pxf / self.pxx).clamp(c.k_contact_min, c.k_contact_max);
-            // Session 2 let the estimate rise at once but fall only with the forgetting horizon
-            // (a low estimate makes the scheduled loop faster than designed). Off by default
-            // since session 3: a high estimate is not the safe side either — it schedules M_d
+            // The fall limit (`estimator_fall_limit`) lets the estimate rise at once but fall only
+            // with the forgetting horizon (a low estimate makes the scheduled loop faster than
+            // designed). Off by default: a high estimate is not the safe side either — it schedules M_d
             // and C_d for a stiffer contact, and the loop then answers an overforce (an entry
             // too deep: an overcut) sluggishly, ∫E = C_d·ΔF/k_e; the force-rate term keeps the
             // damping of an under-estimated loop (it scales with the real stiffness).
@@ -508,8 +508,9 @@ impl NormalLoop {
         // is kept, the loop is re-placed for the contact now estimated. Only while k̂ comes from
         // the at-rest rule (a softer contact found at rest, where the projection alone would
         // leave M_d and C_d on the slow edge of the new band); the least-squares estimate's own
-        // moves (its transient after a jump among them) are left to the projection, as before
-        // (re-placing on those too was measured worse at the 3× stiffness jump).
+        // moves (its transient after a jump among them) are left to the projection: that
+        // transient is not information about the contact, and re-placing on it moves the loop
+        // onto the fast edge of its band while it bounces off the surface (docs/fdafc.md).
         if cfg.reschedule && self.est.at_rest && k_env != self.k_env_prev {
             let r = (self.k + k_env) / (self.k + self.k_env_prev);
             self.m *= r;
@@ -542,9 +543,8 @@ impl NormalLoop {
             // opposite error brings it back; every unit of K_d above the floor then costs a
             // steady error K_d·x_adm. The leakage returns the parameters to the design with
             // time constant 1/σ once the transient that moved them is over.
-            // Only K_d leaks: M_d and C_d are held by their projection bands (leaking them
-            // toward the band centres as well was measured worse on the test plant:
-            // docs/paper-mapping.md, control chapter).
+            // Only K_d leaks: M_d and C_d are held by their projection bands (docs/fdafc.md,
+            // "The Eq. 27 gradient step").
             if cfg.sigma > 0.0 {
                 self.k -= cfg.sigma * dt * (self.k - cfg.k0);
             }
@@ -578,10 +578,10 @@ impl NormalLoop {
         // driven by E − T_d·Ḟ_n, which adds k_e·T_d to the contact loop's damping
         // (M s² + (C + k_e T_d) s + K + k_e): damping that scales with the real contact
         // stiffness, so a stiffness jump the estimate has not caught yet does not leave the
-        // loop underdamped. Ḟ_n by a dirty derivative with the estimator's filter. (Taking the
-        // whole rate the feed-forward commands, k̂ẋ_ff, out of Ḟ_n was tried and measured worse
-        // on the closed-loop plant: the prefiltered step part needs the damping; only the
-        // direct, smooth part is taken out below. docs/paper-mapping.md, control chapter.)
+        // loop underdamped. Ḟ_n by a dirty derivative with the estimator's filter. Only the
+        // direct, smooth part of the rate the feed-forward commands is taken out of Ḟ_n below:
+        // the prefiltered step part needs the damping (docs/fdafc.md, "The feed-forward of the
+        // expected normal force").
         let a_f = dt / (cfg.est_filter + dt);
         let f_dot = (f_n - self.f_lp) * a_f / dt;
         self.f_lp += f_dot * dt;

@@ -2,7 +2,8 @@
 //! the safety monitor. Depends on `railmill-robot` only, so it can be embedded in any cell
 //! software. Nothing here allocates, locks, does I/O or reads a clock inside a control cycle.
 //!
-//! The paper's equations and the readings taken are listed in `docs/paper-mapping.md (control chapter)`.
+//! The paper's equations and the readings taken are listed in `docs/paper-mapping.md` (control
+//! chapter); the mechanisms beyond the paper, with their arguments, in `docs/fdafc.md`.
 
 pub mod admittance;
 pub mod bench;

@@ -40,7 +40,7 @@ pub enum ParamError {
     },
 }
 
-/// Tangential loop update law (Eqs. 12–13): see `docs/paper-mapping.md (control chapter)`.
+/// Tangential loop update law (Eqs. 12–13): see `docs/paper-mapping.md` (control chapter).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum FeedUpdate {
@@ -180,11 +180,11 @@ pub struct NormalParams {
     /// K_d acts about the surface where contact was declared instead of about the nominal path
     /// (whose distance from the real edge would otherwise leave a steady error K_d·x_adm).
     pub anchor_at_contact: bool,
-    /// Session 2's asymmetric rule on the stiffness estimate: it may rise at once but fall only
-    /// at the forgetting rate 1/`estimator_horizon_s`. Off (the default since session 3): the
-    /// recursive least-squares estimate is used as it is, in both directions.
+    /// Asymmetric rule on the stiffness estimate: it may rise at once but fall only at the
+    /// forgetting rate 1/`estimator_horizon_s`. Off (the default): the recursive least-squares
+    /// estimate is used as it is, in both directions (docs/fdafc.md, "The stiffness estimate").
     pub estimator_fall_limit: bool,
-    /// Identify a stiffness *decrease* at rest (session 4): while the offset is at rest (this
+    /// Identify a stiffness *decrease* at rest: while the offset is at rest (this
     /// cycle's lagged, filtered ẋ_c below `estimator_excitation_mm_s`, so the rate form learns
     /// nothing), a measured force below what the estimate held at the start of the rest
     /// predicts from the lagged offset, F_pred = F₀ + k̂₀·(x − x₀) (x ≥ x₀ − 1 % of the
@@ -193,14 +193,14 @@ pub struct NormalParams {
     /// least-squares statistics are re-seeded with it. A force *rise* at rest is left to the
     /// rate form.
     pub estimator_rest_decrease: bool,
-    /// Re-place M_d and C_d on the at-rest estimate (session 4): while k̂ comes from the at-rest
+    /// Re-place M_d and C_d on the at-rest estimate: while k̂ comes from the at-rest
     /// rule, M_d and C_d are scaled by (K_d + k̂)/(K_d + k̂_prev), so the contact loop keeps its
     /// bandwidth √((K_d + k̂)/M_d), its damping ratio and its time constant against a force step
     /// C_d/(K_d + k̂) when the contact softens (the projection alone would leave them on the
     /// slow edge of the new band). Changes of the least-squares estimate are left to the
-    /// projection as before.
+    /// projection.
     pub reschedule_on_estimate: bool,
-    /// Continuous re-anchoring (session 4): in contact the admittance offset x_adm is handed to
+    /// Continuous re-anchoring: in contact the admittance offset x_adm is handed to
     /// the feed-forward offset at this rate, 1/s (x_c unchanged, bumpless), so the desired
     /// stiffness K_d acts about a point that follows the surface slowly and leaves no steady
     /// error K_d·x_adm within a long contact (the loop is type 1 against its own K_d spring
@@ -394,7 +394,7 @@ pub struct SafetyParams {
     /// Guarded approach: out of contact (the conditioned `in_contact` flag) every controller
     /// with a normal loop limits |ẋ_c| to this, mm/s. Default from the impact-force budget
     /// ΔF = k·v·(t_detect + 1/ω_b) ≤ 10 N at the nominal contact stiffness
-    /// (docs/paper-mapping.md, control chapter).
+    /// (docs/fdafc.md, "The guarded approach").
     pub approach_speed_mm_s: f64,
     /// Oscillation detector (crates/control/src/safety.rs, `OscillationDetector`): RMS of the
     /// high-passed |F| above which a sustained oscillation retracts, N (0 = off).

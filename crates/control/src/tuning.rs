@@ -14,11 +14,12 @@
 //!   nominal 5 % error of 100 N), so a transient cannot step faster than designed. RBF normalisation: force scale
 //!   F_s = 100 N, x_s = F_s/k_n, v_s = x_s ω_b, a_s = x_s ω_b². Adaptation rates η by time-scale
 //!   separation: the K adaptation's rate at the nominal point, λ = η ΔK F_s²/(k_n F_s²), is set to
-//!   ω_b/10 (ten times slower than the loop it tunes); η_m = η_k. η_c = 0 by default:
-//!   with the paper's 100 Hz held sensor the gradient on C (regressor ė, the signal the sensor
-//!   delay corrupts most) drives the damping down until the contact loop limit-cycles (measured
-//!   on the spring–damper plant of `tests/it/closed_loop.rs`, see docs/paper-mapping.md (control chapter));
-//!   set `normal.eta_c_per_s` > 0 to adapt C as well when the force is sampled at 1 kHz.
+//!   ω_b/10 (ten times slower than the loop it tunes); η_m = η_c = η_k. The gradient step is
+//!   normalised and the projection's damping band bounds C from below: without them, with the
+//!   paper's 100 Hz held sensor, the gradient on C (regressor ė, the signal the sensor delay
+//!   corrupts most) drives the damping down until the contact loop limit-cycles (the
+//!   spring–damper plant of `tests/it/closed_loop.rs`, `closed_loop::diagnose_adaptation_variants`;
+//!   docs/fdafc.md, "The Eq. 27 gradient step").
 use crate::params::{
     ConditioningParams, DampingCondition, FdafcPaperParams, GradientSign, ImpedanceParams,
     LoopParams, MotionParams, NormalParams, PiAdmittanceParams, TuningParams,

@@ -183,8 +183,8 @@ impl SegmentStiffness {
 
 /// The direction (shares) and K_F of the empirical law that make it agree with the mechanistic
 /// law: shares from the mechanistic force on a 1.4 × 1.2 mm rectangle at the nominal feed per
-/// tooth, K_F so that both give the same reference resultant at `s_ref` (calibration step 3 of
-/// the process chapter of docs/paper-mapping.md).
+/// tooth, K_F so that both give the same reference resultant at `s_ref` (docs/process.md,
+/// "Calibration to Table 5", item 2).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct EmpiricalCalibration {
     pub c_t: f64,

@@ -1,9 +1,9 @@
 //! Groups of f64 lanes for the DLS system (`linalg::Spd6System`), with one implementation per
 //! instruction set: [`Avx2`] (4 lanes in one 256-bit register), and the portable [`Portable`]
 //! (the x86-64 baseline SSE2: 4 lanes as two 128-bit registers; plain arrays off x86-64).
-//! The compiler's automatic vectorisation of the same loops on arrays was tried first and
-//! gave scalar code (it splits the accumulators into scalars); these types keep the
-//! arithmetic in vector registers.
+//! The compiler's automatic vectorisation of the same loops on arrays gives scalar code (it
+//! splits the loop-carried accumulators into scalars); these types keep the arithmetic in
+//! vector registers.
 //!
 //! Every operation is one IEEE-754 multiply, add or subtract per lane (no fused multiply-add,
 //! no reordering), so all implementations compute bit-identical results (`tests/it/simd.rs`).

@@ -102,9 +102,8 @@ fn run(
 /// At the loop's end the robot may already have sent the next telegram, which nobody
 /// answers: one late telegram is the loop's end, not a fault. Every other telegram must have
 /// been answered in its cycle, validly, from the right peer, and the robot must not have
-/// broken off. (Session 2 allowed 2 % late answers on top, for the emulator thread on another
-/// vCPU than the loop; with the two on one CPU, the robot above the loop, none is allowed:
-/// `common::colocated_rt`.)
+/// broken off. No late answer is allowed: the emulator thread and the loop share one CPU, the
+/// robot above the loop (`common::colocated_rt`).
 fn assert_robot_answered(rsi: &RsiEmuStats) {
     assert!(
         rsi.late <= 1 && rsi.invalid == 0 && rsi.foreign == 0 && !rsi.broke_off,

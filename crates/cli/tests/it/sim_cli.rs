@@ -99,7 +99,7 @@ fn sweep_names_a_bad_key() {
     );
 }
 
-/// `compare --json` has the structure of issue 15, key for key:
+/// `compare --json` has the structure the README documents, key for key:
 /// `{"scenario", "seeds", "controllers": {NAME: {"segments": {SEG: {METRIC: {"mean", "ci95"}}},
 /// "stops"}}, "verdicts"}`, every segment reporting the six metrics, and one verdict per pair,
 /// segment and metric; the table output carries the same verdicts.

@@ -1,5 +1,5 @@
-//! A user's walk through the CLI (session 6): what the README and `--help` promise, bad input
-//! named clearly, output that other tools can take. Each test failed before its fix.
+//! A user's walk through the CLI: what the README and `--help` promise, bad input named
+//! clearly, output that other tools can take. Each test guards one such promise.
 
 use std::io::Read;
 use std::process::{Command, Output, Stdio};

@@ -90,8 +90,8 @@ fn compare(sc: common::Scenario, beats_baselines: &[ControllerKind]) {
 }
 
 /// Under the common guarded approach (`safety.approach_speed_mm_s`) both FDAFC variants beat both
-/// baselines here since session 3's feed-forward changes (direct path for smooth F_dd changes,
-/// lag compensation, re-anchoring at contact; control chapter of docs/paper-mapping.md).
+/// baselines here; the direct feed-forward of smooth F_dd changes, the lag compensation and the
+/// re-anchoring at contact carry it (docs/fdafc.md, "Mechanisms beyond the paper").
 #[test]
 fn compare_controllers_1khz_sensor() {
     compare(
@@ -111,10 +111,10 @@ fn compare_controllers_100hz_sensor() {
 /// The harder first contact (common::entry: 3 mm approach onto 90 N/mm, reference step 0.3 s
 /// in, falling ramp, softer stretch).
 ///
-/// Both FDAFC variants beat both baselines here since session 4's at-rest stiffness-decrease
-/// rule and re-placement (`normal.estimator_rest_decrease`, `normal.reschedule_on_estimate`):
-/// session 3 lost fdafc here (2.066 N vs pi-admittance 2.016 N) at the 90 → 45 N/mm stiffness
-/// drop, where C_d stayed placed on the stiff contact (control chapter of docs/paper-mapping.md).
+/// Both FDAFC variants beat both baselines here. The 90 → 45 N/mm stiffness drop decides it for
+/// fdafc: without the at-rest stiffness-decrease rule and the re-placement
+/// (`normal.estimator_rest_decrease`, `normal.reschedule_on_estimate`) C_d stays placed on the
+/// stiff contact and fdafc loses to pi-admittance (docs/fdafc.md, "The stiffness estimate").
 #[test]
 fn compare_controllers_entry_1khz_sensor() {
     compare(
@@ -167,7 +167,7 @@ fn leakage_lowers_the_error_after_first_contact() {
     }
 }
 
-/// Session 4's two parts on the entry scenario's stiffness drop (90 → 45 N/mm at 3.0 s), at
+/// The at-rest rule and the re-placement on the entry scenario's stiffness drop (90 → 45 N/mm at 3.0 s), at
 /// both sensor rates and for both FDAFC variants: mean |E_n| over 3.0–3.25 s falls with the
 /// at-rest rule and falls again with the re-placement on top; the whole-run mean falls too.
 /// `cargo test -p railmill-control --test it closed_loop::rest_rule -- --nocapture`
@@ -259,8 +259,8 @@ fn debug_trace() {
     }
 }
 
-/// Diagnostic behind the `eta_c_per_s = 0` default (docs/paper-mapping.md (control chapter)): which adapted
-/// parameters keep the loop stable at each sensor rate. `CFLOOR=1` also raises c_min to the
+/// Diagnostic: which adapted parameters keep the loop stable at each sensor rate (docs/fdafc.md,
+/// "The Eq. 27 gradient step"). `CFLOOR=1` also raises c_min to the
 /// largest value the damping condition allows.
 /// `cargo test -p railmill-control --test it closed_loop::diagnose_adaptation_variants -- --ignored --nocapture`
 #[test]
@@ -348,7 +348,7 @@ fn error_windows() {
     }
 }
 
-/// The ablation and the leakage before/after of the control chapter: mean |E_n| of fdafc-normal
+/// The ablation on the test plant (docs/fdafc.md, "The closed-loop test plant"): mean |E_n| of fdafc-normal
 /// and fdafc for the preset and for the preset with one part switched off, on the standard and
 /// the entry scenario, at 1 kHz and 100 Hz; baselines for reference.
 /// `cargo test -p railmill-control --test it closed_loop::ablation -- --ignored --nocapture`
@@ -434,10 +434,10 @@ fn ablation() {
     }
 }
 
-/// Before/after of the guarded approach (control chapter): mean |E_n| after first contact of the
+/// The guarded approach's cost (docs/fdafc.md, "The guarded approach"): mean |E_n| after first contact of the
 /// four normal-loop controllers, the preset against the preset with the guard lifted
-/// (`safety.approach_speed_mm_s = 999`, above every free-space speed these loops reach, i.e. the
-/// behaviour before the guard), on both scenarios at both sensor rates.
+/// (`safety.approach_speed_mm_s = 999`, above every free-space speed these loops reach, i.e. no
+/// guard), on both scenarios at both sensor rates.
 /// `cargo test -p railmill-control --test it closed_loop::guarded_approach_before_after -- --ignored --nocapture`
 #[test]
 #[ignore]
@@ -471,9 +471,9 @@ fn guarded_approach_before_after() {
     }
 }
 
-/// Session 5's feed-loop switches on the test plant: mean |E_n| / mean |E_t| of fdafc for the
-/// preset and with each switch off, both scenarios, both sensor rates (the control chapter's
-/// ablation rows).
+/// The deadband compensation on the test plant: mean |E_n| / mean |E_t| of fdafc for the
+/// preset and with each loop's compensation off, both scenarios, both sensor rates
+/// (docs/fdafc.md, "The closed-loop test plant").
 /// `cargo test -p railmill-control --test it closed_loop::feed_loop_ablation -- --ignored --nocapture`
 #[test]
 #[ignore]

@@ -311,8 +311,8 @@ fn eq21_25_28_identifier_learns_and_jacobian_matches_finite_difference() {
         / (2.0 * h);
     assert_relative_eq!(j, fd, max_relative = 1e-5);
     // The slope itself is poorly identified at η = 0.5 (the fast normalised update tracks the
-    // current value rather than the global shape); printed, and the reason the controller
-    // projects the Jacobian onto [k_contact_min, ∞) in contact (docs/paper-mapping.md (control chapter)).
+    // current value rather than the global shape); printed, and the reason fdafc takes the
+    // Jacobian from a least-squares stiffness estimate instead (docs/paper-mapping.md, Eq. 25).
     println!("learned slope at ξ1 = 0.1: {j:.3} (plant: 0.6)");
 }
 
@@ -776,7 +776,7 @@ fn anchor_at_contact_is_bumpless_and_removes_the_path_offset_error() {
     assert!(e_a.abs() < 0.25 * e_n.abs(), "{e_a} vs {e_n}");
 }
 
-/// Continuous re-anchoring (`normal.anchor_rate_per_s`, session 4): on the same spring 3 mm
+/// Continuous re-anchoring (`normal.anchor_rate_per_s`): on the same spring 3 mm
 /// beyond the nominal path, *without* the onset anchor, the steady error K_d·x_adm that the
 /// nominal-path anchor leaves (K_d·(3 mm + penetration)) decays to nothing at the rate β: the
 /// loop is type 1 against its own K_d spring. The hand-over itself does not move the command:
@@ -972,10 +972,10 @@ fn lag_compensation_sees_no_error_when_the_true_force_is_on_a_ramp() {
     assert!(with.abs() < 0.02 * without.abs(), "{with} vs {without}");
 }
 
-/// `normal.estimator_fall_limit` off (the preset since session 3): excited on 90 N/mm, then at
+/// `normal.estimator_fall_limit` off (the preset): excited on 90 N/mm, then at
 /// rest for 1 s (the estimate is held: no excitation), then excited again on a contact that
 /// has softened to 45 N/mm — the estimate follows the new data at once (the old ones have been
-/// forgotten meanwhile); with session 2's rule it may fall only as exp(−t/horizon) and is still
+/// forgotten meanwhile); with the fall limit on it may fall only as exp(−t/horizon) and is still
 /// far above after 0.1 s.
 #[test]
 fn stiffness_estimate_follows_a_softer_contact_without_the_fall_limit() {
@@ -1042,7 +1042,7 @@ impl LaggedContact {
     }
 }
 
-/// `normal.estimator_rest_decrease` (session 4): excited on 90 N/mm, then at rest (the estimate
+/// `normal.estimator_rest_decrease`: excited on 90 N/mm, then at rest (the estimate
 /// held for lack of excitation) for 0.5 s with ±0.5 N of noise — the at-rest rule does not
 /// ratchet on the noise — then the contact softens to 45 N/mm at constant offset. The rate
 /// form cannot see it (Ḟ < 0 at ẋ = 0 is rejected, and there is no excitation): the estimate
@@ -1170,10 +1170,10 @@ proptest! {
     }
 }
 
-/// `normal.reschedule_on_estimate` (session 4), on the normal loop in closed loop with a lagged
+/// `normal.reschedule_on_estimate`, on the normal loop in closed loop with a lagged
 /// linear contact (a 5 ms servo): settled on 90 N/mm at rest, the contact softens to 45 N/mm
 /// at constant offset. A force step d on this damper-type loop leaves ∫E dt = C_d·d/k_e
-/// (row "Session 3" of the control chapter). Without the at-rest rule C_d stays placed on
+/// (docs/fdafc.md, "The stiffness estimate"). Without the at-rest rule C_d stays placed on
 /// the stiff contact until the motion has re-identified it; with it k̂ falls at once but the
 /// projection alone leaves M_d (and with it C_d) on the slow edge of the new band; with the
 /// re-placement C_d/(K_d + k̂) and M_d/(K_d + k̂) — the loop's time constant against a force

@@ -139,7 +139,7 @@ fn approach_speed_is_range_checked() {
     assert_eq!(ok.safety.approach_speed_mm_s, 5.0);
 }
 
-/// The default's physical argument (docs/paper-mapping.md, control chapter): arriving at v on a
+/// The default's physical argument (docs/fdafc.md, "The guarded approach"): arriving at v on a
 /// contact of stiffness k, the force grows at k·v until contact is declared (worst sensor hold,
 /// Butterworth group delay √2/ω_c and debounce) and then for about 1/ω_b while the normal loop
 /// takes over; that impact overshoot ΔF = k·v·(t_detect + 1/ω_b) must stay within a 10 N

@@ -212,7 +212,7 @@ fn parameter_change_is_bumpless() {
     }
 }
 
-/// Session 4's two switches (`normal.estimator_rest_decrease`, `normal.reschedule_on_estimate`)
+/// The at-rest rule and the re-placement (`normal.estimator_rest_decrease`, `normal.reschedule_on_estimate`)
 /// turned off, and on again, while running in a steady cut: the switch itself changes nothing
 /// (the command is the one of the run without the change, to the bit here: no state is reset;
 /// the rule starts from the estimate it finds and the re-placement scales only on a later

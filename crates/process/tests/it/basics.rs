@@ -314,8 +314,8 @@ fn paper_sim_stiffness() -> &'static [(LawKind, MillingProcess, Vec<probe::Segme
 fn effective_contact_stiffness_rises_from_a_to_c_as_in_the_paper() {
     // Section 5.2: normal errors 1.67 N ↔ 42 µm (A), 2.92 N ↔ 42 µm (B), 4.90 N ↔ 54 µm (C)
     // imply an environment of 39.8 / 69.5 / 90.7 N/mm: ×1.75 from A to B, ×2.28 from A to C.
-    // ΔF_n/Δx averaged per segment. What the model meets (docs/paper-mapping.md, process
-    // chapter): the rise (the thin tip offers less material per µm of push than the full
+    // ΔF_n/Δx averaged per segment. What the model meets (docs/process.md, "Effective
+    // contact stiffness"): the rise (the thin tip offers less material per µm of push than the full
     // chamfer: its top face and the burr fin on it are narrow), B/A ≥ 1.4 and C/A ≥ 1.8 with
     // A < B < C; the level is 0.5–0.7 of the paper's in every segment (asserted 0.5–1.1; why
     // the paper's level cannot be met is the next test).
@@ -353,7 +353,7 @@ fn effective_contact_stiffness_rises_from_a_to_c_as_in_the_paper() {
 
 #[test]
 fn papers_stiffness_at_the_models_forces_needs_a_cut_shallower_than_the_chamfer_standard() {
-    // The reading taken for Section 5.2's stiffness (docs/paper-mapping.md, process chapter,
+    // The reading taken for Section 5.2's stiffness (docs/process.md,
     // "Effective contact stiffness"). Locally the cut's normal force is a power of its radial
     // depth, F_n ∝ a_e^n (n measured by the push: ln(F₁/F₀)/ln(a₁/a₀)), so its stiffness is
     // dF_n/da_e = n·F_n/a_e, and an edge yield in series only lowers it. At the forces the

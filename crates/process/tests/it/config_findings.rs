@@ -1,7 +1,6 @@
-//! Configurations whose values are each in range but do not fit together, found while
-//! probing `ProcessConfig::validate` (session 6): each is now refused with the key, the value
-//! and the allowed range (and the other key that sets the bound), and the configuration just
-//! inside the new bound still builds and runs.
+//! Configurations whose values are each in range but do not fit together: each is refused by
+//! `ProcessConfig::validate` with the key, the value and the allowed range (and the other key
+//! that sets the bound), and the configuration just inside the bound builds and runs.
 
 use railmill_process::config::{MAX_HARD_SPOTS_PER_LENGTH, MAX_PASS_TIME_S, SegmentConfig};
 use railmill_process::{LawKind, MillingProcess, OpenLoopOptions, ProcessConfig, open_loop};
@@ -198,7 +197,7 @@ fn the_cosim_depths_must_fit_the_cutter() {
     );
 }
 
-/// The messages that were `Invalid` without a key now name the key (the scenario loader maps
+/// Errors of the `Invalid` kind name their key too (the scenario loader maps
 /// the key to `process.*`).
 #[test]
 fn inconsistent_values_are_named_by_key() {

@@ -1,11 +1,11 @@
-//! The process-only check of issue 3: a rigid tool on the nominal path of `paper-experiment`
+//! The process-only check: a rigid tool on the nominal path of `paper-experiment`
 //! at 5 mm/s, no force control, the resultant force sampled at 100 Hz, against Table 5
 //! "without force control" (X: 63.00/18.88/81.13, Y: 64.00/20.95/84.91, Z: 66.50/21.85/91.29 N
 //! for mean/SD/peak-to-peak).
 //!
 //! One pass is one realisation of the rail's random fields (edge error, burrs, hard spots,
 //! sensor noise): from seed to seed a segment's mean moves by about 10 %, its SD and
-//! peak-to-peak by about 20 % (one relative SD; docs/paper-mapping.md, process chapter). So the
+//! peak-to-peak by about 20 % (one relative SD; docs/process.md, "What the calibrated model gives"). So the
 //! model is held to Table 5 on the average over `SEEDS` consecutive seeds from the preset's
 //! (30: the average's own spread is then about a fifth of one pass's): mean, SD and
 //! peak-to-peak within ±15 % in every segment with both laws. And the paper's pass is one the

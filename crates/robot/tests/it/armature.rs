@@ -69,7 +69,7 @@ fn armature_adds_to_the_mass_matrix_diagonal() {
 
 #[test]
 fn it_is_crba_rnea_and_cholesky_one_by_one_bit_for_bit() {
-    // what the plant computed before this function: rnea (bias), crba, + armature, Cholesky
+    // the separate calls this function stands for: rnea (bias), crba, + armature, Cholesky
     let m = paper();
     let mut ws = RobotWorkspace::new(&m);
     let mut r = rng(53);

@@ -416,7 +416,7 @@ mod tests {
     /// A normal pass of the twin finishes for every controller but `fdafc-paper`; 40 ms of
     /// loop delay makes fdafc's force loop a limit cycle that the oscillation detector ends in
     /// a controlled retract. `fdafc-paper`, the paper's algorithm as printed, does not regulate
-    /// the twin (docs/paper-mapping.md, "fdafc-paper on the experiment twin"): with the `paper`
+    /// the twin (docs/fdafc.md, "fdafc-paper on the experiment twin"): with the `paper`
     /// preset's impedance the paper's condition C_d² < M_dK_d leaves its contact mode a
     /// damping ratio of about 0.1, and it oscillates at 3–5 Hz and is retracted, named and out
     /// of contact, before segment X; its tuned preset (the best set the tuner evaluated)

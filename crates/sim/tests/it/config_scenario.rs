@@ -1,7 +1,7 @@
 //! Scenario files drawn across and just outside the allowed ranges (and NaN, ±inf): a scenario
 //! that loads builds its cell and runs a short simulation without a panic, with finite
-//! metrics; one that is refused names a drawn key. Then the findings of session 6, one test
-//! each: what got through before, and the message it gets now.
+//! metrics; one that is refused names a drawn key. Then one test per combination the ranges
+//! alone would let through: the message that refuses it.
 
 use proptest::prelude::*;
 use railmill_sim::run::{RunOptions, SimCell, simulate};
@@ -172,7 +172,7 @@ fn check_run(sc: &Scenario) -> Result<(), TestCaseError> {
             }
             Ok(())
         }
-        // Known gap (session 6, not fixed): the tool spring and damper load the arm explicitly
+        // Known gap (not fixed): the tool spring and damper load the arm explicitly
         // at the arm step, and a stiff or heavily damped spring on a heavy tool mode (k = 184
         // N/µm on 73 kg; ζ = 4 on 1 N/µm and 341 kg; 5 of 870 loaded draws) diverges there,
         // which the scenario checks cannot see without the arm's effective mass at the tool. The
@@ -289,7 +289,8 @@ fn a_trace_that_would_not_fit_in_memory_is_refused() {
 }
 
 /// The sensor's anti-alias filter runs at the physics step; at or above its Nyquist frequency
-/// (2.5 kHz for 1 kHz control × 5 sub-steps) it was not built and the force passed unfiltered.
+/// (2.5 kHz for 1 kHz control × 5 sub-steps) it cannot be built, and the force would pass
+/// unfiltered: refused.
 #[test]
 fn a_sensor_bandwidth_above_the_physics_nyquist_frequency_is_refused() {
     let text = preset_with(&[("bandwidth_hz = 500.0", "bandwidth_hz = 3000.0")]);
@@ -324,7 +325,7 @@ fn a_repeated_segment_name_is_refused_and_overlapping_windows_are_not() {
 }
 
 /// The simulated cell's sensor is `[sensor]` and it lays the rail from the robot's home: a
-/// `[process.sensor]` or `process.placement.origin_m` in a scenario was ignored without a word.
+/// `[process.sensor]` or `process.placement.origin_m` in a scenario would be ignored: refused.
 #[test]
 fn process_keys_the_cell_replaces_are_refused() {
     let text = preset_with(&[(
@@ -374,7 +375,7 @@ fn process_consistency_errors_name_the_scenario_key() {
 }
 
 /// The tool's damping is explicit in the physics step: ζ = 4 on a 3.5 N/µm tool at 5 kHz
-/// (c·h/m = 2.1, each value in range) diverged in free space within 42 ms. Refused now, with the
+/// (c·h/m = 2.1, each value in range) diverges in free space within 42 ms. Refused, with the
 /// sub-step count that resolves it, which runs.
 #[test]
 fn a_tool_damping_the_physics_step_cannot_resolve_is_refused() {

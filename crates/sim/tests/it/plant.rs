@@ -422,8 +422,8 @@ fn a_hand_driven_sim_cell_is_the_simulation() {
 
 /// paper-experiment's robot (interface, PID servos, structural mode, real axis, spindle mode)
 /// holds still in free space: a 100 mm approach in which the tool never touches the edge stays
-/// bounded and settles (the free arm was unstable when the structural spring's force was fed
-/// back into the light links at the arm step: ±20 mm within 15 s).
+/// bounded and settles (feeding the structural spring's force back into the light links at the
+/// arm step explicitly makes the free arm unstable: ±20 mm within 15 s).
 #[test]
 fn paper_experiment_robot_is_stable_in_free_space() {
     let mut sc = Scenario::preset("paper-experiment").unwrap();

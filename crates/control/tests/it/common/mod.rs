@@ -169,9 +169,9 @@ pub fn run_with(ctl: &mut Controller, p: &ControlParams, sc: &Scenario) -> Metri
             dt,
         );
         // The conditioning's order (conditioning::Conditioner::process): low-pass, then the
-        // deadband on each contact-frame component, then contact detection (session 5: the
-        // deadband stage was missing here, so the plant fed the controllers a force d higher
-        // than the real cycle would).
+        // deadband on each contact-frame component, then contact detection (without the
+        // deadband stage the plant would feed the controllers a force d higher than the real
+        // cycle does).
         let wrench = ContactWrench::from_magnitudes(
             deadband(y[0], c.deadband_n),
             deadband(y[1], c.deadband_n),
@@ -229,8 +229,8 @@ pub fn run_with(ctl: &mut Controller, p: &ControlParams, sc: &Scenario) -> Metri
 
 /// A steady cut at the nominal feed, in contact: F_t 30 N against a 30 N reference, F_n 45 N
 /// against 50 N (the fixed input of the bumpless and timing tests). The wrench is the
-/// conditioned one, i.e. less the conditioning's deadband d (session 5: the feed loop undoes
-/// that shift, so a conditioned 30 N would be a true 30 + d N and no longer balanced).
+/// conditioned one, i.e. less the conditioning's deadband d (the feed loop undoes that shift,
+/// so a conditioned 30 N would be a true 30 + d N and not balanced).
 pub fn steady_cut_input() -> ControllerInput {
     let d = railmill_control::params::ConditioningParams::default().deadband_n;
     ControllerInput {
