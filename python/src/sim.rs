@@ -210,6 +210,7 @@ pub fn simulate(
             d.set_item("s_mm", st.s_mm)?;
             d.set_item("reaction_complete", st.reaction_complete)?;
             d.set_item("in_contact_at_end", st.in_contact_at_end)?;
+            d.set_item("plant_diverged_at_s", st.plant_diverged_at_s)?;
             Some(d.unbind())
         }
         None => None,

@@ -496,8 +496,15 @@ pub fn robustness_table(r: &Robustness) -> String {
         }
         let _ = writeln!(out, "\n|---|---|---|{}", "---|".repeat(metrics.len()));
         for row in &r.controllers[name] {
-            let mut reasons: Vec<String> =
-                row.summary.stops.iter().map(|s| s.reason.clone()).collect();
+            let mut reasons: Vec<String> = row
+                .summary
+                .stops
+                .iter()
+                .map(|s| match s.plant_diverged_at_s {
+                    Some(_) => format!("{} (then the plant diverged)", s.reason),
+                    None => s.reason.clone(),
+                })
+                .collect();
             reasons.sort();
             reasons.dedup();
             let _ = write!(

@@ -209,6 +209,7 @@ pub fn simulate(ctx: Ctx, a: SimulateArgs) -> anyhow::Result<()> {
             "s_mm": st.s_mm,
             "reaction_complete": st.reaction_complete,
             "in_contact_at_end": st.in_contact_at_end,
+            "plant_diverged_at_s": st.plant_diverged_at_s,
         })),
         "wall_s": wall,
         "trace_rate_hz": r.trace.rate_hz,

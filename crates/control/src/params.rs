@@ -382,6 +382,9 @@ pub struct SafetyParams {
     pub max_force_n: f64,
     /// Sensor periods without a new sample before the sensor counts as stale.
     pub stale_periods: u32,
+    /// The longest wait for the first sensor sample after the start, s: the sensor chain's
+    /// latency (transport delay, filter start) is not a stale stream; longer → stale retract.
+    pub first_sample_timeout_s: f64,
     /// Retract speed along −n, mm/s.
     pub retract_speed_mm_s: f64,
     /// Feed deceleration when stopping, mm/s².
@@ -554,6 +557,7 @@ impl Default for SafetyParams {
         Self {
             max_force_n: 400.0,
             stale_periods: 5,
+            first_sample_timeout_s: 1.0,
             retract_speed_mm_s: 5.0,
             feed_decel_mm_s2: 50.0,
             x_c_min_mm: -10.0,
@@ -561,8 +565,8 @@ impl Default for SafetyParams {
             max_feed_mm_s: 10.0,
             approach_speed_mm_s: 3.0,
             oscillation_rms_n: 15.0,
-            oscillation_window_s: 1.0,
-            oscillation_min_hz: 3.0,
+            oscillation_window_s: 2.0,
+            oscillation_min_hz: 1.0,
         }
     }
 }
@@ -971,6 +975,13 @@ impl ControlParams {
         if !(1..=10_000).contains(&s.stale_periods) {
             return Err(c.err("safety.stale_periods", s.stale_periods, "[1, 10000]"));
         }
+        c.range(
+            "safety.first_sample_timeout_s",
+            s.first_sample_timeout_s,
+            0.0,
+            60.0,
+            true,
+        )?;
         c.pos("safety.retract_speed_mm_s", s.retract_speed_mm_s)?;
         c.pos("safety.feed_decel_mm_s2", s.feed_decel_mm_s2)?;
         c.range("safety.x_c_min_mm", s.x_c_min_mm, -1000.0, 0.0, false)?;

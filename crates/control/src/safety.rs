@@ -3,8 +3,11 @@
 //!
 //! * non-finite input (wrench or joint state) → `Hold`: the controller is not called, the feed
 //!   ramps to zero at `feed_decel_mm_s2`, x_c stays where it was;
-//! * stale sensor (no new sample for `stale_periods` sensor periods) → `StaleRetract`: the feed
-//!   ramps to zero and x_c moves out along −n at `retract_speed_mm_s` down to `x_c_min_mm`;
+//! * stale sensor (no new sample for `stale_periods` sensor periods after the first one, or
+//!   no first sample within `first_sample_timeout_s`) → `StaleRetract`: the feed ramps to zero
+//!   and x_c moves out along −n at `retract_speed_mm_s` down to `x_c_min_mm`. The wait for the
+//!   first sample is the sensor chain's latency (transport delay, filter start), not a gap in
+//!   the stream, so it has its own limit; the cycle stands still meanwhile (it is taring);
 //! * |F| above `max_force_n` → `ForceRetract`: feed zero at once and retract as above;
 //! * a sustained force oscillation (a limit cycle of the force loop: too much delay, too
 //!   narrow a filter, too high a gain) → `OscillationRetract`: feed ramps to zero and retract
@@ -20,6 +23,8 @@ use crate::params::ControlParams;
 pub struct SafetyCfg {
     pub max_force: f64,
     pub stale_time: f64,
+    /// The longest wait for the first sensor sample, s.
+    pub first_sample_timeout: f64,
     pub retract_speed: f64,
     pub feed_decel: f64,
     pub x_min: f64,
@@ -35,6 +40,7 @@ impl SafetyCfg {
         Self {
             max_force: s.max_force_n,
             stale_time: s.stale_periods as f64 * p.loop_.sensor_period_s,
+            first_sample_timeout: s.first_sample_timeout_s,
             retract_speed: s.retract_speed_mm_s / 1000.0,
             feed_decel: s.feed_decel_mm_s2 / 1000.0,
             x_min: s.x_c_min_mm / 1000.0,
@@ -166,7 +172,8 @@ pub struct SafetyMonitor {
     state: SafetyState,
     since_sample: f64,
     last: ControllerOutput,
-    started: bool,
+    /// A sensor sample has arrived since the start or the last reset.
+    sampled: bool,
     oscillation: OscillationDetector,
 }
 
@@ -187,7 +194,7 @@ impl SafetyMonitor {
             state: SafetyState::Normal,
             since_sample: 0.0,
             last: ControllerOutput::default(),
-            started: false,
+            sampled: false,
             oscillation: OscillationDetector::new(cfg.oscillation),
         }
     }
@@ -198,6 +205,7 @@ impl SafetyMonitor {
     pub fn reset(&mut self) {
         self.state = SafetyState::Normal;
         self.since_sample = 0.0;
+        self.sampled = false;
         self.oscillation.reset();
     }
     /// The oscillation detector (its RMS and reversal count, for diagnostics).
@@ -209,15 +217,20 @@ impl SafetyMonitor {
     pub fn check(&mut self, si: &SafetyInput, dt: f64) -> bool {
         if si.new_sample {
             self.since_sample = 0.0;
-        } else if self.started {
+            self.sampled = true;
+        } else {
             self.since_sample += dt;
         }
-        self.started = true;
         let mut s = SafetyState::Normal;
         if !si.finite {
             s = SafetyState::Hold;
         }
-        if self.since_sample > self.cfg.stale_time + 1e-12 {
+        let limit = if self.sampled {
+            self.cfg.stale_time
+        } else {
+            self.cfg.first_sample_timeout
+        };
+        if self.since_sample > limit + 1e-12 {
             s = SafetyState::StaleRetract;
         }
         if si.finite && si.new_sample && self.oscillation.push(si.force_norm) {
@@ -330,9 +343,15 @@ mod tests {
         })
         .expect("a ±30 N 5 Hz limit cycle trips");
         let t = at as f64 * 0.01;
-        assert!((5.0..6.5).contains(&t), "tripped at {t} s");
+        let window = detector().cfg.window;
+        assert!((5.0..5.0 + window).contains(&t), "tripped at {t} s");
         // a slower one (3.5 Hz, ±25 N) trips too
         assert!(trips_at(|t, _| 60.0 + 25.0 * (std::f64::consts::TAU * 3.5 * t).sin()).is_some());
+        // the slow bounce of a loop that loses contact each cycle (fdafc-paper's tuned preset
+        // on the twin: |F| between 0 and 232 N about 1.3 times a second) trips within a window
+        let bounce = |t: f64, _| (116.0 - 116.0 * (std::f64::consts::TAU * 1.3 * t).cos()).max(0.0);
+        let at = trips_at(bounce).expect("a 1.3 Hz bounce trips") as f64 * 0.01;
+        assert!(at < 2.0 * window, "tripped at {at} s");
         // one bump up and down (a single cycle of ±40 N) is not sustained: no trip
         let bump = |t: f64| match t {
             t if (5.0..5.2).contains(&t) => 40.0,

@@ -141,6 +141,10 @@ pub struct SafetyStop {
     pub reaction_complete: bool,
     /// The tool still touched the workpiece when the run ended.
     pub in_contact_at_end: bool,
+    /// The simulated plant diverged after the stop latched, at this time, s: a self-excited
+    /// vibration of the structure and the contact that the reaction did not quench; the run
+    /// ended there with the trace up to it. `None` for a plant that stayed finite.
+    pub plant_diverged_at_s: Option<f64>,
 }
 
 impl SafetyStop {

@@ -443,11 +443,21 @@ pub fn simulate_with(
                 s_mm: s_edge_path * 1e3,
                 reaction_complete: false,
                 in_contact_at_end: true,
+                plant_diverged_at_s: None,
             });
         }
         plant.advance(dt);
         let rep = *plant.report();
         if !rep.x_n.is_finite() || rep.contact.f_n.abs() > 1e6 {
+            // After a latched safety stop the controller's reaction is running and it is the
+            // plant that ran away: the run ends as that stop, named, with what it recorded.
+            // Without one, a diverging plant is a failure of the simulation.
+            if let Some(st) = stop.as_mut() {
+                st.reaction_complete = false;
+                st.in_contact_at_end = true;
+                st.plant_diverged_at_s = Some(t);
+                break;
+            }
             return Err(SimError::Diverged {
                 t,
                 s_mm: s_edge_path * 1e3,

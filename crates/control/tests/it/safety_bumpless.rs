@@ -285,3 +285,32 @@ fn deadband_switch_changes_bumplessly() {
         }
     }
 }
+
+/// The wait for the first sample is the sensor chain's latency, not a stale stream: a first
+/// sample later than `stale_periods` sensor periods but within `first_sample_timeout_s` does
+/// not trip, one that never comes trips at that timeout, and after the first sample the
+/// stale limit is the stream's again.
+#[test]
+fn the_first_sample_has_its_own_timeout() {
+    let none = SafetyInput {
+        new_sample: false,
+        ..OK
+    };
+    let dt = 1e-3;
+    let mut s = monitor();
+    let (stale, first) = (s.cfg.stale_time, s.cfg.first_sample_timeout);
+    assert!(first > 4.0 * stale, "{first} vs {stale}");
+    // 4 stale times without a sample, then the first one: no fault
+    let wait = (4.0 * stale / dt).round() as usize;
+    assert!((0..wait).all(|_| s.check(&none, dt)));
+    assert!(s.check(&OK, dt));
+    // then a gap of the stream's stale time trips
+    let k = (0..100_000).take_while(|_| s.check(&none, dt)).count();
+    assert_eq!(k, (stale / dt).round() as usize);
+    assert_eq!(s.state(), SafetyState::StaleRetract);
+    // a sensor that never delivers trips at the first-sample timeout
+    let mut s = monitor();
+    let k = (0..100_000).take_while(|_| s.check(&none, dt)).count();
+    assert_eq!(k, (first / dt).round() as usize);
+    assert_eq!(s.state(), SafetyState::StaleRetract);
+}

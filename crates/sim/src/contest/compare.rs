@@ -161,6 +161,7 @@ mod tests {
                     t_s: None,
                     s_mm: None,
                     reaction_complete: Some(true),
+                    plant_diverged_at_s: None,
                     message: None,
                 })
                 .collect(),

@@ -206,6 +206,10 @@ pub struct Stop {
     pub s_mm: Option<f64>,
     /// For a safety stop: its reaction (feed to zero, retract) finished.
     pub reaction_complete: Option<bool>,
+    /// For a safety stop: the simulated plant diverged after it latched, at this time, s
+    /// (the run ended there).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub plant_diverged_at_s: Option<f64>,
     /// The error text, for `error`.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub message: Option<String>,
@@ -228,6 +232,7 @@ impl SeedRun {
                 t_s: None,
                 s_mm: None,
                 reaction_complete: None,
+                plant_diverged_at_s: None,
                 message: Some(e.clone()),
             }),
             Ok(r) => match (&r.safety_stop, r.completed) {
@@ -237,6 +242,7 @@ impl SeedRun {
                     t_s: Some(st.t_s),
                     s_mm: Some(st.s_mm),
                     reaction_complete: Some(st.reaction_complete),
+                    plant_diverged_at_s: st.plant_diverged_at_s,
                     message: None,
                 }),
                 (None, false) => Some(Stop {
@@ -245,6 +251,7 @@ impl SeedRun {
                     t_s: Some(r.sim_time_s),
                     s_mm: Some(r.reached_mm),
                     reaction_complete: None,
+                    plant_diverged_at_s: None,
                     message: None,
                 }),
                 (None, true) => None,
