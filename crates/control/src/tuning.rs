@@ -8,9 +8,10 @@
 //!   poles at ω_b with damping ζ_b.
 //! * `pi-admittance`: ẋ_c = k_p E + k_i∫E; on the contact the loop is s² + k_n k_p s + k_n k_i,
 //!   so k_p = 2ζ_bω_b/k_n, k_i = ω_b²/k_n. Approach speed limit 10 mm/s.
-//! * `fdafc` normal loop: starts at the impedance's M and K with the largest damping the paper's
-//!   condition allows (ζ_max = 0.45 < 1/2 on the stiffness the condition is kept on); bounds
-//!   M ∈ [M/2, 2M], K ∈ [K/10, 4K], C ∈ [C/2, 2C_impedance]; the force error enters the gradient saturated at ±5 N (the
+//! * `fdafc` normal loop: starts at the impedance's M with K at its floor (a damper: integral
+//!   force control) and the damping band ζ ∈ [0.45, 0.49] just under the paper's condition
+//!   (ζ < 1/2 on the stiffness the condition is kept on); bounds M ∈ [M/4, 4M],
+//!   K ∈ [K/100, 4K], C from the ζ band at the extreme M, K and k̂; the force error enters the gradient saturated at ±5 N (the
 //!   nominal 5 % error of 100 N), so a transient cannot step faster than designed. RBF normalisation: force scale
 //!   F_s = 100 N, x_s = F_s/k_n, v_s = x_s ω_b, a_s = x_s ω_b². Adaptation rates η by time-scale
 //!   separation: the K adaptation's rate at the nominal point, λ = η ΔK F_s²/(k_n F_s²), is set to
