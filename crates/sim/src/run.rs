@@ -612,3 +612,41 @@ pub fn with_cell_facts(
     .map_err(SimError::Params)?;
     Ok(p)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A twin whose contact is 8× stiffer than the scenario's is unstable for every controller
+    /// (a self-excited vibration of the structure on the contact, docs/contest.md
+    /// "robustness"): the safety layer latches a fault, and where the plant then runs away the
+    /// run still ends as that named stop with what it recorded, not as a failed simulation.
+    #[test]
+    fn a_plant_that_runs_away_after_a_safety_stop_ends_the_run_as_that_stop() {
+        let sc = Scenario::load("paper-experiment").unwrap();
+        let mut sc =
+            crate::sweep::apply(&sc, crate::contest::robustness::STIFFNESS_KEY, 8.0, true).unwrap();
+        sc.set_seed(1000);
+        let params = railmill_control::ControlParams::preset("paper").unwrap();
+        let opts = RunOptions {
+            trace: true,
+            progress: None,
+        };
+        let r = simulate_with(&sc, "pi-admittance", Some(&params), &opts)
+            .expect("a safety stop, not a simulation error");
+        let st = r.safety_stop.expect("a safety stop");
+        assert!(!r.completed);
+        assert!(!r.trace.t.is_empty(), "the trace up to the end is kept");
+        match st.plant_diverged_at_s {
+            Some(t) => {
+                assert!(t >= st.t_s && !st.reaction_complete, "{st:?}");
+                assert!(
+                    (r.sim_time_s - t).abs() < 1e-2,
+                    "{st:?}, ended at {}",
+                    r.sim_time_s
+                );
+            }
+            None => assert!(st.reaction_complete, "{st:?}"),
+        }
+    }
+}
