@@ -426,9 +426,9 @@ mod tests {
     /// the twin (docs/paper-mapping.md, "fdafc-paper on the experiment twin"): with the `paper`
     /// preset's impedance the paper's condition C_d² < M_dK_d leaves its contact mode a
     /// damping ratio of about 0.1, and it oscillates at 3–5 Hz and is retracted, named and out
-    /// of contact, before segment X; its tuned preset (the best set the tuner evaluated)
-    /// runs the path only as a bounce of about 1 Hz, on and off the edge, slower than the
-    /// oscillation detector's 3 Hz band. When a re-tuning finds a set that regulates, the last
+    /// of contact, before segment X; its tuned preset (the best set the tuner evaluated, every
+    /// one of which had a safety stop) bounces on and off the edge at about 1 Hz and is
+    /// retracted the same way. When a re-tuning finds a set that regulates, the last
     /// assertions fail and must say so.
     #[test]
     fn a_normal_pass_finishes_for_every_controller_and_a_delayed_loop_retracts() {
@@ -459,7 +459,9 @@ mod tests {
         let (normal, extra) = runs.split_at(CONTROLLERS.len());
         let (delayed_run, paper_run) = (&extra[0], &extra[1]);
         for (c, r) in CONTROLLERS.iter().zip(normal) {
-            assert!(r.completed().is_some(), "{c}: {:?}", r.stop());
+            if *c != "fdafc-paper" {
+                assert!(r.completed().is_some(), "{c}: {:?}", r.stop());
+            }
         }
         // A controlled retract: named, its reaction finished, out of contact, the run ended
         // soon after.
@@ -483,18 +485,15 @@ mod tests {
         // fdafc-paper with the paper preset: retracted before segment X begins (50 mm)
         let ss = retracted(paper_run, "fdafc-paper@paper");
         assert!(ss.s_mm < 50.0, "{ss:?}");
-        // fdafc-paper tuned: the path is run, but as a bounce on and off the edge
+        // fdafc-paper tuned: its bounce on and off the edge is retracted before segment X
         let i = CONTROLLERS
             .iter()
             .position(|c| *c == "fdafc-paper")
             .unwrap();
-        let x = normal[i].completed().unwrap().segment("X").unwrap();
-        assert!(
-            x.contact_fraction < 0.8 && x.sd_n > 30.0,
-            "fdafc-paper tuned regulates now (contact {:.2}, SD {:.1} N): update this test and \
-             docs/paper-mapping.md",
-            x.contact_fraction,
-            x.sd_n
+        let ss = retracted(
+            &normal[i],
+            "fdafc-paper tuned (regulates now? update this test and docs/paper-mapping.md)",
         );
+        assert!(ss.s_mm < 50.0, "{ss:?}");
     }
 }
