@@ -16,8 +16,9 @@
 //!   exact time average over the step at the spindle angle ω·t: tooth passing and run-out;
 //! * the dynamic chip is dh_j = δ_t·sin φ + δ_n·cos φ over each tooth's geometric arc, with
 //!   δ = x(t) − x(t − τ) − (f_z, 0) the tool's displacement over one tooth period
-//!   τ = 2π/(Z·ω) in the contact frame less the feed per tooth f_z of the last revolution
-//!   ([`ToothForces::feed_per_tooth`], which the mean contact is given too); it acts through the
+//!   τ = 2π/(Z·ω) in the contact frame less the spindle's feed per tooth f_z (the plant gives
+//!   it, and the mean contact, the flange's feed speed over Z·n: the tool's own vibration
+//!   enters the chip through this term only); it acts through the
 //!   cutting coefficients only (the edge terms do not depend on the chip): the linear
 //!   regenerative term of the classical chatter model (Altintas and Budak's), so a flexible
 //!   enough structure chatters. Linear: a tooth that vibrates out of the cut is not taken out
@@ -35,8 +36,7 @@
 //!   vibrate.
 //!
 //! The displacement history is a fixed ring of [`TOOTH_HISTORY`] positions, one per physics
-//! step, read at t − τ and t − Z·τ by linear interpolation; a step whose revolution does not
-//! fit in it,
+//! step, read at t − τ by linear interpolation; a step whose revolution does not fit in it,
 //! or that is too coarse to resolve the tooth frequency, is refused by [`ToothForces::new`].
 //! Allocation-free after construction.
 
@@ -70,8 +70,6 @@ pub struct ToothForces {
     h: f64,
     /// τ / h.
     lag_steps: f64,
-    /// Flutes Z.
-    teeth: f64,
     /// Axial depth of cut a_p, m.
     a_p: f64,
     /// Axial slices for the helix lag.
@@ -124,7 +122,7 @@ impl Default for ToothState {
 pub struct MeanCut {
     /// The radial depth the contact cuts (x_n + stock), m.
     pub depth: f64,
-    /// The feed per tooth the mean contact was given ([`ToothForces::feed_per_tooth`]), m.
+    /// The spindle's feed per tooth, the one the mean contact was given, m.
     pub fz: f64,
     /// The mean contact force there ([`crate::CosimContact::force`]).
     pub mean: CosimForce,
@@ -188,7 +186,6 @@ impl ToothForces {
             tau,
             h,
             lag_steps,
-            teeth,
             a_p: cfg.cosim.axial_depth_mm * 1e-3,
             slices: cfg.cosim.tooth_slices as usize,
             regenerate: cfg.cosim.tooth_regeneration,
@@ -237,26 +234,6 @@ impl ToothForces {
         let x_prev = at(m) * (1.0 - f) + at(m + 1) * f;
         let d = x - x_prev;
         Some((d.dot(&fr.t), d.dot(&fr.n)))
-    }
-
-    /// The feed per tooth over the last revolution, (x(t) − x(t − Z·τ))·t / Z (≥ 0), from the
-    /// history and the position `x` now; `None` while the history is shorter than a
-    /// revolution. With tooth forces this is the feed per tooth the mean contact is to be given,
-    /// and the dynamic chip is each tooth's displacement's departure from it: the tool vibrates
-    /// along t at the tooth and run-out frequencies with a velocity of the order of the feed
-    /// speed itself, which a revolution cancels. (The instantaneous velocity over Z·n made the
-    /// uncontrolled mean move by 10 % with the step; the displacement over one tooth period,
-    /// fed back through Eq. 11's f_z^0.75 at every step, a feed-direction regeneration with the
-    /// mean law's gain and its clamp at zero, raised the uncontrolled SD by 20 %.)
-    #[inline]
-    pub fn feed_per_tooth(
-        &self,
-        st: &ToothState,
-        x: &Vector3<f64>,
-        fr: &CosimFrame,
-    ) -> Option<f64> {
-        self.delta_over(st, x, fr, self.lag_steps * self.teeth)
-            .map(|(d_t, _)| (d_t / self.teeth).max(0.0))
     }
 
     /// The contact force over the physics step that starts at time `t` with the tool at `x`
@@ -561,5 +538,70 @@ mod tests {
         assert!(big > 10.0 * big_forced, "no chatter at 600 N");
         assert!(small < 1.2 * small_forced + 1e-9, "chatter at 0.5 N");
         assert!(pocket < 1.2 * pocket_forced, "chatter in the pocket");
+    }
+
+    /// The twin's cut on the twin's tool mode (`paper-experiment`: 4 flutes at 24 000 r/min,
+    /// f_z 3.125 µm, a_p 2 mm, 1 mm radial depth; `plant.tool_stiffness_n_per_um` 10,
+    /// `tool_modal_mass_kg` 1, `tool_damping_ratio` 0.05: 503 Hz) is inside the linear model's
+    /// stability limit at every force level the passes reach: with the regenerative term the
+    /// vibration settles to no more than the forced one, with and without the 2 µm run-out.
+    /// (The tooth-passing response is τ-periodic and leaves no dynamic chip; the run-out
+    /// forces a 400 Hz vibration of 5–31 µm at 20–120 N, near the 503 Hz mode: several times
+    /// the largest static chip, 1.5–2.3 µm, so the linear model is outside its validity there.)
+    #[test]
+    fn the_twins_tool_mode_does_not_chatter_at_the_twins_cut() {
+        let h = 2.5e-5;
+        let fz = 5e-3 / 1600.0;
+        let fr = frame();
+        for runout in [0.0, 2.0] {
+            let mut c = cfg();
+            c.cutter.runout_um = runout;
+            let t = ToothForces::new(&c, h, "h").unwrap();
+            for level in [20.0, 60.0, 120.0] {
+                let run = |regenerate: bool| {
+                    let (k, zeta, m) = (1e7f64, 0.05, 1.0);
+                    let c_d = 2.0 * zeta * (k * m).sqrt();
+                    let mean = CosimForce {
+                        f_t: 0.4 * level,
+                        f_n: level,
+                        f_b: 0.0,
+                    };
+                    let mut st = ToothState::new();
+                    let (mut x, mut v) = (Vector3::new(0.0, 1e-7, 0.0), Vector3::zeros());
+                    let n = 40_000; // 1 s
+                    let mut amp = 0.0f64;
+                    for step in 0..n {
+                        let time = step as f64 * h;
+                        let pos = Vector3::new(5e-3 * time + x.x, x.y, 0.0);
+                        let cut = MeanCut {
+                            depth: 1e-3,
+                            fz,
+                            mean,
+                        };
+                        let f = if regenerate {
+                            t.step(&mut st, time, &pos, &fr, cut)
+                        } else {
+                            t.force(1e-3, fz, (fz, 0.0), t.spindle_angle(time), mean)
+                        };
+                        let load = Vector3::new(-(f.f_t - mean.f_t), -(f.f_n - mean.f_n), 0.0);
+                        v += (load - x * k - v * c_d) / m * h;
+                        x += v * h;
+                        if step >= 3 * n / 4 {
+                            amp = amp.max(x.y.abs());
+                        }
+                    }
+                    amp
+                };
+                let (regen, forced) = (run(true), run(false));
+                println!(
+                    "run-out {runout} µm, {level} N: |y| last quarter {regen:.3e} m with the \
+                     regenerative term, {forced:.3e} m forced"
+                );
+                assert!(
+                    regen <= 1.05 * forced,
+                    "run-out {runout} µm, {level} N: {regen:e} vs {forced:e}"
+                );
+            }
+        }
     }
 }

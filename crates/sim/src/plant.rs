@@ -567,11 +567,19 @@ impl<W: Workpiece> Plant<W> {
         let x_n = (self.x - fr.p).dot(&fr.n);
         let depth = x_n + self.wp.stock(s_edge);
         let v_t = self.v.dot(&fr.t);
-        let mut fz = (v_t / (self.p.flutes as f64 * self.p.spindle_rps)).max(0.0);
-        // with tooth forces the feed per tooth is the tool's displacement over a tooth period
-        if let Some((teeth, history)) = self.teeth.as_ref() {
-            fz = teeth.feed_per_tooth(history, &self.x, &fr).unwrap_or(fz);
-        }
+        // The feed per tooth the mean law (Eq. 11) is given. Tooth-averaged contact: the tool's
+        // own feed speed, as the paper's co-simulation had it. With tooth forces: the
+        // spindle's (the flange's) feed speed. The tool's vibration on its spindle mode
+        // (tooth passing, run-out, chatter) changes the chip through the dynamic-chip term
+        // only; fed into Eq. 11's f_z^0.75 as well, it would count twice, and the law's slope
+        // (≈ 0.75·F_t/v, some 4 kN·s/m on a 1 kg tool) seen through the revolution's delay
+        // destabilises the tool (docs/plant.md, "Tooth-level forces").
+        let v_feed = if self.teeth.is_some() {
+            v_fl.dot(&fr.t)
+        } else {
+            v_t
+        };
+        let fz = (v_feed / (self.p.flutes as f64 * self.p.spindle_rps)).max(0.0);
         let mut mf = self.wp.force(s_edge, depth, self.v.dot(&fr.n), fz);
         if let Some((teeth, history)) = self.teeth.as_mut() {
             let cut = MeanCut {

@@ -170,34 +170,44 @@ fn halving_the_physics_step_changes_the_metrics_by_under_2_percent() {
     assert!(bad.is_empty(), "{bad:#?}");
 }
 
-/// paper-experiment with its tooth forces on (1.6 kHz tooth passing, run-out, the regenerative
-/// term) resolved at the physics step: halving both steps moves the uncontrolled segment's mean
-/// and SD of the measured resultant by under 2 % on a 150 mm pass; fdafc's figures are printed
-/// (docs/plant.md, "Tooth-level forces", reports them); with the tooth forces off the same pass
-/// has a different SD (so the test sees them); a step too coarse for the tooth frequency is
-/// refused at load, naming the key and why (the last part runs in
-/// `a_step_too_coarse_for_the_tooth_frequency_is_refused`).
+/// paper-experiment with its tooth forces resolved at the physics step (1.6 kHz tooth passing
+/// and the 2 µm run-out's 400 Hz, the regenerative term off: docs/plant.md, "Tooth-level
+/// forces"), on a 150 mm pass (segment W from 50 mm), for `none` and `fdafc`:
+/// * both passes complete, and halving both steps moves the segment's mean and SD of the
+///   measured resultant by under 2 %;
+/// * the contact carries the tooth content: the true normal force sampled at the 1 kHz control
+///   rate (five spindle phases) has an SD several newtons above the tooth-averaged run's;
+/// * after the structure and the sensor's 35 Hz filter it is gone: the sensor's resultant SD
+///   is within 5 % of the tooth-averaged contact's (`process.cosim.tooth_forces = false`, the
+///   preset), the representation `paper-experiment` uses.
 #[test]
-#[ignore = "open (issue 14): with the tooth forces on, every paper-experiment pass ends in a safety retract within 7 mm (none: force retract at 6.4 mm with or without the regenerative term; fdafc: oscillation retract at 4 mm), at 40/4 and 80/8 steps alike"]
 fn tooth_forces_converge_with_the_physics_step() {
     let mut sc = Scenario::preset("paper-experiment").unwrap();
     sc.process.cosim.tooth_forces = true;
-    sc.process.cosim.tooth_regeneration = true;
+    sc.process.cosim.tooth_regeneration = false;
     sc.set_length_mm(150.0);
     sc.segments = vec![railmill_sim::scenario::Segment {
         name: "W".into(),
         from_mm: 50.0,
         to_mm: 150.0,
     }];
+    sc.trace.rate_hz = sc.control.rate_hz;
     sc.validate("test").unwrap();
     let mut fine = sc.clone();
     fine.plant.substeps *= 2;
     fine.plant.arm_substeps *= 2;
+    let mut averaged = sc.clone();
+    averaged.process.cosim.tooth_forces = false;
+    let traced = RunOptions {
+        trace: true,
+        progress: None,
+    };
     let mut bad = Vec::new();
     for controller in ["none", "fdafc"] {
-        let ra = simulate(&sc, controller, &RunOptions::default()).unwrap();
+        let ra = simulate(&sc, controller, &traced).unwrap();
         let rb = simulate(&fine, controller, &RunOptions::default()).unwrap();
-        for r in [&ra, &rb] {
+        let ro = simulate(&averaged, controller, &traced).unwrap();
+        for r in [&ra, &rb, &ro] {
             assert!(
                 r.completed && r.segments[0].samples > 0,
                 "{controller}: the pass ended at {:.1} mm ({:?})",
@@ -205,35 +215,53 @@ fn tooth_forces_converge_with_the_physics_step() {
                 r.safety_stop
             );
         }
-        let (a, b) = (&ra.segments[0], &rb.segments[0]);
+        let (a, b, o) = (&ra.segments[0], &rb.segments[0], &ro.segments[0]);
         for (what, u, v) in [("mean", a.mean_n, b.mean_n), ("SD", a.sd_n, b.sd_n)] {
             let rel = (u - v).abs() / v;
             eprintln!(
-                "{controller} {what}: {u:.3} vs {v:.3} ({:.2} %)",
+                "{controller} {what}: {u:.3} vs {v:.3} at half the step ({:.2} %)",
                 rel * 100.0
             );
-            if controller == "none" && rel >= 0.02 {
-                bad.push(format!("{controller} {what}: {u} vs {v}"));
+            if rel >= 0.02 {
+                bad.push(format!("{controller} {what} with the step: {u} vs {v}"));
             }
         }
-        eprintln!("{controller} p2p: {:.2} vs {:.2}", a.p2p_n, b.p2p_n);
+        let rel = (a.sd_n - o.sd_n).abs() / o.sd_n;
+        eprintln!(
+            "{controller} sensor SD: {:.3} resolved, {:.3} tooth-averaged ({:.2} %); p2p {:.2} / {:.2}",
+            a.sd_n,
+            o.sd_n,
+            rel * 100.0,
+            a.p2p_n,
+            o.p2p_n
+        );
+        if rel >= 0.05 {
+            bad.push(format!(
+                "{controller} sensor SD: {} resolved vs {} averaged",
+                a.sd_n, o.sd_n
+            ));
+        }
+        // the true normal force in W at the control rate
+        let sd_true = |r: &railmill_sim::RunResult| {
+            let v: Vec<f64> = r
+                .trace
+                .s_mm
+                .iter()
+                .zip(&r.trace.f_n_true)
+                .filter(|(s, _)| (50.0..150.0).contains(*s))
+                .map(|(_, f)| *f)
+                .collect();
+            let m = v.iter().sum::<f64>() / v.len() as f64;
+            (v.iter().map(|f| (f - m).powi(2)).sum::<f64>() / v.len() as f64).sqrt()
+        };
+        let (ta, to) = (sd_true(&ra), sd_true(&ro));
+        eprintln!("{controller} true normal force SD at 1 kHz: {ta:.2} resolved, {to:.2} averaged");
+        if ta < to + 5.0 {
+            bad.push(format!(
+                "{controller}: no tooth content at the contact ({ta} vs {to})"
+            ));
+        }
     }
-    let mut off = sc.clone();
-    off.process.cosim.tooth_forces = false;
-    let a = &simulate(&sc, "none", &RunOptions::default())
-        .unwrap()
-        .segments[0];
-    let o = &simulate(&off, "none", &RunOptions::default())
-        .unwrap()
-        .segments[0];
-    eprintln!(
-        "none SD with tooth forces {:.3}, without {:.3}",
-        a.sd_n, o.sd_n
-    );
-    assert!(
-        (a.sd_n - o.sd_n).abs() > 0.01 * o.sd_n,
-        "the tooth forces change nothing"
-    );
     assert!(bad.is_empty(), "{bad:#?}");
 }
 
