@@ -76,17 +76,12 @@ fn same_scenario_and_seed_give_bit_identical_results() {
 ///   quantises, so they are not compared.
 ///
 /// Open (docs/plant.md, "Numerics"), printed and listed, not asserted; every other controller
-/// is asserted:
-/// * `pi-admittance-gs` on `paper-sim`'s thin edge: its gain schedule drives the 112 Hz spindle
-///   mode into bursts whenever its stiffness estimate reaches its floor, which any perturbation
-///   moves (segment B's normal error 7 % and SD 3 % with the step, not settled at 8× finer);
-/// * `fdafc-paper` on `paper-sim`: its bounce's peak force (B p2p, 2.5 %) converges at first
-///   order in the 1 kHz arm step. On `paper-experiment` it ends in an oscillation retract at
-///   both steps (the stopped-pass rule above).
-const OPEN: &[(&str, &str)] = &[
-    ("paper-sim", "pi-admittance-gs"),
-    ("paper-sim", "fdafc-paper"),
-];
+/// is asserted: `pi-admittance-gs` on `paper-sim`'s thin edge, where its gain schedule drives
+/// the 112 Hz spindle mode into bursts whenever its stiffness estimate reaches its floor, which
+/// any perturbation moves (segment B's normal error 7 % and SD 3 % with the step, not settled
+/// at 8× finer). `fdafc-paper` ends in an oscillation retract on both scenarios at both steps
+/// (the stopped-pass rule above).
+const OPEN: &[(&str, &str)] = &[("paper-sim", "pi-admittance-gs")];
 
 #[test]
 fn halving_the_physics_step_changes_the_metrics_by_under_2_percent() {
