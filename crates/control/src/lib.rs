@@ -1,5 +1,5 @@
 //! railmill-control: the FDAFC controller, the baseline controllers, signal conditioning and
-//! the safety monitor. Depends on `railmill-robot` only, so it can be embedded in any cell
+//! the safety monitor. Depends on `railmill-core` and `railmill-robot` only, so it can be embedded in any cell
 //! software. Nothing here allocates, locks, does I/O or reads a clock inside a control cycle.
 //!
 //! The paper's equations and the readings taken are listed in `docs/paper-mapping.md (control chapter)`.
@@ -12,15 +12,17 @@ pub mod controllers;
 pub mod cycle;
 pub mod fdafc;
 pub mod fdafc_paper;
-pub mod hw;
 pub mod params;
-pub mod path;
 pub mod provenance;
 pub mod rbf;
 pub mod safety;
 pub mod switches;
 pub mod tangential;
 pub mod tuning;
+
+pub use railmill_core::CellFacts;
+/// The hardware traits and the task path live in `railmill-core`; these paths are theirs.
+pub use railmill_core::{hw, path};
 
 pub use controller::{
     ContactWrench, ControllerInput, ControllerKind, ControllerOutput, Diagnostics, ForceController,

@@ -686,6 +686,16 @@ pub fn preset_names() -> Vec<&'static str> {
 }
 
 impl ControlParams {
+    /// Sets the cell's facts (control and sensor periods, flutes, spindle speed, nominal feed)
+    /// on these parameters: whoever builds a cell calls this before [`ControlParams::validate`].
+    pub fn set_cell_facts(&mut self, f: &railmill_core::CellFacts) {
+        self.loop_.dt_s = f.control_period_s;
+        self.loop_.sensor_period_s = f.sensor_period_s;
+        self.tangential.flutes = f.flutes;
+        self.tangential.spindle_rpm = f.spindle_rpm;
+        self.tangential.feed_nominal_mm_s = f.feed_mm_s;
+    }
+
     /// A built-in preset by name (one of [`PRESETS`]).
     pub fn preset(name: &str) -> Result<Self, ParamError> {
         match PRESETS.iter().find(|(n, _)| *n == name) {

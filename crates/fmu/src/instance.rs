@@ -18,9 +18,9 @@ use railmill_control::hw::{JointState, WrenchSample};
 use railmill_control::path::{PathSample, TaskPath};
 use railmill_control::{ControlCycle, ControlParams, ControllerKind, SafetyState};
 use railmill_process::CosimContact;
+use railmill_process::RailPath;
 use railmill_robot::{JointVec, Robot7};
 use railmill_sim::Scenario;
-use railmill_sim::run::SimPath;
 
 use crate::vars::{Input, Output, Role, Value, Var, VarType, model_description, variables};
 
@@ -56,7 +56,7 @@ pub enum FmuError {
 /// The controller's path: the rail edge of the FMU's scenario, as the simulator lays it,
 /// moved by the `rail.offset_*` inputs.
 pub struct FmuPath {
-    inner: SimPath<Arc<CosimContact>>,
+    inner: RailPath,
     offset: Rc<Cell<[f64; 3]>>,
 }
 
@@ -463,7 +463,7 @@ impl Instance {
     pub fn exit_initialization(&mut self) -> Result<(), FmuError> {
         let (params, kind) = self.built_params()?;
         let path = FmuPath {
-            inner: SimPath::new(self.workpiece.clone(), self.approach),
+            inner: RailPath::new(self.workpiece.clone(), self.approach),
             offset: self.offset.clone(),
         };
         let q0 = JointVec::<7>::from_column_slice(&self.inputs.q);

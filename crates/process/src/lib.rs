@@ -19,6 +19,8 @@
 //! - [`teeth`]: the co-simulation contact's tooth-level content (tooth passing, run-out,
 //!   regeneration from the tool's displacement one tooth period ago), for the plant's tool step.
 //! - [`openloop`]: the process-only check (rigid tool on the nominal path, no force control).
+//! - [`path`]: the rail as the controller's task path ([`RailPath`], and [`MillingProcess`]
+//!   itself), railmill-core's [`railmill_core::TaskPath`] with its one edge sample.
 //!
 //! SI units inside (m, s, N, rad). Forces are those the workpiece exerts on the tool.
 
@@ -29,6 +31,7 @@ pub mod field;
 pub mod geometry;
 pub mod law;
 pub mod openloop;
+pub mod path;
 pub mod probe;
 pub mod process;
 pub mod profile;
@@ -44,7 +47,9 @@ pub use openloop::{
     OpenLoopOptions, OpenLoopReport, OpenLoopSample, SeedSpread, SegmentStats, open_loop,
     open_loop_observed, open_loop_seeds,
 };
-pub use process::{Milling, MillingProcess, ProcessOutput, ProcessState, TaskSample, ToolState};
+pub use path::RailPath;
+pub use process::{Milling, MillingProcess, ProcessOutput, ProcessState, ToolState};
 pub use profile::Profile;
+pub use railmill_core::PathSample;
 pub use sensor::{ForceSensor, SensorInput, SensorSample};
 pub use teeth::{ToothForces, ToothState};

@@ -8,6 +8,7 @@ use crate::field::Field1D;
 use crate::geometry::{EdgeFrame, RailEdge, surface_depth_cot};
 use crate::law::{CutForce, CutKinematics, EmpiricalLaw, Engagement, ForceLaw, MechanisticLaw};
 use crate::profile::Profile;
+use railmill_core::PathSample;
 
 /// What the simulator knows about the tool each physics sub-step (world frame).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -87,21 +88,6 @@ impl ProcessOutput {
             b: f.b,
         }
     }
-}
-
-/// The task at arc length s as the controller needs it (world frame): the simulator turns this
-/// into `railmill_control::path::PathSample`.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct TaskSample {
-    /// Nominal tool point (cutter axis) for x_c = 0: the periphery reaches the nominal chamfer.
-    pub p: Vector3<f64>,
-    pub t: Vector3<f64>,
-    pub n: Vector3<f64>,
-    pub b: Vector3<f64>,
-    /// Expected feed resistance at the nominal feed and engagement (f_dt), N.
-    pub f_t_ref: f64,
-    /// Expected normal force at the nominal feed and engagement (f_dn), N.
-    pub f_n_ref: f64,
 }
 
 /// The random fields and profiles of a process model, for the reduced models built on it
@@ -388,13 +374,13 @@ impl MillingProcess {
     }
 
     /// The nominal tool point, tangent, normal, binormal and reference forces at s (checked).
-    pub fn task_sample_checked(&self, s: f64) -> Result<TaskSample, ProcessError> {
+    pub fn task_sample_checked(&self, s: f64) -> Result<PathSample, ProcessError> {
         self.edge.frame_checked(s)?;
         Ok(self.task_sample(s))
     }
 
     /// The nominal task at s (clamped into the pass; allocation-free).
-    pub fn task_sample(&self, s: f64) -> TaskSample {
+    pub fn task_sample(&self, s: f64) -> PathSample {
         let s = s.clamp(0.0, self.length());
         let f = self.edge.frame_at(s);
         let p = f.point + f.n * (self.nominal_depth(s) - self.radius);
@@ -403,7 +389,7 @@ impl MillingProcess {
         let w = (u - i as f64).clamp(0.0, 1.0);
         let f_t_ref = self.ref_t[i] * (1.0 - w) + self.ref_t[i + 1] * w;
         let f_n_ref = self.ref_n[i] * (1.0 - w) + self.ref_n[i + 1] * w;
-        TaskSample {
+        PathSample {
             p,
             t: f.t,
             n: f.n,

@@ -112,12 +112,8 @@ pub struct SimArm {
 }
 
 /// The simulated arm never fails.
-#[derive(Debug, thiserror::Error)]
-#[error("simulated arm: {0}")]
-pub struct SimArmError(pub String);
-
 impl RobotLink<7> for SimArm {
-    type Error = SimArmError;
+    type Error = std::convert::Infallible;
     fn read_state(&mut self) -> Result<JointState<7>, Self::Error> {
         Ok(self.state)
     }

@@ -6,7 +6,7 @@
 use std::sync::Arc;
 
 use nalgebra::Vector3;
-use railmill_control::path::{PathSample, TaskPath};
+use railmill_control::path::TaskPath;
 use railmill_robot::{Robot7, RobotWorkspace, forward_kinematics};
 
 use crate::metrics::{CycleRecord, SegmentAccumulator};
@@ -59,39 +59,6 @@ impl<W: Workpiece + ?Sized> Workpiece for Arc<W> {
     #[inline]
     fn intended_surface(&self, s: f64) -> f64 {
         (**self).intended_surface(s)
-    }
-}
-
-/// The rail edge as the controller's [`TaskPath`]: arc length from the start of the approach
-/// (s_path = s_edge + approach), the edge continued along its start tangent before it.
-#[derive(Clone)]
-pub struct SimPath<W: Workpiece> {
-    wp: W,
-    approach: f64,
-}
-
-impl<W: Workpiece> SimPath<W> {
-    pub fn new(wp: W, approach: f64) -> Self {
-        Self { wp, approach }
-    }
-}
-
-impl<W: Workpiece> TaskPath for SimPath<W> {
-    fn length(&self) -> f64 {
-        self.wp.length() + self.approach
-    }
-    fn sample(&self, s: f64) -> PathSample {
-        let se = s - self.approach;
-        let f = self.wp.frame(se);
-        let (f_t_ref, f_n_ref) = self.wp.reference(se);
-        PathSample {
-            p: f.p,
-            t: f.t,
-            n: f.n,
-            b: f.b,
-            f_t_ref,
-            f_n_ref,
-        }
     }
 }
 
@@ -261,7 +228,7 @@ pub type CellWorkpiece = Arc<CosimContact>;
 /// The plant of the cell the scenarios build.
 pub type CellPlant = Plant<CellWorkpiece>;
 /// The controller's path of the cell the scenarios build.
-pub type CellPath = SimPath<CellWorkpiece>;
+pub type CellPath = railmill_process::RailPath;
 
 /// Everything one simulated cell is, built by one call from a [`Scenario`]: the robot model,
 /// the plant with its two ports (`plant.sensor`: [`railmill_control::hw::ForceTorqueSource`],
@@ -310,7 +277,7 @@ impl SimCell {
                 .map_err(|e| SimError::Process(e.to_string()))?;
             plant.set_tooth_forces(teeth);
         }
-        let path = SimPath::new(workpiece.clone(), pp.approach);
+        let path = railmill_process::RailPath::new(workpiece.clone(), pp.approach);
         let params = match params {
             Some(p) => with_cell_facts(sc, p.clone())?,
             None => control_params(sc)?,
@@ -584,17 +551,24 @@ fn load_params(sc: &Scenario, name: &str) -> Result<railmill_control::ControlPar
     with_cell_facts(sc, p)
 }
 
-/// `p` with the facts of the cell that the scenario owns (control period, sensor period,
-/// flutes, spindle speed, nominal feed) set from `sc`, validated. No gain is touched.
+/// The facts of the cell that the scenario owns: control period, sensor period, flutes,
+/// spindle speed, nominal feed.
+pub fn cell_facts(sc: &Scenario) -> railmill_core::CellFacts {
+    railmill_core::CellFacts {
+        control_period_s: sc.control_dt(),
+        sensor_period_s: 1.0 / sc.sensor.rate_hz,
+        flutes: sc.process.cutter.flutes,
+        spindle_rpm: sc.process.cut.spindle_rpm,
+        feed_mm_s: sc.feed_mm_s(),
+    }
+}
+
+/// `p` with the scenario's cell facts ([`cell_facts`]) set, validated. No gain is touched.
 pub fn with_cell_facts(
     sc: &Scenario,
     mut p: railmill_control::ControlParams,
 ) -> Result<railmill_control::ControlParams, SimError> {
-    p.loop_.dt_s = sc.control_dt();
-    p.loop_.sensor_period_s = 1.0 / sc.sensor.rate_hz;
-    p.tangential.flutes = sc.process.cutter.flutes;
-    p.tangential.spindle_rpm = sc.process.cut.spindle_rpm;
-    p.tangential.feed_nominal_mm_s = sc.feed_mm_s();
+    p.set_cell_facts(&cell_facts(sc));
     p.validate(&format!(
         "{} (controller parameters `{}` with the scenario's cell facts)",
         sc.name, sc.control.params

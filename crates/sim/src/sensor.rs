@@ -17,10 +17,6 @@ pub struct SimSensor {
 }
 
 /// The error type of the simulated sensor (it never fails).
-#[derive(Debug, thiserror::Error)]
-#[error("simulated sensor: {0}")]
-pub struct SimSensorError(pub String);
-
 impl SimSensor {
     /// A sensor sampling at `rate_hz` behind a 2nd-order Butterworth anti-alias filter at
     /// `bandwidth_hz`, white noise of SD `noise_sd` N per force axis, and none of the process
@@ -92,7 +88,7 @@ impl SimSensor {
 }
 
 impl ForceTorqueSource for SimSensor {
-    type Error = SimSensorError;
+    type Error = std::convert::Infallible;
     fn poll(&mut self) -> Result<Option<WrenchSample>, Self::Error> {
         Ok(self.pending.take())
     }

@@ -1,4 +1,6 @@
-//! The small hardware traits of ARCHITECTURE.md ("one controller, two worlds").
+//! The small hardware traits ("one controller, two worlds"), in embedded-hal's style: one
+//! trait per capability with an associated error type, blanket impls for `&mut T`, and
+//! [`core::convert::Infallible`] as the error of a port that cannot fail (the simulator's).
 //!
 //! The simulator (`railmill-sim`), every protocol driver and every emulator (`railmill-cell`)
 //! implement these; the control cycle only ever sees these types.
@@ -68,4 +70,81 @@ pub trait RobotLink<const N: usize> {
     fn read_state(&mut self) -> Result<JointState<N>, Self::Error>;
     /// Send this cycle's command.
     fn write_command(&mut self, cmd: &JointCommand<N>) -> Result<(), Self::Error>;
+}
+
+impl<T: ForceTorqueSource + ?Sized> ForceTorqueSource for &mut T {
+    type Error = T::Error;
+    #[inline]
+    fn poll(&mut self) -> Result<Option<WrenchSample>, Self::Error> {
+        (**self).poll()
+    }
+}
+
+impl<const N: usize, T: RobotLink<N> + ?Sized> RobotLink<N> for &mut T {
+    type Error = T::Error;
+    #[inline]
+    fn read_state(&mut self) -> Result<JointState<N>, Self::Error> {
+        (**self).read_state()
+    }
+    #[inline]
+    fn write_command(&mut self, cmd: &JointCommand<N>) -> Result<(), Self::Error> {
+        (**self).write_command(cmd)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use core::convert::Infallible;
+
+    struct Held(Option<WrenchSample>);
+    impl ForceTorqueSource for Held {
+        type Error = Infallible;
+        fn poll(&mut self) -> Result<Option<WrenchSample>, Infallible> {
+            Ok(self.0.take())
+        }
+    }
+
+    struct Echo(JointState<2>);
+    impl RobotLink<2> for Echo {
+        type Error = Infallible;
+        fn read_state(&mut self) -> Result<JointState<2>, Infallible> {
+            Ok(self.0)
+        }
+        fn write_command(&mut self, cmd: &JointCommand<2>) -> Result<(), Infallible> {
+            self.0.q = cmd.q;
+            Ok(())
+        }
+    }
+
+    fn poll_twice(mut src: impl ForceTorqueSource) -> (bool, bool) {
+        let a = src.poll().ok().flatten().is_some();
+        let b = src.poll().ok().flatten().is_some();
+        (a, b)
+    }
+
+    #[test]
+    fn a_mutable_reference_is_the_port_it_borrows() {
+        let w = WrenchSample {
+            force: Vector3::new(1.0, 2.0, 3.0),
+            torque: Vector3::zeros(),
+            seq: 7,
+            t: 0.5,
+        };
+        let mut s = Held(Some(w));
+        // through the reference: the first poll takes the sample, the second finds none
+        assert_eq!(poll_twice(&mut s), (true, false));
+        assert!(s.0.is_none());
+
+        let mut r = Echo(JointState {
+            q: SVector::zeros(),
+            qd: SVector::zeros(),
+            t: 0.0,
+        });
+        let mut link = &mut r;
+        link.write_command(&JointCommand::hold(SVector::from([0.1, -0.2])))
+            .unwrap();
+        assert_eq!(link.read_state().unwrap().q, SVector::from([0.1, -0.2]));
+        assert_eq!(r.0.q, SVector::from([0.1, -0.2]));
+    }
 }

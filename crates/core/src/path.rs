@@ -1,7 +1,8 @@
 //! The task path the controller follows: the rail edge as the controller needs to know it.
 //!
-//! `railmill-control` does not know the rail model (that lives in `railmill-process`); whoever
-//! builds a cell (the simulator, the real cell, a user's own software) implements [`TaskPath`].
+//! One edge sample, [`PathSample`], serves the controller, the rail model and the cell:
+//! `railmill-process` implements [`TaskPath`] for its rail, the cell lays a path onto the
+//! registered rail, and a user's own software may implement it for any other edge.
 
 use nalgebra::Vector3;
 
@@ -23,9 +24,33 @@ pub struct PathSample {
 }
 
 /// A task path parametrised by arc length.
+///
+/// Implemented for `&P` and `Arc<P>` of any path `P`, so a path may be shared.
 pub trait TaskPath {
     /// Path length, m.
     fn length(&self) -> f64;
     /// The task at arc length `s` (callers keep `0 ≤ s ≤ length()`). Must not allocate.
     fn sample(&self, s: f64) -> PathSample;
+}
+
+impl<P: TaskPath + ?Sized> TaskPath for &P {
+    #[inline]
+    fn length(&self) -> f64 {
+        (**self).length()
+    }
+    #[inline]
+    fn sample(&self, s: f64) -> PathSample {
+        (**self).sample(s)
+    }
+}
+
+impl<P: TaskPath + ?Sized> TaskPath for std::sync::Arc<P> {
+    #[inline]
+    fn length(&self) -> f64 {
+        (**self).length()
+    }
+    #[inline]
+    fn sample(&self, s: f64) -> PathSample {
+        (**self).sample(s)
+    }
 }

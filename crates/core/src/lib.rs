@@ -1,0 +1,20 @@
+//! railmill-core: the seam every railmill world shares, at the bottom of the crate graph.
+//!
+//! - [`hw`]: the hardware traits, [`ForceTorqueSource`] and [`RobotLink`], with the samples
+//!   and the command they carry;
+//! - [`path`]: the task path the controller follows, [`TaskPath`], and its one edge sample,
+//!   [`PathSample`];
+//! - [`facts`]: the cell facts, [`CellFacts`] (control and sensor periods, cutter, spindle,
+//!   feed), set once by whoever builds a cell.
+//!
+//! Depends on nalgebra, serde and thiserror only, so that the rail model (`railmill-process`),
+//! the controller (`railmill-control`), the simulator and the real cell implement and use the
+//! same types without importing each other.
+
+pub mod facts;
+pub mod hw;
+pub mod path;
+
+pub use facts::CellFacts;
+pub use hw::{ForceTorqueSource, JointCommand, JointState, RobotLink, WrenchSample};
+pub use path::{PathSample, TaskPath};
