@@ -62,6 +62,11 @@ pub struct CellSection {
     /// Stop after this long (None: until the path is done or SIGINT/SIGTERM).
     #[serde(default)]
     pub max_seconds: Option<f64>,
+    /// Period of the force/torque sensor's samples, s (a cell fact the controller counts
+    /// staleness in). Default: the control period (the loop polls the newest sample once a
+    /// cycle). A `[rail] scenario` cell takes the scenario's sensor rate instead.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sensor_period_s: Option<f64>,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -99,6 +104,30 @@ fn default_kind() -> String {
     "fdafc".into()
 }
 
+impl RailSection {
+    /// Exactly one of `edge` and `scenario`; `robot` and `approach_mm` only with `edge`.
+    pub fn validate(&self) -> Result<(), String> {
+        match (&self.edge, &self.scenario) {
+            (Some(_), Some(_)) => {
+                return Err("rail.edge and rail.scenario: name the rail once (edge = a rail preset or file)".into());
+            }
+            (None, None) => {
+                return Err("[rail] names no rail: write edge = \"paper-sim\" (a rail preset or a rail file)".into());
+            }
+            (None, Some(_)) if self.robot.is_some() || self.approach_mm.is_some() => {
+                return Err("rail.robot and rail.approach_mm go with rail.edge; a rail.scenario brings its own".into());
+            }
+            _ => {}
+        }
+        if let Some(a) = self.approach_mm {
+            if !(a.is_finite() && (0.0..=100.0).contains(&a)) {
+                return Err(format!("rail.approach_mm = {a} outside 0..=100"));
+            }
+        }
+        Ok(())
+    }
+}
+
 impl ControllerSection {
     /// The railmill-control controller, or `None` for `hold`.
     pub fn control_kind(&self) -> Result<Option<ControllerKind>, String> {
@@ -116,15 +145,29 @@ impl ControllerSection {
     }
 }
 
-/// `[rail]`: what is machined, named the way the simulator names it.
+/// `[rail]`: what is machined. `edge` names a rail (railmill-process: a rail preset such as
+/// `paper-sim`, `paper-experiment`, `full-blade`, or a rail TOML file), which
+/// [`crate::assemble::CellRail::from_config`] builds the controller's path from with no
+/// simulator. `scenario` (the older form) names a simulator scenario instead (its rail laid
+/// with the scenario's `[process]` keys, its robot model, its controller parameters), which
+/// only the `railmill` binary resolves, through the simulator. Exactly one of the two.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RailSection {
-    /// A scenario preset name of railmill-sim (`paper-sim`, `paper-experiment`, `full-blade`)
-    /// or a scenario TOML file: the rail edge, the robot model, the cutter, the feed. The CLI
-    /// builds the controller's path (`railmill_sim::run::SimPath`) from it; the cell crate
-    /// itself does not depend on the simulator.
-    pub scenario: String,
+    /// The rail: a rail preset name or a rail TOML file.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub edge: Option<String>,
+    /// A simulator scenario (preset or file) whose rail, robot model and cutter the cell uses.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub scenario: Option<String>,
+    /// With `edge`: the robot model (a preset name or a `.toml`/`.urdf` file), default
+    /// `paper-7dof`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub robot: Option<String>,
+    /// With `edge`: free-space approach before the edge, mm, 0..=100 (default 2, as the
+    /// scenarios'): the path starts this far before the edge at the model's home tool point.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub approach_mm: Option<f64>,
     /// Where the real edge lies: two touched-off points in the robot's world frame (see
     /// [`crate::registration`]). Absent: the path is laid as programmed (the simulator's
     /// placement: from the robot model's home tool point along world x).
@@ -221,9 +264,17 @@ impl CellConfig {
         }
         if self.controller.control_kind()?.is_some() && self.rail.is_none() {
             return Err(format!(
-                "controller.kind = {:?} needs a [rail] section (scenario = \"paper-sim\" or a scenario file); only \"hold\" runs without one",
+                "controller.kind = {:?} needs a [rail] section (edge = \"paper-sim\": a rail preset or a rail file); only \"hold\" runs without one",
                 self.controller.kind
             ));
+        }
+        if let Some(r) = &self.rail {
+            r.validate()?;
+        }
+        if let Some(sp) = self.cell.sensor_period_s {
+            if !(sp.is_finite() && (1e-4..=1.0).contains(&sp)) {
+                return Err(format!("cell.sensor_period_s = {sp} outside 0.0001..=1"));
+            }
         }
         if !(1..=100_000).contains(&self.recorder.flush_every) {
             return Err(format!(

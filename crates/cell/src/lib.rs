@@ -8,6 +8,7 @@
 // Index loops over joints and axes read like the math they implement.
 #![allow(clippy::needless_range_loop)]
 
+pub mod assemble;
 pub mod cell;
 pub mod config;
 pub mod control_adapter;

@@ -5,6 +5,7 @@ use crate::output::print_json;
 use anyhow::{Context, bail};
 use clap::{Args, Subcommand};
 use nalgebra::Vector3;
+use railmill_cell::assemble::{CellRail, RailParts, RailSegment};
 use railmill_cell::cell::{CellController, LoopConfig, NoSensor, RunReport, log_columns, run_cell};
 use railmill_cell::config::{CellConfig, RobotSection, SensorSection};
 use railmill_cell::control_adapter::CycleController;
@@ -15,14 +16,14 @@ use railmill_cell::emulator::{
 use railmill_cell::hold::HoldController;
 use railmill_cell::netft::{NetFtDriver, RdtStats};
 use railmill_cell::recorder::{Log, LogFormat, Recorder};
-use railmill_cell::registration::{PlacedPath, register};
+use railmill_cell::registration::PlacedPath;
 use railmill_cell::rsi_driver::RsiDriver;
 use railmill_cell::rt::{self, RtOptions};
-use railmill_control::ControlCycle;
 use railmill_control::hw::{JointCommand, JointState, RobotLink};
 use railmill_control::path::TaskPath;
+use railmill_process::RailPath;
 use railmill_robot::{JointVec, RobotWorkspace, forward_kinematics};
-use railmill_sim::run::{CellPath, CellPlant, SimCell};
+use railmill_sim::run::{CellPlant, SimCell};
 use railmill_sim::{CycleRecord, Scenario, SegmentAccumulator};
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
@@ -232,138 +233,75 @@ enum CellCtrl {
     Hold(HoldController<7>),
     /// The control cycle, and the note of what the cell changed in its parameters.
     Cycle(
-        Box<CycleController<7, PlacedPath<CellPath>>>,
+        Box<CycleController<7, PlacedPath<RailPath>>>,
         Option<String>,
     ),
 }
 
-/// The rail scenario of a cell file at the cell's period, or an error naming the key.
-fn rail_scenario(cfg: &CellConfig) -> anyhow::Result<Scenario> {
-    let rail = cfg
-        .rail
-        .as_ref()
-        .context("the cell file has no [rail] section (scenario = \"paper-sim\" or a file)")?;
-    cell_scenario(&rail.scenario, cfg.cell.period_s)
-        .with_context(|| format!("rail.scenario = {:?}", rail.scenario))
-}
-
-/// What a cell file's controller runs on, built once per command before any link is opened:
-/// the rail scenario at the cell's period (with the cell's controller parameters), the
-/// simulated cell built from it (robot model, parameters with the cell's facts), and the
-/// controller's path (moved onto the real rail where `[rail.registration]` is given).
-pub(crate) struct CellRail {
-    kind: railmill_control::ControllerKind,
-    sc: Scenario,
-    cell: SimCell,
-    path: PlacedPath<CellPath>,
-}
-
-/// The cell file's rail, or `None` for the `hold` controller (which needs none); errors name
-/// the key.
+/// The cell file's rail, or `None` for the `hold` controller (which needs none), built once
+/// per command before any link is opened; errors name the key. `[rail] edge` is
+/// railmill-cell's own assembly ([`CellRail::from_config`]); `[rail] scenario` is resolved
+/// here through the simulator (the scenario at the cell's period, with the cell's controller
+/// parameters) into the same parts.
 fn cell_rail(cfg: &CellConfig) -> anyhow::Result<Option<CellRail>> {
-    let Some(kind) = cfg
-        .controller
-        .control_kind()
-        .map_err(|e| anyhow::anyhow!(e))?
-    else {
-        return Ok(None);
-    };
-    let mut sc = rail_scenario(cfg)?;
+    let scenario = cfg.rail.as_ref().and_then(|r| r.scenario.as_deref());
+    match (cfg.controller.control_kind(), scenario) {
+        (Ok(Some(kind)), Some(name)) => scenario_rail(cfg, kind, name).map(Some),
+        _ => Ok(CellRail::from_config(cfg)?),
+    }
+}
+
+/// The parts of a `[rail] scenario` cell: the scenario's simulated cell at the cell's period.
+fn scenario_rail(
+    cfg: &CellConfig,
+    kind: railmill_control::ControllerKind,
+    name: &str,
+) -> anyhow::Result<CellRail> {
+    let mut sc = cell_scenario(name, cfg.cell.period_s)
+        .with_context(|| format!("rail.scenario = {name:?}"))?;
     if let Some(p) = &cfg.controller.params {
         sc.control.params = p.clone();
     }
-    let cell = SimCell::build(&sc)?;
-    let path = rail_path(cfg, &cell)?;
-    Ok(Some(CellRail {
-        kind,
-        sc,
-        cell,
-        path,
-    }))
+    let SimCell {
+        model,
+        workpiece,
+        params,
+        approach,
+        ..
+    } = SimCell::build(&sc)?;
+    let parts = RailParts {
+        model,
+        contact: workpiece,
+        approach,
+        cutter_radius: sc.process.cutter.diameter_mm * 0.5e-3,
+        params,
+        facts: railmill_sim::run::cell_facts(&sc),
+        segments: sc
+            .segments
+            .iter()
+            .map(|g| RailSegment {
+                name: g.name.clone(),
+                from_mm: g.from_mm,
+                to_mm: g.to_mm,
+            })
+            .collect(),
+        named: format!("rail.scenario {:?}", sc.name),
+    };
+    Ok(CellRail::from_parts(cfg, kind, parts)?)
 }
 
-/// Builds the cell's controller: railmill-control's `ControlCycle` of the named kind over
-/// the rail's path, with the named parameters (the scenario's by default) and the cell's
-/// facts (period, sensor period, cutter, nominal feed), at the posture `q0`; the `hold`
+/// Builds the cell's controller at the posture `q0` ([`CellRail::controller`]); the `hold`
 /// controller where the cell file has no rail controller.
 fn build_controller(
     cfg: &CellConfig,
     rail: Option<&CellRail>,
     q0: &JointVec<7>,
 ) -> anyhow::Result<CellCtrl> {
-    let Some(CellRail {
-        kind,
-        sc,
-        cell,
-        path,
-    }) = rail
-    else {
+    let Some(rail) = rail else {
         return Ok(CellCtrl::Hold(HoldController::default()));
     };
-    let kind = *kind;
-    let mut params = cell.params.clone();
-    let note = hand_staleness_to_the_cell(cfg, &mut params);
-    let cycle = ControlCycle::new(&cell.model, &params, kind, path.clone(), q0)
-        .with_context(|| {
-        let laid = if path.placement().is_some() {
-            "is laid on the registered rail, [rail.registration]"
-        } else {
-            "starts at the model's home tool point"
-        };
-        format!(
-            "building the {kind} control cycle at the robot's start posture (the path of rail.scenario {:?} {laid})",
-            sc.name
-        )
-    })?;
-    Ok(CellCtrl::Cycle(
-        Box::new(CycleController::new(cycle, &cell.model)),
-        note,
-    ))
-}
-
-/// In a cell with a sensor, the cell's watchdog owns the stale-sensor reaction (hold the
-/// feed, ramp, retract, and resume when samples return: `railmill_cell::cell`). The control
-/// cycle's own monitor latches `StaleRetract` for good after `safety.stale_periods` sensor
-/// periods without a sample (5 ms in the `paper` preset at 1 kHz), well before the cell's
-/// watchdog (`watchdogs.sensor_stale_periods` loop cycles) acts, so a short outage would end
-/// the pass instead of being held and resumed. The controller is not called while the cell
-/// holds, so moving its latch just past the cell's window leaves it as the backstop it is
-/// for embedded use. Returns the note the run prints when it moved it.
-fn hand_staleness_to_the_cell(
-    cfg: &CellConfig,
-    params: &mut railmill_control::ControlParams,
-) -> Option<String> {
-    if matches!(cfg.sensor, SensorSection::None) {
-        return None;
-    }
-    let window = f64::from(cfg.watchdogs.sensor_stale_periods + 1) * cfg.cell.period_s;
-    let sp = params.loop_.sensor_period_s;
-    let have = params.safety.stale_periods;
-    if f64::from(have) * sp > window {
-        return None;
-    }
-    // one more loop period of margin on top of the window
-    let need = ((window + cfg.cell.period_s) / sp).ceil() as u32;
-    params.safety.stale_periods = need;
-    Some(format!(
-        "controller safety.stale_periods raised from {have} to {need} sensor periods ({:.1} ms): the cell's watchdog (watchdogs.sensor_stale_periods = {} cycles, {:.1} ms) owns the stale-sensor reaction",
-        f64::from(need) * sp * 1e3,
-        cfg.watchdogs.sensor_stale_periods,
-        window * 1e3
-    ))
-}
-
-/// The controller's path: the scenario's, moved onto the real edge when `[rail.registration]`
-/// gives its touched-off points.
-fn rail_path(cfg: &CellConfig, cell: &SimCell) -> anyhow::Result<PlacedPath<CellPath>> {
-    let reg = cfg.rail.as_ref().and_then(|r| r.registration.as_ref());
-    Ok(match reg {
-        None => PlacedPath::unplaced(cell.path.clone()),
-        Some(reg) => {
-            let m = register(&cell.path, cell.approach, reg)?;
-            PlacedPath::placed(cell.path.clone(), m)
-        }
-    })
+    let (ctrl, note) = rail.controller(cfg, q0)?;
+    Ok(CellCtrl::Cycle(Box::new(ctrl), note))
 }
 
 /// The posture the controller of a log was built at (the `[start]` the run appended).
@@ -391,8 +329,13 @@ fn log_start(cfg: &CellConfig, origin: &Path) -> anyhow::Result<JointVec<7>> {
 /// controller's references of that cycle. Only cycles in which the controller ran count.
 fn log_force_metrics(log: &Log, rail: &CellRail) -> anyhow::Result<serde_json::Value> {
     // the contact frames the controller used (the registered rail's, where registered)
-    let CellRail { sc, cell, path, .. } = rail;
-    let (model, approach) = (&cell.model, cell.approach);
+    let CellRail {
+        model,
+        path,
+        approach,
+        ..
+    } = rail;
+    let approach = *approach;
     let col = |n: &str| log.col(n).with_context(|| format!("log: no column {n}"));
     let (stepped, present, f0) = (col("stepped")?, col("sample_present")?, col("sensor_fx")?);
     let (q0c, sc_, ftr, fnr, feed) = (
@@ -405,14 +348,14 @@ fn log_force_metrics(log: &Log, rail: &CellRail) -> anyhow::Result<serde_json::V
     let mut ws = RobotWorkspace::new(model);
     let r_tool_sensor = (model.flange_to_tool().inverse() * model.flange_to_sensor()).rotation;
     let weight = model.gravity() * model.tool_mass();
-    let radius = sc.process.cutter.diameter_mm * 0.5e-3;
-    let mut segs: Vec<SegmentAccumulator> = sc
+    let radius = rail.cutter_radius;
+    let mut segs: Vec<SegmentAccumulator> = rail
         .segments
         .iter()
         .map(|g| SegmentAccumulator::new(&g.name, g.from_mm * 1e-3, g.to_mm * 1e-3, radius))
         .collect();
     let mut last = [0.0; 3];
-    let dt = sc.control_dt();
+    let dt = rail.facts.control_period_s;
     let mut cycles = 0u64;
     for i in 0..log.rows() {
         let r = log.row(i);
@@ -1210,6 +1153,7 @@ pub fn replay(ctx: Ctx, a: ReplayArgs) -> anyhow::Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use railmill_cell::assemble::hand_staleness_to_the_cell;
     use railmill_control::SafetyState;
     use railmill_control::safety::{SafetyCfg, SafetyInput, SafetyMonitor};
 
@@ -1243,7 +1187,7 @@ mod tests {
     #[test]
     fn the_cells_watchdog_owns_a_short_sensor_outage() {
         let (cfg, _) = CellConfig::load("kuka-netft").unwrap();
-        let mut p = cell_rail(&cfg).unwrap().unwrap().cell.params;
+        let mut p = cell_rail(&cfg).unwrap().unwrap().params;
         let window = cfg.watchdogs.sensor_stale_periods;
         // as configured, the controller would latch StaleRetract inside the cell's window
         assert_eq!(
