@@ -8,6 +8,7 @@ use crate::recorder::LogFormat;
 use crate::rsi_driver::RsiConfig;
 use crate::rt::RtOptions;
 use railmill_control::ControllerKind;
+use railmill_core::spec::{Checker, SpecError};
 use serde::{Deserialize, Serialize};
 
 /// Built-in cell presets (`presets/cell/*.toml`).
@@ -211,6 +212,10 @@ pub enum ConfigError {
         origin: String,
         source: toml::de::Error,
     },
+    /// A value outside its range.
+    #[error(transparent)]
+    Spec(#[from] SpecError),
+    /// Any other inconsistency: what is wrong, naming the key.
     #[error("{origin}: {what}")]
     Range { origin: String, what: String },
     #[error("cell {0:?}: not a file and not a preset (presets: {1})")]
@@ -225,98 +230,82 @@ impl CellConfig {
             origin: origin.into(),
             source,
         })?;
-        c.validate().map_err(|what| ConfigError::Range {
-            origin: origin.into(),
-            what,
-        })?;
+        c.validate(origin)?;
         Ok(c)
     }
 
-    /// A preset name or a path to a TOML file. Returns the config and its text.
+    /// A preset name or a path to a TOML file (railmill-core's one rule,
+    /// [`railmill_core::spec::load_named_or_file`]). Returns the config and its text.
     pub fn load(name_or_path: &str) -> Result<(Self, String), ConfigError> {
-        if let Some((_, text)) = PRESETS.iter().find(|(n, _)| *n == name_or_path) {
-            return Ok((
-                Self::from_toml_str(text, &format!("preset {name_or_path}"))?,
+        use railmill_core::spec::{Loaded, load_named_or_file};
+        match load_named_or_file(name_or_path, PRESETS) {
+            Ok(Loaded::Preset(n, text)) => Ok((
+                Self::from_toml_str(text, &format!("preset {n}"))?,
                 text.to_string(),
-            ));
+            )),
+            Ok(Loaded::File(text)) => Ok((Self::from_toml_str(&text, name_or_path)?, text)),
+            Err(e) if e.source.kind() == std::io::ErrorKind::NotFound => {
+                Err(ConfigError::Unknown(e.name, e.presets))
+            }
+            Err(e) => Err(ConfigError::Io(e.name, e.source)),
         }
-        let p = std::path::Path::new(name_or_path);
-        if p.exists() {
-            let text =
-                std::fs::read_to_string(p).map_err(|e| ConfigError::Io(name_or_path.into(), e))?;
-            return Ok((Self::from_toml_str(&text, name_or_path)?, text));
-        }
-        Err(ConfigError::Unknown(
-            name_or_path.into(),
-            PRESETS.iter().map(|p| p.0).collect::<Vec<_>>().join(", "),
-        ))
     }
 
-    pub fn validate(&self) -> Result<(), String> {
+    /// Checks the values against their ranges; errors name `origin`, the key, the value and
+    /// the allowed range (railmill-core's [`SpecError`] for a value outside its range).
+    pub fn validate(&self, origin: &str) -> Result<(), ConfigError> {
+        let c = Checker::new(origin);
+        let other = |what: String| ConfigError::Range {
+            origin: origin.into(),
+            what,
+        };
         let p = self.cell.period_s;
-        if !(p.is_finite() && (1e-4..=0.1).contains(&p)) {
-            return Err(format!("cell.period_s = {p} outside 0.0001..=0.1"));
-        }
+        c.range("cell.period_s", p, 1e-4, 0.1)?;
         if let Some(s) = self.cell.max_seconds {
             if !(s.is_finite() && s > 0.0 && s <= 1e6) {
-                return Err(format!("cell.max_seconds = {s} outside 0 < s ≤ 1e6"));
+                return Err(c.outside("cell.max_seconds", s, "0 < s ≤ 1e6").into());
             }
         }
-        if self.controller.control_kind()?.is_some() && self.rail.is_none() {
-            return Err(format!(
+        if self.controller.control_kind().map_err(other)?.is_some() && self.rail.is_none() {
+            return Err(other(format!(
                 "controller.kind = {:?} needs a [rail] section (edge = \"paper-sim\": a rail preset or a rail file); only \"hold\" runs without one",
                 self.controller.kind
-            ));
+            )));
         }
         if let Some(r) = &self.rail {
-            r.validate()?;
+            r.validate().map_err(other)?;
         }
         if let Some(sp) = self.cell.sensor_period_s {
-            if !(sp.is_finite() && (1e-4..=1.0).contains(&sp)) {
-                return Err(format!("cell.sensor_period_s = {sp} outside 0.0001..=1"));
-            }
+            c.range("cell.sensor_period_s", sp, 1e-4, 1.0)?;
         }
-        if !(1..=100_000).contains(&self.recorder.flush_every) {
-            return Err(format!(
-                "recorder.flush_every = {} outside 1..=100000",
-                self.recorder.flush_every
-            ));
-        }
-        if !(1..=1000).contains(&self.recorder.flush_ms) {
-            return Err(format!(
-                "recorder.flush_ms = {} outside 1..=1000",
-                self.recorder.flush_ms
-            ));
-        }
-        if let Some(n) = self.recorder.ring_rows {
-            let lo = self.recorder.flush_every.saturating_mul(2);
+        let rec = &self.recorder;
+        c.range_int("recorder.flush_every", rec.flush_every, 1, 100_000)?;
+        c.range_int("recorder.flush_ms", rec.flush_ms, 1, 1000)?;
+        if let Some(n) = rec.ring_rows {
+            let lo = rec.flush_every.saturating_mul(2);
             if !(lo..=1_000_000).contains(&n) {
-                return Err(format!(
-                    "recorder.ring_rows = {n} outside {lo}..=1000000 (at least 2 × flush_every)"
-                ));
+                let range = format!("{lo}..=1000000 (at least 2 × flush_every)");
+                return Err(c.outside("recorder.ring_rows", n, range).into());
             }
         }
         let RobotSection::Rsi(r) = &self.robot;
         if !(r.ipoc_tick_s.is_finite() && r.ipoc_tick_s > 0.0 && r.ipoc_tick_s <= 1.0) {
-            return Err(format!(
-                "robot.ipoc_tick_s = {} outside 0 < x ≤ 1",
-                r.ipoc_tick_s
-            ));
+            return Err(c
+                .outside("robot.ipoc_tick_s", r.ipoc_tick_s, "0 < x ≤ 1")
+                .into());
         }
         if !(r.max_step_rad > 0.0 && r.max_step_rad <= 0.1) {
-            return Err(format!(
-                "robot.max_step_rad = {} outside 0 < x ≤ 0.1",
-                r.max_step_rad
-            ));
+            return Err(c
+                .outside("robot.max_step_rad", r.max_step_rad, "0 < x ≤ 0.1")
+                .into());
         }
         if !(r.max_step_m > 0.0 && r.max_step_m <= 0.05) {
-            return Err(format!(
-                "robot.max_step_m = {} outside 0 < x ≤ 0.05",
-                r.max_step_m
-            ));
+            return Err(c
+                .outside("robot.max_step_m", r.max_step_m, "0 < x ≤ 0.05")
+                .into());
         }
-        self.rt.validate(p)?;
-        self.watchdogs.validate()
+        self.rt.validate(p).map_err(other)?;
+        self.watchdogs.validate().map_err(other)
     }
 }
 
@@ -335,13 +324,24 @@ mod tests {
     fn errors_name_the_key() {
         let (_, text) = CellConfig::load("loopback-emulators").unwrap();
         let bad = text.replace("period_s = 0.004", "period_s = 5.0");
+        match CellConfig::from_toml_str(&bad, "x.toml").unwrap_err() {
+            ConfigError::Spec(e) => {
+                assert_eq!(
+                    (&*e.origin, &*e.key, &*e.value, &*e.range),
+                    ("x.toml", "cell.period_s", "5", "0.0001..=0.1")
+                );
+                assert_eq!(
+                    e.to_string(),
+                    "x.toml: cell.period_s = 5 outside 0.0001..=0.1"
+                );
+            }
+            other => panic!("not a range error: {other}"),
+        }
+        let bad = text.replace("flush_every = 100", "flush_every = 0");
         let e = CellConfig::from_toml_str(&bad, "x.toml")
             .unwrap_err()
             .to_string();
-        assert!(
-            e.contains("x.toml") && e.contains("cell.period_s = 5") && e.contains("0.0001..=0.1"),
-            "{e}"
-        );
+        assert_eq!(e, "x.toml: recorder.flush_every = 0 outside 1..=100000");
         let bad = text.replace("[cell]", "[cell]\nbogus = 1");
         let e = CellConfig::from_toml_str(&bad, "x.toml")
             .unwrap_err()

@@ -220,8 +220,7 @@ fn rsi_pass(seconds: f64, o: &RtOptions) -> anyhow::Result<RsiPass> {
     }
     cfg.rt = o.clone();
     cfg.recorder.path = None;
-    cfg.validate()
-        .map_err(|e| anyhow::anyhow!("the bench's cell: {e}"))?;
+    cfg.validate("the bench's cell")?;
     let exe = std::env::current_exe().context("finding the railmill executable")?;
     let child = Command::new(exe)
         .args(["emulate", "cell", "--sensor"])

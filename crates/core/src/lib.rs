@@ -5,7 +5,10 @@
 //! - [`path`]: the task path the controller follows, [`TaskPath`], and its one edge sample,
 //!   [`PathSample`];
 //! - [`facts`]: the cell facts, [`CellFacts`] (control and sensor periods, cutter, spindle,
-//!   feed), set once by whoever builds a cell.
+//!   feed), set once by whoever builds a cell;
+//! - [`spec`]: the configuration kernel: [`SpecError`] (origin, key, value, allowed range),
+//!   the [`spec::Checker`] that produces it, and [`spec::load_named_or_file`], the one rule
+//!   for "a preset name or a file".
 //!
 //! Depends on nalgebra, serde and thiserror only, so that the rail model (`railmill-process`),
 //! the controller (`railmill-control`), the simulator and the real cell implement and use the
@@ -14,7 +17,9 @@
 pub mod facts;
 pub mod hw;
 pub mod path;
+pub mod spec;
 
 pub use facts::CellFacts;
 pub use hw::{ForceTorqueSource, JointCommand, JointState, RobotLink, WrenchSample};
 pub use path::{PathSample, TaskPath};
+pub use spec::SpecError;
