@@ -5,6 +5,7 @@
 #
 #   scripts/same-outputs.sh OLD_BIN NEW_BIN            # the quick set (about 6 min on 2 busy cores)
 #   FULL=1 scripts/same-outputs.sh OLD_BIN NEW_BIN     # also `reproduce` on the default 3 seeds
+#   KEEP_GOING=1 scripts/same-outputs.sh OLD_BIN NEW_BIN  # run them all, list every difference
 #
 # What is compared:
 #   - `--json reproduce --no-figures --seeds 2` (the quick set; FULL=1 adds the default 3 held-out
@@ -140,6 +141,7 @@ run_one() { # side index mode cmd
 }
 
 n=0
+different=0
 for entry in "${commands[@]}"; do
     mode=plain
     cmd=$entry
@@ -152,9 +154,17 @@ for entry in "${commands[@]}"; do
     if ! diff -r "$work/old/$n" "$work/new/$n" > "$work/diff" 2>&1; then
         echo "DIFFERENT: railmill $cmd" >&2
         head -n 40 "$work/diff" >&2
-        exit 1
+        if [[ "${KEEP_GOING:-0}" != 1 ]]; then
+            exit 1
+        fi
+        different=$((different + 1))
+    else
+        echo "same  ($(cat "$work/old/$n/status"))  railmill $cmd"
     fi
-    echo "same  ($(cat "$work/old/$n/status"))  railmill $cmd"
     n=$((n + 1))
 done
+if [[ $different -gt 0 ]]; then
+    echo "$different of $n commands give different outputs" >&2
+    exit 1
+fi
 echo "all $n commands give the same outputs"
