@@ -6,6 +6,7 @@
 #   scripts/same-outputs.sh OLD_BIN NEW_BIN            # the quick set (about 6 min on 2 busy cores)
 #   FULL=1 scripts/same-outputs.sh OLD_BIN NEW_BIN     # also `reproduce` on the default 3 seeds
 #   KEEP_GOING=1 scripts/same-outputs.sh OLD_BIN NEW_BIN  # run them all, list every difference
+#   FROM=27 scripts/same-outputs.sh OLD_BIN NEW_BIN    # start at the 28th command (0-based index)
 #
 # What is compared:
 #   - `--json reproduce --no-figures --seeds 2` (the quick set; FULL=1 adds the default 3 held-out
@@ -17,7 +18,8 @@
 #     `rail show`, `process forces`, in text and JSON;
 #   - the error message and exit status of bad inputs (unknown preset, out-of-range value,
 #     unknown controller, a bad cell file), which name the key and the allowed range.
-# Wall time: JSON keys named wall_s / *_wall_* are dropped; in text, "<number> s wall" becomes
+# Wall time and the build's git revision: JSON keys named wall_s / *_wall_* / git_revision are
+# dropped; in text, "<number> s wall" becomes
 # "<T> s wall". Both binaries are copied under the same file name, so usage lines agree.
 set -euo pipefail
 
@@ -98,7 +100,7 @@ EOF
 strip_wall_json() {
     local f=$1
     if jq -e . "$f" > /dev/null 2>&1; then
-        jq -S 'walk(if type == "object" then with_entries(select(.key | test("(^|_)wall(_|$)") | not)) else . end)' \
+        jq -S 'walk(if type == "object" then with_entries(select(.key | test("(^|_)wall(_|$)|^git_revision$") | not)) else . end)' \
             "$f" > "$f.tmp" && mv "$f.tmp" "$f"
     fi
 }
@@ -148,6 +150,10 @@ for entry in "${commands[@]}"; do
     if [[ "$entry" == bench@* ]]; then
         mode=bench
         cmd=${entry#bench@}
+    fi
+    if [[ $n -lt ${FROM:-0} ]]; then
+        n=$((n + 1))
+        continue
     fi
     run_one old "$n" "$mode" "$cmd"
     run_one new "$n" "$mode" "$cmd"

@@ -141,10 +141,13 @@ mod tests {
             qd: SVector::zeros(),
             t: 0.0,
         });
-        let mut link = &mut r;
-        link.write_command(&JointCommand::hold(SVector::from([0.1, -0.2])))
-            .unwrap();
-        assert_eq!(link.read_state().unwrap().q, SVector::from([0.1, -0.2]));
+        // a generic caller that takes the link by value, given `&mut r`
+        fn drive(mut link: impl RobotLink<2>) -> JointState<2> {
+            link.write_command(&JointCommand::hold(SVector::from([0.1, -0.2])))
+                .unwrap();
+            link.read_state().unwrap()
+        }
+        assert_eq!(drive(&mut r).q, SVector::from([0.1, -0.2]));
         assert_eq!(r.0.q, SVector::from([0.1, -0.2]));
     }
 }
