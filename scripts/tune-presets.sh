@@ -17,7 +17,7 @@ BASE=${BASE:-paper}
 if [ $# -gt 0 ]; then
   KINDS=("$@")
 else
-  KINDS=(impedance pi-admittance pi-admittance-gs fdafc-normal fdafc fdafc-paper)
+  KINDS=(impedance pi-admittance pi-admittance-gs fdafc-normal fdafc fdafc-paper railmill)
 fi
 cargo build --release -p railmill
 for k in "${KINDS[@]}"; do

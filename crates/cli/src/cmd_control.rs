@@ -80,6 +80,18 @@ fn sections(kind: ControllerKind) -> &'static [&'static str] {
             "motion",
             "redundancy",
         ],
+        ControllerKind::Railmill => &[
+            "loop",
+            "tangential",
+            "railmill",
+            "normal",
+            "tuning",
+            "conditioning",
+            "safety",
+            "slew",
+            "motion",
+            "redundancy",
+        ],
         ControllerKind::FdafcPaper => &[
             "loop",
             "tangential",

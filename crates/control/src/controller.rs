@@ -157,10 +157,13 @@ pub enum ControllerKind {
     Fdafc,
     /// FDAFC as the paper prints it (Eqs. 12–29, three typos corrected, nothing added).
     FdafcPaper,
+    /// railmill's controller: gain-scheduled PI-admittance with a Smith predictor on the loop
+    /// latency (`crate::railmill`).
+    Railmill,
 }
 
 impl ControllerKind {
-    pub const ALL: [ControllerKind; 7] = [
+    pub const ALL: [ControllerKind; 8] = [
         ControllerKind::None,
         ControllerKind::Impedance,
         ControllerKind::PiAdmittance,
@@ -168,6 +171,7 @@ impl ControllerKind {
         ControllerKind::FdafcNormal,
         ControllerKind::Fdafc,
         ControllerKind::FdafcPaper,
+        ControllerKind::Railmill,
     ];
     pub fn name(self) -> &'static str {
         match self {
@@ -178,6 +182,7 @@ impl ControllerKind {
             ControllerKind::FdafcNormal => "fdafc-normal",
             ControllerKind::Fdafc => "fdafc",
             ControllerKind::FdafcPaper => "fdafc-paper",
+            ControllerKind::Railmill => "railmill",
         }
     }
 }
@@ -191,7 +196,7 @@ impl std::fmt::Display for ControllerKind {
 /// An unknown controller name.
 #[derive(Debug, Clone, thiserror::Error)]
 #[error(
-    "unknown controller `{0}` (known: none, impedance, pi-admittance, pi-admittance-gs, fdafc-normal, fdafc, fdafc-paper)"
+    "unknown controller `{0}` (known: none, impedance, pi-admittance, pi-admittance-gs, fdafc-normal, fdafc, fdafc-paper, railmill)"
 )]
 pub struct UnknownController(pub String);
 

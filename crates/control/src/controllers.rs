@@ -14,6 +14,7 @@ use crate::controller::{
 use crate::fdafc::{NormalCfg, NormalLoop, StiffnessEstimator};
 use crate::fdafc_paper::FdafcPaper;
 use crate::params::{ControlParams, ReferenceLaw};
+use crate::railmill::RailmillControl;
 use crate::rbf::Rbf;
 use crate::tangential::{FeedLoop, FeedLoopCfg, feed_per_tooth, normal_reference};
 
@@ -534,6 +535,7 @@ pub enum Controller {
     PiAdmittance(PiAdmittanceControl),
     Fdafc(Fdafc),
     FdafcPaper(FdafcPaper),
+    Railmill(RailmillControl),
 }
 
 impl Controller {
@@ -552,6 +554,7 @@ impl Controller {
             ControllerKind::FdafcNormal => Controller::Fdafc(Fdafc::new(p, false)),
             ControllerKind::Fdafc => Controller::Fdafc(Fdafc::new(p, true)),
             ControllerKind::FdafcPaper => Controller::FdafcPaper(FdafcPaper::new(p)),
+            ControllerKind::Railmill => Controller::Railmill(RailmillControl::new(p)),
         }
     }
     pub fn kind(&self) -> ControllerKind {
@@ -563,6 +566,7 @@ impl Controller {
             Controller::Fdafc(f) if f.compound => ControllerKind::Fdafc,
             Controller::Fdafc(_) => ControllerKind::FdafcNormal,
             Controller::FdafcPaper(_) => ControllerKind::FdafcPaper,
+            Controller::Railmill(_) => ControllerKind::Railmill,
         }
     }
     /// Bumpless parameter change: gains move toward `p` with `slew.time_constant_s`
@@ -586,6 +590,10 @@ impl Controller {
                 c.common.slew_tau = p.slew.time_constant_s;
                 c.set_target(p)
             }
+            Controller::Railmill(c) => {
+                c.common.slew_tau = p.slew.time_constant_s;
+                c.set_target(p)
+            }
         }
     }
 }
@@ -598,6 +606,7 @@ impl ForceController for Controller {
             Controller::PiAdmittance(c) => c.update(input, dt),
             Controller::Fdafc(c) => c.update(input, dt),
             Controller::FdafcPaper(c) => c.update(input, dt),
+            Controller::Railmill(c) => c.update(input, dt),
         }
     }
     fn reset(&mut self) {
@@ -607,6 +616,7 @@ impl ForceController for Controller {
             Controller::PiAdmittance(c) => c.reset(),
             Controller::Fdafc(c) => c.reset(),
             Controller::FdafcPaper(c) => c.reset(),
+            Controller::Railmill(c) => c.reset(),
         }
     }
 }

@@ -16,6 +16,7 @@ pub mod hw;
 pub mod params;
 pub mod path;
 pub mod provenance;
+pub mod railmill;
 pub mod rbf;
 pub mod safety;
 pub mod switches;

@@ -338,6 +338,41 @@ pub struct PiAdmittanceParams {
     pub v_max_mm_s: f64,
 }
 
+/// `[railmill]`: railmill's own controller ([`crate::railmill`]): the gain-scheduled
+/// PI-admittance law with a Smith predictor on the loop latency. The gains default to the
+/// PI-admittance pole placement; the latency model to the loop of a 1 kHz position interface
+/// with a 100 Hz force sensor (see the keys).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RailmillParams {
+    /// Proportional gain force error → normal velocity at the nominal contact stiffness,
+    /// (m/s)/N (scheduled by k_n/k̂).
+    pub kp_m_per_s_n: f64,
+    /// Integral gain at the nominal contact stiffness, (m/s²)/N (scheduled by k_n/k̂).
+    pub ki_m_per_s2_n: f64,
+    /// Normal velocity limit, mm/s.
+    pub v_max_mm_s: f64,
+    /// Smith predictor: the loop is closed on the measured force plus k̂ times the modelled
+    /// difference between the undelayed and the delayed, lagged, conditioned response to x_c
+    /// (beyond the paper; a switch).
+    pub predictor: bool,
+    /// Pure delay of the latency model, s: from x_c to the force sample it shows up in
+    /// (interface queue, sensor transport and jitter, half a sensor period of sample age).
+    /// The default 10.5 ms = 4 ms interface queue + 1 ms transport + 0.5 ms mean jitter + 5 ms
+    /// (half of a 100 Hz sensor period). At most 255 control cycles.
+    pub model_delay_s: f64,
+    /// First-order lag of the latency model, s (the interface's set-point filter and the
+    /// sensor's own filter; the conditioning low-pass is modelled exactly, from
+    /// `conditioning.lowpass_hz`). Default 6.5 ms = 2 ms set-point filter + 1/(2π·35 Hz).
+    pub model_lag_s: f64,
+    /// The model's contact stiffness as a factor on the stiffness estimate k̂ (1: the
+    /// estimate as it is).
+    pub model_stiffness_factor: f64,
+    /// After a contact onset the prediction is blended in over this time constant, s (the
+    /// model starts from the free-space motion, which the force did not see).
+    pub predictor_blend_s: f64,
+}
+
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct TuningParams {
@@ -438,6 +473,7 @@ pub struct ControlParams {
     pub fdafc_paper: FdafcPaperParams,
     pub impedance: ImpedanceParams,
     pub pi_admittance: PiAdmittanceParams,
+    pub railmill: RailmillParams,
     pub tuning: TuningParams,
     pub conditioning: ConditioningParams,
     pub safety: SafetyParams,
@@ -523,6 +559,21 @@ impl Default for ImpedanceParams {
 impl Default for PiAdmittanceParams {
     fn default() -> Self {
         default_tuning().pi_admittance
+    }
+}
+impl Default for RailmillParams {
+    fn default() -> Self {
+        let pi = default_tuning().pi_admittance;
+        Self {
+            kp_m_per_s_n: pi.kp_m_per_s_n,
+            ki_m_per_s2_n: pi.ki_m_per_s2_n,
+            v_max_mm_s: pi.v_max_mm_s,
+            predictor: true,
+            model_delay_s: 0.0105,
+            model_lag_s: 0.0065,
+            model_stiffness_factor: 1.0,
+            predictor_blend_s: 0.05,
+        }
     }
 }
 impl Default for TuningParams {
@@ -677,6 +728,10 @@ pub const PRESETS: &[(&str, &str)] = &[
     (
         "tuned-fdafc-paper",
         include_str!("../../../presets/controller/tuned-fdafc-paper.toml"),
+    ),
+    (
+        "tuned-railmill",
+        include_str!("../../../presets/controller/tuned-railmill.toml"),
     ),
 ];
 
@@ -916,6 +971,32 @@ impl ControlParams {
         c.nonneg("pi_admittance.kp_m_per_s_n", p.kp_m_per_s_n)?;
         c.nonneg("pi_admittance.ki_m_per_s2_n", p.ki_m_per_s2_n)?;
         c.pos("pi_admittance.v_max_mm_s", p.v_max_mm_s)?;
+        let r = &self.railmill;
+        c.nonneg("railmill.kp_m_per_s_n", r.kp_m_per_s_n)?;
+        c.nonneg("railmill.ki_m_per_s2_n", r.ki_m_per_s2_n)?;
+        c.pos("railmill.v_max_mm_s", r.v_max_mm_s)?;
+        c.range(
+            "railmill.model_delay_s",
+            r.model_delay_s,
+            0.0,
+            crate::railmill::MAX_DELAY_CYCLES as f64 * l.dt_s,
+            false,
+        )?;
+        c.range("railmill.model_lag_s", r.model_lag_s, 0.0, 1.0, false)?;
+        c.range(
+            "railmill.model_stiffness_factor",
+            r.model_stiffness_factor,
+            0.0,
+            100.0,
+            false,
+        )?;
+        c.range(
+            "railmill.predictor_blend_s",
+            r.predictor_blend_s,
+            0.0,
+            10.0,
+            false,
+        )?;
 
         let u = &self.tuning;
         c.pos(

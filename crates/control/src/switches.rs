@@ -141,6 +141,11 @@ const fn concat<const N: usize>(parts: &[&[SwitchInfo]]) -> [SwitchInfo; N] {
 static FDAFC: [SwitchInfo; 19] = concat(&[&FEED, &NORMAL, &[DEADBAND]]);
 static FDAFC_NORMAL: [SwitchInfo; 16] = concat(&[&NORMAL, &[DEADBAND]]);
 static PI_GS: [SwitchInfo; 4] = [ESTIMATOR, REST_DECREASE, FALL_LIMIT, DEADBAND];
+const PREDICTOR: SwitchInfo = sw(
+    "railmill.predictor",
+    "Smith predictor: the loop acts on F_n + k̂·(x_c − M(x_c)), M the modelled loop latency",
+);
+static RAILMILL: [SwitchInfo; 5] = [PREDICTOR, ESTIMATOR, REST_DECREASE, FALL_LIMIT, DEADBAND];
 static SHARED_ONLY: [SwitchInfo; 1] = [DEADBAND];
 
 /// The switches of controller `kind` (the shared conditioning switch included, marked
@@ -154,6 +159,7 @@ pub fn switches(kind: ControllerKind) -> &'static [SwitchInfo] {
         ControllerKind::PiAdmittanceGs => &PI_GS,
         ControllerKind::FdafcNormal => &FDAFC_NORMAL,
         ControllerKind::Fdafc => &FDAFC,
+        ControllerKind::Railmill => &RAILMILL,
     }
 }
 
@@ -178,6 +184,7 @@ impl ControlParams {
         Some(match name {
             "conditioning.deadband_compensation" => &mut self.conditioning.deadband_compensation,
             "tangential.rate_limit" => &mut self.tangential.rate_limit,
+            "railmill.predictor" => &mut self.railmill.predictor,
             "normal.stiffness_estimator" => &mut n.stiffness_estimator,
             "normal.gain_schedule" => &mut n.gain_schedule,
             "normal.estimator_rest_decrease" => &mut n.estimator_rest_decrease,

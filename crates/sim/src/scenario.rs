@@ -321,6 +321,7 @@ pub const CONTROLLERS: &[&str] = &[
     "fdafc-normal",
     "fdafc",
     "fdafc-paper",
+    "railmill",
 ];
 
 struct Checker<'a> {

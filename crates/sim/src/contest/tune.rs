@@ -138,6 +138,23 @@ const FDAFC_PAPER: &[Gain] = &[
     gain("feed", &["fdafc_paper.feed_gain"], 0.25, 4.0),
 ];
 
+const RAILMILL: &[Gain] = &[
+    gain("kp", &["railmill.kp_m_per_s_n"], 0.1, 10.0),
+    gain("ki", &["railmill.ki_m_per_s2_n"], 0.1, 10.0),
+    gain(
+        "model_time",
+        &["railmill.model_delay_s", "railmill.model_lag_s"],
+        0.25,
+        4.0,
+    ),
+    gain(
+        "model_stiffness",
+        &["railmill.model_stiffness_factor"],
+        0.25,
+        4.0,
+    ),
+];
+
 /// The gains `railmill tune` searches for controller `kind` (empty: nothing to tune). The
 /// PI-admittance pair is the same for the fixed and the gain-scheduled form (the schedule
 /// scales those gains by k_n/k̂).
@@ -148,6 +165,7 @@ pub fn gains(kind: &str) -> &'static [Gain] {
         "fdafc-normal" => FDAFC_NORMAL,
         "fdafc" => FDAFC,
         "fdafc-paper" => FDAFC_PAPER,
+        "railmill" => RAILMILL,
         _ => &[],
     }
 }

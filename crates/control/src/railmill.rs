@@ -1,0 +1,412 @@
+//! `railmill`: railmill's own force controller, beyond the paper.
+//!
+//! **Why.** On the experiment twin the controlled force error of the best baseline
+//! (`pi-admittance-gs`) lies at 2–16 Hz, around its loop crossover (docs/railmill-controller.md,
+//! "What limits the baseline"): the slow part of the burr field is rejected, and what is left is
+//! the loop's response to the field's slope changes, which its gains cannot answer faster because
+//! of the loop latency (interface queue and set-point filter, the sensor's transport, filter and
+//! 100 Hz sample age, the conditioning low-pass: about 25 ms in all). Raising the gains of a PI
+//! loop behind that latency makes it ring.
+//!
+//! **Law.** The normal channel is the PI-admittance law of `pi-admittance-gs`
+//! ([`crate::controllers::PiAdmittanceControl`]): ẋ_c = s(k̂)(k_p E + ∫k_i E dt), limited to
+//! ±v_max and to the common guarded-approach bounds, integrated to x_c, with conditional
+//! integration and both gains scheduled by s(k̂) = k_n/k̂ on FDAFC's contact-stiffness estimator
+//! (the same estimator, with the same settings and switches). The feed is the nominal one.
+//!
+//! **Smith predictor** (`railmill.predictor`). The error E is formed on a predicted force,
+//!
+//!   F̂_n = F_n + β·k̂·(x_c − M(x_c)),
+//!
+//! where F_n is the conditioned force every controller receives, x_c the loop's own last
+//! command, and M the latency model: a pure delay of `model_delay_s`, a first-order lag of
+//! `model_lag_s`, then the conditioning's own second-order Butterworth at
+//! `conditioning.lowpass_hz` (the same filter as [`crate::conditioning::Butterworth6`]).
+//! k̂ is the stiffness estimate times `model_stiffness_factor`. Where the model holds
+//! (F_n ≈ k̂·M(x_c) + disturbance), F̂_n ≈ k̂·x_c + disturbance: the loop acts on its own
+//! motion without the latency, and on the disturbance as the sensor shows it. β blends the
+//! prediction in after each contact onset with time constant `predictor_blend_s` and is 0 out of
+//! contact (the model's free-space motion produced no force).
+//!
+//! **Stability.** With the prediction exact, the loop that the PI gains see is the latency-free
+//! contact k̂·x_c, i.e. s² + k k_p s + k k_i with the scheduled gains: stable for any positive
+//! gains. The latency stays in the disturbance path only. A model error (delay, lag or stiffness)
+//! leaves a residual k·M − k̂·M̂ inside the loop; its size bounds the gains. The tuner's margin run
+//! (contact stiffness ×1.5 must finish its pass) is the same check every controller passes, and
+//! `railmill robustness` measures the rest (docs/railmill-controller.md).
+//!
+//! Nothing here allocates; the delay line is a fixed array of [`MAX_DELAY_CYCLES`] + 1 samples.
+
+use crate::controller::{ControllerInput, ControllerOutput, ForceController};
+use crate::controllers::Common;
+use crate::fdafc::{NormalCfg, StiffnessEstimator};
+use crate::params::ControlParams;
+
+/// Longest model delay in control cycles (`railmill.model_delay_s` ≤ this · `loop.dt_s`).
+pub const MAX_DELAY_CYCLES: usize = 255;
+const LINE: usize = MAX_DELAY_CYCLES + 1;
+
+fn mv(x: &mut f64, target: f64, a: f64) {
+    *x += a * (target - *x);
+}
+
+/// A scalar second-order Butterworth low-pass, the same design as the conditioning's
+/// [`crate::conditioning::Butterworth6`] (bilinear transform with pre-warping, direct form II
+/// transposed), started at steady state on its first sample.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Lowpass2 {
+    cutoff_hz: f64,
+    dt: f64,
+    b: [f64; 3],
+    a: [f64; 2],
+    z1: f64,
+    z2: f64,
+    primed: bool,
+}
+
+impl Lowpass2 {
+    pub fn new(cutoff_hz: f64) -> Self {
+        Self {
+            cutoff_hz,
+            dt: 0.0,
+            b: [1.0, 0.0, 0.0],
+            a: [0.0, 0.0],
+            z1: 0.0,
+            z2: 0.0,
+            primed: false,
+        }
+    }
+    fn design(&mut self, dt: f64) {
+        if dt == self.dt {
+            return;
+        }
+        self.dt = dt;
+        if self.cutoff_hz <= 0.0 {
+            self.b = [1.0, 0.0, 0.0];
+            self.a = [0.0, 0.0];
+            return;
+        }
+        let k = (std::f64::consts::PI * self.cutoff_hz * dt).tan();
+        let s2 = std::f64::consts::SQRT_2;
+        let norm = 1.0 / (1.0 + s2 * k + k * k);
+        let b0 = k * k * norm;
+        self.b = [b0, 2.0 * b0, b0];
+        self.a = [2.0 * (k * k - 1.0) * norm, (1.0 - s2 * k + k * k) * norm];
+    }
+    pub fn step(&mut self, x: f64, dt: f64) -> f64 {
+        self.design(dt);
+        let [b0, b1, b2] = self.b;
+        let [a1, a2] = self.a;
+        if !self.primed {
+            self.z2 = x * b2 - x * a2;
+            self.z1 = x * b1 - x * a1 + self.z2;
+            self.primed = true;
+        }
+        let y = x * b0 + self.z1;
+        self.z1 = x * b1 - y * a1 + self.z2;
+        self.z2 = x * b2 - y * a2;
+        y
+    }
+}
+
+/// The latency model M: delay line → first-order lag → the conditioning's low-pass.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LatencyModel {
+    line: [f64; LINE],
+    head: usize,
+    lag: f64,
+    lowpass: Lowpass2,
+    primed: bool,
+}
+
+impl LatencyModel {
+    pub fn new(cutoff_hz: f64) -> Self {
+        Self {
+            line: [0.0; LINE],
+            head: 0,
+            lag: 0.0,
+            lowpass: Lowpass2::new(cutoff_hz),
+            primed: false,
+        }
+    }
+    /// Push this cycle's `x` and return M(x): `x` of `delay` cycles ago (≤ [`MAX_DELAY_CYCLES`])
+    /// through the lag `lag_s` and the low-pass. The first call starts every state at `x`.
+    pub fn step(&mut self, x: f64, delay: usize, lag_s: f64, dt: f64) -> f64 {
+        if !self.primed {
+            self.line = [x; LINE];
+            self.lag = x;
+            self.primed = true;
+        }
+        self.line[self.head] = x;
+        let delayed = self.line[(self.head + LINE - delay.min(MAX_DELAY_CYCLES)) % LINE];
+        self.head = (self.head + 1) % LINE;
+        let a = if lag_s > 0.0 { dt / (lag_s + dt) } else { 1.0 };
+        self.lag += a * (delayed - self.lag);
+        self.lowpass.step(self.lag, dt)
+    }
+}
+
+/// The numeric settings that slew on a parameter change.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Gains {
+    kp: f64,
+    ki: f64,
+    v_max: f64,
+    k_nominal: f64,
+    delay_s: f64,
+    lag_s: f64,
+    stiffness_factor: f64,
+    blend_s: f64,
+}
+
+impl Gains {
+    fn from(p: &ControlParams) -> Self {
+        let r = &p.railmill;
+        Self {
+            kp: r.kp_m_per_s_n,
+            ki: r.ki_m_per_s2_n,
+            v_max: r.v_max_mm_s / 1000.0,
+            k_nominal: p.tuning.k_contact_nominal_n_per_mm * 1000.0,
+            delay_s: r.model_delay_s,
+            lag_s: r.model_lag_s,
+            stiffness_factor: r.model_stiffness_factor,
+            blend_s: r.predictor_blend_s,
+        }
+    }
+    fn slew(&mut self, t: &Self, a: f64) {
+        mv(&mut self.kp, t.kp, a);
+        mv(&mut self.ki, t.ki, a);
+        mv(&mut self.v_max, t.v_max, a);
+        mv(&mut self.k_nominal, t.k_nominal, a);
+        mv(&mut self.delay_s, t.delay_s, a);
+        mv(&mut self.lag_s, t.lag_s, a);
+        mv(&mut self.stiffness_factor, t.stiffness_factor, a);
+        mv(&mut self.blend_s, t.blend_s, a);
+    }
+}
+
+/// Diagnostics of the predictor (the last cycle).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct PredictorState {
+    /// The correction β·k̂·(x_c − M(x_c)) added to the measured force, N.
+    pub correction_n: f64,
+    /// β, the blend after contact onset (0 out of contact).
+    pub blend: f64,
+}
+
+/// `railmill` (see the module doc).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RailmillControl {
+    pub common: Common,
+    g: Gains,
+    target: (Common, Gains),
+    /// The Smith predictor (`railmill.predictor`).
+    pub predictor: bool,
+    /// The estimator's settings (FDAFC's `normal` section).
+    pub est_cfg: NormalCfg,
+    pub est: StiffnessEstimator,
+    model: LatencyModel,
+    pub last: PredictorState,
+    integral: f64,
+    x: f64,
+    v: f64,
+    a: f64,
+}
+
+impl RailmillControl {
+    pub fn new(p: &ControlParams) -> Self {
+        let common = Common::from(p);
+        let g = Gains::from(p);
+        let est_cfg = NormalCfg::from_params(&p.normal, false);
+        Self {
+            common,
+            g,
+            target: (common, g),
+            predictor: p.railmill.predictor,
+            est_cfg,
+            est: StiffnessEstimator::new(est_cfg.k_contact_prior),
+            model: LatencyModel::new(p.conditioning.lowpass_hz),
+            last: PredictorState::default(),
+            integral: 0.0,
+            x: 0.0,
+            v: 0.0,
+            a: 0.0,
+        }
+    }
+    pub(crate) fn set_target(&mut self, p: &ControlParams) {
+        let t = Self::new(p);
+        self.target = (t.common, t.g);
+        // Switches and the estimator's settings take effect at once (they are not gains).
+        self.predictor = t.predictor;
+        self.est_cfg = t.est_cfg;
+    }
+    /// The contact stiffness in use, N/m: the estimate, or the prior without the estimator.
+    fn stiffness(&mut self, f_n: f64, in_contact: bool, dt: f64) -> f64 {
+        if self.est_cfg.estimator {
+            self.est.update(self.x, f_n, in_contact, dt, &self.est_cfg)
+        } else {
+            self.est_cfg.k_contact_prior
+        }
+    }
+    /// The predicted force F̂_n and this cycle's predictor state.
+    fn predict(&mut self, f_n: f64, k: f64, in_contact: bool, dt: f64) -> f64 {
+        let g = &self.g;
+        let delay = ((g.delay_s / dt).round().max(0.0) as usize).min(MAX_DELAY_CYCLES);
+        let m = self.model.step(self.x, delay, g.lag_s, dt);
+        let blend = if in_contact && self.predictor {
+            let b = if g.blend_s > 0.0 {
+                dt / (g.blend_s + dt)
+            } else {
+                1.0
+            };
+            self.last.blend + b * (1.0 - self.last.blend)
+        } else {
+            0.0
+        };
+        let correction = blend * g.stiffness_factor * k * (self.x - m);
+        self.last = PredictorState {
+            correction_n: correction,
+            blend,
+        };
+        f_n + correction
+    }
+}
+
+impl ForceController for RailmillControl {
+    fn update(&mut self, input: &ControllerInput, dt: f64) -> ControllerOutput {
+        let al = self.common.alpha(dt);
+        let (tc, tg) = self.target;
+        self.common.slew(&tc, al);
+        self.g.slew(&tg, al);
+        let (_, f_n) = self.common.forces(input);
+        let k = self.stiffness(f_n, input.in_contact, dt);
+        let sched = self.g.k_nominal / k;
+        let f_hat = self.predict(f_n, k, input.in_contact, dt);
+        let (kp, ki, vmax) = (self.g.kp, self.g.ki, self.g.v_max);
+        let (g_lo, g_hi) = self.common.rate_bounds(input.in_contact, self.x, dt);
+        let (v_lo, v_hi) = (g_lo.max(-vmax), g_hi.min(vmax));
+        let e = input.path.f_n_ref - f_hat;
+        // The integral is the velocity ∫k_i(k̂)E dt, so a change of the schedule does not step
+        // the command.
+        let trial = self.integral + sched * ki * e * dt;
+        let v_trial = sched * kp * e + trial;
+        let v = v_trial.max(v_lo).min(v_hi);
+        let x_trial = self.x + v * dt;
+        let x = x_trial.clamp(self.common.x_min, self.common.x_max);
+        let saturated = v != v_trial || x != x_trial;
+        // Conditional integration: integrate only if that does not push further into a limit.
+        if !saturated || (e * v_trial < 0.0) {
+            self.integral = trial;
+        }
+        let v_applied = (x - self.x) / dt;
+        self.a = (v_applied - self.v) / dt;
+        self.v = v_applied;
+        self.x = x;
+        let mut out = self.common.base_output(input, input.path.feed_nominal);
+        out.x_c = x;
+        out.x_c_rate = self.v;
+        out.x_c_acc = self.a;
+        out.diag.x_c_saturated = x != x_trial;
+        out.diag.jacobian = if input.in_contact { k } else { 0.0 };
+        out
+    }
+    fn reset(&mut self) {
+        self.integral = 0.0;
+        self.x = 0.0;
+        self.v = 0.0;
+        self.a = 0.0;
+        self.est = StiffnessEstimator::new(self.est_cfg.k_contact_prior);
+        self.model = LatencyModel::new(self.model.lowpass.cutoff_hz);
+        self.last = PredictorState::default();
+        self.common.x_touch = f64::NEG_INFINITY;
+        self.common.was_in_contact = false;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::conditioning::Butterworth6;
+    use nalgebra::Vector6;
+
+    /// The scalar low-pass is the conditioning's filter: the same output sample by sample.
+    #[test]
+    fn lowpass_matches_the_conditioning_filter() {
+        let dt = 1e-3;
+        let mut a = Lowpass2::new(40.0);
+        let mut b = Butterworth6::new(40.0, dt);
+        for i in 0..500 {
+            let x = if i < 3 { 1.0 } else { (i as f64 * 0.07).sin() * 5.0 + 2.0 };
+            let ya = a.step(x, dt);
+            let yb = b.step(&Vector6::repeat(x), dt)[0];
+            assert!((ya - yb).abs() < 1e-12, "sample {i}: {ya} vs {yb}");
+        }
+    }
+
+    /// The model delays by exactly `delay` cycles (lag and low-pass off).
+    #[test]
+    fn latency_model_delays_by_the_cycles_given() {
+        let mut m = LatencyModel::new(0.0);
+        let out: Vec<f64> = (0..20)
+            .map(|i| m.step(i as f64, 7, 0.0, 1e-3))
+            .collect();
+        for (i, y) in out.iter().enumerate() {
+            let want = (i as f64 - 7.0).max(0.0);
+            assert_eq!(*y, want, "cycle {i}");
+        }
+    }
+
+    /// Against a plant that is exactly the model (F = k·M(x_c) + d), the predicted force is
+    /// k·x_c + d: the latency is gone from the loop, and with it the ringing. The same gains
+    /// without the predictor overshoot more.
+    #[test]
+    fn exact_model_removes_the_latency_from_the_loop() {
+        let mut p = ControlParams::default();
+        p.normal.stiffness_estimator = false;
+        p.conditioning.deadband_compensation = false;
+        // gains three times the pole placement: too much for the latency, fine without it
+        p.railmill.kp_m_per_s_n *= 3.0;
+        p.railmill.ki_m_per_s2_n *= 3.0;
+        let k = p.normal.k_contact_prior_n_per_mm * 1000.0;
+        let run = |predictor: bool| {
+            let mut p = p.clone();
+            p.railmill.predictor = predictor;
+            p.railmill.predictor_blend_s = 0.0;
+            let mut c = RailmillControl::new(&p);
+            let mut plant = LatencyModel::new(p.conditioning.lowpass_hz);
+            let delay = (p.railmill.model_delay_s / 1e-3).round() as usize;
+            let (mut x, mut peak, mut hat_err) = (0.0_f64, 0.0_f64, 0.0_f64);
+            for i in 0..3000 {
+                // contact from the start: the surface at x = 0
+                let f = k * plant.step(x, delay, p.railmill.model_lag_s, 1e-3);
+                let input = ControllerInput {
+                    wrench: crate::ContactWrench::from_magnitudes(0.0, f),
+                    in_contact: true,
+                    path: crate::PathState {
+                        f_n_ref: 50.0,
+                        feed_nominal: 0.005,
+                        ..Default::default()
+                    },
+                    ..Default::default()
+                };
+                let x_before = c.x;
+                let out = c.update(&input, 1e-3);
+                if predictor && i > 0 {
+                    // F̂ = k·x_c(previous) exactly
+                    let f_hat = f + c.last.correction_n;
+                    hat_err = hat_err.max((f_hat - k * x_before).abs());
+                }
+                x = out.x_c;
+                peak = peak.max(f);
+            }
+            (peak, hat_err)
+        };
+        let (peak_on, hat_err) = run(true);
+        let (peak_off, _) = run(false);
+        assert!(hat_err < 1e-6, "F̂ − k·x_c = {hat_err}");
+        assert!(
+            peak_on < 55.0 && peak_off > peak_on + 5.0,
+            "peak force with predictor {peak_on:.2} N, without {peak_off:.2} N"
+        );
+    }
+}
