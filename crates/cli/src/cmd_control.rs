@@ -13,7 +13,7 @@ pub enum ControlCmd {
 #[derive(Args)]
 pub struct ShowArgs {
     /// Only the sections this controller uses (none, impedance, pi-admittance, pi-admittance-gs,
-    /// fdafc-normal, fdafc, fdafc-paper).
+    /// fdafc-normal, fdafc, fdafc-paper, railmill).
     #[arg(long)]
     controller: Option<String>,
     /// Preset name or TOML file.

@@ -23,7 +23,7 @@ pub struct SimulateArgs {
     #[arg(long, default_value = "paper-sim")]
     pub scenario: String,
     /// Controller: none, impedance, pi-admittance, pi-admittance-gs, fdafc-normal, fdafc,
-    /// fdafc-paper (default: the scenario's).
+    /// fdafc-paper, railmill (default: the scenario's).
     #[arg(long)]
     pub controller: Option<String>,
     /// Write metrics.csv, the trace (CSV and MCAP), a figure of the run (PNG and SVG) and

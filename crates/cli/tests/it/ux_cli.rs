@@ -433,8 +433,8 @@ fn reproduce_checks_its_verdicts_and_without_figures_writes_the_csv_its_help_nam
         header.starts_with("scenario,controller,") && header.contains("tangential_error_n"),
         "{header}"
     );
-    // 7 controllers × (3 + 3 segments) rows and the header
-    assert_eq!(metrics.lines().count(), 1 + 7 * 6, "{metrics}");
+    // 8 controllers × (3 + 3 segments) rows and the header
+    assert_eq!(metrics.lines().count(), 1 + 8 * 6, "{metrics}");
     for sc in ["paper-sim", "paper-experiment"] {
         let trace = std::fs::read_to_string(out.join("traces").join(format!("{sc}-fdafc.csv")))
             .expect("trace");

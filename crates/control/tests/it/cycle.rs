@@ -129,6 +129,7 @@ fn deadband_change_leaves_every_controller_unmoved() {
         (ControllerKind::FdafcPaper, true),
         (ControllerKind::PiAdmittance, true),
         (ControllerKind::PiAdmittanceGs, true),
+        (ControllerKind::Railmill, true),
         (ControllerKind::Impedance, true),
         (ControllerKind::PiAdmittance, false),
     ] {

@@ -134,6 +134,7 @@ fn common_deadband(c: &railmill_control::Controller) -> f64 {
         C::PiAdmittance(x) => x.common.deadband,
         C::Fdafc(x) => x.common.deadband,
         C::FdafcPaper(x) => x.common.deadband,
+        C::Railmill(x) => x.common.deadband,
     }
 }
 
