@@ -64,6 +64,9 @@ pub struct ControllerInput {
     pub wrench: ContactWrench,
     /// Contact detector output (hysteresis + debounce).
     pub in_contact: bool,
+    /// A new sensor sample entered the conditioning this cycle (false while the last sample
+    /// is held: the sensor runs slower than the control cycle).
+    pub new_sample: bool,
     pub path: PathState,
     pub tool: ToolState,
 }

@@ -309,6 +309,7 @@ impl<const N: usize, P: TaskPath> ControlCycle<N, P> {
             t: _t,
             wrench: cond.wrench,
             in_contact: cond.in_contact,
+            new_sample,
             path: PathState {
                 s: self.s,
                 feed_nominal: self.feed_nominal,

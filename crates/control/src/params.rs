@@ -357,14 +357,16 @@ pub struct RailmillParams {
     /// (beyond the paper; a switch).
     pub predictor: bool,
     /// Pure delay of the latency model, s: from x_c to the force sample it shows up in
-    /// (interface queue, sensor transport and jitter, half a sensor period of sample age).
-    /// The default 10.5 ms = 4 ms interface queue + 1 ms transport + 0.5 ms mean jitter + 5 ms
-    /// (half of a 100 Hz sensor period). At most 255 control cycles.
+    /// (interface queue, sensor transport and jitter). The default 5.5 ms = 4 ms interface
+    /// queue + 1 ms transport + 0.5 ms mean jitter. At most 255 control cycles.
     pub model_delay_s: f64,
     /// First-order lag of the latency model, s (the interface's set-point filter and the
     /// sensor's own filter; the conditioning low-pass is modelled exactly, from
     /// `conditioning.lowpass_hz`). Default 6.5 ms = 2 ms set-point filter + 1/(2π·35 Hz).
     pub model_lag_s: f64,
+    /// The model holds its response between sensor samples, as the measurement is held
+    /// (`ControllerInput::new_sample`); off, the sample age is part of the delay (a switch).
+    pub sample_hold: bool,
     /// The model's contact stiffness as a factor on the stiffness estimate k̂ (1: the
     /// estimate as it is).
     pub model_stiffness_factor: f64,
@@ -569,8 +571,9 @@ impl Default for RailmillParams {
             ki_m_per_s2_n: pi.ki_m_per_s2_n,
             v_max_mm_s: pi.v_max_mm_s,
             predictor: true,
-            model_delay_s: 0.0105,
+            model_delay_s: 0.0055,
             model_lag_s: 0.0065,
+            sample_hold: true,
             model_stiffness_factor: 1.0,
             predictor_blend_s: 0.05,
         }

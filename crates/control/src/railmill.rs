@@ -20,8 +20,10 @@
 //!
 //! where F_n is the conditioned force every controller receives, x_c the loop's own last
 //! command, and M the latency model: a pure delay of `model_delay_s`, a first-order lag of
-//! `model_lag_s`, then the conditioning's own second-order Butterworth at
-//! `conditioning.lowpass_hz` (the same filter as [`crate::conditioning::Butterworth6`]).
+//! `model_lag_s`, held between sensor samples like the measurement
+//! (`railmill.sample_hold`, on `ControllerInput::new_sample`), then the conditioning's own
+//! second-order Butterworth at `conditioning.lowpass_hz` (the same filter as
+//! [`crate::conditioning::Butterworth6`]).
 //! k̂ is the stiffness estimate times `model_stiffness_factor`. Where the model holds
 //! (F_n ≈ k̂·M(x_c) + disturbance), F̂_n ≈ k̂·x_c + disturbance: the loop acts on its own
 //! motion without the latency, and on the disturbance as the sensor shows it. β blends the
@@ -109,12 +111,14 @@ impl Lowpass2 {
     }
 }
 
-/// The latency model M: delay line → first-order lag → the conditioning's low-pass.
+/// The latency model M: delay line → first-order lag → (optionally) held between sensor
+/// samples → the conditioning's low-pass.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LatencyModel {
     line: [f64; LINE],
     head: usize,
     lag: f64,
+    held: f64,
     lowpass: Lowpass2,
     primed: bool,
 }
@@ -125,16 +129,20 @@ impl LatencyModel {
             line: [0.0; LINE],
             head: 0,
             lag: 0.0,
+            held: 0.0,
             lowpass: Lowpass2::new(cutoff_hz),
             primed: false,
         }
     }
     /// Push this cycle's `x` and return M(x): `x` of `delay` cycles ago (≤ [`MAX_DELAY_CYCLES`])
-    /// through the lag `lag_s` and the low-pass. The first call starts every state at `x`.
-    pub fn step(&mut self, x: f64, delay: usize, lag_s: f64, dt: f64) -> f64 {
+    /// through the lag `lag_s`, held unless `sample` (a sensor sample arrived this cycle; pass
+    /// `true` every cycle for no hold), then the low-pass. The first call starts every state
+    /// at `x`.
+    pub fn step(&mut self, x: f64, delay: usize, lag_s: f64, sample: bool, dt: f64) -> f64 {
         if !self.primed {
             self.line = [x; LINE];
             self.lag = x;
+            self.held = x;
             self.primed = true;
         }
         self.line[self.head] = x;
@@ -142,7 +150,10 @@ impl LatencyModel {
         self.head = (self.head + 1) % LINE;
         let a = if lag_s > 0.0 { dt / (lag_s + dt) } else { 1.0 };
         self.lag += a * (delayed - self.lag);
-        self.lowpass.step(self.lag, dt)
+        if sample {
+            self.held = self.lag;
+        }
+        self.lowpass.step(self.held, dt)
     }
 }
 
@@ -202,6 +213,8 @@ pub struct RailmillControl {
     target: (Common, Gains),
     /// The Smith predictor (`railmill.predictor`).
     pub predictor: bool,
+    /// The model holds between sensor samples (`railmill.sample_hold`).
+    pub sample_hold: bool,
     /// The estimator's settings (FDAFC's `normal` section).
     pub est_cfg: NormalCfg,
     pub est: StiffnessEstimator,
@@ -223,6 +236,7 @@ impl RailmillControl {
             g,
             target: (common, g),
             predictor: p.railmill.predictor,
+            sample_hold: p.railmill.sample_hold,
             est_cfg,
             est: StiffnessEstimator::new(est_cfg.k_contact_prior),
             model: LatencyModel::new(p.conditioning.lowpass_hz),
@@ -238,6 +252,7 @@ impl RailmillControl {
         self.target = (t.common, t.g);
         // Switches and the estimator's settings take effect at once (they are not gains).
         self.predictor = t.predictor;
+        self.sample_hold = t.sample_hold;
         self.est_cfg = t.est_cfg;
     }
     /// The contact stiffness in use, N/m: the estimate, or the prior without the estimator.
@@ -249,10 +264,12 @@ impl RailmillControl {
         }
     }
     /// The predicted force F̂_n and this cycle's predictor state.
-    fn predict(&mut self, f_n: f64, k: f64, in_contact: bool, dt: f64) -> f64 {
+    fn predict(&mut self, f_n: f64, k: f64, input: &ControllerInput, dt: f64) -> f64 {
+        let in_contact = input.in_contact;
         let g = &self.g;
         let delay = ((g.delay_s / dt).round().max(0.0) as usize).min(MAX_DELAY_CYCLES);
-        let m = self.model.step(self.x, delay, g.lag_s, dt);
+        let sample = input.new_sample || !self.sample_hold;
+        let m = self.model.step(self.x, delay, g.lag_s, sample, dt);
         let blend = if in_contact && self.predictor {
             let b = if g.blend_s > 0.0 {
                 dt / (g.blend_s + dt)
@@ -281,7 +298,7 @@ impl ForceController for RailmillControl {
         let (_, f_n) = self.common.forces(input);
         let k = self.stiffness(f_n, input.in_contact, dt);
         let sched = self.g.k_nominal / k;
-        let f_hat = self.predict(f_n, k, input.in_contact, dt);
+        let f_hat = self.predict(f_n, k, input, dt);
         let (kp, ki, vmax) = (self.g.kp, self.g.ki, self.g.v_max);
         let (g_lo, g_hi) = self.common.rate_bounds(input.in_contact, self.x, dt);
         let (v_lo, v_hi) = (g_lo.max(-vmax), g_hi.min(vmax));
@@ -336,7 +353,11 @@ mod tests {
         let mut a = Lowpass2::new(40.0);
         let mut b = Butterworth6::new(40.0, dt);
         for i in 0..500 {
-            let x = if i < 3 { 1.0 } else { (i as f64 * 0.07).sin() * 5.0 + 2.0 };
+            let x = if i < 3 {
+                1.0
+            } else {
+                (i as f64 * 0.07).sin() * 5.0 + 2.0
+            };
             let ya = a.step(x, dt);
             let yb = b.step(&Vector6::repeat(x), dt)[0];
             assert!((ya - yb).abs() < 1e-12, "sample {i}: {ya} vs {yb}");
@@ -348,7 +369,7 @@ mod tests {
     fn latency_model_delays_by_the_cycles_given() {
         let mut m = LatencyModel::new(0.0);
         let out: Vec<f64> = (0..20)
-            .map(|i| m.step(i as f64, 7, 0.0, 1e-3))
+            .map(|i| m.step(i as f64, 7, 0.0, true, 1e-3))
             .collect();
         for (i, y) in out.iter().enumerate() {
             let want = (i as f64 - 7.0).max(0.0);
@@ -378,10 +399,13 @@ mod tests {
             let (mut x, mut peak, mut hat_err) = (0.0_f64, 0.0_f64, 0.0_f64);
             for i in 0..3000 {
                 // contact from the start: the surface at x = 0
-                let f = k * plant.step(x, delay, p.railmill.model_lag_s, 1e-3);
+                // the sensor samples every tenth cycle, as the model assumes
+                let sample = i % 10 == 0;
+                let f = k * plant.step(x, delay, p.railmill.model_lag_s, sample, 1e-3);
                 let input = ControllerInput {
                     wrench: crate::ContactWrench::from_magnitudes(0.0, f),
                     in_contact: true,
+                    new_sample: sample,
                     path: crate::PathState {
                         f_n_ref: 50.0,
                         feed_nominal: 0.005,

@@ -145,7 +145,18 @@ const PREDICTOR: SwitchInfo = sw(
     "railmill.predictor",
     "Smith predictor: the loop acts on F_n + k̂·(x_c − M(x_c)), M the modelled loop latency",
 );
-static RAILMILL: [SwitchInfo; 5] = [PREDICTOR, ESTIMATOR, REST_DECREASE, FALL_LIMIT, DEADBAND];
+const SAMPLE_HOLD: SwitchInfo = sw(
+    "railmill.sample_hold",
+    "the latency model holds its response between sensor samples, as the measurement is held",
+);
+static RAILMILL: [SwitchInfo; 6] = [
+    PREDICTOR,
+    SAMPLE_HOLD,
+    ESTIMATOR,
+    REST_DECREASE,
+    FALL_LIMIT,
+    DEADBAND,
+];
 static SHARED_ONLY: [SwitchInfo; 1] = [DEADBAND];
 
 /// The switches of controller `kind` (the shared conditioning switch included, marked
@@ -185,6 +196,7 @@ impl ControlParams {
             "conditioning.deadband_compensation" => &mut self.conditioning.deadband_compensation,
             "tangential.rate_limit" => &mut self.tangential.rate_limit,
             "railmill.predictor" => &mut self.railmill.predictor,
+            "railmill.sample_hold" => &mut self.railmill.sample_hold,
             "normal.stiffness_estimator" => &mut n.stiffness_estimator,
             "normal.gain_schedule" => &mut n.gain_schedule,
             "normal.estimator_rest_decrease" => &mut n.estimator_rest_decrease,

@@ -9,11 +9,12 @@ use railmill_control::{ControlParams, Controller};
 const DT: f64 = 1e-3;
 
 /// Every controller with a normal loop (the guard applies to each).
-const NORMAL_LOOPS: [ControllerKind; 4] = [
+const NORMAL_LOOPS: [ControllerKind; 5] = [
     ControllerKind::Impedance,
     ControllerKind::PiAdmittance,
     ControllerKind::FdafcNormal,
     ControllerKind::Fdafc,
+    ControllerKind::Railmill,
 ];
 
 fn input(in_contact: bool) -> ControllerInput {
@@ -22,6 +23,7 @@ fn input(in_contact: bool) -> ControllerInput {
         // No force measured, 50 N wanted: every normal loop drives toward the surface.
         wrench: ContactWrench::from_magnitudes(0.0, 0.0),
         in_contact,
+        new_sample: true,
         path: PathState {
             s: 0.0,
             feed_nominal: 5e-3,

@@ -181,6 +181,7 @@ pub fn run_with(ctl: &mut Controller, p: &ControlParams, sc: &Scenario) -> Metri
             t,
             wrench,
             in_contact,
+            new_sample: true,
             path: PathState {
                 s: 0.0,
                 feed_nominal: v_d,
