@@ -262,11 +262,13 @@ fn deadband_switch_changes_bumplessly() {
         for (from, to) in [(&p, &off), (&off, &p)] {
             let step = bump(kind, from, to);
             println!("{kind}: command step after switching {step:.3e} m");
-            // (the PI-admittances run on their velocity limit under this fixed input, which
-            // the 0.2 N change does not move them off)
+            // (the PI-admittances, railmill's among them, run on their velocity limit under
+            // this fixed input, which the 0.2 N change does not move them off)
             let saturated = matches!(
                 kind,
-                ControllerKind::PiAdmittance | ControllerKind::PiAdmittanceGs
+                ControllerKind::PiAdmittance
+                    | ControllerKind::PiAdmittanceGs
+                    | ControllerKind::Railmill
             );
             assert!(
                 saturated || step > 0.0,
