@@ -77,8 +77,11 @@ fn rate_is_limited_out_of_contact_and_not_in_contact() {
         // limited motion), then the loop's own dynamics exceed the approach speed.
         let o = ctl.update(&input(true), DT);
         let step = ((o.x_c - x_free) / DT).abs();
+        // (the PI-admittance laws may step to their own velocity limit at once)
         let bound = if kind == ControllerKind::PiAdmittance {
             p.pi_admittance.v_max_mm_s / 1000.0
+        } else if kind == ControllerKind::Railmill {
+            p.railmill.v_max_mm_s / 1000.0
         } else {
             2.0 * v_app
         };
