@@ -346,6 +346,45 @@ mod tests {
     use crate::conditioning::Butterworth6;
     use nalgebra::Vector6;
 
+    /// With the predictor off, railmill is `pi-admittance-gs`'s law: given the same gains, the
+    /// same commands cycle by cycle (so `pi-admittance-gs`, tuned by the same procedure, is the
+    /// predictor's fair ablation).
+    #[test]
+    fn predictor_off_is_the_pi_admittance_gs_law() {
+        let mut p = ControlParams::default();
+        p.railmill.predictor = false;
+        p.railmill.kp_m_per_s_n = p.pi_admittance.kp_m_per_s_n;
+        p.railmill.ki_m_per_s2_n = p.pi_admittance.ki_m_per_s2_n;
+        p.railmill.v_max_mm_s = p.pi_admittance.v_max_mm_s;
+        let mut a = RailmillControl::new(&p);
+        let mut b = crate::controllers::PiAdmittanceControl::new(&p, true);
+        let k = 4.0e4;
+        let (mut xa, mut moved) = (0.0_f64, 0.0_f64);
+        for i in 0..3000 {
+            // a surface at 1 mm with a slow burr-like wave; contact with hysteresis-free onset
+            let d = 1e-3 + 2e-4 * (i as f64 * 0.004).sin();
+            let f = (k * (xa - d)).max(0.0);
+            let input = ControllerInput {
+                wrench: crate::ContactWrench::from_magnitudes(0.5 * f, f),
+                in_contact: f > 5.0,
+                new_sample: i % 10 == 0,
+                path: crate::PathState {
+                    f_n_ref: 50.0,
+                    f_t_ref: 25.0,
+                    feed_nominal: 0.005,
+                    ..Default::default()
+                },
+                ..Default::default()
+            };
+            let (oa, ob) = (a.update(&input, 1e-3), b.update(&input, 1e-3));
+            assert_eq!(oa.x_c, ob.x_c, "cycle {i}");
+            assert_eq!(oa.x_c_rate, ob.x_c_rate, "cycle {i}");
+            moved = moved.max(oa.x_c);
+            xa = oa.x_c;
+        }
+        assert!(moved > 1e-3, "the loop reached the surface ({moved} m)");
+    }
+
     /// The scalar low-pass is the conditioning's filter: the same output sample by sample.
     #[test]
     fn lowpass_matches_the_conditioning_filter() {
