@@ -14,6 +14,7 @@ pub mod fdafc;
 pub mod fdafc_paper;
 pub mod params;
 pub mod provenance;
+pub mod railmill;
 pub mod rbf;
 pub mod safety;
 pub mod switches;
