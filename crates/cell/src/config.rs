@@ -8,6 +8,7 @@ use crate::recorder::LogFormat;
 use crate::rsi_driver::RsiConfig;
 use crate::rt::RtOptions;
 use railmill_control::ControllerKind;
+use railmill_core::spec::{Checker, SpecError};
 use serde::{Deserialize, Serialize};
 
 /// Built-in cell presets (`presets/cell/*.toml`).
@@ -62,6 +63,11 @@ pub struct CellSection {
     /// Stop after this long (None: until the path is done or SIGINT/SIGTERM).
     #[serde(default)]
     pub max_seconds: Option<f64>,
+    /// Period of the force/torque sensor's samples, s (a cell fact the controller counts
+    /// staleness in). Default: the control period (the loop polls the newest sample once a
+    /// cycle). A `[rail] scenario` cell takes the scenario's sensor rate instead.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sensor_period_s: Option<f64>,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -99,6 +105,30 @@ fn default_kind() -> String {
     "fdafc".into()
 }
 
+impl RailSection {
+    /// Exactly one of `edge` and `scenario`; `robot` and `approach_mm` only with `edge`.
+    pub fn validate(&self) -> Result<(), String> {
+        match (&self.edge, &self.scenario) {
+            (Some(_), Some(_)) => {
+                return Err("rail.edge and rail.scenario: name the rail once (edge = a rail preset or file)".into());
+            }
+            (None, None) => {
+                return Err("[rail] names no rail: write edge = \"paper-sim\" (a rail preset or a rail file)".into());
+            }
+            (None, Some(_)) if self.robot.is_some() || self.approach_mm.is_some() => {
+                return Err("rail.robot and rail.approach_mm go with rail.edge; a rail.scenario brings its own".into());
+            }
+            _ => {}
+        }
+        if let Some(a) = self.approach_mm {
+            if !(a.is_finite() && (0.0..=100.0).contains(&a)) {
+                return Err(format!("rail.approach_mm = {a} outside 0..=100"));
+            }
+        }
+        Ok(())
+    }
+}
+
 impl ControllerSection {
     /// The railmill-control controller, or `None` for `hold`.
     pub fn control_kind(&self) -> Result<Option<ControllerKind>, String> {
@@ -116,15 +146,29 @@ impl ControllerSection {
     }
 }
 
-/// `[rail]`: what is machined, named the way the simulator names it.
+/// `[rail]`: what is machined. `edge` names a rail (railmill-process: a rail preset such as
+/// `paper-sim`, `paper-experiment`, `full-blade`, or a rail TOML file), which
+/// [`crate::assemble::CellRail::from_config`] builds the controller's path from with no
+/// simulator. `scenario` (the older form) names a simulator scenario instead (its rail laid
+/// with the scenario's `[process]` keys, its robot model, its controller parameters), which
+/// only the `railmill` binary resolves, through the simulator. Exactly one of the two.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RailSection {
-    /// A scenario preset name of railmill-sim (`paper-sim`, `paper-experiment`, `full-blade`)
-    /// or a scenario TOML file: the rail edge, the robot model, the cutter, the feed. The CLI
-    /// builds the controller's path (`railmill_sim::run::SimPath`) from it; the cell crate
-    /// itself does not depend on the simulator.
-    pub scenario: String,
+    /// The rail: a rail preset name or a rail TOML file.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub edge: Option<String>,
+    /// A simulator scenario (preset or file) whose rail, robot model and cutter the cell uses.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub scenario: Option<String>,
+    /// With `edge`: the robot model (a preset name or a `.toml`/`.urdf` file), default
+    /// `paper-7dof`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub robot: Option<String>,
+    /// With `edge`: free-space approach before the edge, mm, 0..=100 (default 2, as the
+    /// scenarios'): the path starts this far before the edge at the model's home tool point.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub approach_mm: Option<f64>,
     /// Where the real edge lies: two touched-off points in the robot's world frame (see
     /// [`crate::registration`]). Absent: the path is laid as programmed (the simulator's
     /// placement: from the robot model's home tool point along world x).
@@ -168,6 +212,10 @@ pub enum ConfigError {
         origin: String,
         source: toml::de::Error,
     },
+    /// A value outside its range.
+    #[error(transparent)]
+    Spec(#[from] SpecError),
+    /// Any other inconsistency: what is wrong, naming the key.
     #[error("{origin}: {what}")]
     Range { origin: String, what: String },
     #[error("cell {0:?}: not a file and not a preset (presets: {1})")]
@@ -182,90 +230,82 @@ impl CellConfig {
             origin: origin.into(),
             source,
         })?;
-        c.validate().map_err(|what| ConfigError::Range {
-            origin: origin.into(),
-            what,
-        })?;
+        c.validate(origin)?;
         Ok(c)
     }
 
-    /// A preset name or a path to a TOML file. Returns the config and its text.
+    /// A preset name or a path to a TOML file (railmill-core's one rule,
+    /// [`railmill_core::spec::load_named_or_file`]). Returns the config and its text.
     pub fn load(name_or_path: &str) -> Result<(Self, String), ConfigError> {
-        if let Some((_, text)) = PRESETS.iter().find(|(n, _)| *n == name_or_path) {
-            return Ok((
-                Self::from_toml_str(text, &format!("preset {name_or_path}"))?,
+        use railmill_core::spec::{Loaded, load_named_or_file};
+        match load_named_or_file(name_or_path, PRESETS) {
+            Ok(Loaded::Preset(n, text)) => Ok((
+                Self::from_toml_str(text, &format!("preset {n}"))?,
                 text.to_string(),
-            ));
+            )),
+            Ok(Loaded::File(text)) => Ok((Self::from_toml_str(&text, name_or_path)?, text)),
+            Err(e) if e.source.kind() == std::io::ErrorKind::NotFound => {
+                Err(ConfigError::Unknown(e.name, e.presets))
+            }
+            Err(e) => Err(ConfigError::Io(e.name, e.source)),
         }
-        let p = std::path::Path::new(name_or_path);
-        if p.exists() {
-            let text =
-                std::fs::read_to_string(p).map_err(|e| ConfigError::Io(name_or_path.into(), e))?;
-            return Ok((Self::from_toml_str(&text, name_or_path)?, text));
-        }
-        Err(ConfigError::Unknown(
-            name_or_path.into(),
-            PRESETS.iter().map(|p| p.0).collect::<Vec<_>>().join(", "),
-        ))
     }
 
-    pub fn validate(&self) -> Result<(), String> {
+    /// Checks the values against their ranges; errors name `origin`, the key, the value and
+    /// the allowed range (railmill-core's [`SpecError`] for a value outside its range).
+    pub fn validate(&self, origin: &str) -> Result<(), ConfigError> {
+        let c = Checker::new(origin);
+        let other = |what: String| ConfigError::Range {
+            origin: origin.into(),
+            what,
+        };
         let p = self.cell.period_s;
-        if !(p.is_finite() && (1e-4..=0.1).contains(&p)) {
-            return Err(format!("cell.period_s = {p} outside 0.0001..=0.1"));
-        }
+        c.range("cell.period_s", p, 1e-4, 0.1)?;
         if let Some(s) = self.cell.max_seconds {
             if !(s.is_finite() && s > 0.0 && s <= 1e6) {
-                return Err(format!("cell.max_seconds = {s} outside 0 < s ≤ 1e6"));
+                return Err(c.outside("cell.max_seconds", s, "0 < s ≤ 1e6").into());
             }
         }
-        if self.controller.control_kind()?.is_some() && self.rail.is_none() {
-            return Err(format!(
-                "controller.kind = {:?} needs a [rail] section (scenario = \"paper-sim\" or a scenario file); only \"hold\" runs without one",
+        if self.controller.control_kind().map_err(other)?.is_some() && self.rail.is_none() {
+            return Err(other(format!(
+                "controller.kind = {:?} needs a [rail] section (edge = \"paper-sim\": a rail preset or a rail file); only \"hold\" runs without one",
                 self.controller.kind
-            ));
+            )));
         }
-        if !(1..=100_000).contains(&self.recorder.flush_every) {
-            return Err(format!(
-                "recorder.flush_every = {} outside 1..=100000",
-                self.recorder.flush_every
-            ));
+        if let Some(r) = &self.rail {
+            r.validate().map_err(other)?;
         }
-        if !(1..=1000).contains(&self.recorder.flush_ms) {
-            return Err(format!(
-                "recorder.flush_ms = {} outside 1..=1000",
-                self.recorder.flush_ms
-            ));
+        if let Some(sp) = self.cell.sensor_period_s {
+            c.range("cell.sensor_period_s", sp, 1e-4, 1.0)?;
         }
-        if let Some(n) = self.recorder.ring_rows {
-            let lo = self.recorder.flush_every.saturating_mul(2);
+        let rec = &self.recorder;
+        c.range_int("recorder.flush_every", rec.flush_every, 1, 100_000)?;
+        c.range_int("recorder.flush_ms", rec.flush_ms, 1, 1000)?;
+        if let Some(n) = rec.ring_rows {
+            let lo = rec.flush_every.saturating_mul(2);
             if !(lo..=1_000_000).contains(&n) {
-                return Err(format!(
-                    "recorder.ring_rows = {n} outside {lo}..=1000000 (at least 2 × flush_every)"
-                ));
+                let range = format!("{lo}..=1000000 (at least 2 × flush_every)");
+                return Err(c.outside("recorder.ring_rows", n, range).into());
             }
         }
         let RobotSection::Rsi(r) = &self.robot;
         if !(r.ipoc_tick_s.is_finite() && r.ipoc_tick_s > 0.0 && r.ipoc_tick_s <= 1.0) {
-            return Err(format!(
-                "robot.ipoc_tick_s = {} outside 0 < x ≤ 1",
-                r.ipoc_tick_s
-            ));
+            return Err(c
+                .outside("robot.ipoc_tick_s", r.ipoc_tick_s, "0 < x ≤ 1")
+                .into());
         }
         if !(r.max_step_rad > 0.0 && r.max_step_rad <= 0.1) {
-            return Err(format!(
-                "robot.max_step_rad = {} outside 0 < x ≤ 0.1",
-                r.max_step_rad
-            ));
+            return Err(c
+                .outside("robot.max_step_rad", r.max_step_rad, "0 < x ≤ 0.1")
+                .into());
         }
         if !(r.max_step_m > 0.0 && r.max_step_m <= 0.05) {
-            return Err(format!(
-                "robot.max_step_m = {} outside 0 < x ≤ 0.05",
-                r.max_step_m
-            ));
+            return Err(c
+                .outside("robot.max_step_m", r.max_step_m, "0 < x ≤ 0.05")
+                .into());
         }
-        self.rt.validate(p)?;
-        self.watchdogs.validate()
+        self.rt.validate(p).map_err(other)?;
+        self.watchdogs.validate().map_err(other)
     }
 }
 
@@ -284,13 +324,24 @@ mod tests {
     fn errors_name_the_key() {
         let (_, text) = CellConfig::load("loopback-emulators").unwrap();
         let bad = text.replace("period_s = 0.004", "period_s = 5.0");
+        match CellConfig::from_toml_str(&bad, "x.toml").unwrap_err() {
+            ConfigError::Spec(e) => {
+                assert_eq!(
+                    (&*e.origin, &*e.key, &*e.value, &*e.range),
+                    ("x.toml", "cell.period_s", "5", "0.0001..=0.1")
+                );
+                assert_eq!(
+                    e.to_string(),
+                    "x.toml: cell.period_s = 5 outside 0.0001..=0.1"
+                );
+            }
+            other => panic!("not a range error: {other}"),
+        }
+        let bad = text.replace("flush_every = 100", "flush_every = 0");
         let e = CellConfig::from_toml_str(&bad, "x.toml")
             .unwrap_err()
             .to_string();
-        assert!(
-            e.contains("x.toml") && e.contains("cell.period_s = 5") && e.contains("0.0001..=0.1"),
-            "{e}"
-        );
+        assert_eq!(e, "x.toml: recorder.flush_every = 0 outside 1..=100000");
         let bad = text.replace("[cell]", "[cell]\nbogus = 1");
         let e = CellConfig::from_toml_str(&bad, "x.toml")
             .unwrap_err()

@@ -13,7 +13,7 @@ pub enum ControlCmd {
 #[derive(Args)]
 pub struct ShowArgs {
     /// Only the sections this controller uses (none, impedance, pi-admittance, pi-admittance-gs,
-    /// fdafc-normal, fdafc, fdafc-paper).
+    /// fdafc-normal, fdafc, fdafc-paper, railmill).
     #[arg(long)]
     controller: Option<String>,
     /// Preset name or TOML file.
@@ -72,6 +72,18 @@ fn sections(kind: ControllerKind) -> &'static [&'static str] {
             "loop",
             "tangential",
             "pi_admittance",
+            "normal",
+            "tuning",
+            "conditioning",
+            "safety",
+            "slew",
+            "motion",
+            "redundancy",
+        ],
+        ControllerKind::Railmill => &[
+            "loop",
+            "tangential",
+            "railmill",
             "normal",
             "tuning",
             "conditioning",

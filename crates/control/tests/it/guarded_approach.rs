@@ -9,11 +9,12 @@ use railmill_control::{ControlParams, Controller};
 const DT: f64 = 1e-3;
 
 /// Every controller with a normal loop (the guard applies to each).
-const NORMAL_LOOPS: [ControllerKind; 4] = [
+const NORMAL_LOOPS: [ControllerKind; 5] = [
     ControllerKind::Impedance,
     ControllerKind::PiAdmittance,
     ControllerKind::FdafcNormal,
     ControllerKind::Fdafc,
+    ControllerKind::Railmill,
 ];
 
 fn input(in_contact: bool) -> ControllerInput {
@@ -22,6 +23,7 @@ fn input(in_contact: bool) -> ControllerInput {
         // No force measured, 50 N wanted: every normal loop drives toward the surface.
         wrench: ContactWrench::from_magnitudes(0.0, 0.0),
         in_contact,
+        new_sample: true,
         path: PathState {
             s: 0.0,
             feed_nominal: 5e-3,
@@ -75,8 +77,11 @@ fn rate_is_limited_out_of_contact_and_not_in_contact() {
         // limited motion), then the loop's own dynamics exceed the approach speed.
         let o = ctl.update(&input(true), DT);
         let step = ((o.x_c - x_free) / DT).abs();
+        // (the PI-admittance laws may step to their own velocity limit at once)
         let bound = if kind == ControllerKind::PiAdmittance {
             p.pi_admittance.v_max_mm_s / 1000.0
+        } else if kind == ControllerKind::Railmill {
+            p.railmill.v_max_mm_s / 1000.0
         } else {
             2.0 * v_app
         };
