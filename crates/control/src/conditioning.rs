@@ -21,6 +21,23 @@ pub struct Butterworth6 {
     primed: bool,
 }
 
+/// Coefficients (b, a) of a second-order Butterworth low-pass at `cutoff_hz` sampled every `dt`
+/// s: bilinear transform with pre-warping, for direct form II transposed (a₀ = 1 left out); a
+/// cutoff ≤ 0 is the identity.
+pub(crate) fn butterworth2(cutoff_hz: f64, dt: f64) -> ([f64; 3], [f64; 2]) {
+    if cutoff_hz <= 0.0 {
+        return ([1.0, 0.0, 0.0], [0.0, 0.0]);
+    }
+    let k = (std::f64::consts::PI * cutoff_hz * dt).tan();
+    let s2 = std::f64::consts::SQRT_2;
+    let norm = 1.0 / (1.0 + s2 * k + k * k);
+    let b0 = k * k * norm;
+    (
+        [b0, 2.0 * b0, b0],
+        [2.0 * (k * k - 1.0) * norm, (1.0 - s2 * k + k * k) * norm],
+    )
+}
+
 impl Butterworth6 {
     pub fn new(cutoff_hz: f64, dt: f64) -> Self {
         let mut f = Self {
@@ -41,17 +58,7 @@ impl Butterworth6 {
             return;
         }
         self.dt = dt;
-        if self.cutoff_hz <= 0.0 {
-            self.b = [1.0, 0.0, 0.0];
-            self.a = [0.0, 0.0];
-            return;
-        }
-        let k = (std::f64::consts::PI * self.cutoff_hz * dt).tan();
-        let s2 = std::f64::consts::SQRT_2;
-        let norm = 1.0 / (1.0 + s2 * k + k * k);
-        let b0 = k * k * norm;
-        self.b = [b0, 2.0 * b0, b0];
-        self.a = [2.0 * (k * k - 1.0) * norm, (1.0 - s2 * k + k * k) * norm];
+        (self.b, self.a) = butterworth2(self.cutoff_hz, dt);
     }
     pub fn reset(&mut self) {
         self.primed = false;

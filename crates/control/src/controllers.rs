@@ -202,6 +202,51 @@ impl ForceController for ImpedanceControl {
     }
 }
 
+/// The motion stage of the PI-admittance laws (`pi-admittance`, `pi-admittance-gs`, `railmill`):
+/// the proposed offset rate limited to its bounds and integrated to x_c inside the offset
+/// limits, the trial integral kept only where that does not push further into a limit
+/// (conditional integration), and the offset's rate and acceleration as applied.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub(crate) struct AdmittanceMotion {
+    /// The law's integral state (its meaning is the law's).
+    pub integral: f64,
+    /// x_c, m; its rate, m/s; its acceleration, m/s².
+    pub x: f64,
+    pub v: f64,
+    pub a: f64,
+}
+
+impl AdmittanceMotion {
+    /// One step from the error `e`, the law's trial integral and trial rate, and the rate
+    /// bounds: x_c and its derivatives in a fresh output of `common`.
+    pub(crate) fn step(
+        &mut self,
+        common: &Common,
+        input: &ControllerInput,
+        e: f64,
+        (trial, v_trial): (f64, f64),
+        (v_lo, v_hi): (f64, f64),
+        dt: f64,
+    ) -> ControllerOutput {
+        let v = v_trial.max(v_lo).min(v_hi);
+        let x_trial = self.x + v * dt;
+        let x = x_trial.clamp(common.x_min, common.x_max);
+        let saturated = v != v_trial || x != x_trial;
+        if !saturated || (e * v_trial < 0.0) {
+            self.integral = trial;
+        }
+        let v_applied = (x - self.x) / dt;
+        self.a = (v_applied - self.v) / dt;
+        self.v = v_applied;
+        self.x = x;
+        let mut out = common.base_output(input, input.path.feed_nominal);
+        out.x_c = x;
+        out.x_c_rate = self.v;
+        out.x_c_acc = self.a;
+        out.diag.x_c_saturated = x != x_trial;
+        out
+    }
+}
 /// PI force control through an admittance (as industrial force-control packages do): the force
 /// error commands a normal velocity ẋ_c = k_p E + k_i∫E dt, limited to ±v_max, integrated
 /// to x_c. Conditional integration (the integral holds while the velocity or x_c saturates).
@@ -220,10 +265,7 @@ pub struct PiAdmittanceControl {
     /// [k_p, k_i, v_max]
     pub gains: [f64; 3],
     target: (Common, [f64; 3], f64),
-    integral: f64,
-    x: f64,
-    v: f64,
-    a: f64,
+    motion: AdmittanceMotion,
     /// Gain scheduling on the stiffness estimate (`pi-admittance-gs`).
     pub scheduled: bool,
     /// k_n, N/m (slewed).
@@ -244,10 +286,7 @@ impl PiAdmittanceControl {
             common,
             gains,
             target: (common, gains, k_nominal),
-            integral: 0.0,
-            x: 0.0,
-            v: 0.0,
-            a: 0.0,
+            motion: AdmittanceMotion::default(),
             scheduled,
             k_nominal,
             est_cfg,
@@ -266,7 +305,8 @@ impl PiAdmittanceControl {
             return 1.0;
         }
         let k = if self.est_cfg.estimator {
-            self.est.update(self.x, f_n, in_contact, dt, &self.est_cfg)
+            self.est
+                .update(self.motion.x, f_n, in_contact, dt, &self.est_cfg)
         } else {
             self.est_cfg.k_contact_prior
         };
@@ -286,34 +326,21 @@ impl ForceController for PiAdmittanceControl {
         let [kp, ki, vmax] = self.gains;
         let (_, f_n) = self.common.forces(input);
         let sched = self.schedule(f_n, input.in_contact, dt);
-        let (g_lo, g_hi) = self.common.rate_bounds(input.in_contact, self.x, dt);
-        let (v_lo, v_hi) = (g_lo.max(-vmax), g_hi.min(vmax));
+        let (g_lo, g_hi) = self.common.rate_bounds(input.in_contact, self.motion.x, dt);
+        let bounds = (g_lo.max(-vmax), g_hi.min(vmax));
         let e = input.path.f_n_ref - f_n;
+        let integral = self.motion.integral;
         // Unscheduled: the integral is ∫E (v = k_p E + k_i∫E); scheduled: ∫k_i(k̂)E (a velocity).
         let (trial, v_trial) = if self.scheduled {
-            let trial = self.integral + sched * ki * e * dt;
+            let trial = integral + sched * ki * e * dt;
             (trial, sched * kp * e + trial)
         } else {
-            let trial = self.integral + e * dt;
+            let trial = integral + e * dt;
             (trial, kp * e + ki * trial)
         };
-        let v = v_trial.max(v_lo).min(v_hi);
-        let x_trial = self.x + v * dt;
-        let x = x_trial.clamp(self.common.x_min, self.common.x_max);
-        let saturated = v != v_trial || x != x_trial;
-        // Conditional integration: integrate only if that does not push further into a limit.
-        if !saturated || (e * v_trial < 0.0) {
-            self.integral = trial;
-        }
-        let v_applied = (x - self.x) / dt;
-        self.a = (v_applied - self.v) / dt;
-        self.v = v_applied;
-        self.x = x;
-        let mut out = self.common.base_output(input, input.path.feed_nominal);
-        out.x_c = x;
-        out.x_c_rate = self.v;
-        out.x_c_acc = self.a;
-        out.diag.x_c_saturated = x != x_trial;
+        let mut out = self
+            .motion
+            .step(&self.common, input, e, (trial, v_trial), bounds, dt);
         if self.scheduled {
             out.diag.jacobian = if input.in_contact {
                 self.k_nominal / sched
@@ -324,10 +351,7 @@ impl ForceController for PiAdmittanceControl {
         out
     }
     fn reset(&mut self) {
-        self.integral = 0.0;
-        self.x = 0.0;
-        self.v = 0.0;
-        self.a = 0.0;
+        self.motion = AdmittanceMotion::default();
         self.est = StiffnessEstimator::new(self.est_cfg.k_contact_prior);
         self.common.x_touch = f64::NEG_INFINITY;
         self.common.was_in_contact = false;

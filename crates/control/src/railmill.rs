@@ -40,7 +40,7 @@
 //! Nothing here allocates; the delay line is a fixed array of [`MAX_DELAY_CYCLES`] + 1 samples.
 
 use crate::controller::{ControllerInput, ControllerOutput, ForceController};
-use crate::controllers::Common;
+use crate::controllers::{AdmittanceMotion, Common};
 use crate::fdafc::{NormalCfg, StiffnessEstimator};
 use crate::params::ControlParams;
 
@@ -83,17 +83,7 @@ impl Lowpass2 {
             return;
         }
         self.dt = dt;
-        if self.cutoff_hz <= 0.0 {
-            self.b = [1.0, 0.0, 0.0];
-            self.a = [0.0, 0.0];
-            return;
-        }
-        let k = (std::f64::consts::PI * self.cutoff_hz * dt).tan();
-        let s2 = std::f64::consts::SQRT_2;
-        let norm = 1.0 / (1.0 + s2 * k + k * k);
-        let b0 = k * k * norm;
-        self.b = [b0, 2.0 * b0, b0];
-        self.a = [2.0 * (k * k - 1.0) * norm, (1.0 - s2 * k + k * k) * norm];
+        (self.b, self.a) = crate::conditioning::butterworth2(self.cutoff_hz, dt);
     }
     pub fn step(&mut self, x: f64, dt: f64) -> f64 {
         self.design(dt);
@@ -220,10 +210,7 @@ pub struct RailmillControl {
     pub est: StiffnessEstimator,
     model: LatencyModel,
     pub last: PredictorState,
-    integral: f64,
-    x: f64,
-    v: f64,
-    a: f64,
+    motion: AdmittanceMotion,
 }
 
 impl RailmillControl {
@@ -241,10 +228,7 @@ impl RailmillControl {
             est: StiffnessEstimator::new(est_cfg.k_contact_prior),
             model: LatencyModel::new(p.conditioning.lowpass_hz),
             last: PredictorState::default(),
-            integral: 0.0,
-            x: 0.0,
-            v: 0.0,
-            a: 0.0,
+            motion: AdmittanceMotion::default(),
         }
     }
     pub(crate) fn set_target(&mut self, p: &ControlParams) {
@@ -258,7 +242,8 @@ impl RailmillControl {
     /// The contact stiffness in use, N/m: the estimate, or the prior without the estimator.
     fn stiffness(&mut self, f_n: f64, in_contact: bool, dt: f64) -> f64 {
         if self.est_cfg.estimator {
-            self.est.update(self.x, f_n, in_contact, dt, &self.est_cfg)
+            self.est
+                .update(self.motion.x, f_n, in_contact, dt, &self.est_cfg)
         } else {
             self.est_cfg.k_contact_prior
         }
@@ -269,7 +254,7 @@ impl RailmillControl {
         let g = &self.g;
         let delay = ((g.delay_s / dt).round().max(0.0) as usize).min(MAX_DELAY_CYCLES);
         let sample = input.new_sample || !self.sample_hold;
-        let m = self.model.step(self.x, delay, g.lag_s, sample, dt);
+        let m = self.model.step(self.motion.x, delay, g.lag_s, sample, dt);
         let blend = if in_contact && self.predictor {
             let b = if g.blend_s > 0.0 {
                 dt / (g.blend_s + dt)
@@ -280,7 +265,7 @@ impl RailmillControl {
         } else {
             0.0
         };
-        let correction = blend * g.stiffness_factor * k * (self.x - m);
+        let correction = blend * g.stiffness_factor * k * (self.motion.x - m);
         self.last = PredictorState {
             correction_n: correction,
             blend,
@@ -300,38 +285,21 @@ impl ForceController for RailmillControl {
         let sched = self.g.k_nominal / k;
         let f_hat = self.predict(f_n, k, input, dt);
         let (kp, ki, vmax) = (self.g.kp, self.g.ki, self.g.v_max);
-        let (g_lo, g_hi) = self.common.rate_bounds(input.in_contact, self.x, dt);
-        let (v_lo, v_hi) = (g_lo.max(-vmax), g_hi.min(vmax));
+        let (g_lo, g_hi) = self.common.rate_bounds(input.in_contact, self.motion.x, dt);
+        let bounds = (g_lo.max(-vmax), g_hi.min(vmax));
         let e = input.path.f_n_ref - f_hat;
         // The integral is the velocity ∫k_i(k̂)E dt, so a change of the schedule does not step
         // the command.
-        let trial = self.integral + sched * ki * e * dt;
+        let trial = self.motion.integral + sched * ki * e * dt;
         let v_trial = sched * kp * e + trial;
-        let v = v_trial.max(v_lo).min(v_hi);
-        let x_trial = self.x + v * dt;
-        let x = x_trial.clamp(self.common.x_min, self.common.x_max);
-        let saturated = v != v_trial || x != x_trial;
-        // Conditional integration: integrate only if that does not push further into a limit.
-        if !saturated || (e * v_trial < 0.0) {
-            self.integral = trial;
-        }
-        let v_applied = (x - self.x) / dt;
-        self.a = (v_applied - self.v) / dt;
-        self.v = v_applied;
-        self.x = x;
-        let mut out = self.common.base_output(input, input.path.feed_nominal);
-        out.x_c = x;
-        out.x_c_rate = self.v;
-        out.x_c_acc = self.a;
-        out.diag.x_c_saturated = x != x_trial;
+        let mut out = self
+            .motion
+            .step(&self.common, input, e, (trial, v_trial), bounds, dt);
         out.diag.jacobian = if input.in_contact { k } else { 0.0 };
         out
     }
     fn reset(&mut self) {
-        self.integral = 0.0;
-        self.x = 0.0;
-        self.v = 0.0;
-        self.a = 0.0;
+        self.motion = AdmittanceMotion::default();
         self.est = StiffnessEstimator::new(self.est_cfg.k_contact_prior);
         self.model = LatencyModel::new(self.model.lowpass.cutoff_hz);
         self.last = PredictorState::default();
@@ -452,7 +420,7 @@ mod tests {
                     },
                     ..Default::default()
                 };
-                let x_before = c.x;
+                let x_before = c.motion.x;
                 let out = c.update(&input, 1e-3);
                 if predictor && i > 0 {
                     // F̂ = k·x_c(previous) exactly
