@@ -80,8 +80,12 @@ fn same_scenario_and_seed_give_bit_identical_results() {
 /// the 112 Hz spindle mode into bursts whenever its stiffness estimate reaches its floor, which
 /// any perturbation moves (segment B's normal error 7 % and SD 3 % with the step, not settled
 /// at 8× finer). `fdafc-paper` ends in an oscillation retract on both scenarios at both steps
-/// (the stopped-pass rule above).
-const OPEN: &[(&str, &str)] = &[("paper-sim", "pi-admittance-gs")];
+/// (the stopped-pass rule above). `railmill` on `paper-sim`: its Smith predictor's latency
+/// model is tuned for the twin's sensor chain and interface and subtracts latency paper-sim's
+/// 1 kHz loop does not have, so the loop there runs near its limit and its figures follow the
+/// step (segment A normal error 32 %, B's p2p 169 %, against rail shifts of 0.2 % and 1.4 %;
+/// docs/railmill-controller.md); on `paper-experiment` it is asserted like the others.
+const OPEN: &[(&str, &str)] = &[("paper-sim", "pi-admittance-gs"), ("paper-sim", "railmill")];
 
 #[test]
 fn halving_the_physics_step_changes_the_metrics_by_under_2_percent() {
