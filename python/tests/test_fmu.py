@@ -128,5 +128,18 @@ def test_a_wrong_guid_or_resource_folder_fails_instantiation_without_crashing(fm
     d = extract(str(fmu))
     slave = FMU2Slave(guid="{00000000-0000-0000-0000-000000000000}", unzipDirectory=d,
                       modelIdentifier=md.coSimulation.modelIdentifier, instanceName="x")
+    # fmpy's logger proxy keeps ONE process-wide pointer to the last logger registered with
+    # addLoggerProxy, and its default callbacks call through it: with a Session's logger gone
+    # (collected after its test) the default callbacks would call freed memory. So this test
+    # registers a logger of its own, kept alive for the call, and checks what it was told.
+    log = []
+
+    def logger(env, name, status, category, message):
+        log.append((status, message.decode()))
+
+    callbacks = fmi2CallbackFunctions()
+    callbacks.logger = fmi2CallbackLoggerTYPE(logger)
+    addLoggerProxy(ctypes.byref(callbacks))
     with pytest.raises(Exception, match="instantiate"):
-        slave.instantiate()
+        slave.instantiate(callbacks=callbacks, loggingOn=True)
+    assert any(st == 3 and "GUID" in m for st, m in log), log
