@@ -9,7 +9,7 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 use rayon::prelude::*;
 
-use railmill_control::hw::{ForceTorqueSource, RobotLink};
+use railmill_control::hw::RobotLink;
 use railmill_control::{ControllerKind, SafetyState};
 use railmill_sim::contest::compare::compare as run_compare;
 use railmill_sim::contest::{ControllerSpec, evaluation_seeds};
@@ -446,10 +446,10 @@ pub fn record_cycles<'py>(
     let res: Result<(), String> = py.detach(|| {
         for k in 0..n {
             let t = k as f64 * dt;
-            // run_step's body (railmill-control), with what crosses the two ports recorded
-            let sample = plant.sensor.poll().map_err(|e| e.to_string())?;
-            let state = plant.arm.read_state().map_err(|e| e.to_string())?;
-            let out = *cycle.step(t, dt, sample.as_ref(), &state);
+            // read → step → write on the plant's ports, with what crosses them recorded
+            let input = railmill_sim::run::read_ports(&mut plant, t, dt);
+            let sample = input.sample;
+            let out = *cycle.step(&input);
             plant
                 .arm
                 .write_command(&out.command)

@@ -74,12 +74,13 @@ impl BenchCycle {
     #[inline]
     pub fn step(&mut self) -> f64 {
         let t = self.i as f64 * 1e-3;
-        let smp = if self.i % 10 == 0 {
-            Some(&self.sample)
-        } else {
-            None
+        let input = crate::CycleInput {
+            t,
+            dt: 1e-3,
+            sample: (self.i % 10 == 0).then_some(self.sample),
+            state: self.state,
         };
-        let out = self.cycle.step(t, 1e-3, smp, &self.state);
+        let out = self.cycle.step(&input);
         self.state.q = out.command.q;
         self.state.qd = out.command.qd;
         self.i += 1;

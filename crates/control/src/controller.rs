@@ -1,35 +1,7 @@
-//! The one trait every force controller implements, its input/output, and the controller kinds.
+//! The one trait every force controller implements, its input, and the controller kinds (its
+//! output, [`ControllerOutput`], is part of the cycle's output in `railmill-core`).
 
-use nalgebra::Vector3;
-
-/// The conditioned wrench in the contact frame (t, n, b): components of the force (and torque)
-/// the workpiece exerts on the tool along t, n, b. Because n points into the material and the
-/// cutting force resists the feed, a loaded cutter reads `force.x < 0` and `force.y < 0`; the
-/// controllers use the magnitudes [`ContactWrench::tangential`] = −force.x and
-/// [`ContactWrench::normal`] = −force.y.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct ContactWrench {
-    pub force: Vector3<f64>,
-    pub torque: Vector3<f64>,
-}
-
-impl ContactWrench {
-    /// F_t of Eq. 12: the cutting force resisting the feed, N (≥ 0 when cutting).
-    pub fn tangential(&self) -> f64 {
-        -self.force.x
-    }
-    /// F_n of Eq. 18: the force pushing the tool out of the material, N (≥ 0 in contact).
-    pub fn normal(&self) -> f64 {
-        -self.force.y
-    }
-    /// A wrench with the given magnitudes F_t, F_n (for tests and plants).
-    pub fn from_magnitudes(f_t: f64, f_n: f64) -> Self {
-        Self {
-            force: Vector3::new(-f_t, -f_n, 0.0),
-            torque: Vector3::zeros(),
-        }
-    }
-}
+pub use railmill_core::cycle::{ContactWrench, ControllerOutput, Diagnostics, SafetyState};
 
 /// Where the task is along the path.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -44,9 +16,10 @@ pub struct PathState {
     pub f_n_ref: f64,
 }
 
-/// The measured tool state relative to the path (from forward kinematics).
+/// The measured tool relative to the path (from forward kinematics): its offset and speeds
+/// in the contact frame.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct ToolState {
+pub struct ToolOffset {
     /// Measured tool offset along n from the nominal path point, m.
     pub x_n: f64,
     /// Measured tool velocity along n, m/s.
@@ -68,70 +41,7 @@ pub struct ControllerInput {
     /// is held: the sensor runs slower than the control cycle).
     pub new_sample: bool,
     pub path: PathState,
-    pub tool: ToolState,
-}
-
-/// Safety state reported with every output.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum SafetyState {
-    #[default]
-    Normal,
-    /// Non-finite input: feed ramps to zero, x_c frozen.
-    Hold,
-    /// Stale sensor: feed ramps to zero, retract along −n.
-    StaleRetract,
-    /// Sustained force oscillation (a limit cycle of the force loop): feed ramps to zero,
-    /// retract along −n.
-    OscillationRetract,
-    /// Force above the hard limit: feed stops, retract at once.
-    ForceRetract,
-}
-
-/// Diagnostics of one cycle.
-#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
-pub struct Diagnostics {
-    /// Current impedance parameters (the adapted ones for FDAFC), SI.
-    pub m_d: f64,
-    pub c_d: f64,
-    pub k_d: f64,
-    /// Lyapunov function of Eq. 29 (0 for controllers without it).
-    pub lyapunov: f64,
-    /// Estimate of ∂F_n/∂x_c (Eq. 25's quantity: the contact stiffness) that the FDAFC
-    /// gradient law, projection and feed-forward use, N/m (0 out of contact).
-    pub jacobian: f64,
-    /// The RBF identifier's own Jacobian (Eq. 25 evaluated on the network), N/m.
-    pub jacobian_rbf: f64,
-    /// FDAFC feed-forward offset ΔF_dd/k̂ accumulated (part of x_c), m.
-    pub x_ff: f64,
-    /// Relative feed-per-tooth correction f_z/f̄_z − 1.
-    pub feed_correction: f64,
-    /// Feed per tooth after correction, m (Eq. 10).
-    pub feed_per_tooth: f64,
-    pub feed_saturated: bool,
-    pub feed_rate_limited: bool,
-    pub x_c_saturated: bool,
-    /// An adapted parameter sits on a bound or on the damping condition.
-    pub mck_constrained: bool,
-    pub safety: SafetyState,
-}
-
-/// What a controller commands.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct ControllerOutput {
-    /// Corrected feed speed v_t along t, m/s (≥ 0).
-    pub feed_speed: f64,
-    /// Normal offset x_c along n, m (+ = into the material).
-    pub x_c: f64,
-    /// dx_c/dt, m/s.
-    pub x_c_rate: f64,
-    /// d²x_c/dt², m/s².
-    pub x_c_acc: f64,
-    /// Tangential force reference in use, N.
-    pub f_t_ref: f64,
-    /// Normal force reference in use (F_dd of Eq. 14 after the feed coupling), N.
-    pub f_n_ref: f64,
-    pub diag: Diagnostics,
+    pub tool: ToolOffset,
 }
 
 /// One trait for every force controller. Implementations are deterministic, never allocate,

@@ -1,6 +1,8 @@
 //! One control cycle: conditioning → safety check → controller → safety supervision → path
 //! advance → desired pose → closed-loop inverse kinematics of the command → joint position
-//! set-points. The same `step` runs in the simulator and on a real cell ([`run_cycle`]).
+//! set-points. The same `step` runs in the simulator, on a real cell and in the FMU: each
+//! world reads its sensor and robot into a [`CycleInput`], calls [`ControlCycle::step`] and
+//! writes the [`CycleOutput`]'s command.
 //!
 //! The command is what a real position interface accepts: joint positions and velocities. The
 //! cycle keeps its own commanded joint state (q_c, q̇_c) and moves it by the redundancy
@@ -13,13 +15,15 @@
 use nalgebra::{Isometry3, Rotation3, UnitQuaternion, Vector3, Vector6};
 use railmill_robot::{JointVec, RedundancyParams, RedundancyResolver, RobotModel, RobotWorkspace};
 
-use crate::conditioning::{Conditioner, ContactFrame, ToolLoad};
+use railmill_core::cycle::{CycleInput, CycleOutput, CycleStep};
+
+use crate::conditioning::{Conditioned, Conditioner, ContactFrame, ToolLoad};
 use crate::controller::{
-    ContactWrench, ControllerInput, ControllerKind, ControllerOutput, ForceController, PathState,
-    SafetyState, ToolState,
+    ControllerInput, ControllerKind, ControllerOutput, ForceController, PathState, SafetyState,
+    ToolOffset,
 };
 use crate::controllers::Controller;
-use crate::hw::{ForceTorqueSource, JointCommand, JointState, RobotLink, WrenchSample};
+use crate::hw::JointCommand;
 use crate::params::{ControlParams, MotionParams};
 use crate::path::{PathSample, TaskPath};
 use crate::safety::{SafetyCfg, SafetyInput, SafetyMonitor};
@@ -39,36 +43,6 @@ pub enum CycleBuildError {
     StartMismatch { distance_mm: f64 },
     #[error("q0 is not finite")]
     NonFiniteStart,
-}
-
-/// Errors of [`run_cycle`] (the hardware's own errors, boxed; only on the error path).
-#[derive(Debug, thiserror::Error)]
-pub enum CycleError {
-    #[error("force/torque sensor: {0}")]
-    Sensor(Box<dyn std::error::Error + Send + Sync>),
-    #[error("robot link: {0}")]
-    Robot(Box<dyn std::error::Error + Send + Sync>),
-}
-
-/// Everything one cycle produced.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct CycleOutput<const N: usize> {
-    pub command: JointCommand<N>,
-    pub controller: ControllerOutput,
-    /// Arc length after this cycle's advance, m.
-    pub s: f64,
-    /// Conditioned wrench in the contact frame.
-    pub wrench: ContactWrench,
-    pub in_contact: bool,
-    /// The bias is still being measured (the cycle holds still).
-    pub taring: bool,
-    /// The path end is reached.
-    pub done: bool,
-    pub safety: SafetyState,
-    /// Desired tool pose of this cycle (world).
-    pub pose_desired: Isometry3<f64>,
-    /// Measured tool pose (world).
-    pub pose_measured: Isometry3<f64>,
 }
 
 /// The control cycle with its preallocated workspace.
@@ -157,7 +131,6 @@ impl<const N: usize, P: TaskPath> ControlCycle<N, P> {
         };
         let dt = params.loop_.dt_s;
         let conditioner = Conditioner::new(&params.conditioning, load, dt);
-        let hold = JointCommand::hold(*q0);
         Ok(Self {
             r_tool_sensor: (model.flange_to_tool().inverse() * sensor_in_flange)
                 .rotation
@@ -178,18 +151,7 @@ impl<const N: usize, P: TaskPath> ControlCycle<N, P> {
             at_s: ps,
             last_feed: 0.0,
             dt_nominal: dt,
-            out: CycleOutput {
-                command: hold,
-                controller: ControllerOutput::default(),
-                s: 0.0,
-                wrench: ContactWrench::default(),
-                in_contact: false,
-                taring: false,
-                done: false,
-                safety: SafetyState::Normal,
-                pose_desired: tool,
-                pose_measured: tool,
-            },
+            out: CycleOutput::hold(*q0, tool),
             model,
         })
     }
@@ -238,20 +200,51 @@ impl<const N: usize, P: TaskPath> ControlCycle<N, P> {
         self.controller.reset();
     }
 
-    /// One cycle. `sample` is the newest sensor sample if one arrived since the last cycle.
-    /// Allocation-free.
-    pub fn step(
-        &mut self,
-        _t: f64,
-        dt: f64,
-        sample: Option<&WrenchSample>,
-        state: &JointState<N>,
-    ) -> &CycleOutput<N> {
-        let sample_finite =
-            sample.is_none_or(|w| w.force.iter().chain(w.torque.iter()).all(|v| v.is_finite()));
+    /// One cycle: [`Self::read`] the input, [`Self::sense`] the tool and the contact,
+    /// [`Self::decide`] the controller's output under the safety supervision,
+    /// [`Self::advance`] along the path, [`Self::reference`] the desired motion, and
+    /// [`Self::track`] it with the command. Allocation-free.
+    pub fn step(&mut self, input: &CycleInput<N>) -> &CycleOutput<N> {
+        let dt = input.dt;
+        let read = self.read(input);
+        if !read.computable {
+            return self.hold(read.new_sample, dt);
+        }
+        let sensed = self.sense(input, read.new_sample);
+        let mut c = self.decide(&sensed, &read, dt);
+        let feed_acc = self.advance(&mut c, dt);
+        let reference = self.reference(&c, feed_acc, dt);
+        let command = self.track(&reference, dt);
+        self.out = CycleOutput {
+            command,
+            controller: c,
+            s: self.s,
+            wrench: sensed.cond.wrench,
+            in_contact: sensed.cond.in_contact,
+            taring: sensed.cond.taring,
+            done: self.s >= self.path.length(),
+            safety: self.safety.state(),
+            pose_desired: Isometry3::from_parts(
+                reference.p.into(),
+                UnitQuaternion::from_rotation_matrix(&reference.r),
+            ),
+            pose_measured: sensed.tool,
+        };
+        &self.out
+    }
+
+    /// Read stage: a finite new sample replaces the held raw wrench; says whether anything
+    /// can be computed from this input (a finite state and a positive finite `dt`).
+    fn read(&mut self, input: &CycleInput<N>) -> Read {
+        let dt = input.dt;
+        let sample_finite = input
+            .sample
+            .as_ref()
+            .is_none_or(|w| w.force.iter().chain(w.torque.iter()).all(|v| v.is_finite()));
+        let state = &input.state;
         let state_finite = state.q.iter().chain(state.qd.iter()).all(|v| v.is_finite());
         let mut new_sample = false;
-        if let Some(w) = sample
+        if let Some(w) = &input.sample
             && sample_finite
         {
             self.raw = Vector6::new(
@@ -259,32 +252,42 @@ impl<const N: usize, P: TaskPath> ControlCycle<N, P> {
             );
             new_sample = true;
         }
-        let finite = sample_finite && state_finite && dt.is_finite() && dt > 0.0;
-        if !(state_finite && dt.is_finite() && dt > 0.0) {
-            // Nothing below can be computed from this state: hold the last command.
-            let dt_safe = if dt.is_finite() && dt > 0.0 {
-                dt
-            } else {
-                self.dt_nominal
-            };
-            self.safety.check(
-                &SafetyInput {
-                    finite: false,
-                    new_sample,
-                    force_norm: 0.0,
-                },
-                dt_safe,
-            );
-            let c = self.safety.supervise(None, dt_safe);
-            self.out.controller = c;
-            self.out.safety = self.safety.state();
-            self.out.command.qd = JointVec::zeros();
-            self.qd_c = JointVec::zeros();
-            return &self.out;
+        let dt_ok = dt.is_finite() && dt > 0.0;
+        Read {
+            new_sample,
+            finite: sample_finite && state_finite && dt_ok,
+            computable: state_finite && dt_ok,
         }
+    }
 
-        // Measured tool and sensor poses.
-        // One kinematics pass gives the Jacobian and (in the workspace) the tool pose.
+    /// Nothing can be computed from this input: the monitor sees a non-finite input and the
+    /// last command is held at rest.
+    fn hold(&mut self, new_sample: bool, dt: f64) -> &CycleOutput<N> {
+        let dt_safe = if dt.is_finite() && dt > 0.0 {
+            dt
+        } else {
+            self.dt_nominal
+        };
+        self.safety.check(
+            &SafetyInput {
+                finite: false,
+                new_sample,
+                force_norm: 0.0,
+            },
+            dt_safe,
+        );
+        let c = self.safety.supervise(None, dt_safe);
+        self.out.controller = c;
+        self.out.safety = self.safety.state();
+        self.out.command.qd = JointVec::zeros();
+        self.qd_c = JointVec::zeros();
+        &self.out
+    }
+
+    /// Sense stage: the measured tool pose and speeds (one kinematics pass), the conditioned
+    /// wrench in the contact frame at `s`, and the controller's input.
+    fn sense(&mut self, input: &CycleInput<N>, new_sample: bool) -> Sensed {
+        let state = &input.state;
         let j = railmill_robot::tool_jacobian(&self.model, &mut self.ws, &state.q);
         let r_meas = Rotation3::from_matrix_unchecked(*self.ws.tool_rotation());
         let tool = Isometry3::from_parts(
@@ -300,13 +303,12 @@ impl<const N: usize, P: TaskPath> ControlCycle<N, P> {
         };
         let cond = self
             .conditioner
-            .process(&self.raw, &r_ws, &frame, new_sample, dt);
+            .process(&self.raw, &r_ws, &frame, new_sample, input.dt);
         let twist = j * state.qd;
         let v_lin = Vector3::new(twist[0], twist[1], twist[2]);
         let p_meas = tool.translation.vector;
-
-        let input = ControllerInput {
-            t: _t,
+        let controller = ControllerInput {
+            t: input.t,
             wrench: cond.wrench,
             in_contact: cond.in_contact,
             new_sample,
@@ -316,83 +318,110 @@ impl<const N: usize, P: TaskPath> ControlCycle<N, P> {
                 f_t_ref: ps.f_t_ref,
                 f_n_ref: ps.f_n_ref,
             },
-            tool: ToolState {
+            tool: ToolOffset {
                 x_n: ps.n.dot(&(p_meas - ps.p)),
                 v_n: ps.n.dot(&v_lin),
                 v_t: ps.t.dot(&v_lin),
             },
         };
+        Sensed {
+            cond,
+            tool,
+            controller,
+        }
+    }
+
+    /// Decide stage: the monitor checks the input, the controller proposes (standing still
+    /// while taring), the monitor supervises, and the feed changes no faster than
+    /// `safety.feed_decel_mm_s2` (a start from rest or a feed step must not jolt the arm),
+    /// except that the hard force limit stops it at once.
+    fn decide(&mut self, sensed: &Sensed, read: &Read, dt: f64) -> ControllerOutput {
+        let cond = &sensed.cond;
         let force_norm = cond.wrench.force.norm().max(cond.force_raw_norm);
         let ok = self.safety.check(
             &SafetyInput {
-                finite,
-                new_sample,
+                finite: read.finite,
+                new_sample: read.new_sample,
                 force_norm,
             },
             dt,
         );
         let proposed: Option<ControllerOutput> = if ok && !cond.taring {
-            Some(self.controller.update(&input, dt))
+            Some(self.controller.update(&sensed.controller, dt))
         } else if ok {
-            // Taring: stand still.
             Some(ControllerOutput {
-                f_t_ref: ps.f_t_ref,
-                f_n_ref: ps.f_n_ref,
+                f_t_ref: self.at_s.f_t_ref,
+                f_n_ref: self.at_s.f_n_ref,
                 ..ControllerOutput::default()
             })
         } else {
             None
         };
         let mut c = self.safety.supervise(proposed.as_ref(), dt);
-        // The feed changes no faster than `safety.feed_decel_mm_s2` (a start from rest or a
-        // feed step must not jolt the arm), except that the hard force limit stops it at once.
         if self.safety.state() != SafetyState::ForceRetract {
             let dv = self.safety.cfg.feed_decel * dt;
             c.feed_speed = c.feed_speed.clamp(self.last_feed - dv, self.last_feed + dv);
         }
+        c
+    }
 
-        // Path advance with the corrected feed.
+    /// Advance stage: `s` moves on by the corrected feed; the feed stops at the end of the
+    /// edge (the caller sees `done`). Returns the feed's acceleration.
+    fn advance(&mut self, c: &mut ControllerOutput, dt: f64) -> f64 {
         let len = self.path.length();
         let s_new = (self.s + c.feed_speed * dt).min(len);
         if s_new >= len {
-            // The end of the edge: the feed stops there (the caller sees `done`).
             c.feed_speed = 0.0;
         }
         let feed_acc = (c.feed_speed - self.last_feed) / dt;
         self.last_feed = c.feed_speed;
         self.s = s_new;
-        let pn = self.path.sample(s_new);
-        self.at_s = pn;
-        let r_d = frame_rotation(&pn) * self.r_rel;
-        let p_d = pn.p + pn.n * c.x_c;
-        // Desired velocity/acceleration of the reference (feed along t, x_c along n).
-        let v_d = pn.t * c.feed_speed + pn.n * c.x_c_rate;
-        let a_d = pn.t * feed_acc + pn.n * c.x_c_acc;
-        // Angular reference: the rate at which the contact frame turns at this feed.
+        self.at_s = self.path.sample(s_new);
+        feed_acc
+    }
+
+    /// Reference stage: the desired tool pose at the new `s` (x_c along n), its velocity and
+    /// acceleration (feed along t, x_c along n), and the rate at which the contact frame
+    /// turns at this feed.
+    fn reference(&self, c: &ControllerOutput, feed_acc: f64, dt: f64) -> Reference {
+        let len = self.path.length();
+        let s_new = self.s;
+        let pn = self.at_s;
+        let r = frame_rotation(&pn) * self.r_rel;
         let ds = (c.feed_speed * dt).max(1e-9);
         let ahead = self.path.sample((s_new + ds).min(len));
-        let w_d = if s_new + ds <= len {
+        let w = if s_new + ds <= len {
             let r_ahead = frame_rotation(&ahead) * self.r_rel;
-            (r_ahead * r_d.inverse()).scaled_axis() * (c.feed_speed / ds)
+            (r_ahead * r.inverse()).scaled_axis() * (c.feed_speed / ds)
         } else {
             Vector3::zeros()
         };
+        Reference {
+            r,
+            p: pn.p + pn.n * c.x_c,
+            v: pn.t * c.feed_speed + pn.n * c.x_c_rate,
+            a: pn.t * feed_acc + pn.n * c.x_c_acc,
+            w,
+        }
+    }
+
+    /// Track stage: closed-loop inverse kinematics of the command. The task-space PD acts on
+    /// the pose and twist of the commanded joint state; the redundancy resolution turns it
+    /// into joint accelerations that move the command.
+    fn track(&mut self, d: &Reference, dt: f64) -> JointCommand<N> {
         let m = &self.motion;
-        // Closed-loop inverse kinematics of the command: the task-space PD acts on the pose and
-        // twist of the commanded joint state.
         let j_c = railmill_robot::tool_jacobian(&self.model, &mut self.ws, &self.q_c);
         let p_c = *self.ws.tool_position();
         let r_c = Rotation3::from_matrix_unchecked(*self.ws.tool_rotation());
         let twist_c = j_c * self.qd_c;
         let v_c = Vector3::new(twist_c[0], twist_c[1], twist_c[2]);
         let w_c = Vector3::new(twist_c[3], twist_c[4], twist_c[5]);
-        let e_rot = (r_d * r_c.inverse()).scaled_axis();
-        let acc_lin = a_d + (v_d - v_c) * m.kd_pos_per_s + (p_d - p_c) * m.kp_pos_per_s2;
-        let acc_ang = (w_d - w_c) * m.kd_rot_per_s + e_rot * m.kp_rot_per_s2;
+        let e_rot = (d.r * r_c.inverse()).scaled_axis();
+        let acc_lin = d.a + (d.v - v_c) * m.kd_pos_per_s + (d.p - p_c) * m.kp_pos_per_s2;
+        let acc_ang = (d.w - w_c) * m.kd_rot_per_s + e_rot * m.kp_rot_per_s2;
         let acc = Vector6::new(
             acc_lin.x, acc_lin.y, acc_lin.z, acc_ang.x, acc_ang.y, acc_ang.z,
         );
-
         let qdd =
             self.resolver
                 .acceleration(&self.model, &mut self.ws, &self.q_c, &self.qd_c, &acc);
@@ -401,94 +430,45 @@ impl<const N: usize, P: TaskPath> ControlCycle<N, P> {
         } else {
             JointVec::zeros()
         };
-        let q_cmd = self.q_c + self.qd_c * dt + qdd * (0.5 * dt * dt);
-        let qd_cmd = self.qd_c + qdd * dt;
-        self.q_c = q_cmd;
-        self.qd_c = qd_cmd;
-
-        self.out = CycleOutput {
-            command: JointCommand {
-                q: q_cmd,
-                qd: qd_cmd,
-            },
-            controller: c,
-            s: s_new,
-            wrench: cond.wrench,
-            in_contact: cond.in_contact,
-            taring: cond.taring,
-            done: s_new >= len,
-            safety: self.safety.state(),
-            pose_desired: Isometry3::from_parts(
-                p_d.into(),
-                UnitQuaternion::from_rotation_matrix(&r_d),
-            ),
-            pose_measured: tool,
-        };
-        &self.out
+        self.q_c = self.q_c + self.qd_c * dt + qdd * (0.5 * dt * dt);
+        self.qd_c += qdd * dt;
+        JointCommand {
+            q: self.q_c,
+            qd: self.qd_c,
+        }
     }
-}
-
-/// Anything that runs once per control cycle from a sensor sample and the robot state to a
-/// joint command: [`ControlCycle`], and the small controllers a cell runs (a hold, test
-/// controllers), so that all of them share the one loop body, [`run_step`].
-pub trait CycleStep<const N: usize> {
-    /// What one step produces (it carries the command).
-    type Out;
-    /// One step. Must not allocate.
-    fn step_cycle(
-        &mut self,
-        t: f64,
-        dt: f64,
-        sample: Option<&WrenchSample>,
-        state: &JointState<N>,
-    ) -> Self::Out;
-    /// The joint command in a step's output.
-    fn command_of(out: &Self::Out) -> &JointCommand<N>;
 }
 
 impl<const N: usize, P: TaskPath> CycleStep<N> for ControlCycle<N, P> {
-    type Out = CycleOutput<N>;
-    fn step_cycle(
-        &mut self,
-        t: f64,
-        dt: f64,
-        sample: Option<&WrenchSample>,
-        state: &JointState<N>,
-    ) -> CycleOutput<N> {
-        *self.step(t, dt, sample, state)
-    }
-    fn command_of(out: &CycleOutput<N>) -> &JointCommand<N> {
-        &out.command
+    #[inline]
+    fn step(&mut self, input: &CycleInput<N>) -> &CycleOutput<N> {
+        ControlCycle::step(self, input)
     }
 }
 
-/// The one loop body both worlds run: read the sensor and the robot, step, write the command.
-pub fn run_step<const N: usize, C: CycleStep<N>>(
-    c: &mut C,
-    sensor: &mut impl ForceTorqueSource,
-    robot: &mut impl RobotLink<N>,
-    t: f64,
-    dt: f64,
-) -> Result<C::Out, CycleError> {
-    let sample = sensor.poll().map_err(|e| CycleError::Sensor(Box::new(e)))?;
-    let state = robot
-        .read_state()
-        .map_err(|e| CycleError::Robot(Box::new(e)))?;
-    let out = c.step_cycle(t, dt, sample.as_ref(), &state);
-    robot
-        .write_command(C::command_of(&out))
-        .map_err(|e| CycleError::Robot(Box::new(e)))?;
-    Ok(out)
+/// What the read stage found.
+struct Read {
+    /// A finite new sample entered this cycle.
+    new_sample: bool,
+    /// Sample, state and `dt` are all finite.
+    finite: bool,
+    /// The state and `dt` allow computing a cycle.
+    computable: bool,
 }
 
-/// [`run_step`] of a [`ControlCycle`], returning its output by reference.
-pub fn run_cycle<'c, const N: usize, P: TaskPath>(
-    cycle: &'c mut ControlCycle<N, P>,
-    sensor: &mut impl ForceTorqueSource,
-    robot: &mut impl RobotLink<N>,
-    t: f64,
-    dt: f64,
-) -> Result<&'c CycleOutput<N>, CycleError> {
-    run_step(cycle, sensor, robot, t, dt)?;
-    Ok(cycle.output())
+/// What the sense stage measured.
+struct Sensed {
+    cond: Conditioned,
+    /// Measured tool pose (world).
+    tool: Isometry3<f64>,
+    controller: ControllerInput,
+}
+
+/// The desired motion of the tool (world).
+struct Reference {
+    r: Rotation3<f64>,
+    p: Vector3<f64>,
+    v: Vector3<f64>,
+    a: Vector3<f64>,
+    w: Vector3<f64>,
 }

@@ -28,11 +28,10 @@ pub use railmill_core::{hw, path};
 
 pub use controller::{
     ContactWrench, ControllerInput, ControllerKind, ControllerOutput, Diagnostics, ForceController,
-    PathState, SafetyState, ToolState, UnknownController,
+    PathState, SafetyState, ToolOffset, UnknownController,
 };
 pub use controllers::Controller;
-pub use cycle::{
-    ControlCycle, CycleBuildError, CycleError, CycleOutput, CycleStep, run_cycle, run_step,
-};
+pub use cycle::{ControlCycle, CycleBuildError};
 pub use params::{ControlParams, ParamError};
+pub use railmill_core::cycle::{CycleInput, CycleOutput, CycleStep};
 pub use switches::{SwitchInfo, switches};

@@ -4,6 +4,9 @@
 //!   and the command they carry;
 //! - [`path`]: the task path the controller follows, [`TaskPath`], and its one edge sample,
 //!   [`PathSample`];
+//! - [`cycle`]: one control cycle's input and output, [`CycleInput`] and [`CycleOutput`]
+//!   (the force controller's [`ControllerOutput`] and its [`Diagnostics`], the contact-frame
+//!   wrench, the [`SafetyState`]), and [`CycleStep`], the one `step` every world calls;
 //! - [`facts`]: the cell facts, [`CellFacts`] (control and sensor periods, cutter, spindle,
 //!   feed), set once by whoever builds a cell;
 //! - [`spec`]: the configuration kernel: [`SpecError`] (origin, key, value, allowed range),
@@ -14,11 +17,15 @@
 //! the controller (`railmill-control`), the simulator and the real cell implement and use the
 //! same types without importing each other.
 
+pub mod cycle;
 pub mod facts;
 pub mod hw;
 pub mod path;
 pub mod spec;
 
+pub use cycle::{
+    ContactWrench, ControllerOutput, CycleInput, CycleOutput, CycleStep, Diagnostics, SafetyState,
+};
 pub use facts::CellFacts;
 pub use hw::{ForceTorqueSource, JointCommand, JointState, RobotLink, WrenchSample};
 pub use path::{PathSample, TaskPath};

@@ -500,7 +500,12 @@ impl Instance {
             qd: JointVec::<7>::from(inp.qd),
             t,
         };
-        let out = cycle.step(t, h, new.then_some(&sample), &state);
+        let out = cycle.step(&railmill_control::CycleInput {
+            t,
+            dt: h,
+            sample: new.then_some(sample),
+            state,
+        });
         let c = &out.controller;
         self.outputs = Outputs {
             q: out.command.q.into(),

@@ -1,12 +1,15 @@
 //! One simulated run: scenario → plant + control cycle → metrics and trace.
 //!
-//! The loop body is railmill-control's `run_cycle` (the same one the real cell runs) on the
-//! plant's two ports, then `Plant::advance` over the control period.
+//! Each cycle reads the plant's two ports into a [`CycleInput`], calls the control cycle's one
+//! `step` (the same one the real cell calls), writes the command to the arm port, then
+//! `Plant::advance` over the control period.
 
 use std::sync::Arc;
 
 use nalgebra::Vector3;
+use railmill_control::hw::{ForceTorqueSource, RobotLink};
 use railmill_control::path::TaskPath;
+use railmill_control::{CycleInput, CycleOutput};
 use railmill_robot::{Robot7, RobotWorkspace, forward_kinematics};
 
 use crate::metrics::{CycleRecord, SegmentAccumulator};
@@ -332,6 +335,10 @@ pub const SAFETY_STOP_AFTER_S: f64 = 10.0;
 /// As [`simulate`], with the controller parameters `params` instead of the scenario's
 /// `control.params` (the scenario's cell facts are set on them as [`control_params`] does).
 ///
+/// Each cycle is read → step → write on the plant's two ports ([`read_ports`], the control
+/// cycle's one `step`, the arm's command), the plant's advance over the control period, and
+/// the run's own stages: the divergence check, the record, the end check.
+///
 /// A latched safety fault ends the run once its reaction is complete (feed at zero and, for a
 /// retract, x_c at `safety.x_c_min_mm` with the tool out of contact), or
 /// [`SAFETY_STOP_AFTER_S`] after it latched: the result's `safety_stop` names it.
@@ -341,102 +348,186 @@ pub fn simulate_with(
     params: Option<&railmill_control::ControlParams>,
     opts: &RunOptions,
 ) -> Result<RunResult, SimError> {
-    use railmill_control::{ControllerKind, SafetyState, run_cycle};
-    let kind: ControllerKind = controller
-        .parse()
-        .map_err(|e| SimError::Control(format!("{e}")))?;
-    let mut cell = SimCell::build(sc)?;
-    cell.params = match params {
-        Some(p) => with_cell_facts(sc, p.clone())?,
-        None => load_params(sc, &params_name(sc, controller))?,
-    };
-    let x_c_min = cell.params.safety.x_c_min_mm * 1e-3;
-    let mut cycle = cell.control_cycle(kind)?;
-    let SimCell {
-        workpiece: wp,
-        mut plant,
-        dt,
-        approach,
-        ..
-    } = cell;
-    let mut segs: Vec<SegmentAccumulator> = sc
-        .segments
-        .iter()
-        .map(|g| {
-            SegmentAccumulator::new(
-                &g.name,
-                g.from_mm * 1e-3,
-                g.to_mm * 1e-3,
-                sc.process.cutter.diameter_mm * 0.5e-3,
-            )
-        })
-        .collect();
-    let mut trace = Trace::default();
-    let trace_every = if opts.trace && sc.trace.rate_hz > 0.0 {
-        (sc.control.rate_hz / sc.trace.rate_hz).round().max(1.0) as u64
-    } else {
-        0
-    };
-    let max_cycles = (sc.duration_s / dt).ceil() as u64;
-    if trace_every > 0 {
-        trace.rate_hz = sc.control.rate_hz / trace_every as f64;
-        trace.reserve(
-            (sc.nominal_time_s().min(sc.duration_s) / dt / trace_every as f64) as usize + 16,
-        );
-    }
-    let fz_per_speed =
-        1.0 / (f64::from(sc.process.cutter.flutes) * sc.process.cut.spindle_rpm / 60.0);
-    let mut last_force = [0.0; 3];
-    let mut completed = false;
-    let mut stop: Option<crate::result::SafetyStop> = None;
-    let mut k: u64 = 0;
-    let length = wp.length();
-    let progress_every = (1.0 / dt) as u64 * 5;
-    while k < max_cycles {
-        let t = k as f64 * dt;
+    let mut run = SimRun::new(sc, controller, params, opts)?;
+    while run.k < run.max_cycles {
+        let t = run.k as f64 * run.dt;
         // The nominal references of this cycle's path state (the error definition).
-        let nominal = cycle.path().sample(cycle.s());
-        // the one loop body both worlds run: read → update → write
-        let out = run_cycle(&mut cycle, &mut plant.sensor, &mut plant.arm, t, dt)
-            .map_err(|e| SimError::Control(e.to_string()))?;
-        let s_edge_path = out.s - approach;
-        let ctrl = out.controller;
-        let done = out.done;
-        let safety = out.safety;
-        if safety != SafetyState::Normal && stop.is_none() {
-            stop = Some(crate::result::SafetyStop {
-                reason: safety,
+        let nominal = run.cycle.path().sample(run.cycle.s());
+        let input = read_ports(&mut run.plant, t, run.dt);
+        let out = *run.cycle.step(&input);
+        let Ok(()) = run.plant.arm.write_command(&out.command);
+        run.note_fault(&out, t);
+        run.plant.advance(run.dt);
+        if run.diverged(&out, t)? {
+            break;
+        }
+        run.record(t, &nominal, &out.controller);
+        run.k += 1;
+        run.report_progress(&out, opts);
+        if run.ended(&out, t) {
+            break;
+        }
+    }
+    Ok(run.finish(sc, controller))
+}
+
+/// The read stage of the simulated world: the plant's sensor and arm ports (which cannot fail)
+/// into one cycle's input.
+pub fn read_ports(plant: &mut CellPlant, t: f64, dt: f64) -> CycleInput<7> {
+    let Ok(sample) = plant.sensor.poll();
+    let Ok(state) = plant.arm.read_state();
+    CycleInput {
+        t,
+        dt,
+        sample,
+        state,
+    }
+}
+
+/// One simulated run in progress: the cell, its control cycle, and what the run records.
+struct SimRun {
+    cycle: railmill_control::ControlCycle<7, CellPath>,
+    plant: CellPlant,
+    wp: CellWorkpiece,
+    dt: f64,
+    approach: f64,
+    x_c_min: f64,
+    length: f64,
+    max_cycles: u64,
+    progress_every: u64,
+    fz_per_speed: f64,
+    segs: Vec<SegmentAccumulator>,
+    trace: Trace,
+    trace_every: u64,
+    last_force: [f64; 3],
+    stop: Option<crate::result::SafetyStop>,
+    completed: bool,
+    k: u64,
+}
+
+impl SimRun {
+    /// Setup stage: the scenario's cell with the controller's parameters, its control cycle,
+    /// the segment accumulators and the trace.
+    fn new(
+        sc: &Scenario,
+        controller: &str,
+        params: Option<&railmill_control::ControlParams>,
+        opts: &RunOptions,
+    ) -> Result<Self, SimError> {
+        let kind: railmill_control::ControllerKind = controller
+            .parse()
+            .map_err(|e| SimError::Control(format!("{e}")))?;
+        let mut cell = SimCell::build(sc)?;
+        cell.params = match params {
+            Some(p) => with_cell_facts(sc, p.clone())?,
+            None => load_params(sc, &params_name(sc, controller))?,
+        };
+        let x_c_min = cell.params.safety.x_c_min_mm * 1e-3;
+        let cycle = cell.control_cycle(kind)?;
+        let SimCell {
+            workpiece: wp,
+            plant,
+            dt,
+            approach,
+            ..
+        } = cell;
+        let segs = sc
+            .segments
+            .iter()
+            .map(|g| {
+                SegmentAccumulator::new(
+                    &g.name,
+                    g.from_mm * 1e-3,
+                    g.to_mm * 1e-3,
+                    sc.process.cutter.diameter_mm * 0.5e-3,
+                )
+            })
+            .collect();
+        let mut trace = Trace::default();
+        let trace_every = if opts.trace && sc.trace.rate_hz > 0.0 {
+            (sc.control.rate_hz / sc.trace.rate_hz).round().max(1.0) as u64
+        } else {
+            0
+        };
+        if trace_every > 0 {
+            trace.rate_hz = sc.control.rate_hz / trace_every as f64;
+            trace.reserve(
+                (sc.nominal_time_s().min(sc.duration_s) / dt / trace_every as f64) as usize + 16,
+            );
+        }
+        Ok(Self {
+            cycle,
+            plant,
+            length: wp.length(),
+            wp,
+            dt,
+            approach,
+            x_c_min,
+            max_cycles: (sc.duration_s / dt).ceil() as u64,
+            progress_every: (1.0 / dt) as u64 * 5,
+            fz_per_speed: 1.0
+                / (f64::from(sc.process.cutter.flutes) * sc.process.cut.spindle_rpm / 60.0),
+            segs,
+            trace,
+            trace_every,
+            last_force: [0.0; 3],
+            stop: None,
+            completed: false,
+            k: 0,
+        })
+    }
+
+    /// The first latched safety fault, with when and where it latched.
+    fn note_fault(&mut self, out: &CycleOutput<7>, t: f64) {
+        if out.safety != railmill_control::SafetyState::Normal && self.stop.is_none() {
+            self.stop = Some(crate::result::SafetyStop {
+                reason: out.safety,
                 t_s: t,
-                s_mm: s_edge_path * 1e3,
+                s_mm: (out.s - self.approach) * 1e3,
                 reaction_complete: false,
                 in_contact_at_end: true,
                 plant_diverged_at_s: None,
             });
         }
-        plant.advance(dt);
-        let rep = *plant.report();
-        if !rep.x_n.is_finite() || rep.contact.f_n.abs() > 1e6 {
-            // After a latched safety stop the controller's reaction is running and it is the
-            // plant that ran away: the run ends as that stop, named, with what it recorded.
-            // Without one, a diverging plant is a failure of the simulation.
-            if let Some(st) = stop.as_mut() {
-                st.reaction_complete = false;
-                st.in_contact_at_end = true;
-                st.plant_diverged_at_s = Some(t);
-                break;
-            }
-            return Err(SimError::Diverged {
-                t,
-                s_mm: s_edge_path * 1e3,
-                what: format!(
-                    "tool offset {:.3e} m, normal force {:.3e} N",
-                    rep.x_n, rep.contact.f_n
-                ),
-            });
+    }
+
+    /// Divergence stage. After a latched safety stop the controller's reaction is running and
+    /// it is the plant that ran away: the run ends as that stop, named, with what it recorded
+    /// (true). Without one, a diverging plant is a failure of the simulation.
+    fn diverged(&mut self, out: &CycleOutput<7>, t: f64) -> Result<bool, SimError> {
+        let rep = self.plant.report();
+        if !(!rep.x_n.is_finite() || rep.contact.f_n.abs() > 1e6) {
+            return Ok(false);
         }
-        let fr = *plant.edge_frame();
-        let new_sample = if let Some(f) = plant.new_sample_force() {
-            last_force = [-f.dot(&fr.t), -f.dot(&fr.n), f.dot(&fr.b)];
+        if let Some(st) = self.stop.as_mut() {
+            st.reaction_complete = false;
+            st.in_contact_at_end = true;
+            st.plant_diverged_at_s = Some(t);
+            return Ok(true);
+        }
+        Err(SimError::Diverged {
+            t,
+            s_mm: (out.s - self.approach) * 1e3,
+            what: format!(
+                "tool offset {:.3e} m, normal force {:.3e} N",
+                rep.x_n, rep.contact.f_n
+            ),
+        })
+    }
+
+    /// Record stage: the sensor's new sample in the plant's edge frame, the segment figures
+    /// against the nominal references, and the trace.
+    fn record(
+        &mut self,
+        t: f64,
+        nominal: &railmill_control::path::PathSample,
+        ctrl: &railmill_control::ControllerOutput,
+    ) {
+        let rep = *self.plant.report();
+        let s_edge_path = self.cycle.s() - self.approach;
+        let fr = *self.plant.edge_frame();
+        let new_sample = if let Some(f) = self.plant.new_sample_force() {
+            self.last_force = [-f.dot(&fr.t), -f.dot(&fr.n), f.dot(&fr.b)];
             true
         } else {
             false
@@ -444,7 +535,7 @@ pub fn simulate_with(
         let rec = CycleRecord {
             s: s_edge_path,
             new_sample,
-            force_tnb: last_force,
+            force_tnb: self.last_force,
             f_t_ref: nominal.f_t_ref,
             f_n_ref: nominal.f_n_ref,
             f_n_ref_own: ctrl.f_n_ref,
@@ -454,21 +545,22 @@ pub fn simulate_with(
                 0.0
             },
             feed_speed: ctrl.feed_speed,
-            feed_per_tooth: ctrl.feed_speed * fz_per_speed,
+            feed_per_tooth: ctrl.feed_speed * self.fz_per_speed,
             surface_offset: if rep.in_contact {
-                rep.x_n - wp.intended_surface(rep.s_edge)
+                rep.x_n - self.wp.intended_surface(rep.s_edge)
             } else {
                 0.0
             },
             surface_n: rep.x_n,
             in_contact: rep.in_contact,
-            contact_stiffness: wp.normal_stiffness(rep.s_edge),
+            contact_stiffness: self.wp.normal_stiffness(rep.s_edge),
         };
-        for g in &mut segs {
-            g.push(&rec, dt);
+        for g in &mut self.segs {
+            g.push(&rec, self.dt);
         }
-        if trace_every > 0 && k % trace_every == 0 {
-            let [ft, fn_, fb] = last_force;
+        if self.trace_every > 0 && self.k % self.trace_every == 0 {
+            let [ft, fn_, fb] = self.last_force;
+            let trace = &mut self.trace;
             trace.t.push(t);
             trace.s_mm.push(s_edge_path * 1e3);
             trace.f_t.push(ft);
@@ -488,45 +580,54 @@ pub fn simulate_with(
             trace.k_hat_n_per_mm.push(ctrl.diag.jacobian * 1e-3);
             trace.feed_correction.push(ctrl.diag.feed_correction);
         }
-        k += 1;
+    }
+
+    /// Now and then, the fraction of the path done.
+    fn report_progress(&self, out: &CycleOutput<7>, opts: &RunOptions) {
         if let Some(p) = opts.progress {
-            if k % progress_every == 0 {
-                p((s_edge_path / length).clamp(0.0, 1.0));
+            if self.k % self.progress_every == 0 {
+                p(((out.s - self.approach) / self.length).clamp(0.0, 1.0));
             }
-        }
-        if let Some(st) = stop.as_mut() {
-            let retract = matches!(
-                safety,
-                SafetyState::StaleRetract
-                    | SafetyState::OscillationRetract
-                    | SafetyState::ForceRetract
-            );
-            let reacted = ctrl.feed_speed == 0.0
-                && (!retract || (ctrl.x_c <= x_c_min + 1e-9 && !rep.in_contact));
-            if reacted || t - st.t_s >= SAFETY_STOP_AFTER_S {
-                st.reaction_complete = reacted;
-                st.in_contact_at_end = rep.in_contact;
-                break;
-            }
-        }
-        if done || s_edge_path >= length {
-            completed = true;
-            break;
         }
     }
-    let reached = plant.report().s_edge.min(length);
-    Ok(RunResult {
-        scenario: sc.name.clone(),
-        controller: controller.to_string(),
-        segments: segs.into_iter().map(|g| g.finish()).collect(),
-        sim_time_s: k as f64 * dt,
-        reached_mm: reached * 1e3,
-        completed,
-        control_cycles: k,
-        physics_steps: k * sc.plant.substeps as u64,
-        safety_stop: stop,
-        trace,
-    })
+
+    /// End stage: a latched fault whose reaction is complete (or ran for
+    /// [`SAFETY_STOP_AFTER_S`]), or the end of the edge.
+    fn ended(&mut self, out: &CycleOutput<7>, t: f64) -> bool {
+        let ctrl = &out.controller;
+        let in_contact = self.plant.report().in_contact;
+        if let Some(st) = self.stop.as_mut() {
+            let reacted = ctrl.feed_speed == 0.0
+                && (!out.safety.retracts() || (ctrl.x_c <= self.x_c_min + 1e-9 && !in_contact));
+            if reacted || t - st.t_s >= SAFETY_STOP_AFTER_S {
+                st.reaction_complete = reacted;
+                st.in_contact_at_end = in_contact;
+                return true;
+            }
+        }
+        if out.done || out.s - self.approach >= self.length {
+            self.completed = true;
+            return true;
+        }
+        false
+    }
+
+    /// The run's result.
+    fn finish(self, sc: &Scenario, controller: &str) -> RunResult {
+        let reached = self.plant.report().s_edge.min(self.length);
+        RunResult {
+            scenario: sc.name.clone(),
+            controller: controller.to_string(),
+            segments: self.segs.into_iter().map(|g| g.finish()).collect(),
+            sim_time_s: self.k as f64 * self.dt,
+            reached_mm: reached * 1e3,
+            completed: self.completed,
+            control_cycles: self.k,
+            physics_steps: self.k * sc.plant.substeps as u64,
+            safety_stop: self.stop,
+            trace: self.trace,
+        }
+    }
 }
 
 /// The controller parameters of a scenario: the named preset or file, with the facts of the

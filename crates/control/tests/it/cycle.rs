@@ -43,7 +43,7 @@ fn run(
         };
         tamper(i, &mut sample);
         let st = state(q, qd, t);
-        let out = *cyc.step(t, dt, sample.as_ref(), &st);
+        let out = *cyc.step(&input(t, dt, sample.as_ref(), &st));
         q = out.command.q;
         qd = out.command.qd;
         if i > 200 {
@@ -117,7 +117,7 @@ fn deadband_change_leaves_every_controller_unmoved() {
             let f_world = Vector3::z() * f_n - Vector3::x() * (0.5 * f_n);
             let sample =
                 (i % 10 == 0).then(|| sensor_reading(&m, &mut ws, &q, f_world, i as u64, t));
-            let out = *cyc.step(t, dt, sample.as_ref(), &state(q, qd, t));
+            let out = *cyc.step(&input(t, dt, sample.as_ref(), &state(q, qd, t)));
             q = out.command.q;
             qd = out.command.qd;
             outs.push(out);
@@ -173,12 +173,12 @@ fn step_does_not_allocate() {
         assert_no_alloc(|| {
             for (i, smp) in samples.iter().enumerate() {
                 let st = state(q, qd, i as f64 * 1e-3);
-                let out = cyc.step(
+                let out = cyc.step(&input(
                     i as f64 * 1e-3,
                     1e-3,
                     if i % 10 == 0 { Some(smp) } else { None },
                     &st,
-                );
+                ));
                 q = out.command.q;
                 qd = out.command.qd;
             }
@@ -328,22 +328,22 @@ fn command_is_position_setpoints_independent_of_the_measured_state() {
     for i in 0..400u64 {
         let smp = sensor_reading(&m, &mut ws, &q0, Vector3::new(0.0, 0.0, 30.0), i, 0.0);
         let ca = a
-            .step(
+            .step(&input(
                 i as f64 * 1e-3,
                 1e-3,
                 Some(&smp),
                 &state(q0, nalgebra::SVector::zeros(), 0.0),
-            )
+            ))
             .command;
         // the second robot lags: it sits 0.5 mrad behind on every joint and moves
         let lag = nalgebra::SVector::<f64, 7>::repeat(-5e-4);
         let cb = b
-            .step(
+            .step(&input(
                 i as f64 * 1e-3,
                 1e-3,
                 Some(&smp),
                 &state(q0 + lag, nalgebra::SVector::repeat(0.01), 0.0),
-            )
+            ))
             .command;
         assert_eq!(
             ca, cb,
@@ -374,7 +374,12 @@ fn path_end_sets_done_and_stops_feed() {
     let mut ws = RobotWorkspace::new(&m);
     for i in 0..2000 {
         let smp = sensor_reading(&m, &mut ws, &q, Vector3::zeros(), i, 0.0);
-        let out = *cyc.step(i as f64 * 1e-3, 1e-3, Some(&smp), &state(q, qd, 0.0));
+        let out = *cyc.step(&input(
+            i as f64 * 1e-3,
+            1e-3,
+            Some(&smp),
+            &state(q, qd, 0.0),
+        ));
         q = out.command.q;
         qd = out.command.qd;
         if out.done && done_at.is_none() {

@@ -423,10 +423,11 @@ fn plant_advance_does_not_allocate() {
 
 #[test]
 fn a_hand_driven_sim_cell_is_the_simulation() {
-    // What a real-time driver does with `SimCell` (run_cycle on its ports, then advance) gives
-    // exactly what `simulate` reports: both build the cell the same way.
-    use railmill_control::{ControllerKind, run_cycle};
-    use railmill_sim::run::SimCell;
+    // What a real-time driver does with `SimCell` (read its ports, step, write, then advance)
+    // gives exactly what `simulate` reports: both build the cell the same way.
+    use railmill_control::ControllerKind;
+    use railmill_control::hw::RobotLink;
+    use railmill_sim::run::{SimCell, read_ports};
     let sc = short("paper-sim", 15.0);
     let r = simulate(&sc, "fdafc", &RunOptions::default()).unwrap();
     let mut cell = SimCell::build(&sc).unwrap();
@@ -435,14 +436,9 @@ fn a_hand_driven_sim_cell_is_the_simulation() {
     let mut k: u64 = 0;
     loop {
         let t = k as f64 * cell.dt;
-        let out = run_cycle(
-            &mut cycle,
-            &mut cell.plant.sensor,
-            &mut cell.plant.arm,
-            t,
-            cell.dt,
-        )
-        .unwrap();
+        let input = read_ports(&mut cell.plant, t, cell.dt);
+        let out = cycle.step(&input);
+        cell.plant.arm.write_command(&out.command).unwrap();
         let (s, done) = (out.s - cell.approach, out.done);
         cell.plant.advance(cell.dt);
         k += 1;

@@ -55,3 +55,18 @@ pub fn sensor_reading(
 pub fn state(q: nalgebra::SVector<f64, 7>, qd: nalgebra::SVector<f64, 7>, t: f64) -> JointState<7> {
     JointState { q, qd, t }
 }
+
+/// A cycle's input from the old four arguments.
+pub fn input(
+    t: f64,
+    dt: f64,
+    sample: Option<&railmill_control::hw::WrenchSample>,
+    state: &JointState<7>,
+) -> railmill_control::CycleInput<7> {
+    railmill_control::CycleInput {
+        t,
+        dt,
+        sample: sample.copied(),
+        state: *state,
+    }
+}
