@@ -2,18 +2,16 @@
 //! and `[rail]` to the controller that runs on the cell, with no simulator and no binary.
 //!
 //! [`CellRail::from_config`] reads `[rail] edge = …` (a rail preset of railmill-process or a
-//! rail file), the robot model (`rail.robot`, default `paper-7dof`) and the controller
-//! parameters (`controller.params`, default `paper`; `tuned` is the tuner's preset of the
-//! named controller), lays the rail's co-simulation contact from the model's home tool point
-//! `rail.approach_mm` ahead along world x (as the simulator lays it), moves it onto the
+//! rail file; the scenarios' calibrated contacts are the presets `paper-sim-cosim` and
+//! `paper-experiment-cosim`), the robot model (`rail.robot`, default `paper-7dof`) and the
+//! controller parameters (`controller.params`, default `paper`; `tuned` is the tuner's preset
+//! of the named controller), lays the rail's co-simulation contact from the model's home tool
+//! point `rail.approach_mm` ahead along world x (as the simulator lays it), moves it onto the
 //! registered rail where `[rail.registration]` is given, and sets the cell's facts
 //! ([`railmill_core::CellFacts`]: the cell's period and sensor period, the rail's cutter,
-//! spindle speed and feed) on the parameters. [`CellRail::controller`] then builds the
-//! control cycle at the robot's first reported posture.
-//!
-//! A cell file that names a simulator scenario (`[rail] scenario = …`) is resolved by whoever
-//! has the simulator (the `railmill` binary) into [`RailParts`], and assembled by
-//! [`CellRail::from_parts`], the same call the `edge` form ends in.
+//! spindle speed and feed, and, with a sensor, the watchdog's stale-sensor window) on the
+//! parameters. [`CellRail::controller`] then builds the control cycle at the robot's first
+//! reported posture.
 
 use std::sync::Arc;
 
@@ -24,7 +22,6 @@ use railmill_process::{CosimContact, ProcessConfig, RailPath};
 use railmill_robot::{JointVec, Robot7, RobotWorkspace, forward_kinematics};
 
 use crate::config::{CellConfig, SensorSection};
-use crate::control_adapter::CycleController;
 use crate::registration::{PlacedPath, register};
 
 /// What can go wrong assembling a cell; each names the cell file's key.
@@ -33,10 +30,8 @@ pub enum AssembleError {
     /// A key of the cell file: its name and what is wrong with it.
     #[error("{key}: {message}")]
     Key { key: String, message: String },
-    /// The cell file names a simulator scenario, which this library does not resolve.
-    #[error(
-        "rail.scenario = {0:?} names a simulator scenario, which only the `railmill` binary resolves; name the rail instead: edge = \"paper-sim\" (a rail preset or a rail file, `railmill presets list`), with rail.robot and rail.approach_mm if not paper-7dof and 2 mm"
-    )]
+    /// The cell file names a simulator scenario: a cell names its rail.
+    #[error("{}", scenario_refusal(.0))]
     Scenario(String),
     /// `[rail.registration]` does not fit the rail.
     #[error(transparent)]
@@ -44,6 +39,13 @@ pub enum AssembleError {
     /// The control cycle could not be built at the start posture.
     #[error("{context}: {message}")]
     Cycle { context: String, message: String },
+}
+
+/// What a cell file that names a simulator scenario (`[rail] scenario = …`) is told.
+pub fn scenario_refusal(scenario: &str) -> String {
+    format!(
+        "rail.scenario = {scenario:?} names a simulator scenario; a cell names its rail: edge = \"{scenario}-cosim\" is the scenario's calibrated contact (a rail preset or a rail file, `railmill presets list`), with rail.robot and rail.approach_mm if not paper-7dof and 2 mm"
+    )
 }
 
 fn key(key: &str, message: impl ToString) -> AssembleError {
@@ -61,26 +63,6 @@ pub struct RailSegment {
     pub to_mm: f64,
 }
 
-/// The resolved parts of a cell's rail: what [`CellRail::from_parts`] assembles.
-pub struct RailParts {
-    /// The robot model.
-    pub model: Robot7,
-    /// The rail's contact, laid in the robot's world frame.
-    pub contact: Arc<CosimContact>,
-    /// Free-space approach before the edge, m.
-    pub approach: f64,
-    /// Cutter radius, m.
-    pub cutter_radius: f64,
-    /// The controller parameters, before the cell's facts are set.
-    pub params: ControlParams,
-    /// The cell's facts.
-    pub facts: CellFacts,
-    /// Evaluation segments along the edge.
-    pub segments: Vec<RailSegment>,
-    /// How the rail is named in messages (`rail.edge "paper-sim"`).
-    pub named: String,
-}
-
 /// A cell's rail and controller settings, built once before any link is opened.
 pub struct CellRail {
     /// The controller the cell file names.
@@ -89,10 +71,9 @@ pub struct CellRail {
     pub model: Robot7,
     /// The controller's path, on the registered rail where `[rail.registration]` is given.
     pub path: PlacedPath<RailPath>,
-    /// Controller parameters with the cell's facts set (before the stale-sensor handover of
-    /// [`CellRail::controller`]).
+    /// Controller parameters with the cell's facts set.
     pub params: ControlParams,
-    /// The cell's facts.
+    /// The cell's facts (with a sensor, the watchdog owns the stale-sensor window).
     pub facts: CellFacts,
     /// Free-space approach before the edge, m (s_edge = s_path − approach).
     pub approach: f64,
@@ -112,8 +93,10 @@ pub const DEFAULT_APPROACH_MM: f64 = 2.0;
 pub const DEFAULT_PARAMS: &str = "paper";
 
 impl CellRail {
-    /// The cell file's rail, or `None` for the `hold` controller (which needs none). A
-    /// `[rail] scenario` file is refused with [`AssembleError::Scenario`].
+    /// The cell file's rail, or `None` for the `hold` controller (which needs none): the rail
+    /// and its cutter, the robot model, the path laid (and registered), the cell's facts, the
+    /// controller parameters with them set. A `[rail] scenario` file is refused with
+    /// [`AssembleError::Scenario`].
     pub fn from_config(cfg: &CellConfig) -> Result<Option<Self>, AssembleError> {
         let Some(kind) = cfg
             .controller
@@ -122,24 +105,22 @@ impl CellRail {
         else {
             return Ok(None);
         };
-        let rail = cfg.rail.as_ref().ok_or_else(|| {
-            key(
-                "rail",
-                "the cell file has no [rail] section (edge = \"paper-sim\" or a rail file)",
-            )
-        })?;
-        let edge = match (&rail.edge, &rail.scenario) {
-            (Some(e), _) => e,
-            (None, Some(sc)) => return Err(AssembleError::Scenario(sc.clone())),
-            (None, None) => return Err(key("rail.edge", "missing (a rail preset or a rail file)")),
-        };
-        let process = ProcessConfig::load(edge).map_err(|e| key("rail.edge", e))?;
-        let robot = rail.robot.as_deref().unwrap_or(DEFAULT_ROBOT);
+        let (edge, process) = rail_of(cfg)?;
+        let robot = cfg
+            .rail
+            .as_ref()
+            .and_then(|r| r.robot.as_deref())
+            .unwrap_or(DEFAULT_ROBOT);
         let model = Robot7::load(robot).map_err(|e| key("rail.robot", e))?;
-        let approach = rail.approach_mm.unwrap_or(DEFAULT_APPROACH_MM) * 1e-3;
-        let mut ws = RobotWorkspace::new(&model);
-        let home = forward_kinematics(&model, &mut ws, &model.home());
-        let start = home.translation.vector + Vector3::x() * approach;
+        let approach = cfg
+            .rail
+            .as_ref()
+            .and_then(|r| r.approach_mm)
+            .unwrap_or(DEFAULT_APPROACH_MM)
+            * 1e-3;
+        let named = format!("rail.edge {edge:?}");
+        let facts = cell_facts(cfg, &process);
+        let params = cell_params(cfg, kind, &facts, &named)?;
         let cutter_radius = process.cutter.diameter_mm * 0.5e-3;
         let segments = process
             .pass
@@ -151,67 +132,8 @@ impl CellRail {
                 to_mm: g.to_mm,
             })
             .collect();
-        let facts = CellFacts {
-            control_period_s: cfg.cell.period_s,
-            sensor_period_s: cfg.cell.sensor_period_s.unwrap_or(cfg.cell.period_s),
-            flutes: process.cutter.flutes,
-            spindle_rpm: process.cut.spindle_rpm,
-            feed_mm_s: process.cut.feed_mm_s,
-        };
-        let contact =
-            Arc::new(CosimContact::placed_at(process, start).map_err(|e| key("rail.edge", e))?);
-        let params_name = match cfg.controller.params.as_deref() {
-            None => DEFAULT_PARAMS.to_string(),
-            Some("tuned") => format!("tuned-{}", kind.name()),
-            Some(p) => p.to_string(),
-        };
-        let params = ControlParams::load(&params_name).map_err(|e| key("controller.params", e))?;
-        let parts = RailParts {
-            model,
-            contact,
-            approach,
-            cutter_radius,
-            params,
-            facts,
-            segments,
-            named: format!("rail.edge {edge:?}"),
-        };
-        Self::from_parts(cfg, kind, parts).map(Some)
-    }
-
-    /// Assembles resolved parts: the path (registered where `[rail.registration]` is given)
-    /// and the parameters with the cell's facts set, validated.
-    pub fn from_parts(
-        cfg: &CellConfig,
-        kind: ControllerKind,
-        parts: RailParts,
-    ) -> Result<Self, AssembleError> {
-        let RailParts {
-            model,
-            contact,
-            approach,
-            cutter_radius,
-            mut params,
-            facts,
-            segments,
-            named,
-        } = parts;
-        params.set_cell_facts(&facts);
-        params
-            .validate(&format!(
-                "controller parameters with the cell's facts ({named})"
-            ))
-            .map_err(|e| key("controller.params", e))?;
-        let path = RailPath::new(contact, approach);
-        let reg = cfg.rail.as_ref().and_then(|r| r.registration.as_ref());
-        let path = match reg {
-            None => PlacedPath::unplaced(path),
-            Some(reg) => {
-                let m = register(&path, approach, reg)?;
-                PlacedPath::placed(path, m)
-            }
-        };
-        Ok(Self {
+        let path = lay_path(cfg, &model, process, approach)?;
+        Ok(Some(Self {
             kind,
             model,
             path,
@@ -221,65 +143,114 @@ impl CellRail {
             cutter_radius,
             segments,
             named,
-        })
+        }))
     }
 
     /// The control cycle of the cell's controller over its path at the posture `q0`, with the
-    /// cell's parameters (the stale-sensor latch handed to the cell's watchdog, see
-    /// [`hand_staleness_to_the_cell`]), and the note of what that handover changed.
+    /// cell's parameters, told who owns the stale-sensor window (the cell's facts).
     pub fn controller(
         &self,
-        cfg: &CellConfig,
         q0: &JointVec<7>,
-    ) -> Result<(CycleController<7, PlacedPath<RailPath>>, Option<String>), AssembleError> {
-        let mut params = self.params.clone();
-        let note = hand_staleness_to_the_cell(cfg, &mut params);
-        let cycle = ControlCycle::new(&self.model, &params, self.kind, self.path.clone(), q0)
-            .map_err(|e| {
-                let laid = if self.path.placement().is_some() {
-                    "is laid on the registered rail, [rail.registration]"
-                } else {
-                    "starts at the model's home tool point"
-                };
-                AssembleError::Cycle {
-                    context: format!(
-                        "building the {} control cycle at the robot's start posture (the path of {} {laid})",
-                        self.kind, self.named
-                    ),
-                    message: e.to_string(),
-                }
-            })?;
-        Ok((CycleController::new(cycle, &self.model), note))
+    ) -> Result<ControlCycle<7, PlacedPath<RailPath>>, AssembleError> {
+        let mut cycle =
+            ControlCycle::new(&self.model, &self.params, self.kind, self.path.clone(), q0)
+                .map_err(|e| {
+                    let laid = if self.path.placement().is_some() {
+                        "is laid on the registered rail, [rail.registration]"
+                    } else {
+                        "starts at the model's home tool point"
+                    };
+                    AssembleError::Cycle {
+                        context: format!(
+                            "building the {} control cycle at the robot's start posture (the path of {} {laid})",
+                            self.kind, self.named
+                        ),
+                        message: e.to_string(),
+                    }
+                })?;
+        cycle.set_stale_owner(&self.facts);
+        Ok(cycle)
     }
 }
 
-/// In a cell with a sensor, the cell's watchdog owns the stale-sensor reaction (hold the
-/// feed, ramp, retract, and resume when samples return: [`crate::cell`]). The control cycle's
-/// own monitor latches `StaleRetract` for good after `safety.stale_periods` sensor periods
-/// without a sample (5 ms in the `paper` preset at 1 kHz), well before the cell's watchdog
-/// (`watchdogs.sensor_stale_periods` loop cycles) acts, so a short outage would end the pass
-/// instead of being held and resumed. The controller is not called while the cell holds, so
-/// moving its latch just past the cell's window leaves it as the backstop it is for embedded
-/// use. Returns the note the run prints when it moved it.
-pub fn hand_staleness_to_the_cell(cfg: &CellConfig, params: &mut ControlParams) -> Option<String> {
-    if matches!(cfg.sensor, SensorSection::None) {
-        return None;
+/// The rail the cell file names (`rail.edge`) and its process configuration.
+fn rail_of(cfg: &CellConfig) -> Result<(String, ProcessConfig), AssembleError> {
+    let rail = cfg.rail.as_ref().ok_or_else(|| {
+        key(
+            "rail",
+            "the cell file has no [rail] section (edge = \"paper-sim-cosim\" or a rail file)",
+        )
+    })?;
+    let edge = match (&rail.edge, &rail.scenario) {
+        (Some(e), _) => e,
+        (None, Some(sc)) => return Err(AssembleError::Scenario(sc.clone())),
+        (None, None) => return Err(key("rail.edge", "missing (a rail preset or a rail file)")),
+    };
+    let process = ProcessConfig::load(edge).map_err(|e| key("rail.edge", e))?;
+    Ok((edge.clone(), process))
+}
+
+/// The cell's facts: its period and sensor period, the rail's cutter, spindle speed and feed;
+/// with a sensor, the watchdog owns the stale-sensor window (`watchdogs.sensor_stale_periods`
+/// loop cycles), which the control cycle's monitor then counts.
+pub fn cell_facts(cfg: &CellConfig, process: &ProcessConfig) -> CellFacts {
+    let has_sensor = !matches!(cfg.sensor, SensorSection::None);
+    CellFacts {
+        control_period_s: cfg.cell.period_s,
+        sensor_period_s: cfg.cell.sensor_period_s.unwrap_or(cfg.cell.period_s),
+        flutes: process.cutter.flutes,
+        spindle_rpm: process.cut.spindle_rpm,
+        feed_mm_s: process.cut.feed_mm_s,
+        stale_after_s: has_sensor.then(|| cfg.watchdogs.stale_after_s(cfg.cell.period_s)),
     }
-    let window = f64::from(cfg.watchdogs.sensor_stale_periods + 1) * cfg.cell.period_s;
-    let sp = params.loop_.sensor_period_s;
-    let have = params.safety.stale_periods;
-    if f64::from(have) * sp > window {
-        return None;
-    }
-    // one more loop period of margin on top of the window
-    let need = ((window + cfg.cell.period_s) / sp).ceil() as u32;
-    params.safety.stale_periods = need;
-    Some(format!(
-        "controller safety.stale_periods raised from {have} to {need} sensor periods ({:.1} ms): the cell's watchdog (watchdogs.sensor_stale_periods = {} cycles, {:.1} ms) owns the stale-sensor reaction",
-        f64::from(need) * sp * 1e3,
-        cfg.watchdogs.sensor_stale_periods,
-        window * 1e3
-    ))
+}
+
+/// The controller parameters the cell file names, with the cell's facts set, validated.
+fn cell_params(
+    cfg: &CellConfig,
+    kind: ControllerKind,
+    facts: &CellFacts,
+    named: &str,
+) -> Result<ControlParams, AssembleError> {
+    let params_name = match cfg.controller.params.as_deref() {
+        None => DEFAULT_PARAMS.to_string(),
+        Some("tuned") => format!("tuned-{}", kind.name()),
+        Some(p) => p.to_string(),
+    };
+    let mut params = ControlParams::load(&params_name).map_err(|e| key("controller.params", e))?;
+    params.set_cell_facts(facts);
+    params
+        .validate(&format!(
+            "controller parameters with the cell's facts ({named})"
+        ))
+        .map_err(|e| key("controller.params", e))?;
+    Ok(params)
+}
+
+/// The controller's path: the rail's contact laid from the model's home tool point
+/// `approach` ahead along world x, moved onto the registered rail where
+/// `[rail.registration]` is given.
+fn lay_path(
+    cfg: &CellConfig,
+    model: &Robot7,
+    process: ProcessConfig,
+    approach: f64,
+) -> Result<PlacedPath<RailPath>, AssembleError> {
+    let mut ws = RobotWorkspace::new(model);
+    let home = forward_kinematics(model, &mut ws, &model.home());
+    let start = home.translation.vector + Vector3::x() * approach;
+    let contact =
+        Arc::new(CosimContact::placed_at(process, start).map_err(|e| key("rail.edge", e))?);
+    let path = RailPath::new(contact, approach);
+    Ok(
+        match cfg.rail.as_ref().and_then(|r| r.registration.as_ref()) {
+            None => PlacedPath::unplaced(path),
+            Some(reg) => {
+                let m = register(&path, approach, reg)?;
+                PlacedPath::placed(path, m)
+            }
+        },
+    )
 }
 
 #[cfg(test)]
@@ -306,6 +277,7 @@ mod tests {
         let rail = CellRail::from_config(&cfg)
             .unwrap()
             .expect("fdafc needs a rail");
+        assert_eq!(rail.named, "rail.edge \"paper-sim\"");
         assert_eq!(rail.kind, ControllerKind::Fdafc);
         // the cell's facts: its period, the rail's cutter and cut
         let rail_cfg = ProcessConfig::load("paper-sim").unwrap();
@@ -328,17 +300,66 @@ mod tests {
         let home = forward_kinematics(&rail.model, &mut ws, &rail.model.home());
         assert!((rail.path.sample(0.0).p - home.translation.vector).norm() < 1e-5);
         assert_eq!(rail.segments.len(), rail_cfg.pass.segments.len());
-        // the controller at home, with the stale-sensor latch handed to the cell's watchdog
-        let (ctrl, note) = rail.controller(&cfg, &rail.model.home()).unwrap();
-        assert!(note.unwrap().contains("safety.stale_periods raised"));
-        assert_eq!(ctrl.cycle.path().length(), rail.path.length());
+        // with a sensor, the watchdog owns the stale-sensor window: 25 cycles of 4 ms
+        assert_eq!(rail.facts.stale_after_s, Some(25.0 * 0.004));
+        // the controller at home
+        let ctrl = rail.controller(&rail.model.home()).unwrap();
+        assert_eq!(ctrl.path().length(), rail.path.length());
     }
 
     #[test]
     fn a_scenario_rail_is_refused_with_what_to_write() {
-        let cfg = loopback_on_edge("scenario = \"paper-sim\"");
-        let e = CellRail::from_config(&cfg).err().unwrap().to_string();
-        assert!(e.contains("edge = \"paper-sim\""), "{e}");
+        let text = crate::config::PRESETS
+            .iter()
+            .find(|(n, _)| *n == "loopback-emulators")
+            .unwrap()
+            .1
+            .replace("edge = \"paper-sim-cosim\"", "scenario = \"paper-sim\"");
+        let e = CellConfig::from_toml_str(&text, "a scenario cell")
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(e.contains("edge = \"paper-sim-cosim\""), "{e}");
+    }
+
+    /// With a sensor the cell's watchdog owns the stale-sensor window, and the control
+    /// cycle's monitor (the one supervisor) counts it: a gap of the window's length leaves it
+    /// running, one cycle more retracts.
+    #[test]
+    fn the_cells_watchdog_window_is_the_monitors() {
+        use railmill_core::{CycleInput, JointState, SafetyState, WrenchSample};
+        let cfg = loopback_on_edge("edge = \"paper-sim-cosim\"");
+        let rail = CellRail::from_config(&cfg).unwrap().unwrap();
+        let window = u64::from(cfg.watchdogs.sensor_stale_periods);
+        let q = rail.model.home();
+        let after_gap = |gap: u64| {
+            let mut cycle = rail.controller(&q).unwrap();
+            let mut input = CycleInput {
+                t: 0.0,
+                dt: cfg.cell.period_s,
+                sample: None,
+                state: JointState {
+                    q,
+                    qd: nalgebra::SVector::zeros(),
+                    t: 0.0,
+                },
+            };
+            let sample = WrenchSample {
+                force: Vector3::zeros(),
+                torque: Vector3::zeros(),
+                seq: 0,
+                t: 0.0,
+            };
+            for k in 0..(20 + gap) {
+                input.sample = (k < 20).then_some(sample);
+                cycle.step(&input);
+            }
+            cycle.output().safety
+        };
+        assert_eq!(after_gap(window), SafetyState::Normal);
+        assert_eq!(after_gap(window + 1), SafetyState::StaleRetract);
+        // the controller's own preset would have latched long before (5 sensor periods)
+        assert!(rail.params.safety.stale_periods < 25);
     }
 
     #[test]

@@ -8,10 +8,14 @@
 //!   latency (telegram arrival → answer sent) are recorded.
 //! * Real time: `rt` is applied to the loop thread; what is refused is reported in
 //!   [`RunReport::granted`] (`rt.require`: refused is an error before the first cycle).
-//! * Sensor stale for more than `sensor_stale_periods` cycles: **hold** the feed (the joint
-//!   motion continues unchanged, the controller is not fed stale force), **ramp** it to zero,
-//!   **retract** along the controller's out-of-material direction, stop, report. Fresh samples
-//!   during the hold resume normal control (counted).
+//! * One step: each cycle reads the sensor and the robot into a
+//!   [`railmill_core::CycleInput`], calls the controller's one [`CycleStep::step`] and writes
+//!   the command; the row it logs is that input and the cycle's [`CycleOutput`].
+//! * Sensor stale: the control cycle's safety monitor is the one supervisor. The cell tells it
+//!   the window through [`railmill_core::CellFacts::stale_after_s`]
+//!   (`watchdogs.sensor_stale_periods` cycles); it ramps the feed to zero and retracts along
+//!   −n; once its reaction is complete the loop stops safely and reports. The loop itself only
+//!   waits for the stream's first sample before the first step ([`Mode::Start`]).
 //! * Robot telegrams late past `robot_late_budget_ms`: stop commanding, report.
 //! * SIGINT/SIGTERM (the `stop` flag): finish the cycle, ramp the motion to a safe stop, hold,
 //!   send RDT stop, close the recorder (it is closed on every end: [`run_cell`]).
@@ -23,68 +27,41 @@ use crate::recorder::{LogError, Recorder};
 use crate::rt::{
     self, CycleTiming, DeadlineTimer, Percentiles, RtGranted, RtOptions, WaitStrategy,
 };
-use nalgebra::SVector;
-use railmill_control::hw::{ForceTorqueSource, JointCommand, JointState, RobotLink, WrenchSample};
+use nalgebra::{Isometry3, SVector};
+use railmill_control::hw::{ForceTorqueSource, JointCommand, RobotLink, WrenchSample};
+use railmill_core::{CycleInput, CycleOutput, CycleStep, SafetyState};
 use serde::{Deserialize, Serialize};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-/// Number of controller diagnostic slots in a log row.
-pub const DIAG: usize = 8;
+/// The controller diagnostics of a log row: the names of its `diag_*` columns, taken from
+/// the cycle's output ([`diag_values`]).
+pub const DIAG_NAMES: [&str; 8] = [
+    "m_d",
+    "c_d",
+    "k_d",
+    "lyapunov",
+    "dfn_dxc",
+    "feed_correction",
+    "in_contact",
+    "taring",
+];
+/// Number of controller diagnostic columns in a log row.
+pub const DIAG: usize = DIAG_NAMES.len();
 
-/// What one control cycle produced.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct CycleResult<const N: usize> {
-    pub command: JointCommand<N>,
-    pub feed_speed: f64,
-    pub x_c: f64,
-    pub f_t_ref: f64,
-    pub f_n_ref: f64,
-    pub s: f64,
-    /// Conditioned contact-frame wrench [f_t, f_n, f_b, τ_t, τ_n, τ_b].
-    pub wrench_contact: [f64; 6],
-    pub done: bool,
-    pub diag: [f64; DIAG],
-}
-
-/// The controller as the cell sees it (the adapter of `railmill_control::ControlCycle`
-/// implements this in the CLI; tests use small ones).
-pub trait CellController<const N: usize> {
-    fn step(
-        &mut self,
-        t: f64,
-        dt: f64,
-        sample: Option<&WrenchSample>,
-        state: &JointState<N>,
-    ) -> CycleResult<N>;
-    /// One read → update → write: poll `sensor`, read `robot`, step, write the command. The
-    /// default is railmill-control's one loop body, `railmill_control::run_step`, over
-    /// [`CellController::step`]; the adapter of railmill-control's `ControlCycle` runs
-    /// `railmill_control::run_cycle` (the same body, the same one the simulator runs).
-    /// `sensor` and `robot` are the loop's views of the hardware (they record what was read
-    /// for the supervisor and the log).
-    fn run_cycle<S: ForceTorqueSource, R: RobotLink<N>>(
-        &mut self,
-        sensor: &mut S,
-        robot: &mut R,
-        t: f64,
-        dt: f64,
-    ) -> Result<CycleResult<N>, CellError>
-    where
-        Self: Sized,
-    {
-        Ok(railmill_control::run_step(
-            &mut Stepping(self),
-            sensor,
-            robot,
-            t,
-            dt,
-        )?)
-    }
-    /// Joint velocity that moves the tool out of the material at 1 m/s (used to retract).
-    fn retract_direction(&mut self, state: &JointState<N>) -> SVector<f64, N>;
-    /// Names of the diagnostic slots.
-    fn diag_names(&self) -> [&'static str; DIAG];
+/// The values of the [`DIAG_NAMES`] columns of one cycle's output.
+pub fn diag_values<const N: usize>(o: &CycleOutput<N>) -> [f64; DIAG] {
+    let d = &o.controller.diag;
+    [
+        d.m_d,
+        d.c_d,
+        d.k_d,
+        d.lyapunov,
+        d.jacobian,
+        d.feed_correction,
+        if o.in_contact { 1.0 } else { 0.0 },
+        if o.taring { 1.0 } else { 0.0 },
+    ]
 }
 
 /// A robot link as the loop drives it.
@@ -127,19 +104,6 @@ pub trait CellSensor: ForceTorqueSource {
     }
 }
 
-/// Any [`RobotLink`] paced by the loop's own timer.
-pub struct Timed<R>(pub R);
-impl<const N: usize, R: RobotLink<N>> RobotLink<N> for Timed<R> {
-    type Error = R::Error;
-    fn read_state(&mut self) -> Result<JointState<N>, R::Error> {
-        self.0.read_state()
-    }
-    fn write_command(&mut self, cmd: &JointCommand<N>) -> Result<(), R::Error> {
-        self.0.write_command(cmd)
-    }
-}
-impl<const N: usize, R: RobotLink<N>> CellRobot<N> for Timed<R> {}
-
 /// No sensor at all (robot-link bring-up).
 pub struct NoSensor;
 impl ForceTorqueSource for NoSensor {
@@ -149,16 +113,6 @@ impl ForceTorqueSource for NoSensor {
     }
 }
 impl CellSensor for NoSensor {}
-
-/// Any [`ForceTorqueSource`] with nothing to start or stop.
-pub struct Plain<S>(pub S);
-impl<S: ForceTorqueSource> ForceTorqueSource for Plain<S> {
-    type Error = S::Error;
-    fn poll(&mut self) -> Result<Option<WrenchSample>, S::Error> {
-        self.0.poll()
-    }
-}
-impl<S: ForceTorqueSource> CellSensor for Plain<S> {}
 
 impl CellSensor for crate::netft::NetFtDriver {
     fn begin(&mut self) -> Result<(), Self::Error> {
@@ -190,50 +144,15 @@ impl CellRobot<7> for crate::rsi_driver::RsiDriver {
     }
 }
 
-/// The sample the loop polled this cycle, as the sensor the control cycle reads: the
-/// supervisor has to see whether a sample came (staleness) before it decides who commands,
-/// so the loop polls the hardware once and hands the result on.
-struct Polled(Option<WrenchSample>);
-impl ForceTorqueSource for Polled {
-    type Error = std::convert::Infallible;
-    fn poll(&mut self) -> Result<Option<WrenchSample>, Self::Error> {
-        Ok(self.0.take())
-    }
-}
-
-/// The loop's view of the robot inside a control cycle: forwards both calls, keeps the
-/// state that was read.
-struct RobotTap<'a, R, const N: usize> {
-    inner: &'a mut R,
-    state: Option<JointState<N>>,
-}
-impl<const N: usize, R: RobotLink<N>> RobotLink<N> for RobotTap<'_, R, N> {
-    type Error = R::Error;
-    fn read_state(&mut self) -> Result<JointState<N>, R::Error> {
-        let s = self.inner.read_state()?;
-        self.state = Some(s);
-        Ok(s)
-    }
-    fn write_command(&mut self, cmd: &JointCommand<N>) -> Result<(), R::Error> {
-        self.inner.write_command(cmd)
-    }
-}
-
 /// Watchdog thresholds and fault reactions.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Watchdogs {
     /// Cycles without a new sensor sample before the sensor counts as stale (a 100 Hz
-    /// sensor in a 1 kHz loop is normally 10 cycles old at worst).
+    /// sensor in a 1 kHz loop is normally 10 cycles old at worst): the window the cell gives
+    /// the control cycle's monitor ([`Watchdogs::stale_after_s`]), and the longest wait for
+    /// the stream's first sample.
     pub sensor_stale_periods: u32,
-    /// Hold the feed this long before ramping it down, s.
-    pub hold_s: f64,
-    /// Ramp the feed to zero over this long, s.
-    pub ramp_s: f64,
-    /// Retract this far out of the material, m.
-    pub retract_m: f64,
-    /// At this speed, m/s.
-    pub retract_speed_m_s: f64,
     /// Robot silent for longer than this: stop commanding, ms.
     pub robot_late_budget_ms: f64,
     /// Safe stop on SIGINT/SIGTERM or at the end of the path: ramp the motion down over, s.
@@ -244,10 +163,6 @@ impl Default for Watchdogs {
     fn default() -> Self {
         Self {
             sensor_stale_periods: 30,
-            hold_s: 0.05,
-            ramp_s: 0.25,
-            retract_m: 0.002,
-            retract_speed_m_s: 0.01,
             robot_late_budget_ms: 20.0,
             stop_ramp_s: 0.1,
         }
@@ -255,6 +170,11 @@ impl Default for Watchdogs {
 }
 
 impl Watchdogs {
+    /// The stale-sensor window at the loop period `period_s`, s: what the cell's facts tell
+    /// the control cycle's monitor ([`railmill_core::CellFacts::stale_after_s`]).
+    pub fn stale_after_s(&self, period_s: f64) -> f64 {
+        f64::from(self.sensor_stale_periods) * period_s
+    }
     /// Range checks; the error names the key, the value and the allowed range.
     pub fn validate(&self) -> Result<(), String> {
         let chk = |k: &str, v: f64, lo: f64, hi: f64| {
@@ -270,10 +190,6 @@ impl Watchdogs {
                 self.sensor_stale_periods
             ));
         }
-        chk("hold_s", self.hold_s, 0.0, 10.0)?;
-        chk("ramp_s", self.ramp_s, 0.0, 10.0)?;
-        chk("retract_m", self.retract_m, 0.0, 0.1)?;
-        chk("retract_speed_m_s", self.retract_speed_m_s, 1e-4, 0.5)?;
         chk(
             "robot_late_budget_ms",
             self.robot_late_budget_ms,
@@ -284,13 +200,19 @@ impl Watchdogs {
     }
 }
 
-/// Supervisor mode (recorded per cycle as its code).
+/// The loop's mode (recorded per cycle as its code).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 pub enum Mode {
+    /// The controller steps, its safety monitor in `Normal`.
     Run = 0,
+    /// The controller steps, its monitor holding (a non-finite input: feed ramps to zero,
+    /// x_c frozen).
     Hold = 1,
-    Ramp = 2,
+    /// The controller steps, its monitor retracting (stale sensor, force oscillation, force
+    /// limit: feed to zero, x_c along −n).
     Retract = 3,
+    /// Ramping the joint motion down to a stop (end of path, cycle limit, interrupt, the end
+    /// of a safety reaction).
     SafeStop = 4,
     Stopped = 5,
     /// Holding the start posture until the sensor's first sample arrives (the controller's
@@ -307,8 +229,12 @@ pub enum EndReason {
     CycleLimit,
     /// SIGINT/SIGTERM.
     Interrupted,
-    /// Stale sensor: held, ramped, retracted.
+    /// Stale sensor: the control cycle's monitor ramped the feed down and retracted (or the
+    /// stream never started).
     SensorStale,
+    /// Another safety fault of the control cycle (non-finite input, force oscillation, force
+    /// limit): its reaction completed.
+    SafetyFault,
     /// Robot telegrams late past the budget: commanding stopped.
     RobotLate,
 }
@@ -350,7 +276,6 @@ pub struct RunReport {
     pub cpu_percent: f64,
     pub overruns: u64,
     pub stale_events: u64,
-    pub stale_recovered: u64,
     pub sensor_errors: u64,
     pub max_stale_cycles: u64,
     pub robot_silent_ms: f64,
@@ -382,37 +307,8 @@ pub enum CellError {
     RealtimeRefused(String),
 }
 
-impl From<railmill_control::CycleError> for CellError {
-    fn from(e: railmill_control::CycleError) -> Self {
-        match e {
-            railmill_control::CycleError::Sensor(e) => CellError::Sensor(e.to_string()),
-            railmill_control::CycleError::Robot(e) => CellError::Robot(e.to_string()),
-        }
-    }
-}
-
-/// A [`CellController`] seen as railmill-control's [`railmill_control::CycleStep`], so the
-/// default `run_cycle` is the one loop body.
-struct Stepping<'a, C>(&'a mut C);
-
-impl<const N: usize, C: CellController<N>> railmill_control::CycleStep<N> for Stepping<'_, C> {
-    type Out = CycleResult<N>;
-    fn step_cycle(
-        &mut self,
-        t: f64,
-        dt: f64,
-        sample: Option<&WrenchSample>,
-        state: &JointState<N>,
-    ) -> CycleResult<N> {
-        self.0.step(t, dt, sample, state)
-    }
-    fn command_of(out: &CycleResult<N>) -> &JointCommand<N> {
-        &out.command
-    }
-}
-
-/// Column names of a log row for `N` joints and the controller's diagnostic names.
-pub fn log_columns<const N: usize>(diag: &[&'static str; DIAG]) -> Vec<String> {
+/// Column names of a log row for `N` joints.
+pub fn log_columns<const N: usize>() -> Vec<String> {
     let mut c: Vec<String> = ["cycle", "t", "dt", "mode", "stepped", "sample_present"]
         .iter()
         .map(|s| s.to_string())
@@ -447,7 +343,7 @@ pub fn log_columns<const N: usize>(diag: &[&'static str; DIAG]) -> Vec<String> {
     ] {
         c.push(n.into());
     }
-    for d in diag {
+    for d in DIAG_NAMES {
         c.push(format!("diag_{d}"));
     }
     c.push("latency_ns".into());
@@ -465,18 +361,15 @@ pub const fn row_len(n: usize) -> usize {
     6 + 8 + 2 * n + 1 + 2 * n + 12 + DIAG + TIMING_COLUMNS
 }
 
-/// Writes a row (allocation-free).
+/// Writes a row: the cycle's input and output (allocation-free).
 #[allow(clippy::too_many_arguments)]
 pub fn fill_row<const N: usize>(
     row: &mut [f64],
     cycle: u64,
-    t: f64,
-    dt: f64,
     mode: Mode,
     stepped: bool,
-    sample: Option<&WrenchSample>,
-    state: &JointState<N>,
-    out: &CycleResult<N>,
+    input: &CycleInput<N>,
+    out: &CycleOutput<N>,
     latency_ns: u64,
     exec_ns: u64,
     answer_ns: u64,
@@ -487,12 +380,12 @@ pub fn fill_row<const N: usize>(
         k += 1;
     };
     put(cycle as f64);
-    put(t);
-    put(dt);
+    put(input.t);
+    put(input.dt);
     put(mode as i32 as f64);
     put(if stepped { 1.0 } else { 0.0 });
-    put(if sample.is_some() { 1.0 } else { 0.0 });
-    let s = sample.copied().unwrap_or(WrenchSample {
+    put(if input.sample.is_some() { 1.0 } else { 0.0 });
+    let s = input.sample.unwrap_or(WrenchSample {
         force: Default::default(),
         torque: Default::default(),
         seq: 0,
@@ -506,6 +399,7 @@ pub fn fill_row<const N: usize>(
     }
     put(s.seq as f64);
     put(s.t);
+    let state = &input.state;
     for i in 0..N {
         put(state.q[i]);
     }
@@ -518,30 +412,20 @@ pub fn fill_row<const N: usize>(
             put(v[i]);
         }
     }
-    for v in [out.feed_speed, out.x_c, out.f_t_ref, out.f_n_ref, out.s] {
+    let c = &out.controller;
+    for v in [c.feed_speed, c.x_c, c.f_t_ref, c.f_n_ref, out.s] {
         put(v);
     }
-    for v in out.wrench_contact {
-        put(v);
+    for v in out.wrench.force.iter().chain(out.wrench.torque.iter()) {
+        put(*v);
     }
     put(if out.done { 1.0 } else { 0.0 });
-    for v in out.diag {
+    for v in diag_values(out) {
         put(v);
     }
     put(latency_ns as f64);
     put(exec_ns as f64);
     put(answer_ns as f64);
-}
-
-fn hold_result<const N: usize>(
-    q: SVector<f64, N>,
-    qd: SVector<f64, N>,
-    prev: &CycleResult<N>,
-) -> CycleResult<N> {
-    CycleResult {
-        command: JointCommand { q, qd },
-        ..*prev
-    }
 }
 
 /// Runs the cell until the path is done, the cycle limit, a fault, or `stop`; then ends the
@@ -559,7 +443,7 @@ pub fn run_cell<const N: usize, S, R, C>(
 where
     S: CellSensor,
     R: CellRobot<N>,
-    C: CellController<N>,
+    C: CycleStep<N>,
 {
     let res = run_linked(sensor, robot, ctrl, cfg, recorder.as_deref_mut(), stop);
     let Some(r) = recorder else {
@@ -596,7 +480,7 @@ fn run_linked<const N: usize, S, R, C>(
 where
     S: CellSensor,
     R: CellRobot<N>,
-    C: CellController<N>,
+    C: CycleStep<N>,
 {
     cfg.watchdogs.validate().map_err(CellError::Config)?;
     if !(cfg.period_s.is_finite() && cfg.period_s >= 1e-4 && cfg.period_s <= 0.1) {
@@ -622,7 +506,8 @@ where
     res
 }
 
-/// The loop itself, from the first robot state to the last cycle.
+/// The loop itself, from the first robot state to the last cycle: pace → read → supervise →
+/// update → write → record, each a stage of [`Loop`].
 fn cycle_loop<const N: usize, S, R, C>(
     sensor: &mut S,
     robot: &mut R,
@@ -635,287 +520,354 @@ fn cycle_loop<const N: usize, S, R, C>(
 where
     S: CellSensor,
     R: CellRobot<N>,
-    C: CellController<N>,
+    C: CycleStep<N>,
 {
-    let wd = &cfg.watchdogs;
-    let dt = cfg.period_s;
-    let period = Duration::from_secs_f64(dt);
-    let late_budget = Duration::from_secs_f64(wd.robot_late_budget_ms * 1e-3);
-    let diag_names = ctrl.diag_names();
     let mut row = vec![0.0; row_len(N)];
-    debug_assert_eq!(log_columns::<N>(&diag_names).len(), row.len());
-    let mut timing = CycleTiming::new();
-    let margin = Duration::from_nanos(cfg.rt.margin_ns());
-    robot.set_wait(cfg.rt.wait, margin, period);
-    // first robot state: the initial hold position
-    let robot_clocked = robot.robot_clocked();
-    if robot_clocked
-        && !robot
-            .wait_cycle(Duration::from_secs(2))
-            .map_err(|e| CellError::Robot(e.to_string()))?
-    {
-        return Err(CellError::Robot(
-            "no telegram from the robot within 2 s of start".into(),
-        ));
-    }
-    let state0 = robot
-        .read_state()
-        .map_err(|e| CellError::Robot(e.to_string()))?;
-    let mut prev = CycleResult {
-        command: JointCommand::hold(state0.q),
-        feed_speed: 0.0,
-        x_c: 0.0,
-        f_t_ref: 0.0,
-        f_n_ref: 0.0,
-        s: 0.0,
-        wrench_contact: [0.0; 6],
-        done: false,
-        diag: [0.0; DIAG],
-    };
-    let mut timer = DeadlineTimer::with_wait(period, cfg.rt.wait, margin);
-    let start = Instant::now();
-    let (cpu0, wall0) = (rt::thread_cpu_ns(), rt::monotonic_ns());
-    // With a sensor, hold the start posture until its first sample arrives: the stream only
-    // starts now (RDT start above), and the robot may have queued telegrams while the
-    // controller was being built; a controller whose first cycles see no sample would count
-    // them as a stale sensor.
-    let mut mode = if cfg.sensor_watchdog {
-        Mode::Start
-    } else {
-        Mode::Run
-    };
-    let mut start_cycles: u64 = 0;
-    let mut reason: Option<EndReason> = None;
-    let mut mode_t0 = 0.0;
-    let mut stale: u64 = 0;
-    let mut max_stale: u64 = 0;
-    let mut stale_events = 0;
-    let mut recovered = 0;
-    let mut sensor_errors = 0;
-    let mut retracted = 0.0;
-    let mut hold_qd = SVector::<f64, N>::zeros();
-    let mut cycles: u64 = 0;
-    let mut run_cycles: u64 = 0;
-    let mut robot_silent = Duration::ZERO;
-    let mut first = robot_clocked; // the first telegram was already waited for
+    debug_assert_eq!(log_columns::<N>().len(), row.len());
+    let mut lp = Loop::start(robot, cfg)?;
     loop {
-        // ---- pace
-        let latency_ns = if robot_clocked {
-            if !first {
+        let Some(latency_ns) = lp.pace(robot)? else {
+            break;
+        };
+        let Some(input) = lp.read(sensor, robot)? else {
+            break;
+        };
+        lp.supervise(stop, &input);
+        let stepped = lp.mode.steps();
+        let out = lp.update(ctrl, &input, stepped);
+        robot
+            .write_command(&out.command)
+            .map_err(|e| CellError::Robot(e.to_string()))?;
+        let (exec_ns, answer_ns) = lp.time(robot);
+        if let Some(r) = recorder.as_deref_mut() {
+            fill_row(
+                &mut row, lp.cycles, lp.mode, stepped, &input, &out, latency_ns, exec_ns, answer_ns,
+            );
+            r.write(&row)?;
+        }
+        lp.prev = out;
+        if lp.finished() {
+            break;
+        }
+    }
+    // (the shut-down, RDT stop and the recorder's close, is the callers')
+    Ok(lp.report(cfg, granted))
+}
+
+/// The loop's state between cycles.
+struct Loop<const N: usize> {
+    dt: f64,
+    late_budget: Duration,
+    stale_periods: u64,
+    stop_ramp_s: f64,
+    max_cycles: Option<u64>,
+    robot_clocked: bool,
+    /// The first telegram was already waited for.
+    first: bool,
+    timer: DeadlineTimer,
+    timing: CycleTiming,
+    start: Instant,
+    cpu0: u64,
+    wall0: u64,
+    wake: u64,
+    t: f64,
+    mode: Mode,
+    mode_t0: f64,
+    reason: Option<EndReason>,
+    /// The joint velocity a safe stop ramps down from.
+    hold_qd: SVector<f64, N>,
+    prev: CycleOutput<N>,
+    cycles: u64,
+    run_cycles: u64,
+    start_cycles: u64,
+    stale: u64,
+    max_stale: u64,
+    stale_events: u64,
+    sensor_errors: u64,
+    robot_silent: Duration,
+}
+
+impl Mode {
+    /// The controller steps in this mode.
+    fn steps(self) -> bool {
+        matches!(self, Mode::Run | Mode::Hold | Mode::Retract)
+    }
+}
+
+impl<const N: usize> Loop<N> {
+    /// Start stage: the robot's first state (a robot-clocked link's first telegram within
+    /// 2 s), the initial hold, the clocks. With a sensor the loop holds the start posture
+    /// until its first sample arrives: the stream only starts now (RDT start), and the robot
+    /// may have queued telegrams while the controller was being built.
+    fn start<R: CellRobot<N>>(robot: &mut R, cfg: &LoopConfig) -> Result<Self, CellError> {
+        let wd = &cfg.watchdogs;
+        let dt = cfg.period_s;
+        let period = Duration::from_secs_f64(dt);
+        let margin = Duration::from_nanos(cfg.rt.margin_ns());
+        robot.set_wait(cfg.rt.wait, margin, period);
+        let robot_clocked = robot.robot_clocked();
+        if robot_clocked
+            && !robot
+                .wait_cycle(Duration::from_secs(2))
+                .map_err(|e| CellError::Robot(e.to_string()))?
+        {
+            return Err(CellError::Robot(
+                "no telegram from the robot within 2 s of start".into(),
+            ));
+        }
+        let state0 = robot
+            .read_state()
+            .map_err(|e| CellError::Robot(e.to_string()))?;
+        Ok(Self {
+            dt,
+            late_budget: Duration::from_secs_f64(wd.robot_late_budget_ms * 1e-3),
+            stale_periods: u64::from(wd.sensor_stale_periods),
+            stop_ramp_s: wd.stop_ramp_s,
+            max_cycles: cfg.max_cycles,
+            robot_clocked,
+            first: robot_clocked,
+            timer: DeadlineTimer::with_wait(period, cfg.rt.wait, margin),
+            timing: CycleTiming::new(),
+            start: Instant::now(),
+            cpu0: rt::thread_cpu_ns(),
+            wall0: rt::monotonic_ns(),
+            wake: 0,
+            t: 0.0,
+            mode: if cfg.sensor_watchdog {
+                Mode::Start
+            } else {
+                Mode::Run
+            },
+            mode_t0: 0.0,
+            reason: None,
+            hold_qd: SVector::zeros(),
+            prev: CycleOutput::hold(state0.q, Isometry3::identity()),
+            cycles: 0,
+            run_cycles: 0,
+            start_cycles: 0,
+            stale: 0,
+            max_stale: 0,
+            stale_events: 0,
+            sensor_errors: 0,
+            robot_silent: Duration::ZERO,
+        })
+    }
+
+    /// Pace stage: the robot's next telegram (robot-clocked) or the next deadline; the
+    /// wake-up latency, or `None` when the robot is late past its budget (commanding stops:
+    /// the robot is not there to answer).
+    fn pace<R: CellRobot<N>>(&mut self, robot: &mut R) -> Result<Option<u64>, CellError> {
+        let latency_ns = if self.robot_clocked {
+            if !self.first {
                 let ok = robot
-                    .wait_cycle(late_budget)
+                    .wait_cycle(self.late_budget)
                     .map_err(|e| CellError::Robot(e.to_string()))?;
                 if !ok {
-                    robot_silent = robot.silent_for().unwrap_or(late_budget);
-                    reason = Some(EndReason::RobotLate);
-                    mode = Mode::Stopped;
-                    break; // stop commanding: the robot is not there to answer
+                    self.robot_silent = robot.silent_for().unwrap_or(self.late_budget);
+                    self.end_now(EndReason::RobotLate);
+                    return Ok(None);
                 }
             }
-            first = false;
+            self.first = false;
             robot.wake_latency_ns()
         } else {
-            timer.wait()
+            self.timer.wait()
         };
-        let wake = rt::monotonic_ns();
-        timing.record_wake(latency_ns, wake);
-        let t = start.elapsed().as_secs_f64();
-        cycles += 1;
+        self.wake = rt::monotonic_ns();
+        self.timing.record_wake(latency_ns, self.wake);
+        self.t = self.start.elapsed().as_secs_f64();
+        self.cycles += 1;
+        Ok(Some(latency_ns))
+    }
 
-        // ---- read (the sensor once; the robot state inside the control cycle when it runs)
+    /// Read stage: the sensor once (an error counts and reads as no sample), the robot's
+    /// silence, the robot state; `None` when a timer-paced robot is silent past its budget.
+    fn read<S: CellSensor, R: CellRobot<N>>(
+        &mut self,
+        sensor: &mut S,
+        robot: &mut R,
+    ) -> Result<Option<CycleInput<N>>, CellError> {
         let sample = match sensor.poll() {
             Ok(s) => s,
             Err(_) => {
-                sensor_errors += 1;
+                self.sensor_errors += 1;
                 None
             }
         };
         if sample.is_some() {
-            stale = 0;
+            self.stale = 0;
         } else {
-            stale += 1;
+            self.stale += 1;
         }
-        max_stale = max_stale.max(stale);
+        self.max_stale = self.max_stale.max(self.stale);
         if let Some(s) = robot.silent_for() {
-            if s > late_budget && !robot_clocked {
-                robot_silent = s;
-                reason = Some(EndReason::RobotLate);
-                mode = Mode::Stopped;
-                break;
+            if s > self.late_budget && !self.robot_clocked {
+                self.robot_silent = s;
+                self.end_now(EndReason::RobotLate);
+                return Ok(None);
             }
         }
+        let state = robot
+            .read_state()
+            .map_err(|e| CellError::Robot(e.to_string()))?;
+        Ok(Some(CycleInput {
+            t: self.t,
+            dt: self.dt,
+            sample,
+            state,
+        }))
+    }
 
-        // ---- supervise
-        let interrupted = stop.load(Ordering::Relaxed);
-        if interrupted && reason.is_none() {
-            reason = Some(EndReason::Interrupted);
-            mode = Mode::SafeStop;
-            mode_t0 = t;
-            hold_qd = prev.command.qd;
+    /// Supervise stage: an interrupt starts the safe stop; the start phase ends with the
+    /// stream's first sample (or, without one within the stale window, the run: nothing moved,
+    /// nothing to retract).
+    fn supervise(&mut self, stop: &AtomicBool, input: &CycleInput<N>) {
+        if stop.load(Ordering::Relaxed) && self.reason.is_none() {
+            self.safe_stop(EndReason::Interrupted, self.prev.command.qd);
         }
-        if cfg.sensor_watchdog && mode == Mode::Run && stale > u64::from(wd.sensor_stale_periods) {
-            stale_events += 1;
-            mode = Mode::Hold;
-            mode_t0 = t;
-            hold_qd = prev.command.qd;
-        }
-        if mode == Mode::Hold && stale == 0 {
-            recovered += 1;
-            mode = Mode::Run;
-        }
-        if mode == Mode::Start {
-            if sample.is_some() {
-                mode = Mode::Run;
+        if self.mode == Mode::Start {
+            if input.sample.is_some() {
+                self.mode = Mode::Run;
             } else {
-                start_cycles += 1;
-                if stale > u64::from(wd.sensor_stale_periods) {
-                    // never started: nothing moved, nothing to retract
-                    stale_events += 1;
-                    reason = Some(EndReason::SensorStale);
-                    mode = Mode::Stopped;
+                self.start_cycles += 1;
+                if self.stale > self.stale_periods {
+                    self.stale_events += 1;
+                    self.end_now(EndReason::SensorStale);
                 }
             }
-        }
-        let stepped = mode == Mode::Run;
-        // ---- update + write
-        let (out, state) = if stepped {
-            // the controller's own read → update → write (railmill_control::run_cycle for
-            // the paper's controllers)
-            run_cycles += 1;
-            let mut tap = RobotTap {
-                inner: &mut *robot,
-                state: None,
-            };
-            let o = ctrl.run_cycle(&mut Polled(sample), &mut tap, t, dt)?;
-            let state = tap.state.ok_or_else(|| {
-                CellError::Robot("the control cycle did not read the robot state".into())
-            })?;
-            if o.done && reason.is_none() {
-                reason = Some(EndReason::PathDone);
-                mode = Mode::SafeStop;
-                mode_t0 = t;
-                hold_qd = o.command.qd;
-            }
-            (o, state)
-        } else {
-            let state = robot
-                .read_state()
-                .map_err(|e| CellError::Robot(e.to_string()))?;
-            let o = match mode {
-                Mode::Hold => {
-                    if t - mode_t0 >= wd.hold_s {
-                        mode = Mode::Ramp;
-                        mode_t0 = t;
-                    }
-                    hold_result(prev.command.q + hold_qd * dt, hold_qd, &prev)
-                }
-                Mode::Ramp | Mode::SafeStop => {
-                    let span = if mode == Mode::Ramp {
-                        wd.ramp_s
-                    } else {
-                        wd.stop_ramp_s
-                    };
-                    let k = if span > 0.0 {
-                        (1.0 - (t - mode_t0) / span).max(0.0)
-                    } else {
-                        0.0
-                    };
-                    let qd = hold_qd * k;
-                    if k == 0.0 {
-                        if mode == Mode::Ramp {
-                            mode = Mode::Retract;
-                            retracted = 0.0;
-                        } else {
-                            mode = Mode::Stopped;
-                        }
-                    }
-                    hold_result(prev.command.q + qd * dt, qd, &prev)
-                }
-                Mode::Retract => {
-                    let step = (wd.retract_speed_m_s * dt)
-                        .min(wd.retract_m - retracted)
-                        .max(0.0);
-                    let dir = ctrl.retract_direction(&state);
-                    retracted += step;
-                    if retracted >= wd.retract_m - 1e-12 {
-                        reason = reason.or(Some(EndReason::SensorStale));
-                        mode = Mode::Stopped;
-                    }
-                    hold_result(
-                        prev.command.q + dir * step,
-                        dir * wd.retract_speed_m_s,
-                        &prev,
-                    )
-                }
-                Mode::Run | Mode::Stopped | Mode::Start => {
-                    hold_result(prev.command.q, SVector::zeros(), &prev)
-                }
-            };
-            robot
-                .write_command(&o.command)
-                .map_err(|e| CellError::Robot(e.to_string()))?;
-            (o, state)
-        };
-        let exec_ns = rt::monotonic_ns().saturating_sub(wake);
-        timing.record_exec(exec_ns);
-        let answer_ns = robot.answer_latency_ns();
-        if answer_ns > 0 {
-            timing.record_answer(answer_ns);
-        }
-        if let Some(r) = recorder.as_deref_mut() {
-            fill_row(
-                &mut row,
-                cycles,
-                t,
-                dt,
-                mode,
-                stepped,
-                sample.as_ref(),
-                &state,
-                &out,
-                latency_ns,
-                exec_ns,
-                answer_ns,
-            );
-            r.write(&row)?;
-        }
-        prev = out;
-        if mode == Mode::Stopped {
-            break;
-        }
-        if cfg.max_cycles.is_some_and(|m| cycles - start_cycles >= m) && reason.is_none() {
-            reason = Some(EndReason::CycleLimit);
-            mode = Mode::SafeStop;
-            mode_t0 = t;
-            hold_qd = prev.command.qd;
         }
     }
-    // (the shut-down, RDT stop and the recorder's close, is the callers')
-    let cpu_percent =
-        100.0 * (rt::thread_cpu_ns() - cpu0) as f64 / (rt::monotonic_ns() - wall0).max(1) as f64;
-    Ok(RunReport {
-        reason: reason.unwrap_or(EndReason::CycleLimit),
-        cycles,
-        run_cycles,
-        seconds: start.elapsed().as_secs_f64(),
-        granted: granted.clone(),
-        wait: cfg.rt.wait,
-        spin_margin_us: cfg.rt.spin_margin_us,
-        latency: timing.latency_us(),
-        period: timing.period_us(),
-        exec: timing.exec_us(),
-        answer: timing.answer_us(),
-        cpu_percent,
-        overruns: timer.overruns,
-        stale_events,
-        stale_recovered: recovered,
-        sensor_errors,
-        max_stale_cycles: max_stale,
-        robot_silent_ms: robot_silent.as_secs_f64() * 1e3,
-        // filled in by run_cell once the recorder is closed
-        log_rows: 0,
-        log_rows_dropped: 0,
-        log_max_rows_lost_on_crash: 0,
-        final_mode: mode,
-    })
+
+    /// Update stage: the controller's one step while it runs (its monitor's state sets the
+    /// mode; a completed safety reaction or the path's end starts the safe stop); otherwise
+    /// the loop's own hold or ramp of the last command.
+    fn update<C: CycleStep<N>>(
+        &mut self,
+        ctrl: &mut C,
+        input: &CycleInput<N>,
+        stepped: bool,
+    ) -> CycleOutput<N> {
+        if stepped {
+            self.run_cycles += 1;
+            let o = *ctrl.step(input);
+            self.react(&o);
+            return o;
+        }
+        let (q, qd) = match self.mode {
+            Mode::SafeStop => {
+                let k = if self.stop_ramp_s > 0.0 {
+                    (1.0 - (self.t - self.mode_t0) / self.stop_ramp_s).max(0.0)
+                } else {
+                    0.0
+                };
+                let qd = self.hold_qd * k;
+                if k == 0.0 {
+                    self.mode = Mode::Stopped;
+                }
+                (self.prev.command.q + qd * self.dt, qd)
+            }
+            _ => (self.prev.command.q, SVector::zeros()),
+        };
+        CycleOutput {
+            command: JointCommand { q, qd },
+            ..self.prev
+        }
+    }
+
+    /// The mode from the controller's monitor, and the end of its reaction or of the path.
+    fn react(&mut self, o: &CycleOutput<N>) {
+        if o.safety == SafetyState::StaleRetract && self.prev.safety != SafetyState::StaleRetract {
+            self.stale_events += 1;
+        }
+        if self.reason.is_some() {
+            return;
+        }
+        self.mode = match o.safety {
+            SafetyState::Normal => Mode::Run,
+            SafetyState::Hold => Mode::Hold,
+            _ => Mode::Retract,
+        };
+        let c = &o.controller;
+        if o.safety != SafetyState::Normal && c.feed_speed == 0.0 && c.x_c_rate == 0.0 {
+            let why = if o.safety == SafetyState::StaleRetract {
+                EndReason::SensorStale
+            } else {
+                EndReason::SafetyFault
+            };
+            self.safe_stop(why, o.command.qd);
+        } else if o.done {
+            self.safe_stop(EndReason::PathDone, o.command.qd);
+        }
+    }
+
+    /// Ramp the joint velocity `qd` down to a stop, for `why`.
+    fn safe_stop(&mut self, why: EndReason, qd: SVector<f64, N>) {
+        self.reason = Some(why);
+        self.mode = Mode::SafeStop;
+        self.mode_t0 = self.t;
+        self.hold_qd = qd;
+    }
+
+    /// Stop at once, for `why`.
+    fn end_now(&mut self, why: EndReason) {
+        self.reason = Some(why);
+        self.mode = Mode::Stopped;
+    }
+
+    /// The cycle's execution time and the robot's answer latency, ns, recorded.
+    fn time<R: CellRobot<N>>(&mut self, robot: &R) -> (u64, u64) {
+        let exec_ns = rt::monotonic_ns().saturating_sub(self.wake);
+        self.timing.record_exec(exec_ns);
+        let answer_ns = robot.answer_latency_ns();
+        if answer_ns > 0 {
+            self.timing.record_answer(answer_ns);
+        }
+        (exec_ns, answer_ns)
+    }
+
+    /// End check: stopped, or the cycle limit (counted from the end of the start phase)
+    /// starts the safe stop.
+    fn finished(&mut self) -> bool {
+        if self.mode == Mode::Stopped {
+            return true;
+        }
+        if self
+            .max_cycles
+            .is_some_and(|m| self.cycles - self.start_cycles >= m)
+            && self.reason.is_none()
+        {
+            self.safe_stop(EndReason::CycleLimit, self.prev.command.qd);
+        }
+        false
+    }
+
+    /// What the run did.
+    fn report(&self, cfg: &LoopConfig, granted: &RtGranted) -> RunReport {
+        let cpu_percent = 100.0 * (rt::thread_cpu_ns() - self.cpu0) as f64
+            / (rt::monotonic_ns() - self.wall0).max(1) as f64;
+        RunReport {
+            reason: self.reason.unwrap_or(EndReason::CycleLimit),
+            cycles: self.cycles,
+            run_cycles: self.run_cycles,
+            seconds: self.start.elapsed().as_secs_f64(),
+            granted: granted.clone(),
+            wait: cfg.rt.wait,
+            spin_margin_us: cfg.rt.spin_margin_us,
+            latency: self.timing.latency_us(),
+            period: self.timing.period_us(),
+            exec: self.timing.exec_us(),
+            answer: self.timing.answer_us(),
+            cpu_percent,
+            overruns: self.timer.overruns,
+            stale_events: self.stale_events,
+            sensor_errors: self.sensor_errors,
+            max_stale_cycles: self.max_stale,
+            robot_silent_ms: self.robot_silent.as_secs_f64() * 1e3,
+            // filled in by run_cell once the recorder is closed
+            log_rows: 0,
+            log_rows_dropped: 0,
+            log_max_rows_lost_on_crash: 0,
+            final_mode: self.mode,
+        }
+    }
 }

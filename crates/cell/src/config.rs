@@ -65,7 +65,7 @@ pub struct CellSection {
     pub max_seconds: Option<f64>,
     /// Period of the force/torque sensor's samples, s (a cell fact the controller counts
     /// staleness in). Default: the control period (the loop polls the newest sample once a
-    /// cycle). A `[rail] scenario` cell takes the scenario's sensor rate instead.
+    /// cycle).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub sensor_period_s: Option<f64>,
 }
@@ -95,8 +95,9 @@ pub struct ControllerSection {
     #[serde(default = "default_kind")]
     pub kind: String,
     /// Controller parameters: a preset name of railmill-control (`paper`) or a TOML file.
-    /// Default: the rail scenario's. The cell's facts (period, sensor period, cutter, feed)
-    /// are set from the cell and the scenario; no gain is touched.
+    /// Default: `paper`; `tuned` is the tuner's preset of the named controller. The cell's
+    /// facts (period, sensor period, cutter, feed) are set from the cell and its rail; no
+    /// gain is touched.
     #[serde(default)]
     pub params: Option<String>,
 }
@@ -106,19 +107,13 @@ fn default_kind() -> String {
 }
 
 impl RailSection {
-    /// Exactly one of `edge` and `scenario`; `robot` and `approach_mm` only with `edge`.
+    /// `edge` names the rail; `scenario` is refused with what to write instead.
     pub fn validate(&self) -> Result<(), String> {
-        match (&self.edge, &self.scenario) {
-            (Some(_), Some(_)) => {
-                return Err("rail.edge and rail.scenario: name the rail once (edge = a rail preset or file)".into());
-            }
-            (None, None) => {
-                return Err("[rail] names no rail: write edge = \"paper-sim\" (a rail preset or a rail file)".into());
-            }
-            (None, Some(_)) if self.robot.is_some() || self.approach_mm.is_some() => {
-                return Err("rail.robot and rail.approach_mm go with rail.edge; a rail.scenario brings its own".into());
-            }
-            _ => {}
+        if let Some(sc) = &self.scenario {
+            return Err(crate::assemble::scenario_refusal(sc));
+        }
+        if self.edge.is_none() {
+            return Err("[rail] names no rail: write edge = \"paper-sim-cosim\" (a rail preset or a rail file)".into());
         }
         if let Some(a) = self.approach_mm {
             if !(a.is_finite() && (0.0..=100.0).contains(&a)) {
@@ -149,16 +144,16 @@ impl ControllerSection {
 /// `[rail]`: what is machined. `edge` names a rail (railmill-process: a rail preset such as
 /// `paper-sim`, `paper-experiment`, `full-blade`, or a rail TOML file), which
 /// [`crate::assemble::CellRail::from_config`] builds the controller's path from with no
-/// simulator. `scenario` (the older form) names a simulator scenario instead (its rail laid
-/// with the scenario's `[process]` keys, its robot model, its controller parameters), which
-/// only the `railmill` binary resolves, through the simulator. Exactly one of the two.
+/// simulator; the scenarios' calibrated contacts are the rail presets `paper-sim-cosim` and
+/// `paper-experiment-cosim`. A cell does not name a simulator scenario: `scenario` is read
+/// only to refuse it with what to write instead.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RailSection {
     /// The rail: a rail preset name or a rail TOML file.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub edge: Option<String>,
-    /// A simulator scenario (preset or file) whose rail, robot model and cutter the cell uses.
+    /// Refused: a cell names its rail (`edge`), not a simulator scenario.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub scenario: Option<String>,
     /// With `edge`: the robot model (a preset name or a `.toml`/`.urdf` file), default
@@ -355,8 +350,9 @@ mod tests {
             e.contains("controller.kind = \"pid\"") && e.contains("fdafc-normal"),
             "{e}"
         );
-        let bad = text.replace("scenario = \"paper-sim\"", "");
-        let bad = bad.replace("[rail]", "");
+        let i = text.find("[rail]").unwrap();
+        let j = i + text[i..].find("\n[recorder]").unwrap();
+        let bad = format!("{}{}", &text[..i], &text[j..]);
         let e = CellConfig::from_toml_str(&bad, "x.toml")
             .unwrap_err()
             .to_string();

@@ -11,7 +11,6 @@
 pub mod assemble;
 pub mod cell;
 pub mod config;
-pub mod control_adapter;
 pub mod emulator;
 pub mod hold;
 pub mod mcap_log;

@@ -94,10 +94,9 @@ pub const CELL_MCAP: crate::mcap_log::Layout = crate::mcap_log::Layout {
 
 fn mode_name(m: f64) -> &'static str {
     use crate::cell::Mode;
-    const ALL: [Mode; 7] = [
+    const ALL: [Mode; 6] = [
         Mode::Run,
         Mode::Hold,
-        Mode::Ramp,
         Mode::Retract,
         Mode::SafeStop,
         Mode::Stopped,
@@ -108,7 +107,6 @@ fn mode_name(m: f64) -> &'static str {
         .map(|x| match x {
             Mode::Run => "Run",
             Mode::Hold => "Hold",
-            Mode::Ramp => "Ramp",
             Mode::Retract => "Retract",
             Mode::SafeStop => "SafeStop",
             Mode::Stopped => "Stopped",

@@ -1,10 +1,11 @@
 //! Offline replay: re-runs the controller on the inputs a log recorded and checks that it
 //! produces the recorded outputs bit for bit.
 
-use crate::cell::{CellController, DIAG, Mode, TIMING_COLUMNS, fill_row, row_len};
+use crate::cell::{Mode, TIMING_COLUMNS, fill_row, row_len};
 use crate::recorder::Log;
 use nalgebra::{SVector, Vector3};
 use railmill_control::hw::{JointState, WrenchSample};
+use railmill_core::{CycleInput, CycleStep};
 use serde::Serialize;
 
 #[derive(Debug, thiserror::Error)]
@@ -42,7 +43,7 @@ pub struct ReplayReport {
 }
 
 /// Replays `log` through `ctrl` (which must be built from the log's configuration, fresh).
-pub fn replay<const N: usize, C: CellController<N>>(
+pub fn replay<const N: usize, C: CycleStep<N>>(
     log: &Log,
     ctrl: &mut C,
 ) -> Result<ReplayReport, ReplayError> {
@@ -91,22 +92,24 @@ pub fn replay<const N: usize, C: CellController<N>>(
             q[j] = r[14 + j];
             qd[j] = r[14 + N + j];
         }
-        let state = JointState {
-            q,
-            qd,
-            t: r[14 + 2 * N],
+        let input = CycleInput {
+            t,
+            dt,
+            sample,
+            state: JointState {
+                q,
+                qd,
+                t: r[14 + 2 * N],
+            },
         };
-        let out = ctrl.step(t, dt, sample.as_ref(), &state);
+        let out = ctrl.step(&input);
         fill_row(
             &mut scratch,
             r[0] as u64,
-            t,
-            dt,
             Mode::Run,
             true,
-            sample.as_ref(),
-            &state,
-            &out,
+            &input,
+            out,
             0,
             0,
             0,
@@ -126,7 +129,6 @@ pub fn replay<const N: usize, C: CellController<N>>(
             }
         }
     }
-    let _ = DIAG;
     rep.bit_identical = rep.mismatches == 0 && rep.stepped > 0;
     Ok(rep)
 }

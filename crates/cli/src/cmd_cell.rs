@@ -5,10 +5,9 @@ use crate::output::print_json;
 use anyhow::{Context, bail};
 use clap::{Args, Subcommand};
 use nalgebra::Vector3;
-use railmill_cell::assemble::{CellRail, RailParts, RailSegment};
-use railmill_cell::cell::{CellController, LoopConfig, NoSensor, RunReport, log_columns, run_cell};
+use railmill_cell::assemble::CellRail;
+use railmill_cell::cell::{LoopConfig, NoSensor, RunReport, log_columns, run_cell};
 use railmill_cell::config::{CellConfig, RobotSection, SensorSection};
-use railmill_cell::control_adapter::CycleController;
 use railmill_cell::emulator::{
     EmulatedPlant, FtEmulator, FtEmulatorConfig, PlantFeed, RecordedFeed, RsiEmulator,
     RsiEmulatorConfig,
@@ -21,6 +20,7 @@ use railmill_cell::rsi_driver::RsiDriver;
 use railmill_cell::rt::{self, RtOptions};
 use railmill_control::hw::{JointCommand, JointState, RobotLink};
 use railmill_control::path::TaskPath;
+use railmill_control::{ControlCycle, CycleStep};
 use railmill_process::RailPath;
 use railmill_robot::{JointVec, RobotWorkspace, forward_kinematics};
 use railmill_sim::run::{CellPlant, SimCell};
@@ -231,77 +231,16 @@ impl EmulatedPlant<7> for SimPlant {
 /// The controller a cell file names, built at the robot's start posture `q0`.
 enum CellCtrl {
     Hold(HoldController<7>),
-    /// The control cycle, and the note of what the cell changed in its parameters.
-    Cycle(
-        Box<CycleController<7, PlacedPath<RailPath>>>,
-        Option<String>,
-    ),
-}
-
-/// The cell file's rail, or `None` for the `hold` controller (which needs none), built once
-/// per command before any link is opened; errors name the key. `[rail] edge` is
-/// railmill-cell's own assembly ([`CellRail::from_config`]); `[rail] scenario` is resolved
-/// here through the simulator (the scenario at the cell's period, with the cell's controller
-/// parameters) into the same parts.
-fn cell_rail(cfg: &CellConfig) -> anyhow::Result<Option<CellRail>> {
-    let scenario = cfg.rail.as_ref().and_then(|r| r.scenario.as_deref());
-    match (cfg.controller.control_kind(), scenario) {
-        (Ok(Some(kind)), Some(name)) => scenario_rail(cfg, kind, name).map(Some),
-        _ => Ok(CellRail::from_config(cfg)?),
-    }
-}
-
-/// The parts of a `[rail] scenario` cell: the scenario's simulated cell at the cell's period.
-fn scenario_rail(
-    cfg: &CellConfig,
-    kind: railmill_control::ControllerKind,
-    name: &str,
-) -> anyhow::Result<CellRail> {
-    let mut sc = cell_scenario(name, cfg.cell.period_s)
-        .with_context(|| format!("rail.scenario = {name:?}"))?;
-    if let Some(p) = &cfg.controller.params {
-        sc.control.params = p.clone();
-    }
-    let SimCell {
-        model,
-        workpiece,
-        params,
-        approach,
-        ..
-    } = SimCell::build(&sc)?;
-    let parts = RailParts {
-        model,
-        contact: workpiece,
-        approach,
-        cutter_radius: sc.process.cutter.diameter_mm * 0.5e-3,
-        params,
-        facts: railmill_sim::run::cell_facts(&sc),
-        segments: sc
-            .segments
-            .iter()
-            .map(|g| RailSegment {
-                name: g.name.clone(),
-                from_mm: g.from_mm,
-                to_mm: g.to_mm,
-            })
-            .collect(),
-        named: format!("rail.scenario {:?}", sc.name),
-    };
-    Ok(CellRail::from_parts(cfg, kind, parts)?)
+    Cycle(Box<ControlCycle<7, PlacedPath<RailPath>>>),
 }
 
 /// Builds the cell's controller at the posture `q0` ([`CellRail::controller`]); the `hold`
 /// controller where the cell file has no rail controller.
-fn build_controller(
-    cfg: &CellConfig,
-    rail: Option<&CellRail>,
-    q0: &JointVec<7>,
-) -> anyhow::Result<CellCtrl> {
-    let Some(rail) = rail else {
-        return Ok(CellCtrl::Hold(HoldController::default()));
-    };
-    let (ctrl, note) = rail.controller(cfg, q0)?;
-    Ok(CellCtrl::Cycle(Box::new(ctrl), note))
+fn build_controller(rail: Option<&CellRail>, q0: &JointVec<7>) -> anyhow::Result<CellCtrl> {
+    Ok(match rail {
+        None => CellCtrl::Hold(HoldController::default()),
+        Some(rail) => CellCtrl::Cycle(Box::new(rail.controller(q0)?)),
+    })
 }
 
 /// The posture the controller of a log was built at (the `[start]` the run appended).
@@ -413,7 +352,7 @@ fn log_force_metrics(log: &Log, rail: &CellRail) -> anyhow::Result<serde_json::V
 }
 
 /// Runs the loop with the sensor the cell names; returns the report and the RDT counters.
-fn drive<C: CellController<7>>(
+fn drive<C: CycleStep<7>>(
     lc: &LoopConfig,
     sensor: Option<&mut NetFtDriver>,
     robot: &mut RsiDriver,
@@ -431,7 +370,7 @@ fn drive<C: CellController<7>>(
 }
 
 #[allow(clippy::too_many_arguments)]
-fn drive_with_log<C: CellController<7>>(
+fn drive_with_log<C: CycleStep<7>>(
     cfg: &CellConfig,
     text: &str,
     lc: &LoopConfig,
@@ -447,7 +386,7 @@ fn drive_with_log<C: CellController<7>>(
                 .recorder
                 .format
                 .unwrap_or_else(|| LogFormat::from_path(p));
-            let cols = log_columns::<7>(&ctrl.diag_names());
+            let cols = log_columns::<7>();
             let fe = cfg.recorder.flush_every;
             let mut r = Recorder::with_ring(
                 p,
@@ -474,7 +413,6 @@ pub(crate) struct Pass {
     pub report: RunReport,
     pub rdt: Option<RdtStats>,
     pub rsi: railmill_cell::rsi_driver::RsiStats,
-    pub notes: Vec<String>,
     pub rail: Option<CellRail>,
 }
 
@@ -541,7 +479,7 @@ pub(crate) fn pass(
         }
     }
     // the rail (and its registration) is checked before any link is opened
-    let rail = cell_rail(cfg).with_context(|| format!("cell {origin}"))?;
+    let rail = CellRail::from_config(cfg).with_context(|| format!("cell {origin}"))?;
     let epoch = Instant::now();
     let mut sensor = match &cfg.sensor {
         SensorSection::Netft(nc) => {
@@ -563,11 +501,7 @@ pub(crate) fn pass(
         );
     }
     let q0 = robot.read_state()?.q;
-    let mut ctrl = build_controller(cfg, rail.as_ref(), &q0)?;
-    let notes: Vec<String> = match &ctrl {
-        CellCtrl::Cycle(_, Some(n)) => vec![n.clone()],
-        _ => Vec::new(),
-    };
+    let mut ctrl = build_controller(rail.as_ref(), &q0)?;
     // the log's copy of the cell file records where the controller was built (for replay)
     // and what real time the loop was granted
     let q0s: Vec<String> = q0.iter().map(|v| format!("{v:?}")).collect();
@@ -587,7 +521,7 @@ pub(crate) fn pass(
             c,
             stop,
         )?,
-        CellCtrl::Cycle(c, _) => drive_with_log(
+        CellCtrl::Cycle(c) => drive_with_log(
             cfg,
             &text,
             lc,
@@ -607,7 +541,6 @@ pub(crate) fn pass(
         report,
         rdt,
         rsi: *robot.stats(),
-        notes,
         rail,
     })
 }
@@ -672,7 +605,6 @@ pub fn run(ctx: Ctx, a: RunArgs) -> anyhow::Result<()> {
         report,
         rdt: sensor_stats,
         rsi: rs,
-        notes,
         rail,
     } = passed?;
     let metrics = match (&rail, &log_path) {
@@ -681,100 +613,129 @@ pub fn run(ctx: Ctx, a: RunArgs) -> anyhow::Result<()> {
     };
     // The report is printed before the end reason is judged, and a failed print (stdout
     // closed) never hides a fault stop: the stop's error wins.
-    let printed = (|| -> anyhow::Result<()> {
-        if ctx.json {
-            print_json(&serde_json::json!({
-                "cell": cfg.cell.name, "controller": cfg.controller.kind,
-                "report": report, "rdt": sensor_stats, "rsi": rs,
-                "log": log_path.as_ref().map(|p| p.display().to_string()),
-                "metrics": metrics,
-                "notes": notes,
-            }))?;
-        } else {
-            for n in &notes {
-                eprintln!("note: {n}");
-            }
+    let run = RunOutcome {
+        report,
+        rdt: sensor_stats,
+        rsi: rs,
+        log_path,
+        metrics,
+    };
+    let printed = print_run(ctx, &cfg, &run);
+    judge_end(&cfg, &run, printed)
+}
+
+/// What one `railmill run` produced, for its report.
+struct RunOutcome {
+    report: RunReport,
+    rdt: Option<RdtStats>,
+    rsi: railmill_cell::rsi_driver::RsiStats,
+    log_path: Option<PathBuf>,
+    metrics: Option<serde_json::Value>,
+}
+
+/// Prints the run's report (JSON or text).
+fn print_run(ctx: Ctx, cfg: &CellConfig, run: &RunOutcome) -> anyhow::Result<()> {
+    let RunOutcome {
+        report,
+        rdt: sensor_stats,
+        rsi: rs,
+        log_path,
+        metrics,
+    } = run;
+    if ctx.json {
+        print_json(&serde_json::json!({
+            "cell": cfg.cell.name, "controller": cfg.controller.kind,
+            "report": report, "rdt": sensor_stats, "rsi": rs,
+            "log": log_path.as_ref().map(|p| p.display().to_string()),
+            "metrics": metrics,
+        }))?;
+    } else {
+        outln!(
+            "cell {} ({}): {:?} after {} cycles ({:.2} s)",
+            cfg.cell.name,
+            cfg.controller.kind,
+            report.reason,
+            report.cycles,
+            report.seconds
+        );
+        outln!(
+            "  real time: {}; wait {} (spin margin {} µs), loop thread CPU {:.1} %",
+            report.granted.summary(),
+            report.wait.name(),
+            report.spin_margin_us,
+            report.cpu_percent
+        );
+        outln!(
+            "  wake-up p50 {:.1} µs, p99 {:.1} µs, p99.9 {:.1} µs, max {:.1} µs; answer (telegram in → answer out) p50 {:.1} µs, p99 {:.1} µs, p99.9 {:.1} µs, max {:.1} µs",
+            report.latency.p50_us,
+            report.latency.p99_us,
+            report.latency.p999_us,
+            report.latency.max_us,
+            report.answer.p50_us,
+            report.answer.p99_us,
+            report.answer.p999_us,
+            report.answer.max_us
+        );
+        outln!(
+            "  exec p50 {:.1} µs, p99 {:.1} µs, max {:.1} µs; period p50 {:.1} µs, max {:.1} µs",
+            report.exec.p50_us,
+            report.exec.p99_us,
+            report.exec.max_us,
+            report.period.p50_us,
+            report.period.max_us
+        );
+        outln!(
+            "  RSI: {} telegrams, {} replies, {} malformed, {} foreign, {} unanswered, robot Delay {}",
+            rs.telegrams,
+            rs.replies,
+            rs.malformed,
+            rs.foreign,
+            rs.unanswered,
+            rs.robot_delay
+        );
+        if let Some(s) = sensor_stats {
             outln!(
-                "cell {} ({}): {:?} after {} cycles ({:.2} s)",
-                cfg.cell.name,
-                cfg.controller.kind,
-                report.reason,
-                report.cycles,
-                report.seconds
+                "  RDT: {} records, {} lost, {} malformed, {} foreign, {} non-zero status",
+                s.records,
+                s.lost,
+                s.malformed,
+                s.foreign,
+                s.status_nonzero
             );
+        }
+        outln!("  stale-sensor events {}", report.stale_events);
+        if let Some(p) = &log_path {
             outln!(
-                "  real time: {}; wait {} (spin margin {} µs), loop thread CPU {:.1} %",
-                report.granted.summary(),
-                report.wait.name(),
-                report.spin_margin_us,
-                report.cpu_percent
+                "  log {} ({} rows, {} dropped; a crash loses at most {} rows)",
+                p.display(),
+                report.log_rows,
+                report.log_rows_dropped,
+                report.log_max_rows_lost_on_crash
             );
-            outln!(
-                "  wake-up p50 {:.1} µs, p99 {:.1} µs, p99.9 {:.1} µs, max {:.1} µs; answer (telegram in → answer out) p50 {:.1} µs, p99 {:.1} µs, p99.9 {:.1} µs, max {:.1} µs",
-                report.latency.p50_us,
-                report.latency.p99_us,
-                report.latency.p999_us,
-                report.latency.max_us,
-                report.answer.p50_us,
-                report.answer.p99_us,
-                report.answer.p999_us,
-                report.answer.max_us
-            );
-            outln!(
-                "  exec p50 {:.1} µs, p99 {:.1} µs, max {:.1} µs; period p50 {:.1} µs, max {:.1} µs",
-                report.exec.p50_us,
-                report.exec.p99_us,
-                report.exec.max_us,
-                report.period.p50_us,
-                report.period.max_us
-            );
-            outln!(
-                "  RSI: {} telegrams, {} replies, {} malformed, {} foreign, {} unanswered, robot Delay {}",
-                rs.telegrams,
-                rs.replies,
-                rs.malformed,
-                rs.foreign,
-                rs.unanswered,
-                rs.robot_delay
-            );
-            if let Some(s) = sensor_stats {
+        }
+        if let Some(m) = metrics.as_ref().and_then(|m| m["segments"].as_object()) {
+            for (name, v) in m {
                 outln!(
-                    "  RDT: {} records, {} lost, {} malformed, {} foreign, {} non-zero status",
-                    s.records,
-                    s.lost,
-                    s.malformed,
-                    s.foreign,
-                    s.status_nonzero
+                    "  segment {name}: mean |F_t − f_dt| {:.2} N, mean |F_n − F_dd| {:.2} N, mean |F| {:.2} N ({} samples)",
+                    v["tangential_error_n"].as_f64().unwrap_or(f64::NAN),
+                    v["normal_error_n"].as_f64().unwrap_or(f64::NAN),
+                    v["mean_n"].as_f64().unwrap_or(f64::NAN),
+                    v["samples"]
                 );
-            }
-            outln!(
-                "  stale-sensor events {}, recovered {}",
-                report.stale_events,
-                report.stale_recovered
-            );
-            if let Some(p) = &log_path {
-                outln!(
-                    "  log {} ({} rows, {} dropped; a crash loses at most {} rows)",
-                    p.display(),
-                    report.log_rows,
-                    report.log_rows_dropped,
-                    report.log_max_rows_lost_on_crash
-                );
-            }
-            if let Some(m) = metrics.as_ref().and_then(|m| m["segments"].as_object()) {
-                for (name, v) in m {
-                    outln!(
-                        "  segment {name}: mean |F_t − f_dt| {:.2} N, mean |F_n − F_dd| {:.2} N, mean |F| {:.2} N ({} samples)",
-                        v["tangential_error_n"].as_f64().unwrap_or(f64::NAN),
-                        v["normal_error_n"].as_f64().unwrap_or(f64::NAN),
-                        v["mean_n"].as_f64().unwrap_or(f64::NAN),
-                        v["samples"]
-                    );
-                }
             }
         }
-        Ok(())
-    })();
+    }
+    Ok(())
+}
+
+/// The run's end: an interrupt or a fault stop is an error (after the report was printed),
+/// otherwise the print's result.
+fn judge_end(
+    cfg: &CellConfig,
+    run: &RunOutcome,
+    printed: anyhow::Result<()>,
+) -> anyhow::Result<()> {
+    let (report, log_path) = (&run.report, &run.log_path);
     match report.reason {
         railmill_cell::cell::EndReason::Interrupted => {
             printed?;
@@ -793,7 +754,10 @@ pub fn run(ctx: Ctx, a: RunArgs) -> anyhow::Result<()> {
             )
         }
         railmill_cell::cell::EndReason::SensorStale => {
-            bail!("stopped: sensor stale (held, ramped, retracted)")
+            bail!("stopped: sensor stale (the controller ramped the feed down and retracted)")
+        }
+        railmill_cell::cell::EndReason::SafetyFault => {
+            bail!("stopped: a safety fault of the controller (its reaction completed)")
         }
         railmill_cell::cell::EndReason::RobotLate => {
             bail!(
@@ -1099,10 +1063,10 @@ pub fn replay(ctx: Ctx, a: ReplayArgs) -> anyhow::Result<()> {
         &log.config_toml,
         &format!("{} (embedded cell file)", a.log.display()),
     )?;
-    let rail = cell_rail(&cfg)?;
-    let r = match build_controller(&cfg, rail.as_ref(), &log_start(&cfg, &a.log)?)? {
+    let rail = CellRail::from_config(&cfg)?;
+    let r = match build_controller(rail.as_ref(), &log_start(&cfg, &a.log)?)? {
         CellCtrl::Hold(mut c) => railmill_cell::replay::replay::<7, _>(&log, &mut c)?,
-        CellCtrl::Cycle(mut c, _) => railmill_cell::replay::replay::<7, _>(&log, c.as_mut())?,
+        CellCtrl::Cycle(mut c) => railmill_cell::replay::replay::<7, _>(&log, c.as_mut())?,
     };
     // a failed print (stdout closed) never hides a replay that did not reproduce the log
     let printed = (|| -> anyhow::Result<()> {
@@ -1148,66 +1112,4 @@ pub fn replay(ctx: Ctx, a: ReplayArgs) -> anyhow::Result<()> {
         bail!("replay did not reproduce the log");
     }
     printed
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use railmill_cell::assemble::hand_staleness_to_the_cell;
-    use railmill_control::SafetyState;
-    use railmill_control::safety::{SafetyCfg, SafetyInput, SafetyMonitor};
-
-    /// Runs the control cycle's safety monitor through `cycles` loop periods without a sensor
-    /// sample (the controller is called every cycle until the cell's watchdog holds).
-    fn state_after_outage(
-        p: &railmill_control::ControlParams,
-        period: f64,
-        cycles: u32,
-    ) -> SafetyState {
-        let mut m = SafetyMonitor::new(SafetyCfg::from_params(p));
-        let fresh = SafetyInput {
-            finite: true,
-            new_sample: true,
-            force_norm: 60.0,
-        };
-        let none = SafetyInput {
-            new_sample: false,
-            ..fresh
-        };
-        for _ in 0..10 {
-            m.check(&fresh, period);
-        }
-        for _ in 0..cycles {
-            m.check(&none, period);
-        }
-        m.check(&fresh, period);
-        m.state()
-    }
-
-    #[test]
-    fn the_cells_watchdog_owns_a_short_sensor_outage() {
-        let (cfg, _) = CellConfig::load("kuka-netft").unwrap();
-        let mut p = cell_rail(&cfg).unwrap().unwrap().params;
-        let window = cfg.watchdogs.sensor_stale_periods;
-        // as configured, the controller would latch StaleRetract inside the cell's window
-        assert_eq!(
-            state_after_outage(&p, cfg.cell.period_s, window),
-            SafetyState::StaleRetract
-        );
-        let note = hand_staleness_to_the_cell(&cfg, &mut p).expect("moved");
-        assert!(note.contains("safety.stale_periods raised"), "{note}");
-        // an outage the cell's watchdog resumes from (it calls the controller for at most
-        // `window` cycles before it holds) leaves the controller running
-        assert_eq!(
-            state_after_outage(&p, cfg.cell.period_s, window + 1),
-            SafetyState::Normal
-        );
-        // still the backstop: a longer outage with the controller called latches
-        assert_eq!(
-            state_after_outage(&p, cfg.cell.period_s, 4 * window),
-            SafetyState::StaleRetract
-        );
-        // a controller latch already beyond the window is left alone
-        assert!(hand_staleness_to_the_cell(&cfg, &mut p).is_none());
-    }
 }

@@ -15,6 +15,7 @@
 use nalgebra::{Isometry3, Rotation3, UnitQuaternion, Vector3, Vector6};
 use railmill_robot::{JointVec, RedundancyParams, RedundancyResolver, RobotModel, RobotWorkspace};
 
+use railmill_core::CellFacts;
 use railmill_core::cycle::{CycleInput, CycleOutput, CycleStep};
 
 use crate::conditioning::{Conditioned, Conditioner, ContactFrame, ToolLoad};
@@ -71,6 +72,8 @@ pub struct ControlCycle<const N: usize, P: TaskPath> {
     at_s: PathSample,
     last_feed: f64,
     dt_nominal: f64,
+    /// The world's stale-sensor window, s ([`CellFacts::stale_after_s`]).
+    stale_after: Option<f64>,
     out: CycleOutput<N>,
 }
 
@@ -151,6 +154,7 @@ impl<const N: usize, P: TaskPath> ControlCycle<N, P> {
             at_s: ps,
             last_feed: 0.0,
             dt_nominal: dt,
+            stale_after: None,
             out: CycleOutput::hold(*q0, tool),
             model,
         })
@@ -185,10 +189,27 @@ impl<const N: usize, P: TaskPath> ControlCycle<N, P> {
         self.conditioner.contact.off = c.contact_off_n;
         self.conditioner.contact.debounce = c.debounce_cycles;
         self.controller.set_params(params);
-        self.safety.cfg = SafetyCfg::from_params(params);
+        self.safety.cfg = self.safety_cfg(params);
         self.motion = params.motion.clone();
         self.feed_nominal = params.tangential.feed_nominal_mm_s / 1000.0;
         Ok(())
+    }
+    /// Who owns the stale-sensor window, from the world's facts: with
+    /// [`CellFacts::stale_after_s`] set (a cell: its watchdog's window) the safety monitor
+    /// counts a sensor stale after that long without a sample; unset, after the controller's
+    /// `safety.stale_periods` sensor periods. Kept through [`Self::set_params`].
+    pub fn set_stale_owner(&mut self, facts: &CellFacts) {
+        self.stale_after = facts.stale_after_s;
+        if let Some(s) = self.stale_after {
+            self.safety.cfg.stale_time = s;
+        }
+    }
+    fn safety_cfg(&self, params: &ControlParams) -> SafetyCfg {
+        let mut cfg = SafetyCfg::from_params(params);
+        if let Some(s) = self.stale_after {
+            cfg.stale_time = s;
+        }
+        cfg
     }
     /// Start a new tare (bias measurement) over `samples` sensor samples.
     pub fn tare(&mut self, samples: u32) {

@@ -333,6 +333,18 @@ pub struct NormalOut {
     pub id_error: f64,
 }
 
+/// What the identification stage of [`NormalLoop::update_guarded`] found.
+struct Identified {
+    /// The regressor ξ (Eq. 24) of the state that produced the force now measured.
+    xi: Vector3<f64>,
+    id_error: f64,
+    jacobian_rbf: f64,
+    /// The contact stiffness estimate (the prior with the estimator off), N/m.
+    k_env: f64,
+    /// ∂F_n/∂x_c: `k_env` in contact, 0 in free space, N/m.
+    jacobian: f64,
+}
+
 /// Critically damped second-order prefilter of the feed-forward offset.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Prefilter {
@@ -458,6 +470,12 @@ impl NormalLoop {
     /// One cycle with the offset rate ẋ_c = ẋ_adm + ẋ_ff bounded to `v_lim = (lo, hi)` (m/s;
     /// the guarded approach out of contact, unbounded in contact). The admittance state is the limited
     /// motion (anti-windup), so nothing jumps when the limit lifts at contact.
+    ///
+    /// The stages: [`Self::re_anchor`] at and in contact, [`Self::identify`] the contact
+    /// (RBF identifier, stiffness estimate, re-placement), [`Self::adapt`] M, C, K (Eq. 27,
+    /// σ-modification) and project them, [`Self::feed_forward`] the expected normal force,
+    /// [`Self::admittance_error`] (lag compensation, force-rate feedback), the admittance step,
+    /// and the Lyapunov diagnostic.
     pub fn update_guarded(
         &mut self,
         f_dd: f64,
@@ -468,140 +486,17 @@ impl NormalLoop {
         v_lim: (f64, f64),
     ) -> NormalOut {
         let (x_min, x_max) = x_lim;
-        let cfg = self.cfg;
         let e_f = f_dd - f_n;
-        // Bumpless re-anchoring at contact onset: the offset the admittance reached in the
-        // approach becomes part of the feed-forward offset (target and state shift together,
-        // so the prefilter sees no step and x_c, ẋ_c are unchanged); K_d then acts about the
-        // surface just found, not about the nominal path.
-        if cfg.anchor && in_contact && !self.was_in_contact {
-            self.ff.x += self.adm.x;
-            self.ff.target += self.adm.x;
-            self.adm.x = 0.0;
-        }
-        // Continuous re-anchoring: in contact a fraction β·dt of x_adm moves to the feed-forward
-        // offset every cycle (x_c, ẋ_c unchanged): below β the K_d spring acts about a point
-        // that follows the surface, so a long contact accumulates no steady error K_d·x_adm.
-        if in_contact && cfg.anchor_rate > 0.0 {
-            let d = cfg.anchor_rate * dt * self.adm.x;
-            self.ff.x += d;
-            self.ff.target += d;
-            self.adm.x -= d;
-        }
-        self.was_in_contact = in_contact;
-        // The state that produced the force now measured.
-        let xi = self.regressor();
-        self.rbf.forward(&xi);
-        let id_error = self.rbf.learn(f_n / cfg.f_s);
-        let jacobian_rbf = self.rbf.jacobian_at_last(&xi) * cfg.f_s / cfg.x_s;
-        // ∂F_n/∂x_c: the stiffness estimate in contact, 0 in free space (the prior when the
-        // estimator is switched off).
-        let k_env = if cfg.estimator {
-            self.est.update(self.x_prev, f_n, in_contact, dt, &cfg)
+        self.re_anchor(in_contact, dt);
+        let id = self.identify(f_n, in_contact, dt);
+        self.adapt(e_f, &id, in_contact, dt);
+        let constrained = self.project(if self.cfg.schedule {
+            id.k_env
         } else {
-            cfg.k_contact_prior
-        };
-        let jacobian = if in_contact { k_env } else { 0.0 };
-        // Re-placement on the at-rest estimate: M_d ∝ K_d + k̂ keeps ω = √((K_d + k̂)/M_d),
-        // C_d ∝ K_d + k̂ then keeps ζ = C_d/(2√(M_d(K_d + k̂))) and the time constant against a
-        // force step C_d/(K_d + k̂) (∫E = C_d·ΔF/k_e): the gradient's position inside the bands
-        // is kept, the loop is re-placed for the contact now estimated. Only while k̂ comes from
-        // the at-rest rule (a softer contact found at rest, where the projection alone would
-        // leave M_d and C_d on the slow edge of the new band); the least-squares estimate's own
-        // moves (its transient after a jump among them) are left to the projection: that
-        // transient is not information about the contact, and re-placing on it moves the loop
-        // onto the fast edge of its band while it bounces off the surface (docs/fdafc.md).
-        if cfg.reschedule && self.est.at_rest && k_env != self.k_env_prev {
-            let r = (self.k + k_env) / (self.k + self.k_env_prev);
-            self.m *= r;
-            self.c *= r;
-        }
-        self.k_env_prev = k_env;
-        let j_n = jacobian * cfg.x_s / cfg.f_s;
-        if cfg.adapt && in_contact {
-            // Eq. 27: Δθ = −η ∂E/∂θ, ∂E/∂θ = −e_f·(∂F_n/∂x_c)·(∂x_c/∂θ) and
-            // ∂x_c/∂θ = −(dt/D)[e_K, e_C, e_M] (admittance.rs); the positive factor dt/D and the
-            // scales are absorbed in η (fraction of the bound range per second). Normalised
-            // gradient: the step is divided by 1 + ξᵀξ, so a large regressor (a held sensor
-            // sample's jump in ë) cannot make a large step; the normalised force error is
-            // saturated at ±g_max (a transient cannot outrun the time-scale separation).
-            // Dead-zone (optional): no gradient step while |e_f| is within the noise band.
-            if e_f.abs() > cfg.dead_zone {
-                let den = if cfg.normalise {
-                    1.0 + xi.norm_squared()
-                } else {
-                    1.0
-                };
-                let g = (e_f / cfg.f_s).clamp(-cfg.g_max, cfg.g_max) * j_n / den;
-                self.k -= cfg.eta_k * dt * (cfg.k_hi - cfg.k_lo) * g * xi.x;
-                self.c -= cfg.eta_c * dt * (cfg.c_hi - cfg.c_lo) * g * xi.y;
-                self.m -= cfg.eta_m * dt * (cfg.m_hi - cfg.m_lo) * g * xi.z;
-            }
-            // σ-modification (leakage): θ̇ = −η∂E/∂θ − σ(θ − θ*), θ* the tuned point. The MIT-rule
-            // gradient on the instantaneous error raises K_d whenever the force is above its
-            // reference with x_c > 0 (an impact, a falling reference) and nothing but the
-            // opposite error brings it back; every unit of K_d above the floor then costs a
-            // steady error K_d·x_adm. The leakage returns the parameters to the design with
-            // time constant 1/σ once the transient that moved them is over.
-            // Only K_d leaks: M_d and C_d are held by their projection bands (docs/fdafc.md,
-            // "The Eq. 27 gradient step").
-            if cfg.sigma > 0.0 {
-                self.k -= cfg.sigma * dt * (self.k - cfg.k0);
-            }
-        }
-        let constrained = self.project(if cfg.schedule {
-            k_env
-        } else {
-            cfg.k_contact_prior
+            self.cfg.k_contact_prior
         });
-        // Feed-forward of the expected normal force (Fig. 2): in contact a change of F_dd moves
-        // the offset by ΔF_dd/k̂ at once (through the prefilter), so the impedance only has to
-        // correct what the estimate misses.
-        self.v_ff_direct = 0.0;
-        if cfg.feedforward && in_contact && self.f_dd_prev.is_finite() {
-            let dx = (f_dd - self.f_dd_prev) / k_env;
-            // The part a smooth change needs (up to the approach speed) is applied directly
-            // (state and target shift together: no prefilter lag); the rest is shaped.
-            let step = if cfg.ff_direct {
-                dx.clamp(-cfg.v_direct * dt, cfg.v_direct * dt)
-            } else {
-                0.0
-            };
-            let x0 = self.ff.x;
-            self.ff.x = (self.ff.x + step).clamp(x_min, x_max);
-            self.v_ff_direct = (self.ff.x - x0) / dt;
-            self.ff.target = (self.ff.target + dx).clamp(x_min, x_max);
-        }
-        self.f_dd_prev = f_dd;
-        self.ff.step(cfg.w_ff, dt);
-        // Force-rate feedback (on the measurement, not on the reference): the admittance is
-        // driven by E − T_d·Ḟ_n, which adds k_e·T_d to the contact loop's damping
-        // (M s² + (C + k_e T_d) s + K + k_e): damping that scales with the real contact
-        // stiffness, so a stiffness jump the estimate has not caught yet does not leave the
-        // loop underdamped. Ḟ_n by a dirty derivative with the estimator's filter. Only the
-        // direct, smooth part of the rate the feed-forward commands is taken out of Ḟ_n below:
-        // the prefiltered step part needs the damping (docs/fdafc.md, "The feed-forward of the
-        // expected normal force").
-        let a_f = dt / (cfg.est_filter + dt);
-        let f_dot = (f_n - self.f_lp) * a_f / dt;
-        self.f_lp += f_dot * dt;
-        // The reference as the measurement sees it: delayed by the low-pass group delay
-        // (first order, on the smooth directly fed-forward part of the change).
-        let e_m = if cfg.lag_comp && in_contact {
-            e_f - cfg.meas_lag * k_env * self.v_ff_direct
-        } else {
-            e_f
-        };
-        // The force rate the direct feed-forward commands, through the same first-order
-        // filter as Ḟ_n (matched lag): the rate term damps the deviation from it, not the
-        // commanded smooth change itself.
-        let f_dot_ref = if cfg.ff_direct && in_contact {
-            k_env * self.v_ff_direct
-        } else {
-            0.0
-        };
-        self.fr_lp += (f_dot_ref - self.fr_lp) * a_f;
-        let e_adm = e_m - cfg.t_d * (f_dot - self.fr_lp);
+        self.feed_forward(f_dd, id.k_env, in_contact, dt, x_lim);
+        let (e_m, e_adm) = self.admittance_error(e_f, f_n, id.k_env, in_contact, dt);
         let x_clamped = self.adm.step_limited(
             e_adm,
             [self.m, self.c, self.k],
@@ -615,20 +510,191 @@ impl NormalLoop {
         let x = self.adm.x + self.ff.x;
         self.x_prev = x;
         // Lyapunov diagnostic on the contact error coordinate e = x_c − x_eq = (K x_c − E)/K_eff.
-        let k_eff = self.k + jacobian;
+        let k_eff = self.k + id.jacobian;
         let e = (self.k * self.adm.x - e_m) / k_eff;
-        let v = lyapunov(self.m, self.c, k_eff, e, self.adm.v) + 0.5 * id_error * id_error;
+        let v = lyapunov(self.m, self.c, k_eff, e, self.adm.v) + 0.5 * id.id_error * id.id_error;
         NormalOut {
             x,
             v: self.adm.v + self.ff.v + self.v_ff_direct,
             a: self.adm.a + self.ff.a,
             x_clamped,
             constrained,
-            jacobian,
-            jacobian_rbf,
+            jacobian: id.jacobian,
+            jacobian_rbf: id.jacobian_rbf,
             x_ff: self.ff.x,
             lyapunov: v,
-            id_error,
+            id_error: id.id_error,
         }
+    }
+
+    /// Bumpless re-anchoring at contact onset: the offset the admittance reached in the
+    /// approach becomes part of the feed-forward offset (target and state shift together, so
+    /// the prefilter sees no step and x_c, ẋ_c are unchanged); K_d then acts about the surface
+    /// just found, not about the nominal path. Continuous re-anchoring: in contact a fraction
+    /// β·dt of x_adm moves to the feed-forward offset every cycle (x_c, ẋ_c unchanged): below
+    /// β the K_d spring acts about a point that follows the surface, so a long contact
+    /// accumulates no steady error K_d·x_adm.
+    fn re_anchor(&mut self, in_contact: bool, dt: f64) {
+        let cfg = &self.cfg;
+        if cfg.anchor && in_contact && !self.was_in_contact {
+            self.ff.x += self.adm.x;
+            self.ff.target += self.adm.x;
+            self.adm.x = 0.0;
+        }
+        if in_contact && cfg.anchor_rate > 0.0 {
+            let d = cfg.anchor_rate * dt * self.adm.x;
+            self.ff.x += d;
+            self.ff.target += d;
+            self.adm.x -= d;
+        }
+        self.was_in_contact = in_contact;
+    }
+
+    /// Identification stage: the RBF identifier learns the force the state that produced it
+    /// gives; ∂F_n/∂x_c is the stiffness estimate in contact, 0 in free space (the prior when
+    /// the estimator is switched off). Re-placement on the at-rest estimate: M_d ∝ K_d + k̂
+    /// keeps ω = √((K_d + k̂)/M_d), C_d ∝ K_d + k̂ then keeps ζ = C_d/(2√(M_d(K_d + k̂))) and
+    /// the time constant against a force step C_d/(K_d + k̂) (∫E = C_d·ΔF/k_e): the
+    /// gradient's position inside the bands is kept, the loop is re-placed for the contact now
+    /// estimated. Only while k̂ comes from the at-rest rule (a softer contact found at rest,
+    /// where the projection alone would leave M_d and C_d on the slow edge of the new band);
+    /// the least-squares estimate's own moves (its transient after a jump among them) are left
+    /// to the projection: that transient is not information about the contact, and re-placing
+    /// on it moves the loop onto the fast edge of its band while it bounces off the surface
+    /// (docs/fdafc.md).
+    fn identify(&mut self, f_n: f64, in_contact: bool, dt: f64) -> Identified {
+        let cfg = self.cfg;
+        let xi = self.regressor();
+        self.rbf.forward(&xi);
+        let id_error = self.rbf.learn(f_n / cfg.f_s);
+        let jacobian_rbf = self.rbf.jacobian_at_last(&xi) * cfg.f_s / cfg.x_s;
+        let k_env = if cfg.estimator {
+            self.est.update(self.x_prev, f_n, in_contact, dt, &cfg)
+        } else {
+            cfg.k_contact_prior
+        };
+        let jacobian = if in_contact { k_env } else { 0.0 };
+        if cfg.reschedule && self.est.at_rest && k_env != self.k_env_prev {
+            let r = (self.k + k_env) / (self.k + self.k_env_prev);
+            self.m *= r;
+            self.c *= r;
+        }
+        self.k_env_prev = k_env;
+        Identified {
+            xi,
+            id_error,
+            jacobian_rbf,
+            k_env,
+            jacobian,
+        }
+    }
+
+    /// Adaptation stage, in contact. Eq. 27: Δθ = −η ∂E/∂θ, ∂E/∂θ = −e_f·(∂F_n/∂x_c)·(∂x_c/∂θ)
+    /// and ∂x_c/∂θ = −(dt/D)[e_K, e_C, e_M] (admittance.rs); the positive factor dt/D and the
+    /// scales are absorbed in η (fraction of the bound range per second). Normalised
+    /// gradient: the step is divided by 1 + ξᵀξ, so a large regressor (a held sensor sample's
+    /// jump in ë) cannot make a large step; the normalised force error is saturated at
+    /// ±g_max (a transient cannot outrun the time-scale separation). Dead-zone (optional): no
+    /// gradient step while |e_f| is within the noise band.
+    ///
+    /// σ-modification (leakage): θ̇ = −η∂E/∂θ − σ(θ − θ*), θ* the tuned point. The MIT-rule
+    /// gradient on the instantaneous error raises K_d whenever the force is above its
+    /// reference with x_c > 0 (an impact, a falling reference) and nothing but the opposite
+    /// error brings it back; every unit of K_d above the floor then costs a steady error
+    /// K_d·x_adm. The leakage returns the parameters to the design with time constant 1/σ
+    /// once the transient that moved them is over. Only K_d leaks: M_d and C_d are held by
+    /// their projection bands (docs/fdafc.md, "The Eq. 27 gradient step").
+    fn adapt(&mut self, e_f: f64, id: &Identified, in_contact: bool, dt: f64) {
+        let cfg = self.cfg;
+        if !(cfg.adapt && in_contact) {
+            return;
+        }
+        let xi = id.xi;
+        let j_n = id.jacobian * cfg.x_s / cfg.f_s;
+        if e_f.abs() > cfg.dead_zone {
+            let den = if cfg.normalise {
+                1.0 + xi.norm_squared()
+            } else {
+                1.0
+            };
+            let g = (e_f / cfg.f_s).clamp(-cfg.g_max, cfg.g_max) * j_n / den;
+            self.k -= cfg.eta_k * dt * (cfg.k_hi - cfg.k_lo) * g * xi.x;
+            self.c -= cfg.eta_c * dt * (cfg.c_hi - cfg.c_lo) * g * xi.y;
+            self.m -= cfg.eta_m * dt * (cfg.m_hi - cfg.m_lo) * g * xi.z;
+        }
+        if cfg.sigma > 0.0 {
+            self.k -= cfg.sigma * dt * (self.k - cfg.k0);
+        }
+    }
+
+    /// Feed-forward of the expected normal force (Fig. 2): in contact a change of F_dd moves
+    /// the offset by ΔF_dd/k̂ at once (through the prefilter), so the impedance only has to
+    /// correct what the estimate misses. The part a smooth change needs (up to the approach
+    /// speed) is applied directly (state and target shift together: no prefilter lag); the
+    /// rest is shaped.
+    fn feed_forward(
+        &mut self,
+        f_dd: f64,
+        k_env: f64,
+        in_contact: bool,
+        dt: f64,
+        x_lim: (f64, f64),
+    ) {
+        let cfg = &self.cfg;
+        let (x_min, x_max) = x_lim;
+        self.v_ff_direct = 0.0;
+        if cfg.feedforward && in_contact && self.f_dd_prev.is_finite() {
+            let dx = (f_dd - self.f_dd_prev) / k_env;
+            let step = if cfg.ff_direct {
+                dx.clamp(-cfg.v_direct * dt, cfg.v_direct * dt)
+            } else {
+                0.0
+            };
+            let x0 = self.ff.x;
+            self.ff.x = (self.ff.x + step).clamp(x_min, x_max);
+            self.v_ff_direct = (self.ff.x - x0) / dt;
+            self.ff.target = (self.ff.target + dx).clamp(x_min, x_max);
+        }
+        self.f_dd_prev = f_dd;
+        self.ff.step(cfg.w_ff, dt);
+    }
+
+    /// The error the admittance is driven by, and the measurement-side error. Force-rate
+    /// feedback (on the measurement, not on the reference): the admittance is driven by
+    /// E − T_d·Ḟ_n, which adds k_e·T_d to the contact loop's damping
+    /// (M s² + (C + k_e T_d) s + K + k_e): damping that scales with the real contact stiffness,
+    /// so a stiffness jump the estimate has not caught yet does not leave the loop
+    /// underdamped. Ḟ_n by a dirty derivative with the estimator's filter. Only the direct,
+    /// smooth part of the rate the feed-forward commands is taken out of Ḟ_n: the prefiltered
+    /// step part needs the damping (docs/fdafc.md, "The feed-forward of the expected normal
+    /// force"). The reference as the measurement sees it is delayed by the low-pass group
+    /// delay (first order, on the smooth directly fed-forward part of the change); the force
+    /// rate the direct feed-forward commands passes the same first-order filter as Ḟ_n
+    /// (matched lag), so the rate term damps the deviation from it, not the commanded smooth
+    /// change itself.
+    fn admittance_error(
+        &mut self,
+        e_f: f64,
+        f_n: f64,
+        k_env: f64,
+        in_contact: bool,
+        dt: f64,
+    ) -> (f64, f64) {
+        let cfg = &self.cfg;
+        let a_f = dt / (cfg.est_filter + dt);
+        let f_dot = (f_n - self.f_lp) * a_f / dt;
+        self.f_lp += f_dot * dt;
+        let e_m = if cfg.lag_comp && in_contact {
+            e_f - cfg.meas_lag * k_env * self.v_ff_direct
+        } else {
+            e_f
+        };
+        let f_dot_ref = if cfg.ff_direct && in_contact {
+            k_env * self.v_ff_direct
+        } else {
+            0.0
+        };
+        self.fr_lp += (f_dot_ref - self.fr_lp) * a_f;
+        (e_m, e_m - cfg.t_d * (f_dot - self.fr_lp))
     }
 }

@@ -5,6 +5,7 @@
 //! file may carry values for them (so that it can be run on its own), but whoever builds a
 //! cell (the simulator from its scenario, the real cell from its file) sets them from the one
 //! place they are known, through [`CellFacts`], before the controller parameters are validated.
+//! The facts also say who owns the stale-sensor window ([`CellFacts::stale_after_s`]).
 
 use serde::{Deserialize, Serialize};
 
@@ -24,6 +25,12 @@ pub struct CellFacts {
     pub spindle_rpm: f64,
     /// Nominal feed along the edge, mm/s.
     pub feed_mm_s: f64,
+    /// Who owns the stale-sensor window: `None`, the controller (its `safety.stale_periods`
+    /// sensor periods; the simulator, whose sensor chain is the scenario's); `Some(window)`,
+    /// the world, s (a cell: its watchdog's `sensor_stale_periods` loop cycles). The control
+    /// cycle's safety monitor counts staleness over it either way: it is the one supervisor.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stale_after_s: Option<f64>,
 }
 
 impl CellFacts {
@@ -46,6 +53,7 @@ mod tests {
             flutes: 4,
             spindle_rpm: 24000.0,
             feed_mm_s: 5.0,
+            stale_after_s: None,
         };
         assert!((f.feed_per_tooth_m() - 3.125e-6).abs() < 1e-18);
     }

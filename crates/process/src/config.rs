@@ -22,6 +22,14 @@ pub const PRESETS: &[(&str, &str)] = &[
         "full-blade",
         include_str!("../../../presets/rail/full-blade.toml"),
     ),
+    (
+        "paper-sim-cosim",
+        include_str!("../../../presets/rail/paper-sim-cosim.toml"),
+    ),
+    (
+        "paper-experiment-cosim",
+        include_str!("../../../presets/rail/paper-experiment-cosim.toml"),
+    ),
 ];
 
 /// Names of the built-in presets.

@@ -671,6 +671,7 @@ pub fn cell_facts(sc: &Scenario) -> railmill_core::CellFacts {
         flutes: sc.process.cutter.flutes,
         spindle_rpm: sc.process.cut.spindle_rpm,
         feed_mm_s: sc.feed_mm_s(),
+        stale_after_s: None,
     }
 }
 

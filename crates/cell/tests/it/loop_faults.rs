@@ -68,9 +68,6 @@ fn loop_cfg(max_cycles: u64) -> LoopConfig {
         period_s: 0.004,
         watchdogs: Watchdogs {
             sensor_stale_periods: 10,
-            hold_s: 0.04,
-            ramp_s: 0.08,
-            retract_m: 0.002,
             ..Watchdogs::default()
         },
         // SCHED_FIFO where permitted (as in production), on the robot emulator's CPU, below it
@@ -117,7 +114,7 @@ fn a_pass_through_both_protocols_tracks_force_records_and_replays_bit_identicall
     let mut r = rig(|_| {}, |_| {});
     let mut ctrl = controller();
     ctrl.on_step = Some(count_allocs);
-    let cols = railmill_cell::cell::log_columns::<7>(&ctrl_names());
+    let cols = railmill_cell::cell::log_columns::<7>();
     let bin = tmp("pass.bin");
     let csv = tmp("pass.csv");
     let mut rec = Recorder::create(
@@ -232,7 +229,7 @@ fn a_pass_through_both_protocols_tracks_force_records_and_replays_bit_identicall
 /// (MCAP's footer) written; the recorder refuses rows after that.
 #[test]
 fn a_loop_ended_by_an_error_ends_the_stream_and_closes_the_log() {
-    use railmill_cell::cell::{CellError, CellSensor, Timed, log_columns, run_cell};
+    use railmill_cell::cell::{CellError, CellRobot, CellSensor, log_columns, run_cell};
     use railmill_cell::recorder::LogError;
     use railmill_cell::rt::RtOptions;
     use railmill_control::hw::{
@@ -256,6 +253,7 @@ fn a_loop_ended_by_an_error_ends_the_stream_and_closes_the_log() {
             Ok(())
         }
     }
+    impl CellRobot<7> for Flaky {}
     #[derive(Default)]
     struct Counted {
         begins: u32,
@@ -278,7 +276,7 @@ fn a_loop_ended_by_an_error_ends_the_stream_and_closes_the_log() {
         }
     }
     let mut ctrl = controller();
-    let cols = log_columns::<7>(&ctrl_names());
+    let cols = log_columns::<7>();
     let p = tmp("error-end.mcap");
     // batches of 1000 and no timed flush: the 30 rows reach the file only by the close
     let mut rec = Recorder::create(&p, LogFormat::Mcap, 7, "", &cols, 1000).unwrap();
@@ -293,7 +291,7 @@ fn a_loop_ended_by_an_error_ends_the_stream_and_closes_the_log() {
     let mut sensor = Counted::default();
     let e = run_cell(
         &mut sensor,
-        &mut Timed(Flaky(0)),
+        &mut Flaky(0),
         &mut ctrl,
         &cfg,
         Some(&mut rec),
@@ -318,57 +316,6 @@ fn a_loop_ended_by_an_error_ends_the_stream_and_closes_the_log() {
     );
     let log = Log::read(&p).unwrap();
     assert_eq!((log.rows(), log.partial_last_row), (30, false));
-}
-
-fn ctrl_names() -> [&'static str; 8] {
-    use railmill_cell::cell::CellController;
-    controller().diag_names()
-}
-
-#[test]
-fn stale_sensor_holds_ramps_retracts_and_reports() {
-    let _serial = common::serial();
-    let mut r = rig(|f| f.faults.stall_after_s = Some(0.5), |_| {});
-    let mut ctrl = controller();
-    let bin = tmp("stale.bin");
-    let cols = railmill_cell::cell::log_columns::<7>(&ctrl_names());
-    let mut rec = Recorder::create(&bin, LogFormat::Bin, 7, "", &cols, 10).unwrap();
-    let stop = AtomicBool::new(false);
-    let (rep, rsi) = run(&mut r, &mut ctrl, &loop_cfg(5000), Some(&mut rec), &stop);
-    drop(rec);
-    let (ft, _) = finish(r);
-    assert_eq!(rep.reason, EndReason::SensorStale, "{rep:?}");
-    assert_eq!(rep.stale_events, 1);
-    assert!(rep.cycles < 400, "stopped soon after the stall: {rep:?}");
-    assert_robot_answered(&rsi);
-    assert!(ft.stops >= 1);
-    // the log shows the sequence Run → Hold → Ramp → Retract → Stopped, and the retract
-    let log = Log::read(&bin).unwrap();
-    let mode = log.col("mode").unwrap();
-    let mut seq: Vec<i32> = Vec::new();
-    for i in 0..log.rows() {
-        let m = log.row(i)[mode] as i32;
-        if seq.last() != Some(&m) {
-            seq.push(m);
-        }
-    }
-    if seq.first() == Some(&6) {
-        seq.remove(0); // the start phase (until the first sample), when there was one
-    }
-    assert_eq!(seq, vec![0, 1, 2, 3, 5], "modes in order");
-    let qj = log.col(&format!("cmd_q{}", J + 1)).unwrap();
-    let first_retract = (0..log.rows()).find(|&i| log.row(i)[mode] == 3.0).unwrap();
-    let before = log.row(first_retract - 1)[qj];
-    let after = log.row(log.rows() - 1)[qj];
-    assert!(
-        ((before - after) - 0.002).abs() < 1e-9,
-        "retracted {} (want 0.002)",
-        before - after
-    );
-    // the feed ramped to zero before the retract
-    let q1 = log.col("cmd_q1").unwrap();
-    let d_end_ramp = log.row(first_retract)[q1] - log.row(first_retract - 1)[q1];
-    assert!(d_end_ramp.abs() < 1e-12, "feed stopped before retract");
 }
 
 #[test]
@@ -407,7 +354,7 @@ fn interrupt_finishes_the_cycle_safe_stops_sends_rdt_stop_and_flushes() {
     let mut r = rig(|_| {}, |_| {});
     let mut ctrl = controller();
     let bin = tmp("sigint.bin");
-    let cols = railmill_cell::cell::log_columns::<7>(&ctrl_names());
+    let cols = railmill_cell::cell::log_columns::<7>();
     let mut rec = Recorder::create(&bin, LogFormat::Bin, 7, "", &cols, 1000).unwrap();
     let stop = Arc::new(AtomicBool::new(false));
     let s2 = stop.clone();

@@ -5,7 +5,7 @@
 use crate::common;
 
 use common::{TestForceController, q0, tmp};
-use railmill_cell::cell::{CellController, EndReason, LoopConfig, Mode, Watchdogs, log_columns};
+use railmill_cell::cell::{EndReason, LoopConfig, Mode, Watchdogs, log_columns};
 use railmill_cell::emulator::SpringPlant;
 use railmill_cell::recorder::{Log, LogFormat, Recorder};
 use railmill_cell::rt::RtOptions;
@@ -26,15 +26,8 @@ fn sigterm_and_sigint_stop_the_loop_safely() {
         );
         let mut ctrl = TestForceController::new(q0(), 2);
         let bin = tmp(&format!("signal-{sig}.bin"));
-        let mut rec = Recorder::create(
-            &bin,
-            LogFormat::Bin,
-            7,
-            "",
-            &log_columns::<7>(&ctrl.diag_names()),
-            10_000,
-        )
-        .unwrap();
+        let mut rec =
+            Recorder::create(&bin, LogFormat::Bin, 7, "", &log_columns::<7>(), 10_000).unwrap();
         let killer = std::thread::spawn(move || {
             std::thread::sleep(Duration::from_millis(300));
             // SAFETY: raise() sends a signal to this process; the handler only sets a flag.

@@ -121,7 +121,29 @@ struct Ports {
     calib: u16,
 }
 
+/// The cell's rail for the scenario of [`scenario_250hz`]: the scenario's calibrated contact
+/// (the rail preset `paper-sim-cosim`) with the same "steady" segment.
+fn rail_250hz(dir: &Path) -> PathBuf {
+    let out = Command::new(BIN)
+        .args(["presets", "print", "rail/paper-sim-cosim"])
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let text = String::from_utf8(out.stdout).unwrap();
+    let c = "  { name = \"C\", from_mm = 250.0, to_mm = 2098.0, what = \"highest force\" },\n";
+    assert!(text.contains(c), "the preset's segment C");
+    let text = text.replace(
+        c,
+        &format!("{c}  {{ name = \"steady\", from_mm = 10.0, to_mm = 60.0 }},\n"),
+    );
+    let p = dir.join("paper-sim-cosim-steady.toml");
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
 fn cell_file(dir: &Path, sc: &Path, ports: &Ports, kind: &str) -> PathBuf {
+    let _ = sc; // the emulator's scenario; the cell names its rail
+    let rail = rail_250hz(dir);
     let text = format!(
         r#"[cell]
 name = "cell-cli-test"
@@ -150,7 +172,7 @@ kind = "{kind}"
 params = "paper"
 
 [rail]
-scenario = "{sc}"
+edge = "{rail}"
 
 [watchdogs]
 sensor_stale_periods = 25
@@ -159,7 +181,7 @@ robot_late_budget_ms = 40.0
         rdt = ports.rdt,
         calib = ports.calib,
         rsi = ports.rsi,
-        sc = sc.display(),
+        rail = rail.display(),
     );
     let p = dir.join(format!("cell-{kind}.toml"));
     std::fs::write(&p, text).unwrap();
@@ -413,19 +435,30 @@ fn bad_cell_files_and_arguments_are_named_errors() {
         !ok && err.contains("controller.kind = \"pid\"") && err.contains("fdafc-normal"),
         "{err}"
     );
+    let rail = rail_250hz(&dir);
     let p = write(
         "norail.toml",
         good.replace("[rail]", "")
-            .replace(&format!("scenario = \"{}\"", sc.display()), ""),
+            .replace(&format!("edge = \"{}\"", rail.display()), ""),
     );
     let (ok, err) = run_quick(&["run", p.to_str().unwrap()]);
     assert!(!ok && err.contains("needs a [rail] section"), "{err}");
     let p = write(
         "badrail.toml",
-        good.replace(&sc.display().to_string(), "/nonexistent/scenario.toml"),
+        good.replace(&rail.display().to_string(), "/nonexistent/rail.toml"),
     );
     let (ok, err) = run_quick(&["run", p.to_str().unwrap()]);
-    assert!(!ok && err.contains("rail.scenario"), "{err}");
+    assert!(!ok && err.contains("rail.edge"), "{err}");
+    // a cell names its rail, not a scenario: refused with what to write
+    let p = write(
+        "scenario.toml",
+        good.replace(
+            &format!("edge = \"{}\"", rail.display()),
+            "scenario = \"paper-sim\"",
+        ),
+    );
+    let (ok, err) = run_quick(&["run", p.to_str().unwrap()]);
+    assert!(!ok && err.contains("edge = \"paper-sim-cosim\""), "{err}");
     let p = write("start.toml", format!("{good}\n[start]\nq0 = [0.0]\n"));
     let (ok, err) = run_quick(&["run", p.to_str().unwrap()]);
     assert!(

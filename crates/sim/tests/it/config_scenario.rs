@@ -399,3 +399,21 @@ fn a_tool_damping_the_physics_step_cannot_resolve_is_refused() {
     let r = simulate(&sc, "fdafc", &RunOptions::default()).unwrap();
     assert!((r.sim_time_s - 0.5).abs() < 2e-3, "{}", r.sim_time_s);
 }
+
+/// A cell names its rail, not a scenario: the scenarios' calibrated contacts are the rail
+/// presets `<scenario>-cosim`, which must be the scenarios' own (their [process] over their
+/// rail, their seed), so that a cell on them lays the same path with the same references.
+#[test]
+fn cosim_rail_presets_are_the_scenarios_contacts() {
+    for name in ["paper-sim", "paper-experiment"] {
+        let sc = railmill_sim::Scenario::load(name).unwrap();
+        let mut rail = railmill_process::ProcessConfig::preset(&format!("{name}-cosim")).unwrap();
+        rail.name.clone_from(&sc.process.name);
+        rail.description.clone_from(&sc.process.description);
+        assert!(
+            rail == sc.process,
+            "presets/rail/{name}-cosim.toml is not the scenario's contact; it should be:\n{}",
+            sc.process.to_toml_string()
+        );
+    }
+}

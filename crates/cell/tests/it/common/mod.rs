@@ -2,7 +2,7 @@
 #![allow(dead_code)]
 
 use nalgebra::SVector;
-use railmill_cell::cell::{CellController, CycleResult, DIAG, LoopConfig, RunReport, run_cell};
+use railmill_cell::cell::{LoopConfig, RunReport, run_cell};
 use railmill_cell::emulator::{
     FtEmuStats, FtEmulator, FtEmulatorConfig, PlantFeed, RsiEmuStats, RsiEmulator,
     RsiEmulatorConfig, SpringPlant,
@@ -11,7 +11,8 @@ use railmill_cell::netft::{NetFtConfig, NetFtDriver};
 use railmill_cell::recorder::Recorder;
 use railmill_cell::rsi_driver::{RsiConfig, RsiDriver};
 use railmill_cell::rt::RtOptions;
-use railmill_control::hw::{JointCommand, JointState, WrenchSample};
+use railmill_control::hw::JointCommand;
+use railmill_control::{CycleInput, CycleOutput, CycleStep};
 use std::sync::atomic::AtomicBool;
 use std::sync::{Arc, Mutex, MutexGuard};
 
@@ -30,6 +31,7 @@ pub struct TestForceController {
     pub last_f: f64,
     pub steps: u64,
     pub on_step: Option<fn(u64)>,
+    pub out: CycleOutput<7>,
 }
 
 impl TestForceController {
@@ -45,19 +47,15 @@ impl TestForceController {
             last_f: 0.0,
             steps: 0,
             on_step: None,
+            out: CycleOutput::hold(q0, nalgebra::Isometry3::identity()),
         }
     }
 }
 
-impl CellController<7> for TestForceController {
-    fn step(
-        &mut self,
-        t: f64,
-        dt: f64,
-        sample: Option<&WrenchSample>,
-        _state: &JointState<7>,
-    ) -> CycleResult<7> {
-        if let Some(s) = sample {
+impl CycleStep<7> for TestForceController {
+    fn step(&mut self, input: &CycleInput<7>) -> &CycleOutput<7> {
+        let (t, dt) = (input.t, input.dt);
+        if let Some(s) = &input.sample {
             self.last_f = -s.force.z;
         }
         if let Some(f) = self.on_step {
@@ -73,25 +71,16 @@ impl CellController<7> for TestForceController {
         q[self.j] += self.x_c;
         let mut qd = SVector::zeros();
         qd[0] = self.feed;
-        CycleResult {
-            command: JointCommand { q, qd },
-            feed_speed: self.feed,
-            x_c: self.x_c,
-            f_t_ref: 0.0,
-            f_n_ref: self.f_ref,
-            s: self.s,
-            wrench_contact: [0.0, self.last_f, 0.0, 0.0, 0.0, 0.0],
-            done: false,
-            diag: [e, e.exp2().ln_1p(), 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-        }
-    }
-    fn retract_direction(&mut self, _state: &JointState<7>) -> SVector<f64, 7> {
-        let mut d = SVector::zeros();
-        d[self.j] = -1.0;
-        d
-    }
-    fn diag_names(&self) -> [&'static str; DIAG] {
-        ["e", "g", "d2", "d3", "d4", "d5", "d6", "d7"]
+        let o = &mut self.out;
+        o.command = JointCommand { q, qd };
+        o.controller.feed_speed = self.feed;
+        o.controller.x_c = self.x_c;
+        o.controller.f_n_ref = self.f_ref;
+        o.s = self.s;
+        o.wrench.force.y = self.last_f;
+        o.controller.diag.m_d = e;
+        o.controller.diag.c_d = e.exp2().ln_1p();
+        o
     }
 }
 
@@ -188,7 +177,7 @@ pub fn rig(
 
 impl Rig {
     /// The loop over this rig's drivers.
-    pub fn run<C: CellController<7>>(
+    pub fn run<C: CycleStep<7>>(
         &mut self,
         ctrl: &mut C,
         cfg: &LoopConfig,
