@@ -157,10 +157,9 @@ impl NormalCfg {
 }
 
 /// Online estimate of the contact stiffness ∂F_n/∂x_c: recursive least squares with
-/// exponential forgetting on the rate model Ḟ_n = k·ẋ_c, fitted on the rates' changes. Both
-/// signals go through the same first-order filter and are differentiated, and the rates then
-/// lose their own low-pass (a second-order band-pass, which removes the unknown surface
-/// position and any force offset, and the surface's slope that the closed loop tracks); the commanded offset is first lagged like the measured force
+/// exponential forgetting on the rate model Ḟ_n = k·ẋ_c. Both signals go through the same
+/// first-order filter and are differentiated (a band-pass, which removes the unknown surface
+/// position and any force offset); the commanded offset is first lagged like the measured force
 /// (motion loop + force filter + sensor hold), so the ratio of the two rates is the stiffness.
 /// The rate form keeps a sudden change of the environment (a stiffness jump at constant x_c:
 /// an impulse in Ḟ while ẋ ≈ 0) from biasing the estimate, which a position-increment form
@@ -173,10 +172,6 @@ pub struct StiffnessEstimator {
     x_m: f64,
     x_f: f64,
     f_f: f64,
-    /// The rates' own low-pass (the band-pass's second stage: the fit is on the rates'
-    /// changes).
-    dx_f: f64,
-    df_f: f64,
     pxx: f64,
     pxf: f64,
     active: bool,
@@ -198,8 +193,6 @@ impl StiffnessEstimator {
             x_m: 0.0,
             x_f: 0.0,
             f_f: 0.0,
-            dx_f: 0.0,
-            df_f: 0.0,
             pxx: 0.0,
             pxf: 0.0,
             active: false,
@@ -224,36 +217,21 @@ impl StiffnessEstimator {
             self.rest = false;
             self.x_f = self.x_m;
             self.f_f = f_n;
-            self.dx_f = 0.0;
-            self.df_f = 0.0;
         }
         let a = dt / (c.est_filter + dt);
         let dx = (self.x_m - self.x_f) * a / dt;
         let df = (f_n - self.f_f) * a / dt;
         self.x_f += dx * dt;
         self.f_f += df * dt;
-        // Second stage: the rates less their own low-pass (the same filter), so the fit is on
-        // the rates' changes. In closed loop the offset follows the surface: while the loop
-        // tracks a slope of the burr or the edge (constant over a knot interval of the field,
-        // far longer than the loop's latency) ẋ_c ≈ ẋ_surface and Ḟ ≈ 0, and a fit on the
-        // rates themselves reads that as a soft contact, k̂ ≈ k·(1 − cov(ẋ_s, ẋ_c)/var ẋ_c)
-        // (docs/plant.md, "Numerics": on paper-sim's thin edge 9 N/mm for 13.6, at times the
-        // floor). A change of the surface's slope is a short event, over before the loop's
-        // answer to it arrives, so the changes of ẋ_c that follow are not correlated with the
-        // surface's changes at the same instant.
-        self.dx_f += (dx - self.dx_f) * a;
-        self.df_f += (df - self.df_f) * a;
-        let (ex, ef) = (dx - self.dx_f, df - self.df_f);
         // λ = 1 − dt/T (first order in dt/T; T ≥ 10 dt is validated).
         let lam = 1.0 - dt / c.est_horizon;
-        // Data selection: a passive contact has Ḟ·ẋ ≥ 0, and so do the rates' changes; a
-        // sample of opposite signs comes from a change of the environment (or noise at rest)
-        // and says nothing about ∂F_n/∂x_c.
-        if ex * ef >= 0.0 {
-            self.pxx = lam * self.pxx + ex * ex;
-            self.pxf = lam * self.pxf + ex * ef;
+        // Data selection: a passive contact has Ḟ·ẋ ≥ 0; a sample with Ḟ·ẋ < 0 comes from a change
+        // of the environment (or noise at rest) and says nothing about ∂F_n/∂x_c.
+        if dx * df >= 0.0 {
+            self.pxx = lam * self.pxx + dx * dx;
+            self.pxf = lam * self.pxf + dx * df;
         }
-        // Excitation: Σλⁱ(Δẋ)² ≥ (samples in the horizon)·v_ex².
+        // Excitation: Σλⁱẋ² ≥ (samples in the horizon)·v_ex².
         let p_min = c.est_excitation * c.est_excitation * (c.est_horizon / dt);
         let k_prev = self.k;
         if self.pxx > p_min {

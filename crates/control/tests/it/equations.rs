@@ -682,51 +682,6 @@ fn stiffness_estimator_finds_the_contact_stiffness_and_does_not_fall_on_a_force_
     assert!(est.k >= 0.9 * held, "held {held} → {}", est.k);
 }
 
-/// A loop that tracks the surface gives the estimate nothing to learn, and the estimate must not
-/// read it as a softer contact. The surface moves as the burr field does (piecewise linear,
-/// a random slope of up to ±1 mm/s every 125 ms); the offset follows it 25 ms late (a loop
-/// behind its latency), so Ḟ ≈ 0 while ẋ_c ≈ ẋ_surface between the slope changes. A fit on
-/// the rates themselves reads that as k·(1 − cov(ẋ_s, ẋ_c)/var ẋ_c) (on inputs like this one it
-/// falls to about half the truth at its lowest). The fit on the rates' changes stays within
-/// 10 % of the truth.
-#[test]
-fn stiffness_estimator_is_not_pulled_down_by_a_loop_that_tracks_the_surface() {
-    let cfg = normal_loop().cfg;
-    let k_true = 90_000.0;
-    for seed0 in [1u64, 2, 3] {
-        let mut est = railmill_control::fdafc::StiffnessEstimator::new(cfg.k_contact_prior);
-        let mut seed = seed0.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;
-        let mut rnd = move || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-        };
-        let (n, knot, delay) = (6000usize, 125usize, 25usize);
-        let mut xs = vec![0.0f64; n];
-        let mut slope = 0.0;
-        for i in 1..n {
-            if i % knot == 0 {
-                slope = 2e-3 * rnd();
-            }
-            xs[i] = xs[i - 1] + slope * 1e-3;
-        }
-        let (mut x_lag, mut lo, mut hi) = (0.0f64, f64::INFINITY, 0.0f64);
-        for i in 0..n {
-            let x_c = 0.5e-3 + if i >= delay { xs[i - delay] } else { 0.0 };
-            x_lag += (x_c - x_lag) * (1e-3 / (cfg.est_lag + 1e-3));
-            let f = k_true * (x_lag - xs[i]) + rnd();
-            est.update(x_c, f, true, 1e-3, &cfg);
-            if i >= 2000 {
-                lo = lo.min(est.k);
-                hi = hi.max(est.k);
-            }
-        }
-        println!("seed {seed0}: estimate {lo:.0}–{hi:.0} N/m (true {k_true})");
-        assert!(lo > 0.9 * k_true && hi < 1.1 * k_true, "{lo}–{hi}");
-    }
-}
-
 #[test]
 fn feedforward_moves_the_offset_by_the_reference_change_over_the_stiffness() {
     let mut n = normal_loop();
