@@ -438,7 +438,7 @@ impl<const N: usize> RobotModel<N> {
     pub fn tau_max(&self) -> &JointVec<N> {
         &self.tau_max
     }
-    /// The working posture (see docs/dev/contracts.md: for `paper-7dof` the tool points down
+    /// The working posture (for `paper-7dof` the tool points down
     /// over the rail edge in front of the robot).
     pub fn home(&self) -> JointVec<N> {
         self.home

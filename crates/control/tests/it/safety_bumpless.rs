@@ -218,7 +218,7 @@ fn parameter_change_is_bumpless() {
 /// the rule starts from the estimate it finds and the re-placement scales only on a later
 /// at-rest softening).
 #[test]
-fn session4_switches_change_bumplessly() {
+fn estimator_rest_switches_change_bumplessly() {
     let p = ControlParams::default();
     let mut off = p.clone();
     off.normal.estimator_rest_decrease = false;

@@ -492,7 +492,7 @@ mod tests {
             .unwrap();
         let ss = retracted(
             &normal[i],
-            "fdafc-paper tuned (regulates now? update this test and docs/paper-mapping.md)",
+            "fdafc-paper tuned (regulates now? update this test and docs/fdafc.md)",
         );
         assert!(ss.s_mm < 50.0, "{ss:?}");
     }
