@@ -6,6 +6,7 @@
 //! chapter); the mechanisms beyond the paper, with their arguments, in `docs/fdafc.md`.
 
 pub mod admittance;
+#[cfg(feature = "bench")]
 pub mod bench;
 pub mod conditioning;
 pub mod controller;

@@ -17,6 +17,7 @@ mod model;
 mod redundancy;
 pub mod simd;
 pub mod sincos;
+#[cfg(feature = "bench")]
 pub mod timing;
 mod toml_spec;
 mod urdf;
