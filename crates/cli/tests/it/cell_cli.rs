@@ -122,7 +122,8 @@ struct Ports {
 }
 
 /// The cell's rail for the scenario of [`scenario_250hz`]: the scenario's calibrated contact
-/// (the rail preset `paper-sim-cosim`) with the same "steady" segment.
+/// (the rail preset `paper-sim-cosim`) with its segment A split into the entry (0-10 mm) and
+/// the same "steady" segment (a rail's segments follow each other without overlapping).
 fn rail_250hz(dir: &Path) -> PathBuf {
     let out = Command::new(BIN)
         .args(["presets", "print", "rail/paper-sim-cosim"])
@@ -130,11 +131,11 @@ fn rail_250hz(dir: &Path) -> PathBuf {
         .unwrap();
     assert!(out.status.success());
     let text = String::from_utf8(out.stdout).unwrap();
-    let c = "  { name = \"C\", from_mm = 250.0, to_mm = 2098.0, what = \"highest force\" },\n";
-    assert!(text.contains(c), "the preset's segment C");
+    let a = "  { name = \"A\", from_mm = 0.0, to_mm = 60.0, what = \"entry: free space to contact, minimal force\" },\n";
+    assert!(text.contains(a), "the preset's segment A");
     let text = text.replace(
-        c,
-        &format!("{c}  {{ name = \"steady\", from_mm = 10.0, to_mm = 60.0 }},\n"),
+        a,
+        "  { name = \"entry\", from_mm = 0.0, to_mm = 10.0 },\n  { name = \"steady\", from_mm = 10.0, to_mm = 60.0 },\n",
     );
     let p = dir.join("paper-sim-cosim-steady.toml");
     std::fs::write(&p, text).unwrap();
@@ -344,8 +345,8 @@ fn a_10_s_pass_through_the_protocols_matches_simulate_and_replays() {
             "{head}"
         );
         let c = run["metrics"]["segments"]["steady"].clone();
-        let ca = &run["metrics"]["segments"]["A"];
-        eprintln!("cell A: {ca}\nsim  A: {sa}\ncell steady: {c}\nsim  steady: {s}");
+        let ce = &run["metrics"]["segments"]["entry"];
+        eprintln!("cell entry (0-10 mm): {ce}\nsim  A: {sa}\ncell steady: {c}\nsim  steady: {s}");
         assert!(
             c.is_object(),
             "no steady segment in the run's metrics: {run}"

@@ -544,16 +544,12 @@ fn a_bad_rail_in_a_cell_file_names_the_cell_file() {
     let d = tmpdir("cellrail");
     let text = String::from_utf8(railmill(&["presets", "print", "cell/loopback-emulators"]).stdout)
         .unwrap()
-        .replace("scenario = \"paper-sim\"", "scenario = \"no-such-rail\"");
+        .replace("edge = \"paper-sim-cosim\"", "edge = \"no-such-rail\"");
     let f = d.join("my-cell.toml");
     std::fs::write(&f, text).unwrap();
     assert_named_error(
         &railmill(&["run", f.to_str().unwrap(), "--seconds", "1"]),
-        &[
-            "my-cell.toml",
-            "rail.scenario = \"no-such-rail\"",
-            "paper-sim",
-        ],
+        &["my-cell.toml", "rail.edge", "no-such-rail", "paper-sim"],
     );
 }
 
