@@ -496,7 +496,9 @@ impl SimRun {
     /// (true). Without one, a diverging plant is a failure of the simulation.
     fn diverged(&mut self, out: &CycleOutput<7>, t: f64) -> Result<bool, SimError> {
         let rep = self.plant.report();
-        if !(!rep.x_n.is_finite() || rep.contact.f_n.abs() > 1e6) {
+        // (a NaN force is no divergence; a NaN offset is)
+        let diverged = !rep.x_n.is_finite() || rep.contact.f_n.abs() > 1e6;
+        if !diverged {
             return Ok(false);
         }
         if let Some(st) = self.stop.as_mut() {
