@@ -231,19 +231,19 @@ impl ForceLaw for EmpiricalLaw {
 /// over the step (a 1 kHz step sees the 1600 Hz tooth forces as a sensor would).
 #[derive(Debug, Clone, PartialEq)]
 pub struct MechanisticLaw {
-    kc11: f64,
-    mc: f64,
-    radial_ratio: f64,
-    axial_ratio: f64,
-    k_te: f64,
-    k_re: f64,
-    k_ae: f64,
-    radius: f64,
-    teeth: usize,
+    pub(crate) kc11: f64,
+    pub(crate) mc: f64,
+    pub(crate) radial_ratio: f64,
+    pub(crate) axial_ratio: f64,
+    pub(crate) k_te: f64,
+    pub(crate) k_re: f64,
+    pub(crate) k_ae: f64,
+    pub(crate) radius: f64,
+    pub(crate) teeth: usize,
     /// Helix lag per metre of axial position, rad/m.
-    lag_per_m: f64,
-    runout: [f64; 16],
-    up: bool,
+    pub(crate) lag_per_m: f64,
+    pub(crate) runout: [f64; 16],
+    pub(crate) up: bool,
 }
 
 impl MechanisticLaw {
@@ -272,83 +272,16 @@ impl MechanisticLaw {
     }
 }
 
-impl MechanisticLaw {
-    /// The force on the tool, averaged over the step of `kin` (its angle, speed and step; its
-    /// feed and plunge are not read), of a dynamic chip: every tooth inside its geometric arc
-    /// (0 ≤ φ ≤ φ_ex of its slice depth and run-out) cuts the extra chip
-    /// dh = δ_t·sin φ + δ_n·cos φ with the cutting coefficients only (K_tc at the mean chip of
-    /// the feed per tooth `fz`, K_rc = ratio·K_tc); the edge terms do not depend on the chip
-    /// and do not enter. This is the linear regenerative term of the mechanistic law (δ the
-    /// tool's displacement over one tooth period less the nominal feed per tooth), components
-    /// along (t, n, b).
-    pub(crate) fn dynamic_chip_force(
-        &self,
-        eng: &Engagement,
-        kin: &CutKinematics,
-        fz: f64,
-        (d_t, d_n): (f64, f64),
-    ) -> Vector3<f64> {
-        let sweep = (kin.omega * kin.dt).abs();
-        if eng.slices == 0 || sweep <= 0.0 {
-            return Vector3::zeros();
-        }
-        let r = self.radius;
-        let zt = self.teeth;
-        let ft = fz.max(0.0);
-        let mut acc = Vector3::zeros();
-        for k in 0..eng.slices {
-            let d0 = eng.depth[k];
-            if d0 <= 0.0 {
-                continue;
-            }
-            let a_mean = d0.clamp(1.0e-7, 2.0 * r);
-            let phi_m = (1.0 - a_mean / r).clamp(-1.0, 1.0).acos();
-            let h_m = (ft * (1.0 - phi_m.cos()) / phi_m.max(1.0e-9)).max(1.0e-7);
-            let k_tc = eng.factor * self.kc11 * (h_m / 1.0e-3).powf(-self.mc);
-            let k_rc = k_tc * self.radial_ratio;
-            let k_ac = k_tc * self.axial_ratio;
-            let lag = self.lag_per_m * eng.z[k];
-            let (mut st, mut sn, mut sb) = (0.0, 0.0, 0.0);
-            #[allow(clippy::needless_range_loop)]
-            for j in 0..zt {
-                let d = d0 + self.runout[j];
-                if d <= 0.0 {
-                    continue;
-                }
-                let phi_ex = (1.0 - d / r).clamp(-1.0, 1.0).acos();
-                let base = kin.angle + TWO_PI * j as f64 / zt as f64 - lag;
-                let (a, b) = if self.up {
-                    (base, base + sweep)
-                } else {
-                    (-(base + sweep), -base)
-                };
-                let ii = swept_integrals(a, b, 0.0, phi_ex);
-                if ii[0] == 0.0 {
-                    continue;
-                }
-                let ih = d_t * ii[1] + d_n * ii[2];
-                let ihs = d_t * ii[4] + d_n * ii[3];
-                let ihc = d_t * ii[3] + d_n * ii[5];
-                if self.up {
-                    st += -k_tc * ihc - k_rc * ihs;
-                    sn += k_tc * ihs - k_rc * ihc;
-                } else {
-                    st += k_tc * ihc - k_rc * ihs;
-                    sn += -k_tc * ihs - k_rc * ihc;
-                }
-                sb += -k_ac * ih;
-            }
-            let w = eng.db / sweep;
-            acc += Vector3::new(st * w, sn * w, sb * w);
-        }
-        acc
-    }
-}
-
 /// Antiderivatives at φ of [1, sin, cos, sin·cos, sin², cos²].
 #[inline]
-fn prims(phi: f64) -> [f64; 6] {
+pub(crate) fn prims(phi: f64) -> [f64; 6] {
     let (s, c) = phi.sin_cos();
+    prims_sc(phi, s, c)
+}
+
+/// [`prims`] at φ with its sine `s` and cosine `c` known.
+#[inline]
+pub(crate) fn prims_sc(phi: f64, s: f64, c: f64) -> [f64; 6] {
     [
         phi,
         -c,

@@ -391,7 +391,8 @@ impl<W: Workpiece> Plant<W> {
     /// physics step's contact force gets the tooth passing, run-out and regeneration content
     /// on top of the workpiece's mean force.
     pub fn set_tooth_forces(&mut self, teeth: ToothForces) {
-        self.teeth = Some((teeth, ToothState::new()));
+        let history = teeth.state();
+        self.teeth = Some((teeth, history));
     }
 
     /// Simulated time, s.

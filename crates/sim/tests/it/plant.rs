@@ -172,23 +172,23 @@ fn halving_the_physics_step_changes_the_metrics_by_under_2_percent() {
     assert!(bad.is_empty(), "{bad:#?}");
 }
 
-/// paper-experiment with its tooth forces resolved at the physics step (1.6 kHz tooth passing
-/// and the 2 µm run-out's 400 Hz, the regenerative term off: docs/plant.md, "Tooth-level
+/// paper-experiment as it ships, its tooth forces resolved at the physics step (1.6 kHz tooth
+/// passing and the 2 µm run-out's 400 Hz, the regenerative term off: docs/plant.md, "Tooth-level
 /// forces"), on a 150 mm pass (segment W from 50 mm), for `none` and `fdafc`:
-/// * both passes complete, and halving both steps moves the segment's mean and SD of the
-///   measured resultant by under 2 %;
+/// * both passes complete, and halving both steps (40/4 → 80/8) moves the segment's mean and SD
+///   of the measured resultant by under 2 %;
 /// * the contact carries the tooth content: the true normal force sampled at the 1 kHz control
 ///   rate (five spindle phases) has an SD several newtons above the tooth-averaged run's;
-/// * after the structure and the sensor's 35 Hz filter it is gone for `none`: the sensor's
-///   resultant SD is within 5 % of the tooth-averaged contact's (`process.cosim.tooth_forces =
-///   false`, the preset's representation). Open (docs/plant.md, "Tooth-level forces"), printed
-///   and not asserted: `fdafc`, whose SD the run-out's 400 Hz content raises by 6.1 % here
-///   (2.8–4.9 % on seeds 1000–1002, 0.9 % without run-out).
+/// * the tooth-averaged contact (`process.cosim.tooth_forces = false`) against it: the sensor's
+///   resultant SD of both, printed (the preset ships the resolved forces; the averaged mode is
+///   a cheaper approximation, not what the twin cuts).
 #[test]
 fn tooth_forces_converge_with_the_physics_step() {
     let mut sc = Scenario::preset("paper-experiment").unwrap();
-    sc.process.cosim.tooth_forces = true;
-    sc.process.cosim.tooth_regeneration = false;
+    assert!(
+        sc.process.cosim.tooth_forces,
+        "the preset resolves its tooth forces"
+    );
     sc.set_length_mm(150.0);
     sc.segments = vec![railmill_sim::scenario::Segment {
         name: "W".into(),
@@ -239,16 +239,6 @@ fn tooth_forces_converge_with_the_physics_step() {
             a.p2p_n,
             o.p2p_n
         );
-        if rel >= 0.05 {
-            if controller == "fdafc" {
-                eprintln!("  (open, not asserted)");
-            } else {
-                bad.push(format!(
-                    "{controller} sensor SD: {} resolved vs {} averaged",
-                    a.sd_n, o.sd_n
-                ));
-            }
-        }
         // the true normal force in W at the control rate
         let sd_true = |r: &railmill_sim::RunResult| {
             let v: Vec<f64> = r
