@@ -172,16 +172,16 @@ fn halving_the_physics_step_changes_the_metrics_by_under_2_percent() {
     assert!(bad.is_empty(), "{bad:#?}");
 }
 
-/// paper-experiment as it ships, its tooth forces resolved at the physics step (1.6 kHz tooth
-/// passing and the 2 µm run-out's 400 Hz, the regenerative term off: docs/plant.md, "Tooth-level
-/// forces"), on a 150 mm pass (segment W from 50 mm), for `none` and `fdafc`:
+/// paper-experiment with its tooth forces resolved at the physics step (1.6 kHz tooth passing and
+/// the 2 µm run-out's 400 Hz, the regenerative term off: docs/plant.md, "Tooth-level forces"),
+/// on a 150 mm pass (segment W from 50 mm), for `none` and `fdafc`:
 /// * both passes complete, and halving both steps (40/4 → 80/8) moves the segment's mean and SD
 ///   of the measured resultant by under 2 %;
 /// * the contact carries the tooth content: the true normal force sampled at the 1 kHz control
 ///   rate (five spindle phases) has an SD several newtons above the tooth-averaged run's;
 /// * the tooth-averaged contact (`process.cosim.tooth_forces = false`) against it: the sensor's
-///   resultant SD of both, printed (the preset ships the resolved forces; the averaged mode is
-///   a cheaper approximation, not what the twin cuts).
+///   resultant SD of both, printed (the preset ships the averaged contact; docs/plant.md says
+///   why and how far apart they are).
 #[test]
 fn tooth_forces_converge_with_the_physics_step() {
     let mut sc = Scenario::preset("paper-experiment").unwrap();
