@@ -59,9 +59,8 @@ pub struct CosimConfig {
     pub tooth_forces: bool,
     /// Axial slices of the engagement for the helix lag of the tooth forces (1–32).
     pub tooth_slices: u32,
-    /// With the tooth forces, the regenerative (dynamic-chip) term: the chip of each tooth
-    /// moves with the tool's displacement over one tooth period. Linear: past the stability
-    /// limit the vibration grows without the bound a real cut's tooth jumps give.
+    /// With the tooth forces, the regenerative term: each tooth's instantaneous chip against
+    /// the surface the teeth before it left, clamped at 0 (a tooth out of the cut takes none).
     pub tooth_regeneration: bool,
 }
 

@@ -14,26 +14,24 @@
 //!   cutting term and edge terms, a tooth out of the cut where its chip is negative, helix lag
 //!   over axial slices), integrated in closed form over the physics step, so the result is the
 //!   exact time average over the step at the spindle angle ω·t: tooth passing and run-out;
-//! * the dynamic chip is dh_j = δ_t·sin φ + δ_n·cos φ over each tooth's geometric arc, with
-//!   δ = x(t) − x(t − τ) − (f_z, 0) the tool's displacement over one tooth period
-//!   τ = 2π/(Z·ω) in the contact frame less the spindle's feed per tooth f_z (the plant gives
-//!   it, and the mean contact, the flange's feed speed over Z·n: the tool's own vibration
-//!   enters the chip through this term only); it acts through the
-//!   cutting coefficients only (the edge terms do not depend on the chip): the linear
-//!   regenerative term of the classical chatter model (Altintas and Budak's), so a flexible
-//!   enough structure chatters. Linear: a tooth that vibrates out of the cut is not taken out
-//!   of it by the dynamic chip (the model holds while the vibration is smaller than the chip;
-//!   past the stability limit its amplitude grows without the bound a real cut's tooth jumps
-//!   give). Switching the large edge (ploughing) force on and off with the sign of a vibrating
-//!   chip near the zero-chip entry of up milling made the mean force depend on sub-micron
-//!   vibration and on the step (uncontrolled segment SD 17.8 → 14.9 N from 8 to 16 kHz);
+//! * the regenerative term (`process.cosim.tooth_regeneration`) is the time-domain model of
+//!   regenerative milling (Altintas, Manufacturing Automation, ch. 4; Tlusty and Ismail 1981):
+//!   the instantaneous chip of tooth j at immersion φ is
+//!   h = (x − x_s)·(sin φ t + cos φ n) + ρ_j − ρ_s, with (x_s, ρ_s) the tool position and tooth
+//!   run-out of the last pass that cut at that angle (the previous tooth's one tooth period
+//!   ago, or, where that tooth was out of the cut, the surface it found), clamped at 0: a tooth
+//!   with no chip gives no force and leaves the surface as it was. Its forces (cutting and edge
+//!   terms over the arc where h > 0, in closed form over the step) replace the forced
+//!   content's; their departure from it enters less its mean over the last revolution, so the
+//!   mean stays the contact's. The plant gives the chip, and the mean contact, the spindle's
+//!   (the flange's) feed per tooth: the tool's own vibration enters the chip through this term
+//!   only;
 //! * the force is the mean contact force plus the mechanistic force's departure from its own
-//!   mean: F = F̄_cosim + s·(F_mech(f_z, ωt) − F̄_mech + F_dyn(δ, ωt)), with F̄_mech the
+//!   mean: F = F̄_cosim + s·(F_mech(f_z, ωt) − F̄_mech + ΔF_regen), with F̄_mech the
 //!   mechanistic force averaged over a revolution and s = |F̄_cosim| / |F̄_mech| (resultants in
 //!   the t–n plane), so that the mean stays the calibrated co-simulation contact and the tooth
 //!   content has the mechanistic law's shape at the contact's force level; the forced part
-//!   averages to zero over a revolution, the dynamic part to zero when the tool does not
-//!   vibrate.
+//!   averages to zero over a revolution, and so does the regenerative departure.
 //!
 //! The displacement history is a fixed ring of [`TOOTH_HISTORY`] positions, one per physics
 //! step, read at t − τ by linear interpolation; a step whose revolution does not fit in it,
