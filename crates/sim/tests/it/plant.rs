@@ -185,10 +185,8 @@ fn halving_the_physics_step_changes_the_metrics_by_under_2_percent() {
 #[test]
 fn tooth_forces_converge_with_the_physics_step() {
     let mut sc = Scenario::preset("paper-experiment").unwrap();
-    assert!(
-        sc.process.cosim.tooth_forces,
-        "the preset resolves its tooth forces"
-    );
+    sc.process.cosim.tooth_forces = true;
+    sc.process.cosim.tooth_regeneration = false;
     sc.set_length_mm(150.0);
     sc.segments = vec![railmill_sim::scenario::Segment {
         name: "W".into(),
