@@ -618,23 +618,12 @@ impl ToothForces {
                 continue;
             }
             let c = (1.0 - d / r).clamp(-1.0, 1.0);
+            let phi_ex = c.acos();
             let s_ex = (1.0 - c * c).max(0.0).sqrt();
-            // the static chip h = f_z·sin φ + dr is positive on asin(−dr/f_z) < φ < π − that:
-            // none on the arc where q ≥ 1, or, on an arc inside [0, π/2], where q ≥ sin φ_ex
+            let p_ex = prims_sc(phi_ex, s_ex, c);
+            // the static chip h = f_z·sin φ + dr is positive on asin(−dr/f_z) < φ < π − that
             let dr = law.runout[j] - law.runout[(j + zt - 1) % zt];
             let q = -dr / fz;
-            let no_chip = q >= 1.0 || (c >= 0.0 && q >= s_ex);
-            if no_chip && !self.regenerate {
-                // the forced content does not read this tooth's arc
-                *arc = ToothArc {
-                    engaged: true,
-                    dr,
-                    ..ToothArc::NONE
-                };
-                continue;
-            }
-            let phi_ex = c.acos();
-            let p_ex = prims_sc(phi_ex, s_ex, c);
             *arc = ToothArc {
                 engaged: true,
                 dr,
@@ -642,7 +631,7 @@ impl ToothForces {
                 p_ex,
                 ..ToothArc::NONE
             };
-            if no_chip {
+            if q >= 1.0 {
                 continue;
             }
             let (lo, p_lo, hi0, s_hi0, c_hi0) = if q <= -1.0 {
@@ -863,15 +852,12 @@ mod tests {
     #[test]
     fn the_per_step_form_is_the_general_law() {
         let mut worst = 0.0f64;
-        for (mode, runout, slices, regenerate) in [
-            (crate::config::MillingMode::Up, 2.0, 4, false),
-            (crate::config::MillingMode::Up, 2.0, 4, true),
-            (crate::config::MillingMode::Up, 0.0, 1, false),
-            (crate::config::MillingMode::Down, 5.0, 7, false),
-            (crate::config::MillingMode::Down, 5.0, 7, true),
+        for (mode, runout, slices) in [
+            (crate::config::MillingMode::Up, 2.0, 4),
+            (crate::config::MillingMode::Up, 0.0, 1),
+            (crate::config::MillingMode::Down, 5.0, 7),
         ] {
             let mut c = cfg();
-            c.cosim.tooth_regeneration = regenerate;
             c.cutter.mode = mode;
             c.cutter.runout_um = runout;
             c.cutter.runout_phase_deg = 17.0;
