@@ -15,7 +15,8 @@
 //!   over axial slices), integrated in closed form over the physics step, so the result is the
 //!   exact time average over the step at the spindle angle ω·t: tooth passing and run-out;
 //! * the regenerative term (`process.cosim.tooth_regeneration`) is the time-domain model of
-//!   regenerative milling (Altintas, Manufacturing Automation, ch. 4; Tlusty and Ismail 1981):
+//!   regenerative milling (Altintas, Manufacturing Automation, machine tool vibrations; Tlusty and
+//!   Ismail 1981):
 //!   the instantaneous chip of tooth j at immersion φ is
 //!   h = (x − x_s)·(sin φ t + cos φ n) + ρ_j − ρ_s, with (x_s, ρ_s) the tool position and tooth
 //!   run-out of the last pass that cut at that angle (the previous tooth's one tooth period
