@@ -120,16 +120,18 @@ sensor at 100 Hz). railmill's `paper-experiment` is the same simulated plant set
 experiment: a 1000 mm mid-blade section of the `paper-experiment` rail, the sensor at 100 Hz, \
 the burr field (mean 0.65 mm, SD 0.36 mm, kept within 0–1.262 mm) calibrated so that `none` \
 matches the paper's uncontrolled row. So the `none` rows agree by construction (the \
-calibration verdicts below check it), and the `fdafc` rows are what the controller does on a \
-plant without the tool vibration, spindle run-out and sensor noise of a real cell: the \
-simulated SD under `fdafc` (about 1 N) is **not** comparable to the paper's measured 7.57 N, \
-which holds what the model leaves out. The verdicts compare the reductions (%) and the change of \
+calibration verdicts below check it), and the `fdafc` rows are what the controller does on the \
+twin of the real cell (the robot behind a position interface with its delay, a compliant \
+structure, the linear axis, the sensor chain with its noise; the tooth forces tooth-averaged). \
+The simulated SD under `fdafc` (about 1 N) is **not** comparable to the paper's measured 7.57 N: \
+the controlled figures depend strongly on the burr field's correlation length, which the \
+uncontrolled calibration does not identify and which is a set value (docs/plant.md). The verdicts compare the reductions (%) and the change of \
 the mean, not the SDs themselves. Under `fdafc` the resultant stays at its reference, so the \
 mean change is that reference against `none`'s mean in each segment. The flat stretches of the \
 uncontrolled force in Fig. 12 are where the burr field reaches its bounds (0 and 1.262 mm): the \
 robot follows the program, so the depth of cut, and with it the force, is constant there. \
-Read next: `docs/paper-mapping.md` in the repository, the sim chapter (\"Calibration\") and \
-the process chapter (the burr field).\n\n";
+Read next: `docs/plant.md` in the repository (the plant, its calibration and the burr \
+field's spectrum).\n\n";
 
 /// Tables 2–4 (simulation) and 5 (experiment) with the paper's figures beside railmill's,
 /// and the honest verdict on the issue's targets.
