@@ -525,10 +525,7 @@ where
     let mut row = vec![0.0; row_len(N)];
     debug_assert_eq!(log_columns::<N>().len(), row.len());
     let mut lp = Loop::start(robot, cfg)?;
-    loop {
-        let Some(latency_ns) = lp.pace(robot)? else {
-            break;
-        };
+    while let Some(latency_ns) = lp.pace(robot)? {
         let Some(input) = lp.read(sensor, robot)? else {
             break;
         };

@@ -230,7 +230,7 @@ impl EmulatedPlant<7> for SimPlant {
 
 /// The controller a cell file names, built at the robot's start posture `q0`.
 enum CellCtrl {
-    Hold(HoldController<7>),
+    Hold(Box<HoldController<7>>),
     Cycle(Box<ControlCycle<7, PlacedPath<RailPath>>>),
 }
 
@@ -238,7 +238,7 @@ enum CellCtrl {
 /// controller where the cell file has no rail controller.
 fn build_controller(rail: Option<&CellRail>, q0: &JointVec<7>) -> anyhow::Result<CellCtrl> {
     Ok(match rail {
-        None => CellCtrl::Hold(HoldController::default()),
+        None => CellCtrl::Hold(Box::default()),
         Some(rail) => CellCtrl::Cycle(Box::new(rail.controller(q0)?)),
     })
 }
@@ -518,7 +518,7 @@ pub(crate) fn pass(
             log_path,
             sensor.as_mut(),
             &mut robot,
-            c,
+            c.as_mut(),
             stop,
         )?,
         CellCtrl::Cycle(c) => drive_with_log(
@@ -1065,7 +1065,7 @@ pub fn replay(ctx: Ctx, a: ReplayArgs) -> anyhow::Result<()> {
     )?;
     let rail = CellRail::from_config(&cfg)?;
     let r = match build_controller(rail.as_ref(), &log_start(&cfg, &a.log)?)? {
-        CellCtrl::Hold(mut c) => railmill_cell::replay::replay::<7, _>(&log, &mut c)?,
+        CellCtrl::Hold(mut c) => railmill_cell::replay::replay::<7, _>(&log, c.as_mut())?,
         CellCtrl::Cycle(mut c) => railmill_cell::replay::replay::<7, _>(&log, c.as_mut())?,
     };
     // a failed print (stdout closed) never hides a replay that did not reproduce the log
