@@ -448,7 +448,7 @@ pub fn record_cycles<'py>(
             let t = k as f64 * dt;
             // read → step → write on the plant's ports, with what crosses them recorded
             let input = railmill_sim::run::read_ports(&mut plant, t, dt);
-            let sample = input.sample;
+            let (sample, state) = (input.sample, input.state);
             let out = *cycle.step(&input);
             plant
                 .arm
