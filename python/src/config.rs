@@ -244,11 +244,9 @@ impl PyScenario {
     #[staticmethod]
     pub fn load(py: Python<'_>, name_or_file: &str) -> PyResult<Self> {
         let sc = Scenario::load(name_or_file).map_err(|e| errors::scenario(py, e))?;
-        let origin = if railmill_sim::scenario::PRESETS
-            .iter()
-            .any(|p| p.name == name_or_file)
-        {
-            format!("presets/scenario/{name_or_file}.toml")
+        let presets = railmill_sim::scenario::PRESETS;
+        let origin = if presets.get(name_or_file).is_some() {
+            presets.path(name_or_file)
         } else {
             name_or_file.to_string()
         };

@@ -90,12 +90,7 @@ pub fn range(
 pub fn scenario(py: Python<'_>, e: ScenarioError) -> PyErr {
     let msg = e.to_string();
     match &e {
-        ScenarioError::Range {
-            origin,
-            key,
-            value,
-            range: r,
-        } => range(py, msg, origin, key, value, r),
+        ScenarioError::Spec(e) => range(py, msg, &e.origin, &e.key, &e.value, &e.range),
         ScenarioError::Invalid { origin, key, .. } => config(py, msg, Some(key), Some(origin)),
         ScenarioError::UnknownPreset { name, .. } => config(py, msg, None, Some(name)),
         ScenarioError::Io { origin, .. } | ScenarioError::Parse { origin, .. } => {
@@ -107,12 +102,7 @@ pub fn scenario(py: Python<'_>, e: ScenarioError) -> PyErr {
 pub fn params(py: Python<'_>, e: &ParamError) -> PyErr {
     let msg = e.to_string();
     match e {
-        ParamError::Range {
-            origin,
-            key,
-            value,
-            allowed,
-        } => range(py, msg, origin, key, value, allowed),
+        ParamError::Spec(e) => range(py, msg, &e.origin, &e.key, &e.value, &e.range),
         ParamError::Parse { origin, .. } => config(py, msg, None, Some(origin)),
         ParamError::UnknownPreset(name) => config(py, msg, None, Some(name)),
         ParamError::UnknownSwitch { name, .. } => unknown_key(py, msg, name, None),
@@ -136,14 +126,6 @@ pub fn sweep(py: Python<'_>, e: SweepError) -> PyErr {
         SweepError::Syntax { arg, .. } => config(py, msg, Some(&arg), None),
         SweepError::Repeated { key, .. } => config(py, msg, Some(&key), None),
         SweepError::TooLarge { .. } => config(py, msg, Some("vary"), None),
-        SweepError::Length { value, max } => range(
-            py,
-            msg,
-            "length_mm",
-            "length_mm",
-            &value.to_string(),
-            &format!("1 ..= {max}"),
-        ),
     }
 }
 

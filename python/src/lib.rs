@@ -24,12 +24,6 @@ fn _railmill(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(sim::_run_point, m)?)?;
     m.add_function(wrap_pyfunction!(robot::_bench_rust, m)?)?;
     m.add("CONTROLLERS", railmill_sim::scenario::CONTROLLERS.to_vec())?;
-    m.add(
-        "SCENARIOS",
-        railmill_sim::scenario::PRESETS
-            .iter()
-            .map(|p| p.name)
-            .collect::<Vec<_>>(),
-    )?;
+    m.add("SCENARIOS", railmill_sim::scenario::PRESETS.names())?;
     Ok(())
 }

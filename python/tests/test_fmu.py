@@ -109,7 +109,7 @@ def test_an_out_of_range_parameter_is_fmi2error_with_a_logged_message(fmu):
     s.slave.setReal(s.refs(["tangential.feed_bound"]), [5.0])
     with pytest.raises(FMICallException):
         s.slave.exitInitializationMode()
-    assert any("tangential.feed_bound" in m and "out of range" in m for st, m in s.log if st == 3), s.log
+    assert any("tangential.feed_bound" in m and "outside 0 < x < 1" in m for st, m in s.log if st == 3), s.log
     # the instance is still there and answers: a step before initialisation is an error too
     with pytest.raises(FMICallException):
         s.slave.doStep(currentCommunicationPoint=0.0, communicationStepSize=0.001)

@@ -103,7 +103,7 @@ def test_params_given_from_python_change_the_run_and_are_validated():
     with pytest.raises(railmill.RangeError) as e:
         p["tangential.feed_bound"] = 1.5
     assert e.value.key == "tangential.feed_bound" and e.value.value == "1.5"
-    assert e.value.allowed == "(0, 1)"
+    assert e.value.allowed == "0 < x < 1"
     assert p["tangential.feed_bound"] == 0.1  # unchanged by the refused value
     with pytest.raises(railmill.ConfigError) as e:
         p["tangential.update"] = "sideways"

@@ -289,11 +289,7 @@ mod tests {
 
     /// The loopback-emulators preset with its rail named as a rail file names it.
     fn loopback_on_edge(edge_lines: &str) -> CellConfig {
-        let text = crate::config::PRESETS
-            .iter()
-            .find(|(n, _)| *n == "loopback-emulators")
-            .unwrap()
-            .1;
+        let text = crate::config::PRESETS.get("loopback-emulators").unwrap();
         let i = text.find("[rail]").unwrap();
         let j = i + text[i..].find("\n[recorder]").unwrap();
         let text = format!("{}[rail]\n{edge_lines}\n{}", &text[..i], &text[j..]);

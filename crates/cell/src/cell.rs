@@ -25,6 +25,8 @@ use crate::rt::{
 };
 use nalgebra::SVector;
 use railmill_control::hw::{ForceTorqueSource, JointCommand, JointState, RobotLink, WrenchSample};
+use railmill_core::SpecError;
+use railmill_core::spec::Checker;
 use serde::{Deserialize, Serialize};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
@@ -256,31 +258,27 @@ impl Default for Watchdogs {
 
 impl Watchdogs {
     /// Range checks; the error names the key, the value and the allowed range.
-    pub fn validate(&self) -> Result<(), String> {
-        let chk = |k: &str, v: f64, lo: f64, hi: f64| {
-            if v.is_finite() && v >= lo && v <= hi {
-                Ok(())
-            } else {
-                Err(format!("watchdogs.{k} = {v} outside {lo}..={hi}"))
-            }
-        };
-        if self.sensor_stale_periods < 1 || self.sensor_stale_periods > 100_000 {
-            return Err(format!(
-                "watchdogs.sensor_stale_periods = {} outside 1..=100000",
-                self.sensor_stale_periods
-            ));
-        }
-        chk("hold_s", self.hold_s, 0.0, 10.0)?;
-        chk("ramp_s", self.ramp_s, 0.0, 10.0)?;
-        chk("retract_m", self.retract_m, 0.0, 0.1)?;
-        chk("retract_speed_m_s", self.retract_speed_m_s, 1e-4, 0.5)?;
-        chk(
-            "robot_late_budget_ms",
+    pub fn validate(&self, c: &Checker) -> Result<(), SpecError> {
+        let w = "watchdogs.";
+        let k = |key: &str| format!("{w}{key}");
+        c.range_int(
+            &k("sensor_stale_periods"),
+            self.sensor_stale_periods,
+            1,
+            100_000,
+        )?;
+        c.range(&k("hold_s"), self.hold_s, 0.0, 10.0)?;
+        c.range(&k("ramp_s"), self.ramp_s, 0.0, 10.0)?;
+        c.range(&k("retract_m"), self.retract_m, 0.0, 0.1)?;
+        c.range(&k("retract_speed_m_s"), self.retract_speed_m_s, 1e-4, 0.5)?;
+        c.range(
+            &k("robot_late_budget_ms"),
             self.robot_late_budget_ms,
             0.1,
             10_000.0,
         )?;
-        chk("stop_ramp_s", self.stop_ramp_s, 0.0, 10.0)
+        c.range(&k("stop_ramp_s"), self.stop_ramp_s, 0.0, 10.0)?;
+        Ok(())
     }
 }
 
@@ -598,14 +596,12 @@ where
     R: CellRobot<N>,
     C: CellController<N>,
 {
-    cfg.watchdogs.validate().map_err(CellError::Config)?;
-    if !(cfg.period_s.is_finite() && cfg.period_s >= 1e-4 && cfg.period_s <= 0.1) {
-        return Err(CellError::Config(format!(
-            "loop period {} s outside 0.0001..=0.1",
-            cfg.period_s
-        )));
-    }
-    cfg.rt.validate(cfg.period_s).map_err(CellError::Config)?;
+    let c = Checker::new("run");
+    let config = |e: SpecError| CellError::Config(e.to_string());
+    cfg.watchdogs.validate(&c).map_err(config)?;
+    c.range("period_s", cfg.period_s, 1e-4, 0.1)
+        .map_err(config)?;
+    cfg.rt.validate(&c, cfg.period_s).map_err(config)?;
     sensor
         .begin()
         .map_err(|e| CellError::Sensor(e.to_string()))?;

@@ -8,20 +8,24 @@ use crate::recorder::LogFormat;
 use crate::rsi_driver::RsiConfig;
 use crate::rt::RtOptions;
 use railmill_control::ControllerKind;
-use railmill_core::spec::{Checker, SpecError};
+use railmill_core::spec::{Checker, Presets, Range, SpecError};
 use serde::{Deserialize, Serialize};
 
 /// Built-in cell presets (`presets/cell/*.toml`).
-pub const PRESETS: &[(&str, &str)] = &[
-    (
-        "loopback-emulators",
-        include_str!("../../../presets/cell/loopback-emulators.toml"),
-    ),
-    (
-        "kuka-netft",
-        include_str!("../../../presets/cell/kuka-netft.toml"),
-    ),
-];
+pub const PRESETS: Presets = Presets {
+    kind: "cell",
+    ext: "toml",
+    list: &[
+        (
+            "loopback-emulators",
+            include_str!("../../../presets/cell/loopback-emulators.toml"),
+        ),
+        (
+            "kuka-netft",
+            include_str!("../../../presets/cell/kuka-netft.toml"),
+        ),
+    ],
+};
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -119,11 +123,6 @@ impl RailSection {
                 return Err("rail.robot and rail.approach_mm go with rail.edge; a rail.scenario brings its own".into());
             }
             _ => {}
-        }
-        if let Some(a) = self.approach_mm {
-            if !(a.is_finite() && (0.0..=100.0).contains(&a)) {
-                return Err(format!("rail.approach_mm = {a} outside 0..=100"));
-            }
         }
         Ok(())
     }
@@ -237,8 +236,8 @@ impl CellConfig {
     /// A preset name or a path to a TOML file (railmill-core's one rule,
     /// [`railmill_core::spec::load_named_or_file`]). Returns the config and its text.
     pub fn load(name_or_path: &str) -> Result<(Self, String), ConfigError> {
-        use railmill_core::spec::{Loaded, load_named_or_file};
-        match load_named_or_file(name_or_path, PRESETS) {
+        use railmill_core::spec::Loaded;
+        match PRESETS.load(name_or_path) {
             Ok(Loaded::Preset(n, text)) => Ok((
                 Self::from_toml_str(text, &format!("preset {n}"))?,
                 text.to_string(),
@@ -262,9 +261,7 @@ impl CellConfig {
         let p = self.cell.period_s;
         c.range("cell.period_s", p, 1e-4, 0.1)?;
         if let Some(s) = self.cell.max_seconds {
-            if !(s.is_finite() && s > 0.0 && s <= 1e6) {
-                return Err(c.outside("cell.max_seconds", s, "0 < s ≤ 1e6").into());
-            }
+            c.check("cell.max_seconds", s, Range::AboveTo(0.0, 1e6))?;
         }
         if self.controller.control_kind().map_err(other)?.is_some() && self.rail.is_none() {
             return Err(other(format!(
@@ -274,6 +271,9 @@ impl CellConfig {
         }
         if let Some(r) = &self.rail {
             r.validate().map_err(other)?;
+            if let Some(a) = r.approach_mm {
+                c.range("rail.approach_mm", a, 0.0, 100.0)?;
+            }
         }
         if let Some(sp) = self.cell.sensor_period_s {
             c.range("cell.sensor_period_s", sp, 1e-4, 1.0)?;
@@ -283,29 +283,20 @@ impl CellConfig {
         c.range_int("recorder.flush_ms", rec.flush_ms, 1, 1000)?;
         if let Some(n) = rec.ring_rows {
             let lo = rec.flush_every.saturating_mul(2);
-            if !(lo..=1_000_000).contains(&n) {
-                let range = format!("{lo}..=1000000 (at least 2 × flush_every)");
-                return Err(c.outside("recorder.ring_rows", n, range).into());
-            }
+            let why = "at least 2 × flush_every";
+            c.check_because("recorder.ring_rows", n, Range::Closed(lo.into(), 1e6), why)?;
         }
         let RobotSection::Rsi(r) = &self.robot;
-        if !(r.ipoc_tick_s.is_finite() && r.ipoc_tick_s > 0.0 && r.ipoc_tick_s <= 1.0) {
-            return Err(c
-                .outside("robot.ipoc_tick_s", r.ipoc_tick_s, "0 < x ≤ 1")
-                .into());
-        }
-        if !(r.max_step_rad > 0.0 && r.max_step_rad <= 0.1) {
-            return Err(c
-                .outside("robot.max_step_rad", r.max_step_rad, "0 < x ≤ 0.1")
-                .into());
-        }
-        if !(r.max_step_m > 0.0 && r.max_step_m <= 0.05) {
-            return Err(c
-                .outside("robot.max_step_m", r.max_step_m, "0 < x ≤ 0.05")
-                .into());
-        }
-        self.rt.validate(p).map_err(other)?;
-        self.watchdogs.validate().map_err(other)
+        c.check("robot.ipoc_tick_s", r.ipoc_tick_s, Range::AboveTo(0.0, 1.0))?;
+        c.check(
+            "robot.max_step_rad",
+            r.max_step_rad,
+            Range::AboveTo(0.0, 0.1),
+        )?;
+        c.check("robot.max_step_m", r.max_step_m, Range::AboveTo(0.0, 0.05))?;
+        self.rt.validate(&c, p)?;
+        self.watchdogs.validate(&c)?;
+        Ok(())
     }
 }
 
@@ -315,7 +306,7 @@ mod tests {
 
     #[test]
     fn presets_load() {
-        for (n, _) in PRESETS {
+        for (n, _) in PRESETS.list {
             CellConfig::load(n).unwrap();
         }
     }
@@ -376,7 +367,10 @@ mod tests {
         let e = CellConfig::from_toml_str(&bad, "x.toml")
             .unwrap_err()
             .to_string();
-        assert!(e.contains("rt.cpu = 4096: no such CPU"), "{e}");
+        assert!(
+            e.contains("rt.cpu = 4096 outside") && e.contains("no such CPU"),
+            "{e}"
+        );
         let bad = text.replace("wait = \"hybrid\"", "wait = \"busy\"");
         let e = CellConfig::from_toml_str(&bad, "x.toml")
             .unwrap_err()

@@ -14,6 +14,8 @@
 //! is unbounded.
 
 use hdrhistogram::Histogram;
+use railmill_core::SpecError;
+use railmill_core::spec::{Checker, Range};
 use serde::{Deserialize, Serialize};
 use std::time::Duration;
 
@@ -108,27 +110,25 @@ impl RtOptions {
 
     /// Range checks against the loop period `period_s`; the error names the key, the value
     /// and what is allowed.
-    pub fn validate(&self, period_s: f64) -> Result<(), String> {
+    pub fn validate(&self, c: &Checker, period_s: f64) -> Result<(), SpecError> {
         if let Some(prio) = self.fifo_priority {
-            if !(1..=99).contains(&prio) {
-                return Err(format!("rt.fifo_priority = {prio} outside 1..=99"));
-            }
+            c.range_int("rt.fifo_priority", prio, 1, 99)?;
         }
-        let m = self.spin_margin_us;
         let period_us = period_s * 1e6;
-        if !(m.is_finite() && m >= 0.0 && m < period_us) {
-            return Err(format!(
-                "rt.spin_margin_us = {m} outside 0 ≤ margin < the loop period ({period_us} µs)"
-            ));
-        }
+        c.check_because(
+            "rt.spin_margin_us",
+            self.spin_margin_us,
+            Range::Below(0.0, period_us),
+            format_args!("below the loop period ({period_us} µs)"),
+        )?;
         if let Some(cpu) = self.cpu {
             let n = online_cpus();
-            if cpu >= n {
-                return Err(format!(
-                    "rt.cpu = {cpu}: no such CPU (this machine has CPUs 0..={})",
-                    n.saturating_sub(1)
-                ));
-            }
+            c.check_because(
+                "rt.cpu",
+                cpu,
+                Range::Closed(0.0, n.saturating_sub(1) as f64),
+                "no such CPU on this machine",
+            )?;
         }
         Ok(())
     }
@@ -632,13 +632,14 @@ mod tests {
     #[test]
     fn bad_options_name_the_key() {
         let ok = RtOptions::default();
-        ok.validate(0.001).unwrap();
+        ok.validate(&Checker::new("t"), 0.001).unwrap();
         let e = RtOptions {
             spin_margin_us: 1000.0,
             ..ok.clone()
         }
-        .validate(0.001)
-        .unwrap_err();
+        .validate(&Checker::new("t"), 0.001)
+        .unwrap_err()
+        .to_string();
         assert!(
             e.contains("rt.spin_margin_us = 1000") && e.contains("1000 µs"),
             "{e}"
@@ -647,22 +648,25 @@ mod tests {
             spin_margin_us: -1.0,
             ..ok.clone()
         }
-        .validate(0.004)
-        .unwrap_err();
+        .validate(&Checker::new("t"), 0.004)
+        .unwrap_err()
+        .to_string();
         assert!(e.contains("rt.spin_margin_us = -1"), "{e}");
         let e = RtOptions {
             cpu: Some(online_cpus()),
             ..ok.clone()
         }
-        .validate(0.004)
-        .unwrap_err();
+        .validate(&Checker::new("t"), 0.004)
+        .unwrap_err()
+        .to_string();
         assert!(e.contains("rt.cpu") && e.contains("no such CPU"), "{e}");
         let e = RtOptions {
             fifo_priority: Some(0),
             ..ok
         }
-        .validate(0.004)
-        .unwrap_err();
+        .validate(&Checker::new("t"), 0.004)
+        .unwrap_err()
+        .to_string();
         assert!(e.contains("rt.fifo_priority = 0"), "{e}");
     }
 }

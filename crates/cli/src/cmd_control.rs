@@ -19,6 +19,10 @@ pub struct ShowArgs {
     /// Preset name or TOML file.
     #[arg(long, default_value = "paper")]
     params: String,
+    /// The documentation of every parameter instead (key, type, unit, allowed range for these
+    /// parameters, description), from the parameters' one declaration.
+    #[arg(long)]
+    docs: bool,
 }
 
 #[derive(Args)]
@@ -146,6 +150,9 @@ fn show(ctx: Ctx, a: ShowArgs) -> anyhow::Result<()> {
         .as_deref()
         .map(str::parse::<ControllerKind>)
         .transpose()?;
+    if a.docs {
+        return docs(ctx, &p, kind);
+    }
     let mut p = p;
     // Show the redundancy section too (absent in a file = the robot crate's defaults).
     p.redundancy.get_or_insert_with(Default::default);
@@ -174,6 +181,42 @@ fn show(ctx: Ctx, a: ShowArgs) -> anyhow::Result<()> {
         out!("{}", toml::to_string(&table)?);
         Ok(())
     }
+}
+
+/// `control show --docs`: one row per declared parameter, as a Markdown table or JSON.
+fn docs(ctx: Ctx, p: &ControlParams, kind: Option<ControllerKind>) -> anyhow::Result<()> {
+    let keep = kind.map(sections);
+    let rows: Vec<_> = p
+        .docs()
+        .into_iter()
+        .filter(|d| {
+            let section = d.key.split_once('.').map_or(d.key, |(s, _)| s);
+            keep.is_none_or(|k| k.contains(&section))
+        })
+        .collect();
+    if ctx.json {
+        let rows: Vec<_> = rows
+            .iter()
+            .map(|d| {
+                serde_json::json!({"key": d.key, "type": d.ty, "unit": d.unit,
+                       "range": d.range.to_string(), "doc": d.doc})
+            })
+            .collect();
+        return crate::output::print_json(&rows);
+    }
+    outln!("| key | type | unit | allowed | description |");
+    outln!("|---|---|---|---|---|");
+    for d in rows {
+        outln!(
+            "| `{}` | {} | {} | {} | {} |",
+            d.key,
+            d.ty,
+            d.unit,
+            d.range,
+            d.doc.replace('|', "\\|")
+        );
+    }
+    Ok(())
 }
 
 pub fn bench(ctx: Ctx, a: BenchArgs) -> anyhow::Result<()> {

@@ -112,10 +112,12 @@ fn check_common(seconds: f64, max_s: f64, period_us: u64, o: &RtOptions) -> anyh
         bail!("--period-us {period_us}: allowed 50..=100000");
     }
     // the option names of the cell file, told as the flags that set them here
-    o.validate(period_us as f64 * 1e-6).map_err(|e| {
+    let c = railmill_core::spec::Checker::new("command line");
+    o.validate(&c, period_us as f64 * 1e-6).map_err(|e| {
         anyhow::anyhow!(
             "{}",
-            e.replace("rt.spin_margin_us", "--spin-margin-us")
+            e.to_string()
+                .replace("rt.spin_margin_us", "--spin-margin-us")
                 .replace("rt.cpu", "--cpu")
                 .replace("rt.fifo_priority", "--priority")
         )

@@ -429,8 +429,8 @@ fn scenario_json(sc: &Scenario) -> Value {
 
 pub fn scenarios(ctx: Ctx, _a: ScenariosArgs) -> anyhow::Result<()> {
     let mut list = Vec::new();
-    for p in PRESETS {
-        let s = Scenario::preset(p.name)?;
+    for (name, _) in PRESETS.list {
+        let s = Scenario::preset(name)?;
         list.push(json!({
             "name": s.name,
             "description": s.description,
@@ -446,7 +446,7 @@ pub fn scenarios(ctx: Ctx, _a: ScenariosArgs) -> anyhow::Result<()> {
     if ctx.json {
         return crate::output::print_json(&list);
     }
-    for (p, v) in PRESETS.iter().zip(&list) {
+    for ((name, _), v) in PRESETS.list.iter().zip(&list) {
         let segs: Vec<String> = v["segments"]
             .as_array()
             .into_iter()
@@ -462,11 +462,11 @@ pub fn scenarios(ctx: Ctx, _a: ScenariosArgs) -> anyhow::Result<()> {
             .collect();
         outln!(
             "{:<18} {}\n{:<18} segments (mm): {}   (railmill presets print scenario/{})",
-            p.name,
+            name,
             v["description"].as_str().unwrap_or(""),
             "",
             segs.join(", "),
-            p.name
+            name
         );
     }
     Ok(())

@@ -2,13 +2,33 @@
 
 use anyhow::Context;
 use clap::Subcommand;
-use include_dir::{Dir, include_dir};
 use serde::Serialize;
 
 use crate::Ctx;
 
 /// Every built-in preset file, embedded from the repository's `presets/` folder.
-static PRESETS: Dir<'static> = include_dir!("$CARGO_MANIFEST_DIR/../../presets");
+/// Every embedded preset file: each kind's registry (the list its loader reads), the robot's
+/// URDF twin and the paper's tables, as `(path under presets/, text)`.
+fn preset_files() -> Vec<(String, &'static str)> {
+    let kinds = [
+        railmill_robot::PRESETS,
+        railmill_process::config::PRESETS,
+        railmill_sim::scenario::PRESETS,
+        railmill_control::params::PRESETS,
+        railmill_cell::config::PRESETS,
+    ];
+    let mut files: Vec<(String, &'static str)> = kinds
+        .iter()
+        .flat_map(|k| {
+            k.list
+                .iter()
+                .map(move |(n, t)| (format!("{}/{n}.{}", k.kind, k.ext), *t))
+        })
+        .collect();
+    files.push(("robot/paper-7dof.urdf".into(), railmill_robot::PAPER_URDF));
+    files.push(("paper/tables.toml".into(), crate::report::PAPER_TABLES));
+    files
+}
 
 /// `stdout` closed by its reader (`railmill … | head`): not a failure of the command. `main`
 /// ends quietly when a command returns this.
@@ -116,32 +136,20 @@ struct PresetEntry {
 }
 
 fn entries() -> Vec<PresetEntry> {
-    let mut out = Vec::new();
-    collect(&PRESETS, &mut out);
+    let mut out: Vec<PresetEntry> = preset_files()
+        .into_iter()
+        .map(|(path, text)| {
+            let (kind, name) = path.split_once('/').unwrap_or(("", &path));
+            PresetEntry {
+                kind: kind.to_string(),
+                name: name.to_string(),
+                bytes: text.len(),
+                path,
+            }
+        })
+        .collect();
     out.sort_by(|a, b| a.path.cmp(&b.path));
     out
-}
-
-fn collect(dir: &Dir<'static>, out: &mut Vec<PresetEntry>) {
-    for file in dir.files() {
-        let path = file.path().to_string_lossy().replace('\\', "/");
-        if path.ends_with(".md") || path.starts_with('.') {
-            continue;
-        }
-        let (kind, name) = match path.split_once('/') {
-            Some((k, n)) => (k.to_string(), n.to_string()),
-            None => (String::new(), path.clone()),
-        };
-        out.push(PresetEntry {
-            kind,
-            name,
-            path,
-            bytes: file.contents().len(),
-        });
-    }
-    for sub in dir.dirs() {
-        collect(sub, out);
-    }
 }
 
 /// Find a preset by `kind/name[.ext]`.
@@ -167,13 +175,11 @@ fn find(name: &str) -> anyhow::Result<&'static str> {
         hits
     };
     match hits.as_slice() {
-        [one] => {
-            let file = PRESETS
-                .get_file(&one.path)
-                .with_context(|| format!("preset `{}` is listed but not embedded", one.path))?;
-            file.contents_utf8()
-                .with_context(|| format!("preset `{}` is not UTF-8 text", one.path))
-        }
+        [one] => preset_files()
+            .into_iter()
+            .find(|(p, _)| *p == one.path)
+            .map(|(_, t)| t)
+            .with_context(|| format!("preset `{}` is listed but not embedded", one.path)),
         [] => {
             let names: Vec<&str> = all.iter().map(|e| e.path.as_str()).collect();
             anyhow::bail!(
@@ -212,6 +218,47 @@ pub fn presets(ctx: Ctx, cmd: PresetsCmd) -> anyhow::Result<()> {
                 out!("{text}");
                 Ok(())
             }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every file under `presets/` is listed, with its text, by the registries the loaders read
+    /// (a preset file added without its registry entry fails here).
+    #[test]
+    fn the_registries_list_every_preset_file() {
+        fn walk(dir: &std::path::Path, root: &std::path::Path, out: &mut Vec<String>) {
+            for e in std::fs::read_dir(dir).unwrap() {
+                let p = e.unwrap().path();
+                if p.is_dir() {
+                    walk(&p, root, out);
+                } else {
+                    let rel = p
+                        .strip_prefix(root)
+                        .unwrap()
+                        .to_string_lossy()
+                        .replace('\\', "/");
+                    if !rel.starts_with('.') && !rel.ends_with(".md") && !rel.contains("/.") {
+                        out.push(rel);
+                    }
+                }
+            }
+        }
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../presets");
+        let mut on_disk = Vec::new();
+        walk(&root, &root, &mut on_disk);
+        on_disk.sort();
+        let listed: Vec<String> = entries().into_iter().map(|e| e.path).collect();
+        assert_eq!(listed, on_disk);
+        for (path, text) in preset_files() {
+            assert_eq!(
+                std::fs::read_to_string(root.join(&path)).unwrap(),
+                text,
+                "{path}"
+            );
         }
     }
 }

@@ -422,67 +422,8 @@ impl Fdafc {
         };
         let (tc, tf, tn, tg) = self.target;
         self.common.slew(&tc, a);
-        let f = &mut self.feed.cfg;
-        f.mode = tf.mode;
-        mv(&mut f.kappa, tf.kappa, a);
-        mv(&mut f.bound, tf.bound, a);
-        mv(&mut f.time_constant, tf.time_constant, a);
-        mv(&mut f.gain_proportional, tf.gain_proportional, a);
-        mv(&mut f.rate_limit, tf.rate_limit, a);
-        mv(&mut f.force_floor, tf.force_floor, a);
-        f.rate_limited = tf.rate_limited;
-        let n = &mut self.normal.cfg;
-        for (x, t) in [
-            (&mut n.m0, tn.m0),
-            (&mut n.c0, tn.c0),
-            (&mut n.k0, tn.k0),
-            (&mut n.m_lo, tn.m_lo),
-            (&mut n.m_hi, tn.m_hi),
-            (&mut n.c_lo, tn.c_lo),
-            (&mut n.c_hi, tn.c_hi),
-            (&mut n.k_lo, tn.k_lo),
-            (&mut n.k_hi, tn.k_hi),
-            (&mut n.zeta_max, tn.zeta_max),
-            (&mut n.k_contact_min, tn.k_contact_min),
-            (&mut n.k_contact_max, tn.k_contact_max),
-            (&mut n.k_contact_prior, tn.k_contact_prior),
-            (&mut n.est_horizon, tn.est_horizon),
-            (&mut n.est_filter, tn.est_filter),
-            (&mut n.est_lag, tn.est_lag),
-            (&mut n.est_excitation, tn.est_excitation),
-            (&mut n.zeta_min, tn.zeta_min),
-            (&mut n.w_lo, tn.w_lo),
-            (&mut n.w_hi, tn.w_hi),
-            (&mut n.w_ff, tn.w_ff),
-            (&mut n.v_direct, tn.v_direct),
-            (&mut n.meas_lag, tn.meas_lag),
-            (&mut n.t_d, tn.t_d),
-            (&mut n.eta_m, tn.eta_m),
-            (&mut n.eta_c, tn.eta_c),
-            (&mut n.eta_k, tn.eta_k),
-            (&mut n.x_s, tn.x_s),
-            (&mut n.v_s, tn.v_s),
-            (&mut n.a_s, tn.a_s),
-            (&mut n.f_s, tn.f_s),
-            (&mut n.g_max, tn.g_max),
-            (&mut n.sigma, tn.sigma),
-            (&mut n.dead_zone, tn.dead_zone),
-            (&mut n.anchor_rate, tn.anchor_rate),
-        ] {
-            mv(x, t, a);
-        }
-        n.condition = tn.condition;
-        n.adapt = tn.adapt;
-        n.feedforward = tn.feedforward;
-        n.anchor = tn.anchor;
-        n.ff_direct = tn.ff_direct;
-        n.lag_comp = tn.lag_comp;
-        n.est_fall_limit = tn.est_fall_limit;
-        n.est_rest = tn.est_rest;
-        n.reschedule = tn.reschedule;
-        n.estimator = tn.estimator;
-        n.schedule = tn.schedule;
-        n.normalise = tn.normalise;
+        self.feed.cfg.slew_toward(&tf, a);
+        self.normal.cfg.slew_toward(&tn, a);
         mv(&mut self.gamma, tg, a);
     }
 }

@@ -12,70 +12,73 @@ use crate::admittance::Admittance;
 use crate::params::{DampingCondition, NormalParams};
 use crate::rbf::Rbf;
 
-/// The numeric settings of the normal loop (slewed on a parameter change).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct NormalCfg {
-    pub m0: f64,
-    pub c0: f64,
-    pub k0: f64,
-    pub m_lo: f64,
-    pub m_hi: f64,
-    pub c_lo: f64,
-    pub c_hi: f64,
-    pub k_lo: f64,
-    pub k_hi: f64,
-    pub condition: DampingCondition,
-    pub zeta_max: f64,
-    pub k_contact_min: f64,
-    pub k_contact_max: f64,
-    pub k_contact_prior: f64,
-    pub est_horizon: f64,
-    pub est_filter: f64,
-    pub est_lag: f64,
-    pub est_excitation: f64,
-    pub zeta_min: f64,
-    pub w_lo: f64,
-    pub w_hi: f64,
-    pub feedforward: bool,
-    pub w_ff: f64,
-    pub anchor: bool,
-    pub est_fall_limit: bool,
-    pub est_rest: bool,
-    pub reschedule: bool,
-    /// Continuous re-anchoring rate, 1/s (0 = off).
-    pub anchor_rate: f64,
-    pub ff_direct: bool,
-    /// Speed up to which a feed-forward change is passed without the prefilter, m/s (set by
-    /// the controller from `safety.approach_speed_mm_s`; 0 = everything prefiltered).
-    pub v_direct: f64,
-    pub lag_comp: bool,
-    /// Group delay of the conditioning low-pass, s (set by the controller from
-    /// `conditioning.lowpass_hz`; 0 = none).
-    pub meas_lag: f64,
-    /// `normal.stiffness_estimator`: k̂ from the least-squares estimator (else the prior).
-    pub estimator: bool,
-    /// `normal.gain_schedule`: the projection bands placed on k̂ (else on the prior).
-    pub schedule: bool,
-    /// `normal.gradient_normalisation`: the gradient step divided by 1 + ξᵀξ.
-    pub normalise: bool,
-    /// Force-rate gain T_d, s (0 when `normal.force_rate` is off).
-    pub t_d: f64,
-    pub eta_m: f64,
-    pub eta_c: f64,
-    pub eta_k: f64,
-    pub x_s: f64,
-    pub v_s: f64,
-    pub a_s: f64,
-    pub f_s: f64,
-    /// Saturation of the normalised force error in the gradient law (f64::MAX when
-    /// `normal.gradient_error_limit` is off).
-    pub g_max: f64,
-    /// σ of the leakage toward the tuned point, 1/s (0 when `normal.leakage` is off).
-    pub sigma: f64,
-    /// Dead-zone on |e_f| (N) below which the gradient law is off (0 when
-    /// `normal.adaptation_dead_zone` is off).
-    pub dead_zone: f64,
-    pub adapt: bool,
+railmill_core::slewed! {
+    /// The numeric settings of the normal loop: on a parameter change each `slew` field moves
+    /// toward its new value with the slew time constant, each `snap` field takes it at once.
+    #[derive(Debug, Clone, Copy, PartialEq)]
+    pub struct NormalCfg {
+        slew pub m0: f64,
+        slew pub c0: f64,
+        slew pub k0: f64,
+        slew pub m_lo: f64,
+        slew pub m_hi: f64,
+        slew pub c_lo: f64,
+        slew pub c_hi: f64,
+        slew pub k_lo: f64,
+        slew pub k_hi: f64,
+        snap pub condition: DampingCondition,
+        slew pub zeta_max: f64,
+        slew pub k_contact_min: f64,
+        slew pub k_contact_max: f64,
+        slew pub k_contact_prior: f64,
+        slew pub est_horizon: f64,
+        slew pub est_filter: f64,
+        slew pub est_lag: f64,
+        slew pub est_excitation: f64,
+        slew pub zeta_min: f64,
+        slew pub w_lo: f64,
+        slew pub w_hi: f64,
+        snap pub feedforward: bool,
+        slew pub w_ff: f64,
+        snap pub anchor: bool,
+        snap pub est_fall_limit: bool,
+        snap pub est_rest: bool,
+        snap pub reschedule: bool,
+        /// Continuous re-anchoring rate, 1/s (0 = off).
+        slew pub anchor_rate: f64,
+        snap pub ff_direct: bool,
+        /// Speed up to which a feed-forward change is passed without the prefilter, m/s (set by
+        /// the controller from `safety.approach_speed_mm_s`; 0 = everything prefiltered).
+        slew pub v_direct: f64,
+        snap pub lag_comp: bool,
+        /// Group delay of the conditioning low-pass, s (set by the controller from
+        /// `conditioning.lowpass_hz`; 0 = none).
+        slew pub meas_lag: f64,
+        /// `normal.stiffness_estimator`: k̂ from the least-squares estimator (else the prior).
+        snap pub estimator: bool,
+        /// `normal.gain_schedule`: the projection bands placed on k̂ (else on the prior).
+        snap pub schedule: bool,
+        /// `normal.gradient_normalisation`: the gradient step divided by 1 + ξᵀξ.
+        snap pub normalise: bool,
+        /// Force-rate gain T_d, s (0 when `normal.force_rate` is off).
+        slew pub t_d: f64,
+        slew pub eta_m: f64,
+        slew pub eta_c: f64,
+        slew pub eta_k: f64,
+        slew pub x_s: f64,
+        slew pub v_s: f64,
+        slew pub a_s: f64,
+        slew pub f_s: f64,
+        /// Saturation of the normalised force error in the gradient law (f64::MAX when
+        /// `normal.gradient_error_limit` is off).
+        slew pub g_max: f64,
+        /// σ of the leakage toward the tuned point, 1/s (0 when `normal.leakage` is off).
+        slew pub sigma: f64,
+        /// Dead-zone on |e_f| (N) below which the gradient law is off (0 when
+        /// `normal.adaptation_dead_zone` is off).
+        slew pub dead_zone: f64,
+        snap pub adapt: bool,
+    }
 }
 
 impl NormalCfg {

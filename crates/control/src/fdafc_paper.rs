@@ -32,39 +32,43 @@ use crate::admittance::Admittance;
 use crate::controller::{ControllerInput, ControllerOutput, ForceController};
 use crate::controllers::Common;
 use crate::fdafc::lyapunov;
-use crate::params::{Checker, ControlParams, GradientSign, ParamError, ReferenceLaw};
+use crate::params::{ControlParams, GradientSign, ReferenceLaw};
 use crate::rbf::Rbf;
 use crate::tangential::normal_reference;
 
-/// The numeric settings of the paper's loops (slewed on a parameter change).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct PaperCfg {
-    /// g of z = g·v_d/(κ·max(F_dt, F_floor)).
-    pub feed_gain: f64,
-    pub kappa: f64,
-    pub force_floor: f64,
-    /// δ_f.
-    pub bound: f64,
-    /// γ of Eqs. 16–17.
-    pub gamma: f64,
-    pub m0: f64,
-    pub c0: f64,
-    pub k0: f64,
-    pub m_lo: f64,
-    pub m_hi: f64,
-    pub c_lo: f64,
-    pub c_hi: f64,
-    pub k_lo: f64,
-    pub k_hi: f64,
-    pub zeta_max: f64,
-    pub eta_m: f64,
-    pub eta_c: f64,
-    pub eta_k: f64,
-    pub sign: GradientSign,
-    pub x_s: f64,
-    pub v_s: f64,
-    pub a_s: f64,
-    pub f_s: f64,
+railmill_core::slewed! {
+    /// The numeric settings of the paper's loops: on a parameter change each `slew` field
+    /// moves toward its new value with the slew time constant, each `snap` field takes it at
+    /// once.
+    #[derive(Debug, Clone, Copy, PartialEq)]
+    pub struct PaperCfg {
+        /// g of z = g·v_d/(κ·max(F_dt, F_floor)).
+        slew pub feed_gain: f64,
+        slew pub kappa: f64,
+        slew pub force_floor: f64,
+        /// δ_f.
+        slew pub bound: f64,
+        /// γ of Eqs. 16–17.
+        slew pub gamma: f64,
+        slew pub m0: f64,
+        slew pub c0: f64,
+        slew pub k0: f64,
+        slew pub m_lo: f64,
+        slew pub m_hi: f64,
+        slew pub c_lo: f64,
+        slew pub c_hi: f64,
+        slew pub k_lo: f64,
+        slew pub k_hi: f64,
+        slew pub zeta_max: f64,
+        slew pub eta_m: f64,
+        slew pub eta_c: f64,
+        slew pub eta_k: f64,
+        snap pub sign: GradientSign,
+        slew pub x_s: f64,
+        slew pub v_s: f64,
+        slew pub a_s: f64,
+        slew pub f_s: f64,
+    }
 }
 
 impl PaperCfg {
@@ -267,34 +271,7 @@ impl FdafcPaper {
         };
         let (tc, tn) = self.target;
         self.common.slew(&tc, a);
-        let n = &mut self.normal.cfg;
-        for (x, t) in [
-            (&mut n.feed_gain, tn.feed_gain),
-            (&mut n.kappa, tn.kappa),
-            (&mut n.force_floor, tn.force_floor),
-            (&mut n.bound, tn.bound),
-            (&mut n.gamma, tn.gamma),
-            (&mut n.m0, tn.m0),
-            (&mut n.c0, tn.c0),
-            (&mut n.k0, tn.k0),
-            (&mut n.m_lo, tn.m_lo),
-            (&mut n.m_hi, tn.m_hi),
-            (&mut n.c_lo, tn.c_lo),
-            (&mut n.c_hi, tn.c_hi),
-            (&mut n.k_lo, tn.k_lo),
-            (&mut n.k_hi, tn.k_hi),
-            (&mut n.zeta_max, tn.zeta_max),
-            (&mut n.eta_m, tn.eta_m),
-            (&mut n.eta_c, tn.eta_c),
-            (&mut n.eta_k, tn.eta_k),
-            (&mut n.x_s, tn.x_s),
-            (&mut n.v_s, tn.v_s),
-            (&mut n.a_s, tn.a_s),
-            (&mut n.f_s, tn.f_s),
-        ] {
-            *x += a * (t - *x);
-        }
-        n.sign = tn.sign;
+        self.normal.cfg.slew_toward(&tn, a);
     }
 }
 
@@ -342,73 +319,6 @@ impl ForceController for FdafcPaper {
         self.normal.reset();
         self.common.x_touch = f64::NEG_INFINITY;
         self.common.was_in_contact = false;
-    }
-}
-
-impl ControlParams {
-    /// Range checks of the `fdafc_paper` section.
-    pub(crate) fn validate_fdafc_paper(&self, c: &Checker) -> Result<(), ParamError> {
-        let q = &self.fdafc_paper;
-        c.range("fdafc_paper.feed_gain", q.feed_gain, 0.0, 100.0, false)?;
-        for (k, v) in [
-            ("fdafc_paper.m_min_kg", q.m_min_kg),
-            ("fdafc_paper.m_max_kg", q.m_max_kg),
-            ("fdafc_paper.c_min_ns_per_m", q.c_min_ns_per_m),
-            ("fdafc_paper.c_max_ns_per_m", q.c_max_ns_per_m),
-            ("fdafc_paper.k_min_n_per_m", q.k_min_n_per_m),
-            ("fdafc_paper.k_max_n_per_m", q.k_max_n_per_m),
-            ("fdafc_paper.x_scale_mm", q.x_scale_mm),
-            ("fdafc_paper.v_scale_mm_s", q.v_scale_mm_s),
-            ("fdafc_paper.a_scale_mm_s2", q.a_scale_mm_s2),
-            ("fdafc_paper.force_scale_n", q.force_scale_n),
-        ] {
-            c.pos(k, v)?;
-        }
-        c.ordered("fdafc_paper.m_d_kg", q.m_min_kg, q.m_d_kg, q.m_max_kg)?;
-        c.ordered(
-            "fdafc_paper.c_d_ns_per_m",
-            q.c_min_ns_per_m,
-            q.c_d_ns_per_m,
-            q.c_max_ns_per_m,
-        )?;
-        c.ordered(
-            "fdafc_paper.k_d_n_per_m",
-            q.k_min_n_per_m,
-            q.k_d_n_per_m,
-            q.k_max_n_per_m,
-        )?;
-        c.range("fdafc_paper.zeta_max", q.zeta_max, 0.0, 0.5, true)?;
-        for (k, v) in [
-            ("fdafc_paper.eta_m_per_s", q.eta_m_per_s),
-            ("fdafc_paper.eta_c_per_s", q.eta_c_per_s),
-            ("fdafc_paper.eta_k_per_s", q.eta_k_per_s),
-        ] {
-            c.nonneg(k, v)?;
-        }
-        // The initial point must satisfy the paper's condition (M_d²K_dC_d⁻¹ > M_dC_d).
-        let c_allowed = 2.0 * q.zeta_max * (q.m_d_kg * q.k_d_n_per_m).sqrt();
-        if q.c_d_ns_per_m > c_allowed {
-            return Err(c.err(
-                "fdafc_paper.c_d_ns_per_m",
-                q.c_d_ns_per_m,
-                &format!("≤ 2·zeta_max·√(M_d·K_d) = {c_allowed:.1} (M_d²K_dC_d⁻¹ > M_dC_d)"),
-            ));
-        }
-        c.range(
-            "fdafc_paper.rbf_learning_rate",
-            q.rbf_learning_rate,
-            0.0,
-            2.0,
-            true,
-        )?;
-        c.range(
-            "fdafc_paper.rbf_centre_radius",
-            q.rbf_centre_radius,
-            0.0,
-            1.0,
-            true,
-        )?;
-        Ok(())
     }
 }
 

@@ -37,24 +37,27 @@ pub fn normal_reference(
     }
 }
 
-/// The numeric settings of the feed loop (slewed on a parameter change).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct FeedLoopCfg {
-    pub mode: FeedUpdate,
-    /// κ, the force-law exponent (Eq. 11).
-    pub kappa: f64,
-    /// δ_f.
-    pub bound: f64,
-    /// τ of the incremental law, s.
-    pub time_constant: f64,
-    /// z_p of the proportional law (dimensionless).
-    pub gain_proportional: f64,
-    /// |du/dt| limit, 1/s.
-    pub rate_limit: f64,
-    /// Lower bound of the normalising force, N.
-    pub force_floor: f64,
-    /// `tangential.rate_limit`: the rate limit applies (else only the ±δ_f bound).
-    pub rate_limited: bool,
+railmill_core::slewed! {
+    /// The numeric settings of the feed loop: on a parameter change each `slew` field moves
+    /// toward its new value with the slew time constant, each `snap` field takes it at once.
+    #[derive(Debug, Clone, Copy, PartialEq)]
+    pub struct FeedLoopCfg {
+        snap pub mode: FeedUpdate,
+        /// κ, the force-law exponent (Eq. 11).
+        slew pub kappa: f64,
+        /// δ_f.
+        slew pub bound: f64,
+        /// τ of the incremental law, s.
+        slew pub time_constant: f64,
+        /// z_p of the proportional law (dimensionless).
+        slew pub gain_proportional: f64,
+        /// |du/dt| limit, 1/s.
+        slew pub rate_limit: f64,
+        /// Lower bound of the normalising force, N.
+        slew pub force_floor: f64,
+        /// `tangential.rate_limit`: the rate limit applies (else only the ±δ_f bound).
+        snap pub rate_limited: bool,
+    }
 }
 
 /// Result of one feed-loop update.

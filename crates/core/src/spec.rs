@@ -1,16 +1,26 @@
 //! The configuration kernel: one error for a value outside its allowed range, one checker
-//! that produces it, and one rule for "a preset name or a file".
+//! that produces it, one registry of embedded presets per kind, one rule for "a preset name
+//! or a file", and [`params!`](crate::params), which declares a section of parameters once.
 //!
 //! [`SpecError`] names where the value came from (`origin`: a file, a preset, a command-line
 //! flag), the key (`cell.period_s`), the value as written and the allowed range, so that every
 //! configuration error reads the same: `origin: key = value outside range`. [`Checker`]
-//! checks values against closed ranges and returns the first that is outside.
+//! checks values against a [`Range`] and returns the first that is outside.
 //!
-//! [`load_named_or_file`] has one rule: a name among the presets is that preset; anything else
-//! is a file path, read as it is written (relative to the working directory); a path that
+//! [`Presets`] is the one list of a kind's embedded presets (the files under `presets/<kind>/`)
+//! that both the loaders and the `presets list` command read. [`Presets::load`] (and
+//! [`load_named_or_file`]) has one rule: a name among the presets is that preset; anything
+//! else is a file path, read as it is written (relative to the working directory); a path that
 //! cannot be read is an error that lists the presets.
+//!
+//! [`params!`](crate::params) declares a section of parameters once, each field with its type,
+//! default, unit, allowed range and doc; the struct (serde, unknown keys refused), its
+//! `Default`, its range checks and its documentation table ([`ParamDoc`]) come from that one
+//! declaration, in the spirit of ros2's generate_parameter_library. [`slewed!`](crate::slewed)
+//! declares a settings struct whose every field says whether it slews or snaps on a parameter
+//! change, so that the slew code cannot miss a field.
 
-use std::fmt::Display;
+use std::fmt::{self, Display};
 
 /// A configuration value outside its allowed range.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
@@ -22,8 +32,85 @@ pub struct SpecError {
     pub key: String,
     /// The value as written.
     pub value: String,
-    /// The allowed range (`0.0001..=0.1`, `1..=100000`, `0 < s ≤ 1e6`).
+    /// The allowed range (`0.0001..=0.1`, `0 < x ≤ 1e6`, `x > 0`), and why when another key
+    /// sets a bound (`0..=6: up to cutter.diameter_mm`).
     pub range: String,
+}
+
+/// The allowed range of one number. Every range but [`Range::Any`] also requires a finite
+/// value.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Range {
+    /// `lo ≤ x ≤ hi`, written `lo..=hi`.
+    Closed(f64, f64),
+    /// `lo < x < hi`.
+    Open(f64, f64),
+    /// `lo < x ≤ hi`.
+    AboveTo(f64, f64),
+    /// `lo ≤ x < hi`.
+    Below(f64, f64),
+    /// `x > 0`.
+    Positive,
+    /// `x ≥ 0`.
+    NonNegative,
+    /// Any value, not checked (a doc row of a flag or a choice).
+    Any,
+}
+
+impl Range {
+    /// Whether `v` is allowed.
+    pub fn contains(&self, v: f64) -> bool {
+        match *self {
+            Range::Any => true,
+            _ if !v.is_finite() => false,
+            Range::Closed(lo, hi) => lo <= v && v <= hi,
+            Range::Open(lo, hi) => lo < v && v < hi,
+            Range::AboveTo(lo, hi) => lo < v && v <= hi,
+            Range::Below(lo, hi) => lo <= v && v < hi,
+            Range::Positive => v > 0.0,
+            Range::NonNegative => v >= 0.0,
+        }
+    }
+}
+
+impl Display for Range {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match *self {
+            Range::Closed(lo, hi) => write!(f, "{lo}..={hi}"),
+            Range::Open(lo, hi) => write!(f, "{lo} < x < {hi}"),
+            Range::AboveTo(lo, hi) => write!(f, "{lo} < x ≤ {hi}"),
+            Range::Below(lo, hi) => write!(f, "{lo} ≤ x < {hi}"),
+            Range::Positive => f.write_str("x > 0"),
+            Range::NonNegative => f.write_str("x ≥ 0"),
+            Range::Any => f.write_str("any"),
+        }
+    }
+}
+
+/// A number a [`Range`] can check (the integer types of configuration files, and `f64`).
+pub trait SpecNumber: Copy + Display {
+    /// The value as an `f64` (exact for the integers configuration files hold).
+    fn spec_f64(self) -> f64;
+}
+impl SpecNumber for f64 {
+    fn spec_f64(self) -> f64 {
+        self
+    }
+}
+impl SpecNumber for u32 {
+    fn spec_f64(self) -> f64 {
+        f64::from(self)
+    }
+}
+impl SpecNumber for usize {
+    fn spec_f64(self) -> f64 {
+        self as f64
+    }
+}
+impl SpecNumber for u64 {
+    fn spec_f64(self) -> f64 {
+        self as f64
+    }
 }
 
 /// Checks the values of one configuration against their ranges.
@@ -38,6 +125,11 @@ impl<'a> Checker<'a> {
         Self { origin }
     }
 
+    /// The origin its errors name.
+    pub fn origin(&self) -> &'a str {
+        self.origin
+    }
+
     /// The error for `key = value`, outside `range` (written as the message shows it).
     pub fn outside(&self, key: &str, value: impl Display, range: impl Display) -> SpecError {
         SpecError {
@@ -48,13 +140,55 @@ impl<'a> Checker<'a> {
         }
     }
 
-    /// `value` must be finite and in `lo..=hi`.
-    pub fn range(&self, key: &str, value: f64, lo: f64, hi: f64) -> Result<(), SpecError> {
-        if value.is_finite() && (lo..=hi).contains(&value) {
-            Ok(())
+    /// `value` must lie in `range`; returns it.
+    pub fn check<T: SpecNumber>(&self, key: &str, value: T, range: Range) -> Result<T, SpecError> {
+        if range.contains(value.spec_f64()) {
+            Ok(value)
         } else {
-            Err(self.outside(key, value, format_args!("{lo}..={hi}")))
+            Err(self.outside(key, value, range))
         }
+    }
+
+    /// [`Checker::check`] with a bound that another key sets: `why` follows the range in the
+    /// message (`0..=2: up to cutter.diameter_mm`).
+    pub fn check_because<T: SpecNumber>(
+        &self,
+        key: &str,
+        value: T,
+        range: Range,
+        why: impl Display,
+    ) -> Result<T, SpecError> {
+        if range.contains(value.spec_f64()) {
+            Ok(value)
+        } else {
+            Err(self.outside(key, value, format_args!("{range}: {why}")))
+        }
+    }
+
+    /// `value` must be finite and in `lo..=hi`; returns it.
+    pub fn range(&self, key: &str, value: f64, lo: f64, hi: f64) -> Result<f64, SpecError> {
+        self.check(key, value, Range::Closed(lo, hi))
+    }
+
+    /// `value` in `lo..=hi`, a bound set by another key (`why` names it).
+    pub fn range_because(
+        &self,
+        key: &str,
+        value: f64,
+        (lo, hi): (f64, f64),
+        why: impl Display,
+    ) -> Result<f64, SpecError> {
+        self.check_because(key, value, Range::Closed(lo, hi), why)
+    }
+
+    /// `value` finite and `> 0`.
+    pub fn positive(&self, key: &str, value: f64) -> Result<f64, SpecError> {
+        self.check(key, value, Range::Positive)
+    }
+
+    /// `value` finite and `≥ 0`.
+    pub fn nonneg(&self, key: &str, value: f64) -> Result<f64, SpecError> {
+        self.check(key, value, Range::NonNegative)
     }
 
     /// An integer `value` in `lo..=hi`.
@@ -64,9 +198,9 @@ impl<'a> Checker<'a> {
         value: T,
         lo: T,
         hi: T,
-    ) -> Result<(), SpecError> {
+    ) -> Result<T, SpecError> {
         if (lo..=hi).contains(&value) {
-            Ok(())
+            Ok(value)
         } else {
             Err(self.outside(key, value, format_args!("{lo}..={hi}")))
         }
@@ -104,6 +238,15 @@ pub struct LoadError {
     pub source: std::io::Error,
 }
 
+impl LoadError {
+    /// Whether the name reads as a preset name that is not one (no such file, and no `/`
+    /// or `.` in it), rather than as a path that cannot be read: the loaders report the first
+    /// as an unknown preset listing the presets, the second as the file's I/O error.
+    pub fn is_unknown_name(&self) -> bool {
+        self.source.kind() == std::io::ErrorKind::NotFound && !self.name.contains(['/', '\\', '.'])
+    }
+}
+
 /// A preset among `presets` (`(name, text)` pairs) by name, else the file at that path.
 pub fn load_named_or_file(
     name_or_path: &str,
@@ -119,6 +262,238 @@ pub fn load_named_or_file(
             presets: presets.iter().map(|p| p.0).collect::<Vec<_>>().join(", "),
             source,
         })
+}
+
+/// The embedded presets of one kind: the files `presets/<kind>/<name>.<ext>`, each as its
+/// name and text. The one list that a kind's loader and the `presets list` command read.
+#[derive(Debug, Clone, Copy)]
+pub struct Presets {
+    /// The folder under `presets/` (`robot`, `rail`, `scenario`, `controller`, `cell`).
+    pub kind: &'static str,
+    /// The files' extension, without the dot (`toml`).
+    pub ext: &'static str,
+    /// `(name, text)`, in the order the kind lists them.
+    pub list: &'static [(&'static str, &'static str)],
+}
+
+impl Presets {
+    /// The names, in order.
+    pub fn names(&self) -> Vec<&'static str> {
+        self.list.iter().map(|(n, _)| *n).collect()
+    }
+
+    /// The text of the preset `name`.
+    pub fn get(&self, name: &str) -> Option<&'static str> {
+        self.list.iter().find(|(n, _)| *n == name).map(|(_, t)| *t)
+    }
+
+    /// The path of the preset `name` in the repository (`presets/rail/paper-sim.toml`): the
+    /// origin its errors name.
+    pub fn path(&self, name: &str) -> String {
+        format!("presets/{}/{name}.{}", self.kind, self.ext)
+    }
+
+    /// The preset `name_or_path`, else the file at that path ([`load_named_or_file`]).
+    pub fn load(&self, name_or_path: &str) -> Result<Loaded, LoadError> {
+        load_named_or_file(name_or_path, self.list)
+    }
+}
+
+/// One row of a parameter section's documentation, as [`params!`](crate::params) declares it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ParamDoc {
+    /// `section.key`.
+    pub key: &'static str,
+    /// The Rust type (`f64`, `u32`, `bool`, an enum's name).
+    pub ty: &'static str,
+    /// The unit (`kg`, `N/m`, `1/s`; empty for a number without one).
+    pub unit: &'static str,
+    /// The allowed range for these parameters (a bound may come from another key).
+    pub range: Range,
+    /// The doc comment, its lines joined.
+    pub doc: String,
+}
+
+/// The default of a declared field (internal to [`params!`](crate::params)).
+#[doc(hidden)]
+#[macro_export]
+macro_rules! __param_default {
+    () => {
+        compile_error!("a params! field needs `= default` unless the section has `default(...)`")
+    };
+    ($e:expr) => {
+        $e
+    };
+}
+
+/// The range of a declared field (internal to [`params!`](crate::params)).
+#[doc(hidden)]
+#[macro_export]
+macro_rules! __param_range {
+    () => {
+        $crate::spec::Range::Any
+    };
+    ($e:expr) => {
+        $e
+    };
+}
+
+/// Declares a section of parameters once: the struct, its `Default`, its range checks and its
+/// documentation.
+///
+/// ```
+/// railmill_core::params! {
+///     /// The loop.
+///     pub struct LoopParams in "loop", ranges(p: LoopParams) {
+///         /// Control period.
+///         pub dt_s: f64 = 0.001, "s", Range::Closed(1e-5, 0.1);
+///         /// Samples averaged.
+///         pub tare: u32 = 20, "", Range::Closed(0.0, 1e5);
+///         /// A flag: no range.
+///         pub on: bool = true, "";
+///     }
+/// }
+/// let p = LoopParams::default();
+/// assert!(p.check(&railmill_core::spec::Checker::new("t"), &p).is_ok());
+/// assert_eq!(LoopParams::docs(&p)[0].key, "loop.dt_s");
+/// ```
+///
+/// Each field: doc, `name: Type = default, "unit", range;` (the range a
+/// [`Range`] expression that may read the context `p`, the whole configuration, for bounds
+/// that other keys set; no range: not checked). A section whose default comes from elsewhere
+/// (a tuning procedure) adds `, default(expr)` after `ranges(..)` and leaves the fields' defaults out.
+/// `check` checks the fields in their order; checks that tie several keys together are the
+/// configuration's own, after it.
+#[macro_export]
+macro_rules! params {
+    (@default $name:ident { } $( $field:ident { $($default:expr)? } )*) => {
+        impl Default for $name {
+            fn default() -> Self {
+                Self {
+                    $( $field: $crate::__param_default!($($default)?), )*
+                }
+            }
+        }
+    };
+    (@default $name:ident { $sdefault:expr } $( $field:ident { $($default:expr)? } )*) => {
+        impl Default for $name {
+            fn default() -> Self {
+                $sdefault
+            }
+        }
+    };
+    (
+        $(#[$meta:meta])*
+        $vis:vis struct $name:ident in $section:literal, ranges($ctx:ident: $cty:ty)
+            $(, default($sdefault:expr))? {
+            $(
+                $(#[doc = $doc:literal])*
+                $fvis:vis $field:ident : $ty:ty $(= $default:expr)?, $unit:literal $(, $range:expr)?;
+            )*
+        }
+    ) => {
+        $(#[$meta])*
+        #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+        #[serde(deny_unknown_fields, default)]
+        $vis struct $name {
+            $(
+                $(#[doc = $doc])*
+                $fvis $field: $ty,
+            )*
+        }
+
+        $crate::params!(@default $name { $($sdefault)? } $( $field { $($default)? } )*);
+
+        impl $name {
+            /// Checks every field against its declared range; errors name `section.key`.
+            #[allow(unused_variables)]
+            pub fn check(
+                &self,
+                c: &$crate::spec::Checker,
+                $ctx: &$cty,
+            ) -> Result<(), $crate::spec::SpecError> {
+                #[allow(unused_imports)]
+                use $crate::spec::Range;
+                $(
+                    $(
+                        c.check(concat!($section, ".", stringify!($field)), self.$field, $range)?;
+                    )?
+                )*
+                Ok(())
+            }
+
+            /// The section's documentation: one row per field, its range evaluated for `ctx`.
+            #[allow(unused_variables)]
+            pub fn docs($ctx: &$cty) -> Vec<$crate::spec::ParamDoc> {
+                #[allow(unused_imports)]
+                use $crate::spec::Range;
+                vec![$(
+                    $crate::spec::ParamDoc {
+                        key: concat!($section, ".", stringify!($field)),
+                        ty: stringify!($ty),
+                        unit: $unit,
+                        range: $crate::__param_range!($($range)?),
+                        doc: {
+                            let lines: &[&str] = &[$($doc),*];
+                            lines.iter().map(|l| l.trim()).collect::<Vec<_>>().join(" ")
+                        },
+                    },
+                )*]
+            }
+        }
+    };
+}
+
+/// Declares a settings struct whose every field either slews toward a new value on a
+/// parameter change (`slew`, an `f64` moved by `x += a·(target − x)`) or snaps to it (`snap`),
+/// and generates `slew_toward(&mut self, target, a)`: a field added without a kind does not
+/// compile, so no field is left out of the slew.
+///
+/// ```
+/// railmill_core::slewed! {
+///     #[derive(Debug, Clone, Copy, PartialEq)]
+///     pub struct Gains {
+///         slew pub k: f64,
+///         snap pub on: bool,
+///     }
+/// }
+/// let mut g = Gains { k: 0.0, on: false };
+/// g.slew_toward(&Gains { k: 1.0, on: true }, 0.5);
+/// assert_eq!(g, Gains { k: 0.5, on: true });
+/// ```
+#[macro_export]
+macro_rules! slewed {
+    (
+        $(#[$meta:meta])*
+        $vis:vis struct $name:ident {
+            $(
+                $(#[$fmeta:meta])*
+                $kind:ident $fvis:vis $field:ident : $ty:ty,
+            )*
+        }
+    ) => {
+        $(#[$meta])*
+        $vis struct $name {
+            $(
+                $(#[$fmeta])*
+                $fvis $field: $ty,
+            )*
+        }
+
+        impl $name {
+            /// Moves every `slew` field a fraction `a` toward `target`'s and sets every `snap`
+            /// field to `target`'s.
+            pub fn slew_toward(&mut self, target: &Self, a: f64) {
+                $( $crate::slewed!(@field $kind self target a $field); )*
+            }
+        }
+    };
+    (@field slew $s:ident $t:ident $a:ident $field:ident) => {
+        $s.$field += $a * ($t.$field - $s.$field);
+    };
+    (@field snap $s:ident $t:ident $a:ident $field:ident) => {
+        $s.$field = $t.$field;
+    };
 }
 
 #[cfg(test)]
@@ -141,6 +516,112 @@ mod tests {
     }
 
     #[test]
+    fn ranges_read_as_the_messages_write_them() {
+        let c = Checker::new("f");
+        for (r, inside, outside, text) in [
+            (Range::Closed(0.0, 1.0), 1.0, 1.5, "0..=1"),
+            (Range::Open(0.0, 0.5), 0.25, 0.5, "0 < x < 0.5"),
+            (Range::AboveTo(0.0, 2.0), 2.0, 0.0, "0 < x ≤ 2"),
+            (Range::Below(0.0, 2.0), 0.0, 2.0, "0 ≤ x < 2"),
+            (Range::Positive, 1e-9, 0.0, "x > 0"),
+            (Range::NonNegative, 0.0, -1e-9, "x ≥ 0"),
+        ] {
+            assert!(c.check("k", inside, r).is_ok(), "{r}");
+            assert_eq!(c.check("k", outside, r).unwrap_err().range, text);
+            assert!(c.check("k", f64::INFINITY, r).is_err(), "{r}: inf");
+            assert!(c.check("k", f64::NAN, r).is_err(), "{r}: NaN");
+        }
+        assert!(Range::Any.contains(f64::NAN));
+        let e = c
+            .check_because("a", 7u32, Range::Closed(1.0, 6.0), "up to b")
+            .unwrap_err();
+        assert_eq!(e.to_string(), "f: a = 7 outside 1..=6: up to b");
+    }
+
+    crate::params! {
+        /// A test section.
+        pub struct Section in "sec", ranges(p: Section) {
+            /// The lower bound.
+            pub lo: f64 = 1.0, "N";
+            /// Above `lo`,
+            /// at most 10.
+            pub x: f64 = 2.0, "N", Range::Closed(p.lo, 10.0);
+            pub n: u32 = 3, "", Range::Closed(1.0, 5.0);
+            pub on: bool = true, "";
+        }
+    }
+
+    crate::params! {
+        pub struct Tuned in "tuned", ranges(p: Tuned), default(Tuned { k: 4.0 }) {
+            pub k: f64, "N/m", Range::Positive;
+        }
+    }
+
+    #[test]
+    fn a_declared_section_checks_documents_and_defaults_from_its_declaration() {
+        let d = Section::default();
+        assert_eq!((d.lo, d.x, d.n, d.on), (1.0, 2.0, 3, true));
+        let c = Checker::new("s.toml");
+        assert!(d.check(&c, &d).is_ok());
+        let bad = Section {
+            x: 0.5,
+            ..d.clone()
+        };
+        assert_eq!(
+            bad.check(&c, &bad).unwrap_err().to_string(),
+            "s.toml: sec.x = 0.5 outside 1..=10"
+        );
+        let bad = Section { n: 0, ..d.clone() };
+        assert_eq!(bad.check(&c, &bad).unwrap_err().key, "sec.n");
+        let docs = Section::docs(&d);
+        assert_eq!(docs.len(), 4);
+        assert_eq!(
+            (docs[1].key, docs[1].ty, docs[1].unit, docs[1].range),
+            ("sec.x", "f64", "N", Range::Closed(1.0, 10.0))
+        );
+        assert_eq!(docs[1].doc, "Above `lo`, at most 10.");
+        assert_eq!(docs[3].range, Range::Any);
+        assert_eq!(Tuned::default().k, 4.0);
+        assert_eq!(Tuned::docs(&Tuned::default())[0].range, Range::Positive);
+        assert!(Tuned { k: 0.0 }.check(&c, &Tuned { k: 0.0 }).is_err());
+    }
+
+    crate::slewed! {
+        #[derive(Debug, Clone, Copy, PartialEq)]
+        struct Gains {
+            slew k: f64,
+            /// Snapped.
+            snap on: bool,
+            slew c: f64,
+        }
+    }
+
+    #[test]
+    fn slewed_fields_move_and_snapped_fields_jump() {
+        let mut g = Gains {
+            k: 0.0,
+            on: false,
+            c: 4.0,
+        };
+        g.slew_toward(
+            &Gains {
+                k: 2.0,
+                on: true,
+                c: 0.0,
+            },
+            0.25,
+        );
+        assert_eq!(
+            g,
+            Gains {
+                k: 0.5,
+                on: true,
+                c: 3.0
+            }
+        );
+    }
+
+    #[test]
     fn a_preset_name_is_the_preset_and_anything_else_a_file() {
         const P: &[(&str, &str)] = &[("paper", "a = 1\n")];
         assert_eq!(
@@ -159,6 +640,13 @@ mod tests {
             "{e}"
         );
         assert!(e.ends_with("presets: paper"), "{e}");
+        assert!(
+            load_named_or_file("no-such", P)
+                .unwrap_err()
+                .is_unknown_name()
+        );
+        let e = load_named_or_file("/no/such.toml", P).unwrap_err();
+        assert!(!e.is_unknown_name());
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -6,38 +6,37 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::{ProcessError, above, range, range_because};
+use railmill_core::spec::{Checker, Loaded, Presets, Range};
 
-/// The built-in rail presets: (name, TOML text).
-pub const PRESETS: &[(&str, &str)] = &[
-    (
-        "paper-sim",
-        include_str!("../../../presets/rail/paper-sim.toml"),
-    ),
-    (
-        "paper-experiment",
-        include_str!("../../../presets/rail/paper-experiment.toml"),
-    ),
-    (
-        "full-blade",
-        include_str!("../../../presets/rail/full-blade.toml"),
-    ),
-];
+use crate::error::ProcessError;
 
-/// Names of the built-in presets.
-pub fn preset_names() -> Vec<&'static str> {
-    PRESETS.iter().map(|(n, _)| *n).collect()
-}
+/// The built-in rail presets: the rail TOML files under `presets/rail/`.
+pub const PRESETS: Presets = Presets {
+    kind: "rail",
+    ext: "toml",
+    list: &[
+        (
+            "paper-sim",
+            include_str!("../../../presets/rail/paper-sim.toml"),
+        ),
+        (
+            "paper-experiment",
+            include_str!("../../../presets/rail/paper-experiment.toml"),
+        ),
+        (
+            "full-blade",
+            include_str!("../../../presets/rail/full-blade.toml"),
+        ),
+    ],
+};
 
 /// The TOML text of a built-in preset.
 pub fn preset_text(name: &str) -> Result<&'static str, ProcessError> {
     PRESETS
-        .iter()
-        .find(|(n, _)| *n == name)
-        .map(|(_, t)| *t)
+        .get(name)
         .ok_or_else(|| ProcessError::UnknownPreset {
             name: name.to_string(),
-            known: preset_names().join(", "),
+            known: PRESETS.names().join(", "),
         })
 }
 
@@ -558,43 +557,40 @@ impl ProcessConfig {
         Self::from_toml_str(preset_text(name)?, &format!("preset rail/{name}"))
     }
 
-    /// A preset name or a path to a `.toml` file.
+    /// A preset name or a path to a rail file (railmill-core's one rule, [`Presets::load`]).
     pub fn load(name_or_path: &str) -> Result<Self, ProcessError> {
-        if preset_text(name_or_path).is_ok() {
-            return Self::preset(name_or_path);
+        match PRESETS.load(name_or_path) {
+            Ok(Loaded::Preset(n, _)) => Self::preset(n),
+            Ok(Loaded::File(text)) => Self::from_toml_str(&text, name_or_path),
+            Err(e) if e.is_unknown_name() => Err(ProcessError::UnknownPreset {
+                name: e.name,
+                known: e.presets,
+            }),
+            Err(e) => Err(ProcessError::Io {
+                path: e.name,
+                message: e.source.to_string(),
+            }),
         }
-        if name_or_path.ends_with(".toml") || std::path::Path::new(name_or_path).exists() {
-            let text = std::fs::read_to_string(name_or_path).map_err(|e| ProcessError::Io {
-                path: name_or_path.to_string(),
-                message: e.to_string(),
-            })?;
-            return Self::from_toml_str(&text, name_or_path);
-        }
-        Err(ProcessError::UnknownPreset {
-            name: name_or_path.to_string(),
-            known: preset_names().join(", "),
-        })
     }
 
     /// Range checks; every message names the key, the value and the allowed range.
     pub fn validate(&self, o: &str) -> Result<(), ProcessError> {
+        let chk = Checker::new(o);
         let b = &self.blade;
-        range(
-            o,
+        chk.range(
             "blade.taper_slope_mm_per_m",
             b.taper_slope_mm_per_m,
             0.1,
             100.0,
         )?;
-        range(o, "blade.taper_end_m", b.taper_end_m, 0.01, 40.0)?;
-        range_because(
-            o,
+        chk.range("blade.taper_end_m", b.taper_end_m, 0.01, 40.0)?;
+        chk.range_because(
             "blade.head_start_m",
             b.head_start_m,
             (b.taper_end_m, 40.0),
             "from blade.taper_end_m",
         )?;
-        range(o, "blade.head_width_mm", b.head_width_mm, 1.0, 200.0)?;
+        chk.range("blade.head_width_mm", b.head_width_mm, 1.0, 200.0)?;
         let w1 = b.taper_slope_mm_per_m * b.taper_end_m;
         if w1 >= b.head_width_mm {
             return Err(ProcessError::Inconsistent {
@@ -626,30 +622,18 @@ impl ProcessConfig {
                 });
             }
         }
-        range(o, "blade.lowering_amp_mm", b.lowering_amp_mm, 0.0, 100.0)?;
-        range(
-            o,
-            "blade.lowering_scale_mm",
-            b.lowering_scale_mm,
-            0.1,
-            1000.0,
-        )?;
-        range(o, "blade.angle_tip_deg", b.angle_tip_deg, 10.0, 170.0)?;
-        range(o, "blade.angle_head_deg", b.angle_head_deg, 10.0, 170.0)?;
-        range(o, "blade.side_lean_deg", b.side_lean_deg, -45.0, 45.0)?;
+        chk.range("blade.lowering_amp_mm", b.lowering_amp_mm, 0.0, 100.0)?;
+        chk.range("blade.lowering_scale_mm", b.lowering_scale_mm, 0.1, 1000.0)?;
+        chk.range("blade.angle_tip_deg", b.angle_tip_deg, 10.0, 170.0)?;
+        chk.range("blade.angle_head_deg", b.angle_head_deg, 10.0, 170.0)?;
+        chk.range("blade.side_lean_deg", b.side_lean_deg, -45.0, 45.0)?;
         if b.lead_radius_m != 0.0 {
-            range(o, "blade.lead_radius_m", b.lead_radius_m, 10.0, 1.0e6)?;
+            chk.range("blade.lead_radius_m", b.lead_radius_m, 10.0, 1.0e6)?;
         }
         let p = &self.pass;
-        range(o, "pass.length_mm", p.length_mm, 1.0, 40_000.0)?;
-        range(
-            o,
-            "pass.blade_start_mm",
-            p.blade_start_mm,
-            -1000.0,
-            40_000.0,
-        )?;
-        range(o, "pass.grid_mm", p.grid_mm, 0.01, 10.0)?;
+        chk.range("pass.length_mm", p.length_mm, 1.0, 40_000.0)?;
+        chk.range("pass.blade_start_mm", p.blade_start_mm, -1000.0, 40_000.0)?;
+        chk.range("pass.grid_mm", p.grid_mm, 0.01, 10.0)?;
         // Named stretches: in order along the pass, each non-empty, none overlapping the one
         // before it (a sample counts in one stretch only), names unique (reports key on them).
         for (i, s) in p.segments.iter().enumerate() {
@@ -672,82 +656,73 @@ impl ProcessConfig {
                 });
             }
             match i.checked_sub(1).map(|j| (j, &p.segments[j])) {
-                None => range(o, &format!("{key}.from_mm"), s.from_mm, 0.0, p.length_mm)?,
-                Some((j, prev)) => range_because(
-                    o,
+                None => chk.range(&format!("{key}.from_mm"), s.from_mm, 0.0, p.length_mm)?,
+                Some((j, prev)) => chk.range_because(
                     &format!("{key}.from_mm"),
                     s.from_mm,
                     (prev.to_mm, p.length_mm),
-                    &format!(
+                    format!(
                         "segments follow each other along the pass without overlapping \
                          (pass.segments[{j}].to_mm = {}, pass.length_mm = {})",
                         prev.to_mm, p.length_mm
                     ),
                 )?,
-            }
-            above(
-                o,
+            };
+            chk.check_because(
                 &format!("{key}.to_mm"),
                 s.to_mm,
-                (s.from_mm, p.length_mm),
+                Range::AboveTo(s.from_mm, p.length_mm),
                 "a segment ends after it starts and within the pass (from_mm, pass.length_mm)",
             )?;
         }
         for (i, v) in self.placement.origin_m.iter().enumerate() {
-            range(o, &format!("placement.origin_m[{i}]"), *v, -1.0e3, 1.0e3)?;
+            chk.range(&format!("placement.origin_m[{i}]"), *v, -1.0e3, 1.0e3)?;
         }
         let r = &self.burr;
-        range(o, "burr.height_min_mm", r.height_min_mm, 0.0, 5.0)?;
-        range_because(
-            o,
+        chk.range("burr.height_min_mm", r.height_min_mm, 0.0, 5.0)?;
+        chk.range_because(
             "burr.height_max_mm",
             r.height_max_mm,
             (r.height_min_mm, 5.0),
             "from burr.height_min_mm",
         )?;
-        range_because(
-            o,
+        chk.range_because(
             "burr.height_mean_mm",
             r.height_mean_mm,
             (r.height_min_mm, r.height_max_mm),
             "burr.height_min_mm ..= burr.height_max_mm",
         )?;
-        range(o, "burr.height_sd_mm", r.height_sd_mm, 0.0, 5.0)?;
-        range(o, "burr.root_min_mm", r.root_min_mm, 0.0, 5.0)?;
-        range_because(
-            o,
+        chk.range("burr.height_sd_mm", r.height_sd_mm, 0.0, 5.0)?;
+        chk.range("burr.root_min_mm", r.root_min_mm, 0.0, 5.0)?;
+        chk.range_because(
             "burr.root_max_mm",
             r.root_max_mm,
             (r.root_min_mm, 5.0),
             "from burr.root_min_mm",
         )?;
-        range_because(
-            o,
+        chk.range_because(
             "burr.root_mean_mm",
             r.root_mean_mm,
             (r.root_min_mm, r.root_max_mm),
             "burr.root_min_mm ..= burr.root_max_mm",
         )?;
-        range(o, "burr.root_sd_mm", r.root_sd_mm, 0.0, 5.0)?;
-        range(o, "burr.corr_length_mm", r.corr_length_mm, 0.1, 10_000.0)?;
-        range(
-            o,
+        chk.range("burr.root_sd_mm", r.root_sd_mm, 0.0, 5.0)?;
+        chk.range("burr.corr_length_mm", r.corr_length_mm, 0.1, 10_000.0)?;
+        chk.range(
             "burr.hard_spot_rate_per_m",
             r.hard_spot_rate_per_m,
             0.0,
             1000.0,
         )?;
-        range(
-            o,
+        chk.range(
             "burr.hard_spot_length_mm",
             r.hard_spot_length_mm,
             0.1,
             1000.0,
         )?;
-        range(o, "burr.hard_spot_factor", r.hard_spot_factor, 1.0, 3.0)?;
-        range(o, "edge_error.sd_mm", self.edge_error.sd_mm, 0.0, 2.0)?;
-        range(
-            o,
+        chk.range("burr.hard_spot_factor", r.hard_spot_factor, 1.0, 3.0)?;
+        chk.range("edge_error.sd_mm", self.edge_error.sd_mm, 0.0, 2.0)?;
+        chk.range(
             "edge_error.corr_length_mm",
             self.edge_error.corr_length_mm,
             0.1,
@@ -768,29 +743,22 @@ impl ProcessConfig {
             100.0,
         )?;
         let c = &self.cut;
-        range(o, "cut.feed_mm_s", c.feed_mm_s, 0.01, 500.0)?;
-        range(o, "cut.spindle_rpm", c.spindle_rpm, 100.0, 100_000.0)?;
-        range(o, "cut.chamfer_leg_mm", c.chamfer_leg_mm, 0.05, 10.0)?;
-        range_because(
-            o,
+        chk.range("cut.feed_mm_s", c.feed_mm_s, 0.01, 500.0)?;
+        chk.range("cut.spindle_rpm", c.spindle_rpm, 100.0, 100_000.0)?;
+        chk.range("cut.chamfer_leg_mm", c.chamfer_leg_mm, 0.05, 10.0)?;
+        chk.range_because(
             "cut.chamfer_min_mm",
             c.chamfer_min_mm,
             (0.0, c.chamfer_leg_mm),
             "up to cut.chamfer_leg_mm",
         )?;
         let t = &self.cutter;
-        range(o, "cutter.diameter_mm", t.diameter_mm, 0.5, 50.0)?;
-        range(o, "cutter.flutes", f64::from(t.flutes), 1.0, 12.0)?;
-        range(o, "cutter.helix_deg", t.helix_deg, 0.0, 60.0)?;
-        range(o, "cutter.runout_um", t.runout_um, 0.0, 100.0)?;
-        range(
-            o,
-            "cutter.runout_phase_deg",
-            t.runout_phase_deg,
-            -360.0,
-            360.0,
-        )?;
-        range(o, "cutter.flute_length_mm", t.flute_length_mm, 1.0, 100.0)?;
+        chk.range("cutter.diameter_mm", t.diameter_mm, 0.5, 50.0)?;
+        chk.range("cutter.flutes", f64::from(t.flutes), 1.0, 12.0)?;
+        chk.range("cutter.helix_deg", t.helix_deg, 0.0, 60.0)?;
+        chk.range("cutter.runout_um", t.runout_um, 0.0, 100.0)?;
+        chk.range("cutter.runout_phase_deg", t.runout_phase_deg, -360.0, 360.0)?;
+        chk.range("cutter.flute_length_mm", t.flute_length_mm, 1.0, 100.0)?;
         if c.chamfer_leg_mm * 2.0 > t.diameter_mm {
             return Err(ProcessError::Inconsistent {
                 origin: o.into(),
@@ -801,21 +769,20 @@ impl ProcessConfig {
                 ),
             });
         }
-        range(
-            o,
+        chk.range(
             "material.hardness_hb",
             self.material.hardness_hb,
             150.0,
             450.0,
         )?;
         let e = &self.empirical;
-        range(o, "empirical.k_f", e.k_f, 0.0, 1.0e5)?;
-        range(o, "empirical.exp_ae", e.exp_ae, 0.1, 2.0)?;
-        range(o, "empirical.exp_fz", e.exp_fz, 0.1, 2.0)?;
-        range(o, "empirical.exp_d", e.exp_d, 0.0, 2.0)?;
-        range(o, "empirical.c_t", e.c_t, 0.0, 1.0)?;
-        range(o, "empirical.c_n", e.c_n, 0.0, 1.0)?;
-        range(o, "empirical.c_b", e.c_b, 0.0, 1.0)?;
+        chk.range("empirical.k_f", e.k_f, 0.0, 1.0e5)?;
+        chk.range("empirical.exp_ae", e.exp_ae, 0.1, 2.0)?;
+        chk.range("empirical.exp_fz", e.exp_fz, 0.1, 2.0)?;
+        chk.range("empirical.exp_d", e.exp_d, 0.0, 2.0)?;
+        chk.range("empirical.c_t", e.c_t, 0.0, 1.0)?;
+        chk.range("empirical.c_n", e.c_n, 0.0, 1.0)?;
+        chk.range("empirical.c_b", e.c_b, 0.0, 1.0)?;
         let norm = (e.c_t * e.c_t + e.c_n * e.c_n + e.c_b * e.c_b).sqrt();
         if (norm - 1.0).abs() > 0.01 {
             return Err(ProcessError::Inconsistent {
@@ -829,70 +796,58 @@ impl ProcessConfig {
             });
         }
         let m = &self.mechanistic;
-        range(o, "mechanistic.kc11_n_mm2", m.kc11_n_mm2, 0.0, 10_000.0)?;
-        range(o, "mechanistic.mc", m.mc, 0.0, 0.9)?;
-        range(o, "mechanistic.radial_ratio", m.radial_ratio, 0.0, 5.0)?;
-        range(o, "mechanistic.axial_ratio", m.axial_ratio, 0.0, 5.0)?;
-        range(o, "mechanistic.k_te_n_mm", m.k_te_n_mm, 0.0, 1000.0)?;
-        range(o, "mechanistic.k_re_n_mm", m.k_re_n_mm, 0.0, 1000.0)?;
-        range(o, "mechanistic.k_ae_n_mm", m.k_ae_n_mm, 0.0, 1000.0)?;
-        range(
-            o,
+        chk.range("mechanistic.kc11_n_mm2", m.kc11_n_mm2, 0.0, 10_000.0)?;
+        chk.range("mechanistic.mc", m.mc, 0.0, 0.9)?;
+        chk.range("mechanistic.radial_ratio", m.radial_ratio, 0.0, 5.0)?;
+        chk.range("mechanistic.axial_ratio", m.axial_ratio, 0.0, 5.0)?;
+        chk.range("mechanistic.k_te_n_mm", m.k_te_n_mm, 0.0, 1000.0)?;
+        chk.range("mechanistic.k_re_n_mm", m.k_re_n_mm, 0.0, 1000.0)?;
+        chk.range("mechanistic.k_ae_n_mm", m.k_ae_n_mm, 0.0, 1000.0)?;
+        chk.range(
             "mechanistic.slices",
             f64::from(m.slices),
             4.0,
             crate::law::MAX_SLICES as f64,
         )?;
         let k = &self.contact;
-        range(o, "contact.k_edge_n_mm", k.k_edge_n_mm, 1.0, 1.0e6)?;
-        range(
-            o,
+        chk.range("contact.k_edge_n_mm", k.k_edge_n_mm, 1.0, 1.0e6)?;
+        chk.range(
             "contact.k_edge_per_width_n_mm2",
             k.k_edge_per_width_n_mm2,
             0.0,
             1.0e5,
         )?;
-        range(o, "contact.c_edge_n_s_mm", k.c_edge_n_s_mm, 0.0, 1.0e3)?;
-        range(o, "contact.mu", k.mu, 0.0, 2.0)?;
-        range(o, "contact.v_reg_mm_s", k.v_reg_mm_s, 1.0e-4, 1.0e3)?;
-        range(o, "contact.viscous_n_s_mm", k.viscous_n_s_mm, 0.0, 1.0e3)?;
+        chk.range("contact.c_edge_n_s_mm", k.c_edge_n_s_mm, 0.0, 1.0e3)?;
+        chk.range("contact.mu", k.mu, 0.0, 2.0)?;
+        chk.range("contact.v_reg_mm_s", k.v_reg_mm_s, 1.0e-4, 1.0e3)?;
+        chk.range("contact.viscous_n_s_mm", k.viscous_n_s_mm, 0.0, 1.0e3)?;
         let s = &self.sensor;
-        range(o, "sensor.rate_hz", s.rate_hz, 1.0, 100_000.0)?;
-        range(o, "sensor.noise_force_n", s.noise_force_n, 0.0, 100.0)?;
-        range(o, "sensor.noise_torque_nm", s.noise_torque_nm, 0.0, 10.0)?;
-        range(o, "sensor.bias_force_n", s.bias_force_n, 0.0, 100.0)?;
-        range(o, "sensor.bias_torque_nm", s.bias_torque_nm, 0.0, 10.0)?;
-        range(
-            o,
+        chk.range("sensor.rate_hz", s.rate_hz, 1.0, 100_000.0)?;
+        chk.range("sensor.noise_force_n", s.noise_force_n, 0.0, 100.0)?;
+        chk.range("sensor.noise_torque_nm", s.noise_torque_nm, 0.0, 10.0)?;
+        chk.range("sensor.bias_force_n", s.bias_force_n, 0.0, 100.0)?;
+        chk.range("sensor.bias_torque_nm", s.bias_torque_nm, 0.0, 10.0)?;
+        chk.range(
             "sensor.drift_force_n_sqrt_s",
             s.drift_force_n_sqrt_s,
             0.0,
             10.0,
         )?;
-        range(
-            o,
-            "sensor.resolution_force_n",
-            s.resolution_force_n,
-            0.0,
-            10.0,
-        )?;
-        range(
-            o,
+        chk.range("sensor.resolution_force_n", s.resolution_force_n, 0.0, 10.0)?;
+        chk.range(
             "sensor.resolution_torque_nm",
             s.resolution_torque_nm,
             0.0,
             1.0,
         )?;
-        range(o, "sensor.delay_s", s.delay_s, 0.0, 1.0)?;
-        range_because(
-            o,
+        chk.range("sensor.delay_s", s.delay_s, 0.0, 1.0)?;
+        chk.range_because(
             "sensor.jitter_s",
             s.jitter_s,
             (0.0, 0.99 / s.rate_hz),
             "below one sample period (1 / sensor.rate_hz), so that samples stay in order",
         )?;
-        range_because(
-            o,
+        chk.range_because(
             "sensor.cutoff_hz",
             s.cutoff_hz,
             (0.0, s.rate_hz / 2.0),
@@ -917,37 +872,38 @@ impl ProcessConfig {
     /// [`SENSOR_QUEUE`]; a longer delay dropped samples without a word (a 1 s delay at 1 kHz
     /// delivered none at all).
     fn check_sensor_queue(&self, o: &str) -> Result<(), ProcessError> {
+        let chk = Checker::new(o);
         let s = &self.sensor;
         let in_flight_max = (SENSOR_QUEUE - 2) as f64;
-        range_because(
-            o,
+        chk.range_because(
             "sensor.delay_s",
             s.delay_s,
             (0.0, in_flight_max / s.rate_hz - s.jitter_s),
-            &format!(
+            format!(
                 "at most {in_flight_max} sample periods in flight with sensor.jitter_s = {} \
                  (sensor.rate_hz = {})",
                 s.jitter_s, s.rate_hz
             ),
-        )
+        )?;
+        Ok(())
     }
 
     /// Overlapping hard spots multiply their factors: more than [`MAX_HARD_SPOTS_PER_LENGTH`]
     /// spots per spot length gives products of many factors (1000 spots of 1 m per metre at a
     /// factor of 3 gave forces of 1e277 N).
     fn check_hard_spots(&self, o: &str) -> Result<(), ProcessError> {
+        let chk = Checker::new(o);
         let r = &self.burr;
         let per_spot = r.hard_spot_rate_per_m * r.hard_spot_length_mm * 1e-3;
         if r.hard_spot_factor > 1.0 && per_spot > MAX_HARD_SPOTS_PER_LENGTH {
-            range_because(
-                o,
+            chk.range_because(
                 "burr.hard_spot_rate_per_m",
                 r.hard_spot_rate_per_m,
                 (
                     0.0,
                     MAX_HARD_SPOTS_PER_LENGTH / (r.hard_spot_length_mm * 1e-3),
                 ),
-                &format!(
+                format!(
                     "at most {MAX_HARD_SPOTS_PER_LENGTH} spots per spot length \
                      (burr.hard_spot_length_mm = {}; overlapping spots multiply their factors)",
                     r.hard_spot_length_mm
@@ -961,6 +917,7 @@ impl ProcessConfig {
     /// cutter axis, which must stay within the cutter's reach (1.5 cells ≤ its radius), and a
     /// cell must resolve the fields the cut follows (at most half a correlation length).
     fn check_grid(&self, o: &str) -> Result<(), ProcessError> {
+        let chk = Checker::new(o);
         let mut grid_max = (
             self.cutter.diameter_mm / 3.0,
             "cutter.diameter_mm / 3".to_string(),
@@ -977,56 +934,57 @@ impl ProcessConfig {
                 "edge_error.corr_length_mm / 2",
             );
         }
-        range_because(
-            o,
+        chk.range_because(
             "pass.grid_mm",
             self.pass.grid_mm,
             (0.01, grid_max.0.min(10.0)),
-            &format!(
+            format!(
                 "a cell of the removed-material record at most {} = {} mm",
                 grid_max.1, grid_max.0
             ),
-        )
+        )?;
+        Ok(())
     }
 
     /// The nominal pass must end within the simulator's time cap [`MAX_PASS_TIME_S`] (and the
     /// open-loop check within 1e8 steps of 1 ms): a 40 m pass at 0.01 mm/s took 4e9 steps.
     fn check_pass_time(&self, o: &str) -> Result<(), ProcessError> {
+        let chk = Checker::new(o);
         let length = self.pass.length_mm;
-        range_because(
-            o,
+        chk.range_because(
             "cut.feed_mm_s",
             self.cut.feed_mm_s,
             ((length / MAX_PASS_TIME_S).max(0.01), 500.0),
-            &format!(
+            format!(
                 "the pass of pass.length_mm = {length} mm must take at most {MAX_PASS_TIME_S} s"
             ),
-        )
+        )?;
+        Ok(())
     }
 
     /// The reduced (co-simulation) model's engagement must lie on the cutter.
     fn check_cosim_engagement(&self, o: &str) -> Result<(), ProcessError> {
+        let chk = Checker::new(o);
         let (c, t) = (&self.cosim, &self.cutter);
-        range_because(
-            o,
+        chk.range_because(
             "cosim.radial_depth_mm",
             c.radial_depth_mm,
             (0.0, t.diameter_mm.min(10.0)),
-            &format!(
+            format!(
                 "a radial depth of cut at most the cutter's diameter (cutter.diameter_mm = {})",
                 t.diameter_mm
             ),
         )?;
-        range_because(
-            o,
+        chk.range_because(
             "cosim.axial_depth_mm",
             c.axial_depth_mm,
             (0.01, t.flute_length_mm.min(50.0)),
-            &format!(
+            format!(
                 "an axial depth of cut at most the fluted length (cutter.flute_length_mm = {})",
                 t.flute_length_mm
             ),
-        )
+        )?;
+        Ok(())
     }
 
     /// Serialize back to TOML (for `presets print`-style output).

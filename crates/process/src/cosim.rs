@@ -25,7 +25,9 @@ use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
 use crate::config::ProcessConfig;
-use crate::error::{ProcessError, range};
+use railmill_core::spec::Checker;
+
+use crate::error::ProcessError;
 use crate::field::Field1D;
 use crate::geometry::{EdgeFrame, RailEdge};
 use crate::process::MillingProcess;
@@ -84,33 +86,25 @@ impl Default for CosimConfig {
 impl CosimConfig {
     /// Range checks; messages name the key (`cosim.*`), the value and the allowed range.
     pub fn validate(&self, o: &str) -> Result<(), ProcessError> {
-        range(
-            o,
+        let chk = Checker::new(o);
+        chk.range(
             "cosim.normal_stiffness_n_per_um",
             self.normal_stiffness_n_per_um,
             1e-4,
             100.0,
         )?;
-        range(
-            o,
+        chk.range(
             "cosim.normal_damping_n_s_per_m",
             self.normal_damping_n_s_per_m,
             0.0,
             1e5,
         )?;
-        range(o, "cosim.friction", self.friction, 0.0, 3.0)?;
-        range(o, "cosim.k_f", self.k_f, 1e-3, 1e4)?;
-        range(o, "cosim.radial_depth_mm", self.radial_depth_mm, 0.0, 10.0)?;
-        range(o, "cosim.axial_depth_mm", self.axial_depth_mm, 0.01, 50.0)?;
-        range(
-            o,
-            "cosim.entry_chamfer_mm",
-            self.entry_chamfer_mm,
-            1e-3,
-            10.0,
-        )?;
-        range(
-            o,
+        chk.range("cosim.friction", self.friction, 0.0, 3.0)?;
+        chk.range("cosim.k_f", self.k_f, 1e-3, 1e4)?;
+        chk.range("cosim.radial_depth_mm", self.radial_depth_mm, 0.0, 10.0)?;
+        chk.range("cosim.axial_depth_mm", self.axial_depth_mm, 0.01, 50.0)?;
+        chk.range("cosim.entry_chamfer_mm", self.entry_chamfer_mm, 1e-3, 10.0)?;
+        chk.range(
             "cosim.tooth_slices",
             f64::from(self.tooth_slices),
             1.0,

@@ -12,14 +12,9 @@ pub enum ProcessError {
     /// TOML that does not parse or has an unknown key or a wrong type.
     #[error("{origin}: {message}")]
     Parse { origin: String, message: String },
-    /// A value outside its allowed range.
-    #[error("{origin}: key `{key}` = {value} is out of range (allowed: {allowed})")]
-    Range {
-        origin: String,
-        key: String,
-        value: f64,
-        allowed: String,
-    },
+    /// A value outside its allowed range (railmill-core's one configuration error).
+    #[error(transparent)]
+    Spec(#[from] railmill_core::SpecError),
     /// A configuration that is inconsistent as a whole.
     #[error("{origin}: {message}")]
     Invalid { origin: String, message: String },
@@ -34,68 +29,4 @@ pub enum ProcessError {
     /// A query at an arc length outside the pass.
     #[error("arc length s = {s_mm:.3} mm is outside the pass [0, {length_mm:.3}] mm")]
     OutOfPass { s_mm: f64, length_mm: f64 },
-}
-
-pub(crate) fn range(
-    origin: &str,
-    key: &str,
-    value: f64,
-    lo: f64,
-    hi: f64,
-) -> Result<(), ProcessError> {
-    if value.is_finite() && value >= lo && value <= hi {
-        Ok(())
-    } else {
-        Err(ProcessError::Range {
-            origin: origin.to_string(),
-            key: key.to_string(),
-            value,
-            allowed: format!("{lo} ..= {hi}"),
-        })
-    }
-}
-
-/// [`range`] with a bound that another key sets: `why` says which (it follows the range in
-/// the message, e.g. "≤ cutter.diameter_mm / 3").
-pub(crate) fn range_because(
-    origin: &str,
-    key: &str,
-    value: f64,
-    (lo, hi): (f64, f64),
-    why: &str,
-) -> Result<(), ProcessError> {
-    range(origin, key, value, lo, hi).map_err(|e| match e {
-        ProcessError::Range {
-            origin,
-            key,
-            value,
-            allowed,
-        } => ProcessError::Range {
-            origin,
-            key,
-            value,
-            allowed: format!("{allowed}: {why}"),
-        },
-        other => other,
-    })
-}
-
-/// `lo < value ≤ hi` (finite): a length that must not be empty.
-pub(crate) fn above(
-    origin: &str,
-    key: &str,
-    value: f64,
-    (lo, hi): (f64, f64),
-    why: &str,
-) -> Result<(), ProcessError> {
-    if value.is_finite() && value > lo && value <= hi {
-        Ok(())
-    } else {
-        Err(ProcessError::Range {
-            origin: origin.to_string(),
-            key: key.to_string(),
-            value,
-            allowed: format!("above {lo}, up to {hi}: {why}"),
-        })
-    }
 }

@@ -2,6 +2,8 @@
 //! the ends. Used for the rail's registration / straightness error along n (`edge_error.knots_mm`)
 //! and the thin edge's stiffness factor along s (`contact.k_edge_factor`).
 
+use railmill_core::spec::Checker;
+
 use crate::error::ProcessError;
 
 /// A piecewise-linear profile in SI arc length (m) → value (the caller's unit).
@@ -62,15 +64,10 @@ pub(crate) fn check_knots(
     lo: f64,
     hi: f64,
 ) -> Result<(), ProcessError> {
+    let chk = Checker::new(origin);
     for (i, k) in knots.iter().enumerate() {
-        crate::error::range(
-            origin,
-            &format!("{key}[{i}][0] (s_mm)"),
-            k[0],
-            -1.0e3,
-            4.1e4,
-        )?;
-        crate::error::range(origin, &format!("{key}[{i}][1]"), k[1], lo, hi)?;
+        chk.range(&format!("{key}[{i}][0] (s_mm)"), k[0], -1.0e3, 4.1e4)?;
+        chk.range(&format!("{key}[{i}][1]"), k[1], lo, hi)?;
         if i > 0 && k[0] <= knots[i - 1][0] {
             return Err(ProcessError::Invalid {
                 origin: origin.to_string(),

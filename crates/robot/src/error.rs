@@ -14,14 +14,9 @@ pub enum RobotError {
     /// The TOML text does not parse or has unknown keys / wrong types.
     #[error("{origin}: {message}")]
     Parse { origin: String, message: String },
-    /// A value is outside its allowed range.
-    #[error("{origin}: key `{key}` = {value} is out of range: {allowed}")]
-    Range {
-        origin: String,
-        key: String,
-        value: String,
-        allowed: String,
-    },
+    /// A value outside its allowed range (railmill-core's one configuration error).
+    #[error(transparent)]
+    Spec(#[from] railmill_core::SpecError),
     /// The model has a different number of movable joints than the type asks for.
     #[error("{origin}: the model has {found} movable joints, expected {expected}")]
     JointCount {

@@ -10,6 +10,8 @@
 
 use nalgebra::{Isometry3, Matrix3, SVector, Translation3, UnitQuaternion, Vector3};
 
+use railmill_core::spec::{Loaded, Presets};
+
 use crate::error::RobotError;
 
 /// A vector with one entry per joint.
@@ -235,11 +237,15 @@ impl JointFrame {
 /// The robot of the paper.
 pub type Robot7 = RobotModel<7>;
 
-/// Built-in presets: (name, TOML text).
-pub const PRESETS: &[(&str, &str)] = &[(
-    "paper-7dof",
-    include_str!("../../../presets/robot/paper-7dof.toml"),
-)];
+/// Built-in presets: the robot TOML files under `presets/robot/`.
+pub const PRESETS: Presets = Presets {
+    kind: "robot",
+    ext: "toml",
+    list: &[(
+        "paper-7dof",
+        include_str!("../../../presets/robot/paper-7dof.toml"),
+    )],
+};
 
 /// The paper robot as URDF (same robot as the `paper-7dof` TOML preset).
 pub const PAPER_URDF: &str = include_str!("../../../presets/robot/paper-7dof.urdf");
@@ -251,42 +257,43 @@ fn rot(x: &Isometry3<f64>) -> Matrix3<f64> {
 impl<const N: usize> RobotModel<N> {
     /// A built-in preset by name (`paper-7dof`).
     pub fn preset(name: &str) -> Result<Self, RobotError> {
-        match PRESETS.iter().find(|(n, _)| *n == name) {
-            Some((n, text)) => Self::from_toml_str(text, &format!("preset {n}")),
+        match PRESETS.get(name) {
+            Some(text) => Self::from_toml_str(text, &format!("preset {name}")),
             None => Err(RobotError::UnknownPreset {
                 name: name.to_string(),
-                known: PRESETS
-                    .iter()
-                    .map(|(n, _)| *n)
-                    .collect::<Vec<_>>()
-                    .join(", "),
+                known: PRESETS.names().join(", "),
             }),
         }
     }
 
-    /// A preset name, or a path to a `.toml` or `.urdf` file. A URDF file is read as the chain
-    /// from its root link to the link `tool` (or, if there is none, its single leaf link).
+    /// A preset name, or a path to a robot file (railmill-core's one rule,
+    /// [`Presets::load`]): a `.urdf` or `.xml` file is read as URDF, the chain from its root
+    /// link to the link `tool` (or, if there is none, its single leaf link); any other file as
+    /// the TOML description.
     pub fn load(name_or_path: &str) -> Result<Self, RobotError> {
-        if PRESETS.iter().any(|(n, _)| *n == name_or_path) {
-            return Self::preset(name_or_path);
-        }
-        let path = std::path::Path::new(name_or_path);
-        let ext = path
+        let text = match PRESETS.load(name_or_path) {
+            Ok(Loaded::Preset(n, _)) => return Self::preset(n),
+            Ok(Loaded::File(text)) => text,
+            Err(e) if e.is_unknown_name() => {
+                return Err(RobotError::UnknownPreset {
+                    name: e.name,
+                    known: e.presets,
+                });
+            }
+            Err(e) => {
+                return Err(RobotError::Io {
+                    origin: e.name,
+                    source: e.source,
+                });
+            }
+        };
+        let ext = std::path::Path::new(name_or_path)
             .extension()
             .and_then(|e| e.to_str())
             .map(|e| e.to_ascii_lowercase());
         match ext.as_deref() {
-            Some("toml") | Some("urdf") | Some("xml") => {}
-            _ => return Self::preset(name_or_path),
-        }
-        let text = std::fs::read_to_string(path).map_err(|source| RobotError::Io {
-            origin: name_or_path.to_string(),
-            source,
-        })?;
-        if ext.as_deref() == Some("toml") {
-            Self::from_toml_str(&text, name_or_path)
-        } else {
-            crate::urdf::from_urdf_auto(&text, name_or_path)
+            Some("urdf") | Some("xml") => crate::urdf::from_urdf_auto(&text, name_or_path),
+            _ => Self::from_toml_str(&text, name_or_path),
         }
     }
 
@@ -320,12 +327,12 @@ impl<const N: usize> RobotModel<N> {
             });
         }
         if p.home.len() != N {
-            return Err(RobotError::Range {
+            return Err(RobotError::Spec(railmill_core::SpecError {
                 origin: p.origin,
                 key: "home".into(),
                 value: format!("{} values", p.home.len()),
-                allowed: format!("exactly {N} values"),
-            });
+                range: format!("exactly {N} values"),
+            }));
         }
         let last_to_tool = p.last_to_flange * p.tool.flange_to_tool;
         let mut m = Self {
@@ -386,27 +393,27 @@ impl<const N: usize> RobotModel<N> {
         }
         for i in 0..N {
             if !(m.q_min[i] <= m.home[i] && m.home[i] <= m.q_max[i]) {
-                return Err(RobotError::Range {
+                return Err(RobotError::Spec(railmill_core::SpecError {
                     origin: p.origin,
                     key: format!("home[{i}]"),
                     value: format!("{}", m.home[i]),
-                    allowed: format!(
-                        "within the limits of joint `{}`: [{}, {}]",
+                    range: format!(
+                        "within the limits of joint `{}`: {}..={}",
                         m.joints[i].name, m.q_min[i], m.q_max[i]
                     ),
-                });
+                }));
             }
         }
         // The mass matrix must be positive definite (every joint must move some mass/inertia).
         let mut ws = crate::RobotWorkspace::new(&m);
         let mm = crate::crba(&m, &mut ws, &m.home);
         if mm.cholesky().is_none() {
-            return Err(RobotError::Range {
+            return Err(RobotError::Spec(railmill_core::SpecError {
                 origin: p.origin,
                 key: "mass / inertia".into(),
                 value: "mass matrix at home".into(),
-                allowed: "positive definite (every joint must move some mass or inertia)".into(),
-            });
+                range: "positive definite (every joint must move some mass or inertia)".into(),
+            }));
         }
         Ok(m)
     }

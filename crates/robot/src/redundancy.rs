@@ -20,6 +20,7 @@ use crate::kinematics::{
 use crate::lanes::Lanes;
 use crate::linalg::{Col, Spd6System};
 use crate::model::{JointVec, RobotModel};
+use railmill_core::spec::{Checker, Range};
 
 /// Parameters of the redundancy resolution. Vectors have one entry per joint.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -78,65 +79,44 @@ impl Default for RedundancyParams {
 impl RedundancyParams {
     /// Check the parameters against a robot with `n` joints; the error names the key.
     pub fn validate(&self, n: usize) -> Result<(), RobotError> {
-        let err = |key: &str, value: String, allowed: &str| RobotError::Range {
-            origin: "redundancy parameters".into(),
-            key: key.into(),
-            value,
-            allowed: allowed.into(),
-        };
+        let c = Checker::new("redundancy parameters");
         for (key, v) in [
             ("weights", &self.weights),
             ("joint_damping", &self.joint_damping),
             ("limit_margin", &self.limit_margin),
         ] {
             if v.len() != n {
-                return Err(err(
-                    key,
-                    format!("{} values", v.len()),
-                    &format!("exactly {n} values"),
-                ));
+                let values = format!("{} values", v.len());
+                return Err(c
+                    .outside(key, values, format_args!("exactly {n} values"))
+                    .into());
             }
         }
         for (i, w) in self.weights.iter().enumerate() {
-            if !(w.is_finite() && *w > 0.0 && *w <= 1e6) {
-                return Err(err(&format!("weights[{i}]"), format!("{w}"), "(0, 1e6]"));
-            }
+            c.check(&format!("weights[{i}]"), *w, Range::AboveTo(0.0, 1e6))?;
         }
         for (i, t) in self.joint_damping.iter().enumerate() {
-            if !(t.is_finite() && *t >= 0.0 && *t <= 1e4) {
-                return Err(err(
-                    &format!("joint_damping[{i}]"),
-                    format!("{t}"),
-                    "[0, 1e4]",
-                ));
-            }
+            c.range(&format!("joint_damping[{i}]"), *t, 0.0, 1e4)?;
         }
-        let scalars = [
-            ("gradient_gain", self.gradient_gain, 0.0, 1e6),
-            (
-                "velocity_gradient_gain",
-                self.velocity_gradient_gain,
-                0.0,
-                1e4,
-            ),
-            ("damping_min", self.damping_min, 0.0, 10.0),
-            ("damping_max", self.damping_max, 0.0, 10.0),
-            (
-                "manipulability_threshold",
-                self.manipulability_threshold,
-                0.0,
-                1e3,
-            ),
-            ("limit_weight", self.limit_weight, 0.0, 1e6),
-            ("under_tool_weight", self.under_tool_weight, 0.0, 1e6),
-            ("under_tool_offset", self.under_tool_offset, -100.0, 100.0),
-            ("posture_weight", self.posture_weight, 0.0, 1e6),
-        ];
-        for (key, v, lo, hi) in scalars {
-            if !(v.is_finite() && v >= lo && v <= hi) {
-                return Err(err(key, format!("{v}"), &format!("[{lo}, {hi}]")));
-            }
-        }
+        c.range("gradient_gain", self.gradient_gain, 0.0, 1e6)?;
+        c.range(
+            "velocity_gradient_gain",
+            self.velocity_gradient_gain,
+            0.0,
+            1e4,
+        )?;
+        c.range("damping_min", self.damping_min, 0.0, 10.0)?;
+        c.range("damping_max", self.damping_max, 0.0, 10.0)?;
+        c.range(
+            "manipulability_threshold",
+            self.manipulability_threshold,
+            0.0,
+            1e3,
+        )?;
+        c.range("limit_weight", self.limit_weight, 0.0, 1e6)?;
+        c.range("under_tool_weight", self.under_tool_weight, 0.0, 1e6)?;
+        c.range("under_tool_offset", self.under_tool_offset, -100.0, 100.0)?;
+        c.range("posture_weight", self.posture_weight, 0.0, 1e6)?;
         Ok(())
     }
 }
@@ -183,14 +163,12 @@ impl<const N: usize> RedundancyResolver<N> {
         params.validate(N)?;
         for (i, b) in params.limit_margin.iter().enumerate() {
             let half = 0.5 * (model.q_max()[i] - model.q_min()[i]);
-            if !(b.is_finite() && *b > 0.0 && *b <= half) {
-                return Err(RobotError::Range {
-                    origin: "redundancy parameters".into(),
-                    key: format!("limit_margin[{i}]"),
-                    value: format!("{b}"),
-                    allowed: format!("(0, {half}] (half the range of joint {i})"),
-                });
-            }
+            Checker::new("redundancy parameters").check_because(
+                &format!("limit_margin[{i}]"),
+                *b,
+                Range::AboveTo(0.0, half),
+                format_args!("half the range of joint {i}"),
+            )?;
         }
         let b = JointVec::<N>::from_column_slice(&params.limit_margin);
         let (q_min, q_max) = (*model.q_min(), *model.q_max());

@@ -6,6 +6,9 @@
 use nalgebra::{Isometry3, Matrix3, Translation3, UnitQuaternion, Vector3};
 use serde::Deserialize;
 
+use railmill_core::SpecError;
+use railmill_core::spec::{Checker, Range};
+
 use crate::error::RobotError;
 use crate::model::{DhRow, Inertial, Joint, JointType, ModelParts, Tool, rpy_matrix};
 
@@ -69,77 +72,47 @@ struct ToolFile {
     sensor_rpy_deg: [f64; 3],
 }
 
-struct Checker<'a> {
-    origin: &'a str,
+fn vec3(c: &Checker, key: &str, v: &[f64; 3], lim: f64) -> Result<Vector3<f64>, SpecError> {
+    for (k, x) in v.iter().enumerate() {
+        c.range(&format!("{key}[{k}]"), *x, -lim, lim)?;
+    }
+    Ok(Vector3::new(v[0], v[1], v[2]))
 }
 
-impl Checker<'_> {
-    fn range(&self, key: &str, v: f64, lo: f64, hi: f64) -> Result<f64, RobotError> {
-        if v.is_finite() && v >= lo && v <= hi {
-            Ok(v)
-        } else {
-            Err(RobotError::Range {
-                origin: self.origin.into(),
-                key: key.into(),
-                value: format!("{v}"),
-                allowed: format!("[{lo}, {hi}]"),
-            })
-        }
+fn inertia(c: &Checker, key: &str, v: &[f64; 6]) -> Result<Matrix3<f64>, SpecError> {
+    for (k, x) in v.iter().enumerate() {
+        c.range(&format!("{key}[{k}]"), *x, -1.0e4, 1.0e4)?;
     }
-    fn positive(&self, key: &str, v: f64, hi: f64) -> Result<f64, RobotError> {
-        if v.is_finite() && v > 0.0 && v <= hi {
-            Ok(v)
-        } else {
-            Err(RobotError::Range {
-                origin: self.origin.into(),
-                key: key.into(),
-                value: format!("{v}"),
-                allowed: format!("(0, {hi}]"),
-            })
-        }
+    let [ixx, iyy, izz, ixy, ixz, iyz] = *v;
+    let m = Matrix3::new(ixx, ixy, ixz, ixy, iyy, iyz, ixz, iyz, izz);
+    let e = m.symmetric_eigenvalues();
+    let tol = 1e-9 * (ixx.abs() + iyy.abs() + izz.abs()).max(1e-12);
+    let tri = ixx + iyy + tol >= izz && iyy + izz + tol >= ixx && izz + ixx + tol >= iyy;
+    if e.min() < -tol || !tri {
+        return Err(c.outside(
+            key,
+            format_args!("{v:?}"),
+            "a physical inertia tensor [ixx, iyy, izz, ixy, ixz, iyz]: positive semi-definite, \
+             each principal moment at most the sum of the other two",
+        ));
     }
-    fn vec3(&self, key: &str, v: &[f64; 3], lim: f64) -> Result<Vector3<f64>, RobotError> {
-        for (k, x) in v.iter().enumerate() {
-            self.range(&format!("{key}[{k}]"), *x, -lim, lim)?;
-        }
-        Ok(Vector3::new(v[0], v[1], v[2]))
-    }
-    fn inertia(&self, key: &str, v: &[f64; 6]) -> Result<Matrix3<f64>, RobotError> {
-        for (k, x) in v.iter().enumerate() {
-            self.range(&format!("{key}[{k}]"), *x, -1.0e4, 1.0e4)?;
-        }
-        let [ixx, iyy, izz, ixy, ixz, iyz] = *v;
-        let m = Matrix3::new(ixx, ixy, ixz, ixy, iyy, iyz, ixz, iyz, izz);
-        let e = m.symmetric_eigenvalues();
-        let tol = 1e-9 * (ixx.abs() + iyy.abs() + izz.abs()).max(1e-12);
-        let tri = ixx + iyy + tol >= izz && iyy + izz + tol >= ixx && izz + ixx + tol >= iyy;
-        if e.min() < -tol || !tri {
-            return Err(RobotError::Range {
-                origin: self.origin.into(),
-                key: key.into(),
-                value: format!("{v:?}"),
-                allowed: "a physical inertia tensor [ixx, iyy, izz, ixy, ixz, iyz]: positive \
-                          semi-definite, each principal moment at most the sum of the other two"
-                    .into(),
-            });
-        }
-        Ok(m)
-    }
-    fn pose(
-        &self,
-        key: &str,
-        xyz: &[f64; 3],
-        rpy: &[f64; 3],
-        lim: f64,
-    ) -> Result<Isometry3<f64>, RobotError> {
-        let p = self.vec3(&format!("{key}xyz"), xyz, lim)?;
-        let r = self.vec3(&format!("{key}rpy_deg"), rpy, 360.0)?;
-        let rm = rpy_matrix(r.x.to_radians(), r.y.to_radians(), r.z.to_radians());
-        Ok(Isometry3::from_parts(
-            Translation3::from(p),
-            UnitQuaternion::from_rotation_matrix(&nalgebra::Rotation3::from_matrix_unchecked(rm)),
-        ))
-    }
+    Ok(m)
+}
+
+fn pose(
+    c: &Checker,
+    key: &str,
+    xyz: &[f64; 3],
+    rpy: &[f64; 3],
+    lim: f64,
+) -> Result<Isometry3<f64>, SpecError> {
+    let p = vec3(c, &format!("{key}xyz"), xyz, lim)?;
+    let r = vec3(c, &format!("{key}rpy_deg"), rpy, 360.0)?;
+    let rm = rpy_matrix(r.x.to_radians(), r.y.to_radians(), r.z.to_radians());
+    Ok(Isometry3::from_parts(
+        Translation3::from(p),
+        UnitQuaternion::from_rotation_matrix(&nalgebra::Rotation3::from_matrix_unchecked(rm)),
+    ))
 }
 
 pub(crate) fn parse(text: &str, origin: &str) -> Result<ModelParts, RobotError> {
@@ -147,34 +120,27 @@ pub(crate) fn parse(text: &str, origin: &str) -> Result<ModelParts, RobotError> 
         origin: origin.into(),
         message: e.to_string(),
     })?;
-    let c = Checker { origin };
+    let c = Checker::new(origin);
     if f.name.trim().is_empty() {
-        return Err(RobotError::Range {
-            origin: origin.into(),
-            key: "name".into(),
-            value: "\"\"".into(),
-            allowed: "a non-empty name".into(),
-        });
+        return Err(c.outside("name", "\"\"", "a non-empty name").into());
     }
-    let gravity = c.vec3("gravity", &f.gravity, 100.0)?;
-    let world_from_base = c.pose("base.", &f.base.xyz, &f.base.rpy_deg, 1.0e4)?;
+    let gravity = vec3(&c, "gravity", &f.gravity, 100.0)?;
+    let world_from_base = pose(&c, "base.", &f.base.xyz, &f.base.rpy_deg, 1.0e4)?;
     if f.joints.is_empty() {
-        return Err(RobotError::Range {
-            origin: origin.into(),
-            key: "joint".into(),
-            value: "none".into(),
-            allowed: "at least one [[joint]] table".into(),
-        });
+        return Err(c
+            .outside("joint", "none", "at least one [[joint]] table")
+            .into());
     }
     let mut joints = Vec::with_capacity(f.joints.len());
     let mut home = Vec::with_capacity(f.home.len());
     if f.home.len() != f.joints.len() {
-        return Err(RobotError::Range {
-            origin: origin.into(),
-            key: "home".into(),
-            value: format!("{} values", f.home.len()),
-            allowed: format!("one value per joint ({})", f.joints.len()),
-        });
+        return Err(c
+            .outside(
+                "home",
+                format_args!("{} values", f.home.len()),
+                format_args!("one value per joint ({})", f.joints.len()),
+            )
+            .into());
     }
     for (i, j) in f.joints.iter().enumerate() {
         let k = |s: &str| format!("joint[{i}].{s}");
@@ -197,19 +163,20 @@ pub(crate) fn parse(text: &str, origin: &str) -> Result<ModelParts, RobotError> 
         let q_min = c.range(&k("q_min"), j.q_min, -qlim, qlim)?;
         let q_max = c.range(&k("q_max"), j.q_max, -qlim, qlim)?;
         if q_max <= q_min {
-            return Err(RobotError::Range {
-                origin: origin.into(),
-                key: k("q_max"),
-                value: format!("{q_max}"),
-                allowed: format!("greater than q_min = {q_min}"),
-            });
+            return Err(c
+                .outside(
+                    &k("q_max"),
+                    q_max,
+                    format_args!("greater than q_min = {q_min}"),
+                )
+                .into());
         }
-        let qd_max = c.positive(&k("qd_max"), j.qd_max, qdlim)?;
-        let qdd_max = c.positive(&k("qdd_max"), j.qdd_max, qddlim)?;
-        let tau_max = c.positive(&k("tau_max"), j.tau_max, taulim)?;
+        let qd_max = c.check(&k("qd_max"), j.qd_max, Range::AboveTo(0.0, qdlim))?;
+        let qdd_max = c.check(&k("qdd_max"), j.qdd_max, Range::AboveTo(0.0, qddlim))?;
+        let tau_max = c.check(&k("tau_max"), j.tau_max, Range::AboveTo(0.0, taulim))?;
         let mass = c.range(&k("mass"), j.mass, 0.0, 1.0e4)?;
-        let com = c.vec3(&k("com"), &j.com, 100.0)?;
-        let inertia = c.inertia(&k("inertia"), &j.inertia)?;
+        let com = vec3(&c, &k("com"), &j.com, 100.0)?;
+        let inertia = inertia(&c, &k("inertia"), &j.inertia)?;
         let hv = c.range(&format!("home[{i}]"), f.home[i], q_min, q_max)?;
         home.push(hv * scale);
         let (sa, ca) = sin_cos_deg(j.alpha_deg);
@@ -240,11 +207,11 @@ pub(crate) fn parse(text: &str, origin: &str) -> Result<ModelParts, RobotError> 
     let tool = Tool {
         inertial: Inertial {
             mass: c.range("tool.mass", t.mass, 0.0, 1.0e3)?,
-            com: c.vec3("tool.com", &t.com, 10.0)?,
-            inertia: c.inertia("tool.inertia", &t.inertia)?,
+            com: vec3(&c, "tool.com", &t.com, 10.0)?,
+            inertia: inertia(&c, "tool.inertia", &t.inertia)?,
         },
-        flange_to_tool: c.pose("tool.tool_", &t.tool_xyz, &t.tool_rpy_deg, 10.0)?,
-        flange_to_sensor: c.pose("tool.sensor_", &t.sensor_xyz, &t.sensor_rpy_deg, 10.0)?,
+        flange_to_tool: pose(&c, "tool.tool_", &t.tool_xyz, &t.tool_rpy_deg, 10.0)?,
+        flange_to_sensor: pose(&c, "tool.sensor_", &t.sensor_xyz, &t.sensor_rpy_deg, 10.0)?,
     };
     Ok(ModelParts {
         name: f.name,

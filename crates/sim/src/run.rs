@@ -148,7 +148,7 @@ pub fn check_numerics(
     let m = railmill_robot::crba(model, &mut ws, q0);
     let j = railmill_robot::tool_jacobian(model, &mut ws, q0);
     let refuse = |key: &str, what: String, need: f64| {
-        SimError::Scenario(ScenarioError::Range {
+        SimError::Scenario(ScenarioError::Spec(railmill_core::SpecError {
             origin: sc.name.clone(),
             key: key.to_string(),
             value: format!(
@@ -160,7 +160,7 @@ pub fn check_numerics(
                 }
             ),
             range: format!("too coarse for {what}: need ω·h ≤ 0.5, at least {need:.0}"),
-        })
+        }))
     };
     if let Some(st) = pp.structure {
         let (k, _) =
@@ -546,7 +546,10 @@ pub const TUNED_PARAMS: &str = "tuned";
 pub fn params_name(sc: &Scenario, kind: &str) -> String {
     if sc.control.params == TUNED_PARAMS {
         let tuned = format!("tuned-{kind}");
-        if railmill_control::params::preset_names().contains(&tuned.as_str()) {
+        if railmill_control::params::PRESETS
+            .names()
+            .contains(&tuned.as_str())
+        {
             tuned
         } else {
             "paper".to_string()

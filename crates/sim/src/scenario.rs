@@ -4,31 +4,31 @@
 //! Unknown keys are errors (`deny_unknown_fields`); every number is range-checked after
 //! parsing and an out-of-range value names the file, the key, the value and the allowed range.
 
+use railmill_core::SpecError;
+use railmill_core::spec::{Checker, Loaded, Presets};
 use railmill_process::{NormalConvention, ProcessConfig, ProcessError};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
-/// A built-in scenario: name, one-line description, TOML text.
-pub struct Preset {
-    pub name: &'static str,
-    pub text: &'static str,
-}
-
-/// The scenario presets embedded in the binary (files under `presets/scenario/`).
-pub const PRESETS: &[Preset] = &[
-    Preset {
-        name: "paper-sim",
-        text: include_str!("../../../presets/scenario/paper-sim.toml"),
-    },
-    Preset {
-        name: "paper-experiment",
-        text: include_str!("../../../presets/scenario/paper-experiment.toml"),
-    },
-    Preset {
-        name: "full-blade",
-        text: include_str!("../../../presets/scenario/full-blade.toml"),
-    },
-];
+/// The scenario presets embedded in the binary: the files under `presets/scenario/`.
+pub const PRESETS: Presets = Presets {
+    kind: "scenario",
+    ext: "toml",
+    list: &[
+        (
+            "paper-sim",
+            include_str!("../../../presets/scenario/paper-sim.toml"),
+        ),
+        (
+            "paper-experiment",
+            include_str!("../../../presets/scenario/paper-experiment.toml"),
+        ),
+        (
+            "full-blade",
+            include_str!("../../../presets/scenario/full-blade.toml"),
+        ),
+    ],
+};
 
 /// What can be wrong with a scenario.
 #[derive(Debug, Error, Clone, PartialEq)]
@@ -39,13 +39,9 @@ pub enum ScenarioError {
     Io { origin: String, message: String },
     #[error("{origin}: {message}")]
     Parse { origin: String, message: String },
-    #[error("{origin}: `{key}` = {value} is out of range (allowed {range})")]
-    Range {
-        origin: String,
-        key: String,
-        value: String,
-        range: String,
-    },
+    /// A value outside its allowed range (railmill-core's one configuration error).
+    #[error(transparent)]
+    Spec(#[from] SpecError),
     #[error("{origin}: `{key}`: {message}")]
     Invalid {
         origin: String,
@@ -324,49 +320,16 @@ pub const CONTROLLERS: &[&str] = &[
     "railmill",
 ];
 
-struct Checker<'a> {
-    origin: &'a str,
+/// The scenario's errors that are not a value outside a range: a key whose value does not fit
+/// (an unknown controller, a plant step too coarse for the scenario's rates).
+trait Invalid {
+    fn invalid(&self, key: &str, message: impl Into<String>) -> ScenarioError;
 }
 
-impl Checker<'_> {
-    fn range(&self, key: &str, v: f64, lo: f64, hi: f64) -> Result<(), ScenarioError> {
-        if v.is_finite() && v >= lo && v <= hi {
-            Ok(())
-        } else {
-            Err(ScenarioError::Range {
-                origin: self.origin.to_string(),
-                key: key.to_string(),
-                value: format!("{v}"),
-                range: format!("{lo} ..= {hi}"),
-            })
-        }
-    }
-    /// [`Checker::range`] with a bound another key sets (`why` names it).
-    fn range_by(
-        &self,
-        key: &str,
-        v: f64,
-        (lo, hi): (f64, f64),
-        why: &str,
-    ) -> Result<(), ScenarioError> {
-        self.range(key, v, lo, hi).map_err(|e| match e {
-            ScenarioError::Range {
-                origin,
-                key,
-                value,
-                range,
-            } => ScenarioError::Range {
-                origin,
-                key,
-                value,
-                range: format!("{range}: {why}"),
-            },
-            other => other,
-        })
-    }
+impl Invalid for Checker<'_> {
     fn invalid(&self, key: &str, message: impl Into<String>) -> ScenarioError {
         ScenarioError::Invalid {
-            origin: self.origin.to_string(),
+            origin: self.origin().to_string(),
             key: key.to_string(),
             message: message.into(),
         }
@@ -376,32 +339,30 @@ impl Checker<'_> {
 impl Scenario {
     /// A built-in scenario by name.
     pub fn preset(name: &str) -> Result<Self, ScenarioError> {
-        match PRESETS.iter().find(|p| p.name == name) {
-            Some(p) => Self::from_toml_str(p.text, &format!("presets/scenario/{name}.toml")),
+        match PRESETS.get(name) {
+            Some(text) => Self::from_toml_str(text, &PRESETS.path(name)),
             None => Err(ScenarioError::UnknownPreset {
                 name: name.to_string(),
-                known: PRESETS
-                    .iter()
-                    .map(|p| p.name)
-                    .collect::<Vec<_>>()
-                    .join(", "),
+                known: PRESETS.names().join(", "),
             }),
         }
     }
 
-    /// A preset name, or a path to a `.toml` file.
+    /// A preset name, or a path to a scenario file (railmill-core's one rule,
+    /// [`Presets::load`]).
     pub fn load(name_or_path: &str) -> Result<Self, ScenarioError> {
-        if PRESETS.iter().any(|p| p.name == name_or_path) {
-            return Self::preset(name_or_path);
+        match PRESETS.load(name_or_path) {
+            Ok(Loaded::Preset(n, _)) => Self::preset(n),
+            Ok(Loaded::File(text)) => Self::from_toml_str(&text, name_or_path),
+            Err(e) if e.is_unknown_name() => Err(ScenarioError::UnknownPreset {
+                name: e.name,
+                known: e.presets,
+            }),
+            Err(e) => Err(ScenarioError::Io {
+                origin: e.name,
+                message: e.source.to_string(),
+            }),
         }
-        if name_or_path.ends_with(".toml") || std::path::Path::new(name_or_path).exists() {
-            let text = std::fs::read_to_string(name_or_path).map_err(|e| ScenarioError::Io {
-                origin: name_or_path.to_string(),
-                message: e.to_string(),
-            })?;
-            return Self::from_toml_str(&text, name_or_path);
-        }
-        Self::preset(name_or_path)
     }
 
     /// Parse and validate; `origin` names the file in errors.
@@ -446,12 +407,12 @@ impl Scenario {
     /// seeds from outside (the Python package's `seed=`).
     pub fn with_seed(&self, seed: u64, origin: &str) -> Result<Self, ScenarioError> {
         if seed > Self::MAX_SEED {
-            return Err(ScenarioError::Range {
+            return Err(ScenarioError::Spec(railmill_core::SpecError {
                 origin: origin.to_string(),
                 key: "seed".into(),
                 value: seed.to_string(),
-                range: format!("0 ..= {}", Self::MAX_SEED),
-            });
+                range: format!("0..={}", Self::MAX_SEED),
+            }));
         }
         let mut s = self.clone();
         s.set_seed(seed);
@@ -569,7 +530,7 @@ impl Scenario {
                         "plant.interface.filter_ms",
                         format!(
                             "a moving average spans a whole number of interface cycles \
-                             ({} ms), 1 ..= {}: {} ms is not",
+                             ({} ms), 1..={}: {} ms is not",
                             cycle * 1e3,
                             crate::interface::MAX_AVERAGE_CYCLES,
                             itf.filter_ms
@@ -658,7 +619,7 @@ impl Scenario {
     }
 
     pub fn validate(&self, origin: &str) -> Result<(), ScenarioError> {
-        let c = Checker { origin };
+        let c = Checker::new(origin);
         c.range("duration_s", self.duration_s, 0.01, 1.0e5)?;
         if self.robot.model.is_empty() {
             return Err(c.invalid("robot.model", "must name a robot preset or file"));
@@ -685,7 +646,7 @@ impl Scenario {
             ));
         }
         c.range("control.rate_hz", self.control.rate_hz, 50.0, 20_000.0)?;
-        c.range_by(
+        c.range_because(
             "sensor.rate_hz",
             self.sensor.rate_hz,
             (1.0, self.control.rate_hz),
@@ -704,7 +665,7 @@ impl Scenario {
         }
         let pl = &self.plant;
         c.range("plant.substeps", pl.substeps as f64, 1.0, 1000.0)?;
-        c.range_by(
+        c.range_because(
             "plant.arm_substeps",
             pl.arm_substeps as f64,
             (1.0, pl.substeps as f64),
@@ -791,16 +752,16 @@ impl Scenario {
         // frequency the filter is not built (the signal passed unfiltered, without a word).
         let nyquist = 0.5 / self.physics_dt();
         if self.sensor.bandwidth_hz >= nyquist {
-            return Err(ScenarioError::Range {
+            return Err(ScenarioError::Spec(railmill_core::SpecError {
                 origin: origin.to_string(),
                 key: "sensor.bandwidth_hz".into(),
                 value: format!("{}", self.sensor.bandwidth_hz),
                 range: format!(
-                    "1 ..< {nyquist}: below the physics step's Nyquist frequency \
+                    "1 ≤ x < {nyquist}: below the physics step's Nyquist frequency \
                      (control.rate_hz = {} × plant.substeps = {}, halved)",
                     self.control.rate_hz, pl.substeps
                 ),
-            });
+            }));
         }
         // The tooth forces resolve the tooth period with the physics step and keep the tool's
         // displacement over one period in a fixed history.
@@ -818,7 +779,7 @@ impl Scenario {
                 },
             )?;
         }
-        c.range_by(
+        c.range_because(
             "trace.rate_hz",
             self.trace.rate_hz,
             (0.0, self.control.rate_hz),
@@ -828,16 +789,16 @@ impl Scenario {
             // The run reserves and fills the trace in memory.
             let cap = MAX_TRACE_SAMPLES / self.duration_s;
             if self.trace.rate_hz > cap {
-                return Err(ScenarioError::Range {
+                return Err(ScenarioError::Spec(railmill_core::SpecError {
                     origin: origin.to_string(),
                     key: "trace.rate_hz".into(),
                     value: format!("{}", self.trace.rate_hz),
                     range: format!(
-                        "0 ..= {cap}: at most {MAX_TRACE_SAMPLES} trace samples over \
+                        "0..={cap}: at most {MAX_TRACE_SAMPLES} trace samples over \
                          duration_s = {} s",
                         self.duration_s
                     ),
-                });
+                }));
             }
         }
         if self.segments.is_empty() {
@@ -864,13 +825,13 @@ impl Scenario {
                     ),
                 ));
             }
-            c.range_by(
+            c.range_because(
                 &format!("{key}.from_mm"),
                 sg.from_mm,
                 (0.0, self.length_mm()),
                 "within the pass, process.pass.length_mm",
             )?;
-            c.range_by(
+            c.range_because(
                 &format!("{key}.to_mm"),
                 sg.to_mm,
                 (sg.from_mm, self.length_mm()),
@@ -908,7 +869,7 @@ impl Scenario {
         c.range("sensor.drift_n_per_sqrt_s", s.drift_n_per_sqrt_s, 0.0, 10.0)?;
         c.range("sensor.delay_ms", s.delay_ms, 0.0, 1000.0)?;
         let period_ms = 1e3 / s.rate_hz;
-        c.range_by(
+        c.range_because(
             "sensor.jitter_ms",
             s.jitter_ms,
             (0.0, 0.99 * period_ms),
@@ -916,11 +877,11 @@ impl Scenario {
         )?;
         // the samples in flight (measured, not yet delivered) live in a fixed queue
         let in_flight = (railmill_process::config::SENSOR_QUEUE - 2) as f64;
-        c.range_by(
+        c.range_because(
             "sensor.delay_ms",
             s.delay_ms,
             (0.0, in_flight * period_ms - s.jitter_ms),
-            &format!(
+            format!(
                 "the sensor holds at most {in_flight} samples in flight (sensor.rate_hz = {}, \
                  sensor.jitter_ms = {}); a longer delay would drop samples",
                 s.rate_hz, s.jitter_ms
@@ -1018,21 +979,30 @@ fn resolve_process(value: &mut toml::Value, origin: &str) -> Result<bool, Scenar
         .and_then(|e| e.as_str())
         .ok_or_else(|| parse("missing `rail.edge` (a rail preset or a process file)".into()))?
         .to_string();
-    let base_text = match railmill_process::config::preset_text(&edge) {
-        Ok(t) => t.to_string(),
-        Err(_) if edge.ends_with(".toml") || std::path::Path::new(&edge).exists() => {
-            let path =
-                beside_scenario(origin, &edge).unwrap_or_else(|| std::path::PathBuf::from(&edge));
-            std::fs::read_to_string(&path).map_err(|e| ScenarioError::Io {
-                origin: format!("{origin}: rail.edge `{}`", path.display()),
-                message: e.to_string(),
-            })?
-        }
-        Err(e) => {
+    // railmill-core's one rule, with a relative path taken from the scenario file's folder
+    // when it is there
+    let rails = railmill_process::config::PRESETS;
+    let at = match beside_scenario(origin, &edge) {
+        Some(p) if rails.get(&edge).is_none() => p.to_string_lossy().into_owned(),
+        _ => edge.clone(),
+    };
+    let base_text = match rails.load(&at) {
+        Ok(l) => l.text().to_string(),
+        Err(e) if e.is_unknown_name() => {
             return Err(ScenarioError::Invalid {
                 origin: origin.to_string(),
                 key: "rail.edge".into(),
-                message: e.to_string(),
+                message: railmill_process::ProcessError::UnknownPreset {
+                    name: e.name,
+                    known: e.presets,
+                }
+                .to_string(),
+            });
+        }
+        Err(e) => {
+            return Err(ScenarioError::Io {
+                origin: format!("{origin}: rail.edge `{at}`"),
+                message: e.source.to_string(),
             });
         }
     };
@@ -1237,17 +1207,11 @@ fn merge(base: &mut toml::Value, over: toml::Value) {
 /// A process error as a scenario error whose key is the scenario's (`process.*`).
 fn process_error(origin: &str, e: ProcessError) -> ScenarioError {
     match e {
-        ProcessError::Range {
-            key,
-            value,
-            allowed,
-            ..
-        } => ScenarioError::Range {
+        ProcessError::Spec(e) => ScenarioError::Spec(SpecError {
             origin: origin.to_string(),
-            key: format!("process.{key}"),
-            value: format!("{value}"),
-            range: allowed,
-        },
+            key: format!("process.{}", e.key),
+            ..e
+        }),
         ProcessError::Inconsistent { key, message, .. } => ScenarioError::Invalid {
             origin: origin.to_string(),
             key: format!("process.{key}"),
@@ -1293,16 +1257,16 @@ mod tests {
         assert!(s.with_seed(Scenario::MAX_SEED, "x").is_ok());
         let e = s.with_seed(Scenario::MAX_SEED + 1, "x").unwrap_err();
         assert!(
-            matches!(&e, ScenarioError::Range { key, .. } if key == "seed"),
+            matches!(&e, ScenarioError::Spec(railmill_core::SpecError { key, .. }) if key == "seed"),
             "{e}"
         );
     }
 
     #[test]
     fn presets_parse_and_validate() {
-        for p in PRESETS {
-            let s = Scenario::preset(p.name).unwrap();
-            assert_eq!(s.name, p.name);
+        for (name, _) in PRESETS.list {
+            let s = Scenario::preset(name).unwrap();
+            assert_eq!(s.name, *name);
         }
         let s = Scenario::preset("paper-sim").unwrap();
         assert_eq!(s.length_mm(), 2098.0);
@@ -1329,8 +1293,8 @@ mod tests {
     fn unknown_key_is_named() {
         // the paper-sim preset with one edit, and the message it is refused with
         let refused = |from: &str, to: &str| {
-            let text = PRESETS[0].text.replace(from, to);
-            assert_ne!(text, PRESETS[0].text, "the edit `{from}` applies");
+            let text = PRESETS.list[0].1.replace(from, to);
+            assert_ne!(text, PRESETS.list[0].1, "the edit `{from}` applies");
             Scenario::from_toml_str(&text, "my.toml")
                 .unwrap_err()
                 .to_string()
@@ -1361,7 +1325,9 @@ mod tests {
         assert_eq!(s.process.blade, rail.blade);
         assert_eq!(s.process.mechanistic, rail.mechanistic);
         // a value inside a table is replaced, its siblings kept
-        let text = PRESETS[0].text.replace("friction = 0.05", "friction = 0.5");
+        let text = PRESETS.list[0]
+            .1
+            .replace("friction = 0.05", "friction = 0.5");
         let t = Scenario::from_toml_str(&text, "t").unwrap();
         assert_eq!(t.process.cosim.friction, 0.5);
         assert_eq!(t.process.cosim.k_f, s.process.cosim.k_f);
@@ -1374,8 +1340,8 @@ mod tests {
             .unwrap()
             .replace("length_mm = 2098.0", "length_mm = 2100.0");
         std::fs::write(dir.join("my-rail.toml"), rail).unwrap();
-        let text = PRESETS[0]
-            .text
+        let text = PRESETS.list[0]
+            .1
             .replace("edge = \"paper-sim\"", "edge = \"my-rail.toml\"")
             .replace("length_mm = 2098.0", "length_mm = 2099.0");
         let path = dir.join("sc.toml");
@@ -1397,12 +1363,12 @@ mod tests {
         let err = s.validate("x.toml").unwrap_err();
         assert_eq!(
             err,
-            ScenarioError::Range {
+            ScenarioError::Spec(railmill_core::SpecError {
                 origin: "x.toml".into(),
                 key: "process.cosim.friction".into(),
                 value: "-1".into(),
-                range: "0 ..= 3".into()
-            }
+                range: "0..=3".into()
+            })
         );
         let mut s = Scenario::preset("paper-sim").unwrap();
         s.set_length_mm(800.0);
@@ -1444,7 +1410,7 @@ mod tests {
 
     #[test]
     fn a_full_model_key_in_the_process_overlay_is_refused_by_name() {
-        let text = PRESETS[0].text;
+        let text = PRESETS.list[0].1;
         // one line added to a table of the preset (appended with its header if it has none)
         let with = |table: &str, line: &str| match text.find(&format!("{table}\n")) {
             Some(i) => {
@@ -1491,10 +1457,10 @@ mod tests {
         std::fs::create_dir_all(&dir).unwrap();
         let params = railmill_control::ControlParams::load("paper").unwrap();
         std::fs::write(dir.join("my-ctrl.toml"), params.to_toml_string()).unwrap();
-        let text = PRESETS[0]
-            .text
+        let text = PRESETS.list[0]
+            .1
             .replace("params = \"tuned\"", "params = \"my-ctrl.toml\"");
-        assert_ne!(text, PRESETS[0].text);
+        assert_ne!(text, PRESETS.list[0].1);
         let path = dir.join("s.toml");
         std::fs::write(&path, &text).unwrap();
         let s = Scenario::load(path.to_str().unwrap()).unwrap();

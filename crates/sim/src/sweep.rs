@@ -33,8 +33,6 @@ pub enum SweepError {
     },
     #[error("--vary: the grid has {points} points ({sizes}); at most {MAX_POINTS}")]
     TooLarge { points: f64, sizes: String },
-    #[error("--length-mm {value} is out of range (allowed 1 ..= {max})")]
-    Length { value: f64, max: f64 },
     #[error(transparent)]
     Scenario(#[from] ScenarioError),
 }
@@ -52,12 +50,9 @@ pub fn plan(
 ) -> Result<Vec<GridPoint>, SweepError> {
     let mut sc = sc.clone();
     if let Some(l) = length_mm {
-        if !(l.is_finite() && l >= 1.0 && l <= sc.length_mm()) {
-            return Err(SweepError::Length {
-                value: l,
-                max: sc.length_mm(),
-            });
-        }
+        railmill_core::spec::Checker::new("sweep")
+            .range("length_mm", l, 1.0, sc.length_mm())
+            .map_err(ScenarioError::from)?;
         sc.set_length_mm(l);
         sc.validate("--length-mm")?;
     }

@@ -124,7 +124,7 @@ fn negative_values_reach_the_range_checks() {
     );
     assert_named_error(
         &railmill(&["check-rt", "--cpu", "4096"]),
-        &["--cpu = 4096: no such CPU"],
+        &["--cpu = 4096 outside", "no such CPU"],
     );
     assert_named_error(
         &railmill(&["check-rt", "--priority", "0"]),

@@ -631,7 +631,7 @@ fn params_errors_name_key_and_range() {
         .unwrap_err()
         .to_string();
     assert!(
-        e.contains("normal.zeta_max") && e.contains("0.6") && e.contains("(0, 0.5)"),
+        e.contains("normal.zeta_max") && e.contains("0.6") && e.contains("0 < x < 0.5"),
         "{e}"
     );
     let e = ControlParams::from_toml_str("[safety]\nbogus = 1\n", "mine.toml")

@@ -136,7 +136,7 @@ fn approach_speed_is_range_checked() {
     for bad in ["0.0", "-1.0", "1000.0", "nan", "inf"] {
         let text = format!("[safety]\napproach_speed_mm_s = {bad}\n");
         match ControlParams::from_toml_str(&text, "test.toml") {
-            Err(ParamError::Range { key, .. }) => assert_eq!(key, "safety.approach_speed_mm_s"),
+            Err(ParamError::Spec(e)) => assert_eq!(e.key, "safety.approach_speed_mm_s"),
             other => panic!("{bad}: {other:?}"),
         }
     }

@@ -52,7 +52,7 @@ fn hard_spots_that_overlap_by_hundreds_are_refused() {
             "f.toml",
             "burr.hard_spot_rate_per_m",
             "= 1000",
-            "0 ..= 0.5",
+            "0..=0.5",
             "burr.hard_spot_length_mm = 1000",
         ],
     );
@@ -82,7 +82,7 @@ fn segments_must_follow_each_other_be_nonempty_and_named_once() {
     c.pass.segments = vec![seg("X", 5.0, 5.0)];
     has_all(
         &refused(&c),
-        &["pass.segments[0] (X).to_mm", "= 5", "above 5, up to 30"],
+        &["pass.segments[0] (X).to_mm", "= 5", "5 < x ≤ 30"],
     );
     c.pass.segments = vec![seg("X", 0.0, 20.0), seg("Y", 10.0, 30.0)];
     has_all(
@@ -90,7 +90,7 @@ fn segments_must_follow_each_other_be_nonempty_and_named_once() {
         &[
             "pass.segments[1] (Y).from_mm",
             "= 10",
-            "20 ..= 30",
+            "20..=30",
             "pass.segments[0].to_mm = 20",
         ],
     );
@@ -119,12 +119,7 @@ fn a_grid_coarser_than_the_cutter_or_the_fields_allow_is_refused() {
     c.pass.grid_mm = 10.0;
     has_all(
         &refused(&c),
-        &[
-            "pass.grid_mm",
-            "= 10",
-            "0.01 ..= 2",
-            "cutter.diameter_mm / 3",
-        ],
+        &["pass.grid_mm", "= 10", "0.01..=2", "cutter.diameter_mm / 3"],
     );
     let mut c = base();
     c.burr.corr_length_mm = 0.1;
@@ -133,7 +128,7 @@ fn a_grid_coarser_than_the_cutter_or_the_fields_allow_is_refused() {
         &[
             "pass.grid_mm",
             "= 0.1",
-            "0.01 ..= 0.05",
+            "0.01..=0.05",
             "burr.corr_length_mm / 2",
         ],
     );
@@ -162,7 +157,7 @@ fn a_pass_longer_than_the_time_cap_at_its_feed_is_refused() {
         &[
             "cut.feed_mm_s",
             "= 0.01",
-            "0.4 ..= 500",
+            "0.4..=500",
             "pass.length_mm = 40000",
         ],
     );
@@ -180,7 +175,7 @@ fn the_cosim_depths_must_fit_the_cutter() {
         &[
             "cosim.radial_depth_mm",
             "= 8",
-            "0 ..= 6",
+            "0..=6",
             "cutter.diameter_mm = 6",
         ],
     );
@@ -191,7 +186,7 @@ fn the_cosim_depths_must_fit_the_cutter() {
         &[
             "cosim.axial_depth_mm",
             "= 20",
-            "0.01 ..= 16",
+            "0.01..=16",
             "cutter.flute_length_mm = 16",
         ],
     );

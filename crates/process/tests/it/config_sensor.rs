@@ -4,6 +4,7 @@
 //! which is why the configuration refuses it).
 
 use nalgebra::{Isometry3, Vector3};
+use railmill_core::SpecError;
 use railmill_process::config::SENSOR_QUEUE;
 use railmill_process::{ForceSensor, ProcessConfig, ProcessError, SensorInput};
 
@@ -56,16 +57,16 @@ fn a_delay_at_the_limit_loses_no_sample_and_one_beyond_the_queue_is_refused() {
     );
     // ... and the configuration refuses it, naming the key, the value and the bound
     match cfg.validate("my-rail.toml") {
-        Err(ProcessError::Range {
+        Err(ProcessError::Spec(SpecError {
             origin,
             key,
             value,
-            allowed,
-        }) => {
+            range,
+        })) => {
             assert_eq!(origin, "my-rail.toml");
             assert_eq!(key, "sensor.delay_s");
-            assert_eq!(value, cfg.sensor.delay_s);
-            assert!(allowed.contains("sensor.rate_hz = 500"), "{allowed}");
+            assert_eq!(value, cfg.sensor.delay_s.to_string());
+            assert!(range.contains("sensor.rate_hz = 500"), "{range}");
         }
         other => panic!("not refused as a range: {other:?}"),
     }

@@ -59,7 +59,7 @@ fn toml_errors_name_the_file_the_key_and_the_range() {
     // Negative mass.
     let e = err_of(&PRESET.replace("mass = 50.0", "mass = -50.0"));
     assert!(
-        e.contains("joint[2].mass") && e.contains("-50") && e.contains("[0,"),
+        e.contains("joint[2].mass") && e.contains("-50") && e.contains("outside 0..=10000"),
         "{e}"
     );
     // q_max below q_min.
@@ -70,7 +70,10 @@ fn toml_errors_name_the_file_the_key_and_the_range() {
     assert!(e.contains("joint[2].q_max"), "{e}");
     // Zero velocity limit.
     let e = err_of(&PRESET.replace("qd_max = 160.0", "qd_max = 0.0"));
-    assert!(e.contains("joint[2].qd_max") && e.contains("(0,"), "{e}");
+    assert!(
+        e.contains("joint[2].qd_max") && e.contains("outside 0 < x ≤"),
+        "{e}"
+    );
     // Non-physical inertia (triangle inequality).
     let e = err_of(&PRESET.replace("inertia = [0.5, 2.8, 2.7,", "inertia = [0.05, 2.8, 0.7,"));
     assert!(e.contains("joint[2].inertia"), "{e}");

@@ -861,7 +861,7 @@ mod shipped {
     /// equal to the recorded one, the first two evaluations of the optimisation replayed.
     #[test]
     fn shipped_presets_are_the_tuners_output() {
-        let names = railmill_control::params::preset_names();
+        let names = railmill_control::params::PRESETS.names();
         for kind in crate::scenario::CONTROLLERS {
             let name = format!("tuned-{kind}");
             assert_eq!(

@@ -4,6 +4,7 @@
 //! alone would let through: the message that refuses it.
 
 use proptest::prelude::*;
+use railmill_core::SpecError;
 use railmill_sim::run::{RunOptions, SimCell, simulate};
 use railmill_sim::scenario::{MAX_TRACE_SAMPLES, PRESETS, Scenario, ScenarioError};
 
@@ -193,7 +194,7 @@ proptest! {
         picks in prop::collection::vec((0usize..KEYS.len(), draw()), 1..4),
         dup_name in prop::bool::weighted(0.1),
     ) {
-        let mut doc: toml::Value = toml::from_str(PRESETS[preset].text).unwrap();
+        let mut doc: toml::Value = toml::from_str(PRESETS.list[preset].1).unwrap();
         let mut named: Vec<&str> = Vec::new();
         let mut last: Vec<(&str, f64)> = Vec::new();
         for &(i, d) in &picks {
@@ -235,7 +236,7 @@ proptest! {
 }
 
 fn preset_with(edits: &[(&str, &str)]) -> String {
-    let mut text = PRESETS[0].text.to_string();
+    let mut text = PRESETS.list[0].1.to_string();
     for (from, to) in edits {
         assert!(text.contains(from), "the edit `{from}` applies");
         text = text.replacen(from, to, 1);
@@ -261,16 +262,16 @@ fn a_trace_that_would_not_fit_in_memory_is_refused() {
         ("[trace]\nrate_hz = 100.0", "[trace]\nrate_hz = 20000.0"),
     ]);
     match refused(&text) {
-        ScenarioError::Range {
+        ScenarioError::Spec(SpecError {
             origin,
             key,
             value,
             range,
-        } => {
+        }) => {
             assert_eq!((origin.as_str(), key.as_str()), ("s.toml", "trace.rate_hz"));
             assert_eq!(value, "20000");
             assert!(
-                range.contains("0 ..= 50") && range.contains("duration_s = 100000"),
+                range.contains("0..=50") && range.contains("duration_s = 100000"),
                 "{range}"
             );
         }
@@ -319,7 +320,7 @@ fn a_repeated_segment_name_is_refused_and_overlapping_windows_are_not() {
     );
     let text = format!(
         "{}\n[[segments]]\nname = \"steady\"\nfrom_mm = 10.0\nto_mm = 60.0\n",
-        PRESETS[0].text
+        PRESETS.list[0].1
     );
     Scenario::from_toml_str(&text, "s.toml").unwrap();
 }
@@ -334,15 +335,15 @@ fn process_keys_the_cell_replaces_are_refused() {
     )]);
     let msg = refused(&text).to_string();
     assert!(msg.contains("process.placement.origin_m"), "{msg}");
-    let text = format!("{}\n[process.sensor]\ndelay_s = 0.01\n", PRESETS[0].text);
+    let text = format!("{}\n[process.sensor]\ndelay_s = 0.01\n", PRESETS.list[0].1);
     let msg = refused(&text).to_string();
     assert!(
         msg.contains("process.sensor") && msg.contains("[sensor]"),
         "{msg}"
     );
     // a scenario written back carries the rail's own values, which load
-    for p in PRESETS {
-        let s = Scenario::preset(p.name).unwrap();
+    for (name, _) in PRESETS.list {
+        let s = Scenario::preset(name).unwrap();
         assert_eq!(
             Scenario::from_toml_str(&s.to_toml_string(), "rt").unwrap(),
             s
@@ -366,7 +367,7 @@ fn process_consistency_errors_name_the_scenario_key() {
     }
     let text = preset_with(&[("radial_depth_mm = 0.36", "radial_depth_mm = 7.0")]);
     match refused(&text) {
-        ScenarioError::Range { key, range, .. } => {
+        ScenarioError::Spec(SpecError { key, range, .. }) => {
             assert_eq!(key, "process.cosim.radial_depth_mm");
             assert!(range.contains("cutter.diameter_mm = 6"), "{range}");
         }
