@@ -140,7 +140,7 @@ fn negative_values_reach_the_range_checks() {
     );
     assert_named_error(
         &railmill(&["sweep", "--vary", "duration_s=1:2:2", "--length-mm", "-3"]),
-        &["--length-mm -3", "allowed 1 ..= 2098"],
+        &["length_mm = -3 outside 1..=2098"],
     );
 }
 
