@@ -260,11 +260,7 @@ mod tests {
 
     /// The loopback-emulators preset with its rail named as a rail file names it.
     fn loopback_on_edge(edge_lines: &str) -> CellConfig {
-        let text = crate::config::PRESETS
-            .iter()
-            .find(|(n, _)| *n == "loopback-emulators")
-            .unwrap()
-            .1;
+        let text = crate::config::PRESETS.get("loopback-emulators").unwrap();
         let i = text.find("[rail]").unwrap();
         let j = i + text[i..].find("\n[recorder]").unwrap();
         let text = format!("{}[rail]\n{edge_lines}\n{}", &text[..i], &text[j..]);
@@ -310,10 +306,8 @@ mod tests {
     #[test]
     fn a_scenario_rail_is_refused_with_what_to_write() {
         let text = crate::config::PRESETS
-            .iter()
-            .find(|(n, _)| *n == "loopback-emulators")
+            .get("loopback-emulators")
             .unwrap()
-            .1
             .replace("edge = \"paper-sim-cosim\"", "scenario = \"paper-sim\"");
         let e = CellConfig::from_toml_str(&text, "a scenario cell")
             .err()

@@ -29,6 +29,8 @@ use crate::rt::{
 };
 use nalgebra::{Isometry3, SVector};
 use railmill_control::hw::{ForceTorqueSource, JointCommand, RobotLink, WrenchSample};
+use railmill_core::SpecError;
+use railmill_core::spec::Checker;
 use railmill_core::{CycleInput, CycleOutput, CycleStep, SafetyState};
 use serde::{Deserialize, Serialize};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -176,27 +178,23 @@ impl Watchdogs {
         f64::from(self.sensor_stale_periods) * period_s
     }
     /// Range checks; the error names the key, the value and the allowed range.
-    pub fn validate(&self) -> Result<(), String> {
-        let chk = |k: &str, v: f64, lo: f64, hi: f64| {
-            if v.is_finite() && v >= lo && v <= hi {
-                Ok(())
-            } else {
-                Err(format!("watchdogs.{k} = {v} outside {lo}..={hi}"))
-            }
-        };
-        if self.sensor_stale_periods < 1 || self.sensor_stale_periods > 100_000 {
-            return Err(format!(
-                "watchdogs.sensor_stale_periods = {} outside 1..=100000",
-                self.sensor_stale_periods
-            ));
-        }
-        chk(
-            "robot_late_budget_ms",
+    pub fn validate(&self, c: &Checker) -> Result<(), SpecError> {
+        let w = "watchdogs.";
+        let k = |key: &str| format!("{w}{key}");
+        c.range_int(
+            &k("sensor_stale_periods"),
+            self.sensor_stale_periods,
+            1,
+            100_000,
+        )?;
+        c.range(
+            &k("robot_late_budget_ms"),
             self.robot_late_budget_ms,
             0.1,
             10_000.0,
         )?;
-        chk("stop_ramp_s", self.stop_ramp_s, 0.0, 10.0)
+        c.range(&k("stop_ramp_s"), self.stop_ramp_s, 0.0, 10.0)?;
+        Ok(())
     }
 }
 
@@ -482,14 +480,12 @@ where
     R: CellRobot<N>,
     C: CycleStep<N>,
 {
-    cfg.watchdogs.validate().map_err(CellError::Config)?;
-    if !(cfg.period_s.is_finite() && cfg.period_s >= 1e-4 && cfg.period_s <= 0.1) {
-        return Err(CellError::Config(format!(
-            "loop period {} s outside 0.0001..=0.1",
-            cfg.period_s
-        )));
-    }
-    cfg.rt.validate(cfg.period_s).map_err(CellError::Config)?;
+    let c = Checker::new("run");
+    let config = |e: SpecError| CellError::Config(e.to_string());
+    cfg.watchdogs.validate(&c).map_err(config)?;
+    c.range("period_s", cfg.period_s, 1e-4, 0.1)
+        .map_err(config)?;
+    cfg.rt.validate(&c, cfg.period_s).map_err(config)?;
     sensor
         .begin()
         .map_err(|e| CellError::Sensor(e.to_string()))?;
