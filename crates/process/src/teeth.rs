@@ -1087,6 +1087,53 @@ mod tests {
         assert!(b > 1.5 * n, "{b} vs {n}");
     }
 
+    /// One second of the twin's tool mode (10 N/µm on 1 kg, ζ = 0.05: 503 Hz, along t and n,
+    /// started 0.1 µm off) under the cut at `level` N of normal force, the tooth forces at step
+    /// `h`, with (`regenerate`) or without the nonlinear regenerative chip: the largest |y| over
+    /// the last quarter and the smallest normal force there.
+    fn twins_tool_mode(
+        t: &ToothForces,
+        h: f64,
+        fz: f64,
+        fr: &CosimFrame,
+        level: f64,
+        regenerate: bool,
+    ) -> (f64, f64) {
+        let (k, zeta, m) = (1e7f64, 0.05, 1.0);
+        let c_d = 2.0 * zeta * (k * m).sqrt();
+        let mean = CosimForce {
+            f_t: 0.4 * level,
+            f_n: level,
+            f_b: 0.0,
+        };
+        let mut st = t.state();
+        let (mut x, mut v) = (Vector3::new(0.0, 1e-7, 0.0), Vector3::zeros());
+        let n = 40_000;
+        let (mut amp, mut f_min) = (0.0f64, f64::INFINITY);
+        for step in 0..n {
+            let time = step as f64 * h;
+            let pos = Vector3::new(5e-3 * time + x.x, x.y, 0.0);
+            let cut = MeanCut {
+                depth: 1e-3,
+                fz,
+                mean,
+            };
+            let f = if regenerate {
+                t.step(&mut st, time, &pos, fr, cut)
+            } else {
+                t.force(1e-3, fz, t.spindle_angle(time), mean)
+            };
+            let load = Vector3::new(-(f.f_t - mean.f_t), -(f.f_n - mean.f_n), 0.0);
+            v += (load - x * k - v * c_d) / m * h;
+            x += v * h;
+            if step >= 3 * n / 4 {
+                amp = amp.max(x.y.abs());
+                f_min = f_min.min(f.f_n);
+            }
+        }
+        (amp, f_min)
+    }
+
     /// Run-out larger than the chip (5 µm against a largest static chip of 1.5 µm) on the twin's
     /// tool mode at a large force: one tooth takes most of the cut, the others none, and the
     /// vibration stays bounded (no tooth's chip is negative, so no force pulls the tool into
@@ -1101,44 +1148,10 @@ mod tests {
         c.cutter.runout_um = 5.0;
         let t = ToothForces::new(&c, h, "h").unwrap();
         let level = 120.0;
-        let run = |regenerate: bool| {
-            let (k, zeta, m) = (1e7f64, 0.05, 1.0);
-            let c_d = 2.0 * zeta * (k * m).sqrt();
-            let mean = CosimForce {
-                f_t: 0.4 * level,
-                f_n: level,
-                f_b: 0.0,
-            };
-            let mut st = t.state();
-            let (mut x, mut v) = (Vector3::new(0.0, 1e-7, 0.0), Vector3::zeros());
-            let n = 40_000;
-            let (mut amp, mut f_min) = (0.0f64, f64::INFINITY);
-            for step in 0..n {
-                let time = step as f64 * h;
-                let pos = Vector3::new(5e-3 * time + x.x, x.y, 0.0);
-                let cut = MeanCut {
-                    depth: 1e-3,
-                    fz,
-                    mean,
-                };
-                let f = if regenerate {
-                    t.step(&mut st, time, &pos, &fr, cut)
-                } else {
-                    t.force(1e-3, fz, t.spindle_angle(time), mean)
-                };
-                let load = Vector3::new(-(f.f_t - mean.f_t), -(f.f_n - mean.f_n), 0.0);
-                v += (load - x * k - v * c_d) / m * h;
-                x += v * h;
-                if step >= 3 * n / 4 {
-                    amp = amp.max(x.y.abs());
-                    f_min = f_min.min(f.f_n);
-                }
-            }
-            (amp, f_min)
-        };
+        let run = |regenerate: bool| twins_tool_mode(&t, h, fz, &fr, level, regenerate);
         let ((regen, f_min), (forced, _)) = (run(true), run(false));
         println!(
-            "5 µm run-out, {level} N: |y| last quarter {regen:.3e} m nonlinear chip, {forced:.3e} m              forced; smallest normal contact force {f_min:.1} N"
+            "5 µm run-out, {level} N: |y| last quarter {regen:.3e} m nonlinear chip, {forced:.3e} m forced; smallest normal contact force {f_min:.1} N"
         );
         assert!(
             regen.is_finite() && regen < 3.0 * forced,
@@ -1238,40 +1251,7 @@ mod tests {
             c.cutter.runout_um = runout;
             let t = ToothForces::new(&c, h, "h").unwrap();
             for level in [20.0, 60.0, 120.0] {
-                let run = |regenerate: bool| {
-                    let (k, zeta, m) = (1e7f64, 0.05, 1.0);
-                    let c_d = 2.0 * zeta * (k * m).sqrt();
-                    let mean = CosimForce {
-                        f_t: 0.4 * level,
-                        f_n: level,
-                        f_b: 0.0,
-                    };
-                    let mut st = t.state();
-                    let (mut x, mut v) = (Vector3::new(0.0, 1e-7, 0.0), Vector3::zeros());
-                    let n = 40_000; // 1 s
-                    let mut amp = 0.0f64;
-                    for step in 0..n {
-                        let time = step as f64 * h;
-                        let pos = Vector3::new(5e-3 * time + x.x, x.y, 0.0);
-                        let cut = MeanCut {
-                            depth: 1e-3,
-                            fz,
-                            mean,
-                        };
-                        let f = if regenerate {
-                            t.step(&mut st, time, &pos, &fr, cut)
-                        } else {
-                            t.force(1e-3, fz, t.spindle_angle(time), mean)
-                        };
-                        let load = Vector3::new(-(f.f_t - mean.f_t), -(f.f_n - mean.f_n), 0.0);
-                        v += (load - x * k - v * c_d) / m * h;
-                        x += v * h;
-                        if step >= 3 * n / 4 {
-                            amp = amp.max(x.y.abs());
-                        }
-                    }
-                    amp
-                };
+                let run = |regenerate: bool| twins_tool_mode(&t, h, fz, &fr, level, regenerate).0;
                 let (regen, forced) = (run(true), run(false));
                 println!(
                     "run-out {runout} µm, {level} N: |y| last quarter {regen:.3e} m with the \
