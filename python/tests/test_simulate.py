@@ -115,7 +115,7 @@ def test_bad_scenario_keys_and_values_raise_named_errors():
     with pytest.raises(railmill.RangeError) as e:
         sc["sensor.rate_hz"] = 5000.0
     assert (e.value.key, e.value.value) == ("sensor.rate_hz", "5000")
-    assert "allowed" in str(e.value) and e.value.allowed
+    assert e.value.allowed.startswith("1..=1000") and f"outside {e.value.allowed}" in str(e.value)
     with pytest.raises(railmill.RangeError) as e:
         sc["process.cut.feed_mm_s"] = float("nan")
     assert e.value.key == "process.cut.feed_mm_s"
