@@ -338,6 +338,147 @@ macro_rules! __param_range {
     };
 }
 
+/// The error type of a declared section's `check` (internal to [`params!`](crate::params)).
+#[doc(hidden)]
+#[macro_export]
+macro_rules! __param_error {
+    () => {
+        $crate::spec::SpecError
+    };
+    ($t:ty) => {
+        $t
+    };
+}
+
+/// The text a declared range's message adds (internal to [`params!`](crate::params)).
+#[doc(hidden)]
+#[macro_export]
+macro_rules! __param_why {
+    () => {
+        None
+    };
+    ($why:expr) => {
+        Some(&$why as &dyn std::fmt::Display)
+    };
+}
+
+/// The order a declared section checks its fields in (internal to [`params!`](crate::params)):
+/// the declaration's, or the section's `order(..)`, which must name every field once.
+#[doc(hidden)]
+#[macro_export]
+macro_rules! __param_order {
+    ($one:ident [] [$($field:ident)*]) => {
+        $( $one!($field); )*
+    };
+    ($one:ident [$($order:ident)+] [$($field:ident)*]) => {
+        const _: () = assert!(
+            $crate::spec::same_names(&[$(stringify!($order)),+], &[$(stringify!($field)),*]),
+            "a params! section's order(..) must name every field once"
+        );
+        $( $one!($order); )+
+    };
+}
+
+/// Whether `a` and `b` hold the same names, each once (the check of a section's `order(..)`,
+/// evaluated at compile time).
+#[doc(hidden)]
+pub const fn same_names(a: &[&str], b: &[&str]) -> bool {
+    const fn eq(x: &str, y: &str) -> bool {
+        let (x, y) = (x.as_bytes(), y.as_bytes());
+        if x.len() != y.len() {
+            return false;
+        }
+        let mut i = 0;
+        while i < x.len() {
+            if x[i] != y[i] {
+                return false;
+            }
+            i += 1;
+        }
+        true
+    }
+    const fn count(n: &str, l: &[&str]) -> usize {
+        let (mut i, mut k) = (0, 0);
+        while i < l.len() {
+            if eq(n, l[i]) {
+                k += 1;
+            }
+            i += 1;
+        }
+        k
+    }
+    if a.len() != b.len() {
+        return false;
+    }
+    let mut i = 0;
+    while i < b.len() {
+        if count(b[i], a) != 1 || count(b[i], b) != 1 {
+            return false;
+        }
+        i += 1;
+    }
+    true
+}
+
+/// A value a declared range checks: a number ([`SpecNumber`]), each element of an array of
+/// numbers (the key indexed, `origin_m[1]`), or an optional number when it is set.
+pub trait SpecValue {
+    /// Every number in `self` must lie in `range`; `why` (if any) follows the range in the
+    /// message, as [`Checker::check_because`] writes it.
+    fn check_value(
+        &self,
+        c: &Checker,
+        key: &str,
+        range: Range,
+        why: Option<&dyn Display>,
+    ) -> Result<(), SpecError>;
+}
+
+impl<T: SpecNumber> SpecValue for T {
+    fn check_value(
+        &self,
+        c: &Checker,
+        key: &str,
+        range: Range,
+        why: Option<&dyn Display>,
+    ) -> Result<(), SpecError> {
+        match why {
+            None => c.check(key, *self, range).map(drop),
+            Some(why) => c.check_because(key, *self, range, why).map(drop),
+        }
+    }
+}
+
+impl<T: SpecNumber, const N: usize> SpecValue for [T; N] {
+    fn check_value(
+        &self,
+        c: &Checker,
+        key: &str,
+        range: Range,
+        why: Option<&dyn Display>,
+    ) -> Result<(), SpecError> {
+        for (i, v) in self.iter().enumerate() {
+            v.check_value(c, &format!("{key}[{i}]"), range, why)?;
+        }
+        Ok(())
+    }
+}
+
+impl<T: SpecNumber> SpecValue for Option<T> {
+    fn check_value(
+        &self,
+        c: &Checker,
+        key: &str,
+        range: Range,
+        why: Option<&dyn Display>,
+    ) -> Result<(), SpecError> {
+        match self {
+            Some(v) => v.check_value(c, key, range, why),
+            None => Ok(()),
+        }
+    }
+}
+
 /// Declares a section of parameters once: the struct, its `Default`, its range checks and its
 /// documentation.
 ///
@@ -349,6 +490,8 @@ macro_rules! __param_range {
 ///         pub dt_s: f64 = 0.001, "s", Range::Closed(1e-5, 0.1);
 ///         /// Samples averaged.
 ///         pub tare: u32 = 20, "", Range::Closed(0.0, 1e5);
+///         /// At least the period: the bound another key sets is named in the message.
+///         pub hold_s: f64 = 0.01, "s", Range::Closed(p.dt_s, 1.0), because "from loop.dt_s";
 ///         /// A flag: no range.
 ///         pub on: bool = true, "";
 ///     }
@@ -356,14 +499,34 @@ macro_rules! __param_range {
 /// let p = LoopParams::default();
 /// assert!(p.check(&railmill_core::spec::Checker::new("t"), &p).is_ok());
 /// assert_eq!(LoopParams::docs(&p)[0].key, "loop.dt_s");
+/// let short = LoopParams { hold_s: 1e-4, ..p.clone() };
+/// assert_eq!(
+///     short.check(&railmill_core::spec::Checker::new("t"), &short).unwrap_err().to_string(),
+///     "t: loop.hold_s = 0.0001 outside 0.001..=1: from loop.dt_s"
+/// );
 /// ```
 ///
 /// Each field: doc, `name: Type = default, "unit", range;` (the range a
 /// [`Range`] expression that may read the context `p`, the whole configuration, for bounds
-/// that other keys set; no range: not checked). A section whose default comes from elsewhere
-/// (a tuning procedure) adds `, default(expr)` after `ranges(..)` and leaves the fields' defaults out.
-/// `check` checks the fields in their order; checks that tie several keys together are the
-/// configuration's own, after it.
+/// that other keys set, optionally followed by `, because "why"`, the text the message adds
+/// after the range; no range: not checked). A field's type is any serde type; a field with a
+/// range is a [`SpecValue`]: a number, an array of numbers (each element checked, the key
+/// indexed) or an `Option` of a number (checked when set). A field may end with
+/// `=> hook`, a function called as `hook(&section, &checker, &ctx)` after the field's range
+/// that returns the section's error type (a check of that key against others that is not a
+/// range, or of a list's entries).
+///
+/// After `ranges(..)`, in this order and each optional:
+/// * `default(expr)`: the section's default comes from elsewhere (a tuning procedure), and the
+///   fields' defaults are left out;
+/// * `order(a, b, ..)`: the order `check` checks the fields in, when a bound must be checked
+///   before the key it bounds but the fields (and so the file written back) keep another
+///   order; it names every field once (checked at compile time);
+/// * `error(Type)`: the error `check` returns (any type `From<SpecError>`; the hooks return
+///   it), instead of [`SpecError`].
+///
+/// `check` checks the fields in their order and stops at the first error; checks that tie
+/// several keys together are the configuration's own, after it.
 #[macro_export]
 macro_rules! params {
     (@default $name:ident { } $( $field:ident { $($default:expr)? } )*) => {
@@ -385,10 +548,12 @@ macro_rules! params {
     (
         $(#[$meta:meta])*
         $vis:vis struct $name:ident in $section:literal, ranges($ctx:ident: $cty:ty)
-            $(, default($sdefault:expr))? {
+            $(, default($sdefault:expr))? $(, order($($order:ident),+ $(,)?))?
+            $(, error($err:ty))? {
             $(
                 $(#[doc = $doc:literal])*
-                $fvis:vis $field:ident : $ty:ty $(= $default:expr)?, $unit:literal $(, $range:expr)?;
+                $fvis:vis $field:ident : $ty:ty $(= $default:expr)?, $unit:literal
+                    $(, $range:expr $(, because $why:expr)?)? $(=> $hook:expr)?;
             )*
         }
     ) => {
@@ -405,20 +570,32 @@ macro_rules! params {
         $crate::params!(@default $name { $($sdefault)? } $( $field { $($default)? } )*);
 
         impl $name {
-            /// Checks every field against its declared range; errors name `section.key`.
+            /// Checks every field against its declared range (and its hook, if any); errors
+            /// name `section.key`.
             #[allow(unused_variables)]
             pub fn check(
                 &self,
                 c: &$crate::spec::Checker,
                 $ctx: &$cty,
-            ) -> Result<(), $crate::spec::SpecError> {
+            ) -> Result<(), $crate::__param_error!($($err)?)> {
                 #[allow(unused_imports)]
-                use $crate::spec::Range;
-                $(
+                use $crate::spec::{Range, SpecValue};
+                macro_rules! __check_field {
                     $(
-                        c.check(concat!($section, ".", stringify!($field)), self.$field, $range)?;
-                    )?
-                )*
+                        ($field) => {
+                            $(
+                                self.$field.check_value(
+                                    c,
+                                    concat!($section, ".", stringify!($field)),
+                                    $range,
+                                    $crate::__param_why!($($why)?),
+                                )?;
+                            )?
+                            $( ($hook)(self, c, $ctx)?; )?
+                        };
+                    )*
+                }
+                $crate::__param_order!(__check_field [$($($order)+)?] [$($field)*]);
                 Ok(())
             }
 
@@ -584,6 +761,126 @@ mod tests {
         assert_eq!(Tuned::default().k, 4.0);
         assert_eq!(Tuned::docs(&Tuned::default())[0].range, Range::Positive);
         assert!(Tuned { k: 0.0 }.check(&c, &Tuned { k: 0.0 }).is_err());
+    }
+
+    /// A whole configuration whose error is not a [`SpecError`].
+    #[derive(Debug, Clone, Default, PartialEq)]
+    struct Whole {
+        burr: Burr,
+    }
+
+    #[derive(Debug, PartialEq)]
+    enum WholeError {
+        Spec(SpecError),
+        Inconsistent(&'static str),
+    }
+
+    impl From<SpecError> for WholeError {
+        fn from(e: SpecError) -> Self {
+            WholeError::Spec(e)
+        }
+    }
+
+    crate::params! {
+        struct Burr in "burr", ranges(p: Whole), order(min, mean, max, at, limit, n),
+            error(WholeError) {
+            pub mean: f64 = 1.0, "mm", Range::Closed(p.burr.min, p.burr.max),
+                because "burr.min ..= burr.max";
+            pub min: f64 = 0.5, "mm", Range::NonNegative;
+            pub max: f64 = 2.0, "mm", Range::Closed(p.burr.min, 5.0) => |b: &Burr, _, _| {
+                if b.max == 4.0 { Err(WholeError::Inconsistent("four")) } else { Ok(()) }
+            };
+            pub at: [f64; 2] = [0.0, 1.0], "m", Range::Closed(-1.0, 1.0);
+            pub limit: Option<u32> = None, "", Range::Closed(1.0, 9.0);
+            pub n: Vec<u32> = Vec::new(), "" => |_, _, p: &Whole| match p.burr.n.first() {
+                Some(0) => Err(WholeError::Inconsistent("n")),
+                _ => Ok(()),
+            };
+        }
+    }
+
+    #[test]
+    fn a_section_checks_in_its_order_with_its_reasons_hooks_arrays_and_options() {
+        let c = Checker::new("w");
+        let check = |b: Burr| {
+            let w = Whole { burr: b };
+            w.burr.check(&c, &w)
+        };
+        let spec = |b: Burr| match check(b) {
+            Err(WholeError::Spec(e)) => e.to_string(),
+            other => panic!("{other:?}"),
+        };
+        assert_eq!(check(Burr::default()), Ok(()));
+        // The bound (min) is checked before the key it bounds (mean), though declared after.
+        assert_eq!(
+            spec(Burr {
+                min: -1.0,
+                mean: 9.0,
+                ..Burr::default()
+            }),
+            "w: burr.min = -1 outside x ≥ 0"
+        );
+        assert_eq!(
+            spec(Burr {
+                mean: 3.0,
+                ..Burr::default()
+            }),
+            "w: burr.mean = 3 outside 0.5..=2: burr.min ..= burr.max"
+        );
+        // The hook runs after its field's range, before the next field.
+        assert_eq!(
+            check(Burr {
+                max: 4.0,
+                at: [0.0, 7.0],
+                ..Burr::default()
+            }),
+            Err(WholeError::Inconsistent("four"))
+        );
+        assert_eq!(
+            spec(Burr {
+                at: [0.0, 7.0],
+                ..Burr::default()
+            }),
+            "w: burr.at[1] = 7 outside -1..=1"
+        );
+        assert_eq!(
+            spec(Burr {
+                limit: Some(10),
+                ..Burr::default()
+            }),
+            "w: burr.limit = 10 outside 1..=9"
+        );
+        assert_eq!(
+            check(Burr {
+                limit: Some(9),
+                n: vec![0],
+                ..Burr::default()
+            }),
+            Err(WholeError::Inconsistent("n"))
+        );
+        let docs = Burr::docs(&Whole::default());
+        let keys: Vec<_> = docs.iter().map(|d| d.key).collect();
+        assert_eq!(
+            keys,
+            [
+                "burr.mean",
+                "burr.min",
+                "burr.max",
+                "burr.at",
+                "burr.limit",
+                "burr.n"
+            ]
+        );
+        assert_eq!(docs[0].range, Range::Closed(0.5, 2.0));
+        assert_eq!(docs[5].range, Range::Any);
+    }
+
+    #[test]
+    fn an_order_names_every_field_once() {
+        assert!(same_names(&["a", "b"], &["b", "a"]));
+        assert!(!same_names(&["a", "a"], &["a", "b"]));
+        assert!(!same_names(&["a"], &["a", "b"]));
+        assert!(!same_names(&["a", "c"], &["a", "b"]));
     }
 
     crate::slewed! {
