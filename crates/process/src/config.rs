@@ -590,7 +590,7 @@ impl ProcessConfig {
         self.mechanistic.check(&c, self)?;
         self.contact.check(&c, self)?;
         self.sensor.check(&c, self)?;
-        self.cosim.validate(o)?;
+        self.cosim.check(&c, self)?;
         self.validate_together(o)
     }
 

@@ -22,10 +22,8 @@
 //! Everything here is allocation-free after [`CosimContact::new`].
 
 use nalgebra::Vector3;
-use serde::{Deserialize, Serialize};
 
 use crate::config::ProcessConfig;
-use railmill_core::spec::Checker;
 
 use crate::error::ProcessError;
 use crate::field::Field1D;
@@ -33,84 +31,36 @@ use crate::geometry::{EdgeFrame, RailEdge};
 use crate::process::MillingProcess;
 use crate::profile::Profile;
 
-/// `[cosim]`: the reduced model's own parameters (the rest comes from the process config).
-#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
-#[serde(default, deny_unknown_fields)]
-pub struct CosimConfig {
-    /// Penalty stiffness of the full edge along n, N/µm (scaled along the pass by
-    /// `contact.k_edge_factor`).
-    pub normal_stiffness_n_per_um: f64,
-    /// Penalty damping along n, N·s/m (acts only while it pushes).
-    pub normal_damping_n_s_per_m: f64,
-    /// Friction coefficient: μ·F_n is added to the feed resistance.
-    pub friction: f64,
-    /// K_F of Eq. 11 for this model (the cutting force of Eq. 11 taken as the feed
-    /// resistance), with the exponents of `[empirical]` and the cutter of `[cutter]`.
-    pub k_f: f64,
-    /// Nominal radial depth of cut beyond the burr, mm.
-    pub radial_depth_mm: f64,
-    /// Axial depth of cut a_p (the thin edge's engaged thickness), mm.
-    pub axial_depth_mm: f64,
-    /// Length of the lead-in chamfer at the start of the material, mm: the stock and the
-    /// engagement grow smoothly over it, so that the entry does not depend on where a time
-    /// step falls.
-    pub entry_chamfer_mm: f64,
-    /// Tooth-level forces on top of the mean contact ([`crate::ToothForces`]: tooth passing,
-    /// the cutter's run-out and helix, regeneration); off, the contact is the tooth-averaged
-    /// one the paper's co-simulation cut.
-    pub tooth_forces: bool,
-    /// Axial slices of the engagement for the helix lag of the tooth forces (1–32).
-    pub tooth_slices: u32,
-    /// With the tooth forces, the regenerative term: each tooth's instantaneous chip against
-    /// the surface the teeth before it left, clamped at 0 (a tooth out of the cut takes none).
-    pub tooth_regeneration: bool,
-}
-
-impl Default for CosimConfig {
-    fn default() -> Self {
-        Self {
-            normal_stiffness_n_per_um: 0.06,
-            normal_damping_n_s_per_m: 200.0,
-            friction: 0.05,
-            k_f: 122.0,
-            radial_depth_mm: 0.36,
-            axial_depth_mm: 2.0,
-            entry_chamfer_mm: 0.2,
-            tooth_forces: false,
-            tooth_slices: 4,
-            tooth_regeneration: true,
-        }
-    }
-}
-
-impl CosimConfig {
-    /// Range checks; messages name the key (`cosim.*`), the value and the allowed range.
-    pub fn validate(&self, o: &str) -> Result<(), ProcessError> {
-        let chk = Checker::new(o);
-        chk.range(
-            "cosim.normal_stiffness_n_per_um",
-            self.normal_stiffness_n_per_um,
-            1e-4,
-            100.0,
-        )?;
-        chk.range(
-            "cosim.normal_damping_n_s_per_m",
-            self.normal_damping_n_s_per_m,
-            0.0,
-            1e5,
-        )?;
-        chk.range("cosim.friction", self.friction, 0.0, 3.0)?;
-        chk.range("cosim.k_f", self.k_f, 1e-3, 1e4)?;
-        chk.range("cosim.radial_depth_mm", self.radial_depth_mm, 0.0, 10.0)?;
-        chk.range("cosim.axial_depth_mm", self.axial_depth_mm, 0.01, 50.0)?;
-        chk.range("cosim.entry_chamfer_mm", self.entry_chamfer_mm, 1e-3, 10.0)?;
-        chk.range(
-            "cosim.tooth_slices",
-            f64::from(self.tooth_slices),
-            1.0,
-            32.0,
-        )?;
-        Ok(())
+railmill_core::params! {
+    /// `[cosim]`: the reduced model's own parameters (the rest comes from the process config).
+    pub struct CosimConfig in "cosim", ranges(p: ProcessConfig), error(ProcessError) {
+        /// Penalty stiffness of the full edge along n, N/µm (scaled along the pass by
+        /// `contact.k_edge_factor`).
+        pub normal_stiffness_n_per_um: f64 = 0.06, "N/µm", Range::Closed(1e-4, 100.0);
+        /// Penalty damping along n, N·s/m (acts only while it pushes).
+        pub normal_damping_n_s_per_m: f64 = 200.0, "N·s/m", Range::Closed(0.0, 1e5);
+        /// Friction coefficient: μ·F_n is added to the feed resistance.
+        pub friction: f64 = 0.05, "", Range::Closed(0.0, 3.0);
+        /// K_F of Eq. 11 for this model (the cutting force of Eq. 11 taken as the feed
+        /// resistance), with the exponents of `[empirical]` and the cutter of `[cutter]`.
+        pub k_f: f64 = 122.0, "", Range::Closed(1e-3, 1e4);
+        /// Nominal radial depth of cut beyond the burr, mm.
+        pub radial_depth_mm: f64 = 0.36, "mm", Range::Closed(0.0, 10.0);
+        /// Axial depth of cut a_p (the thin edge's engaged thickness), mm.
+        pub axial_depth_mm: f64 = 2.0, "mm", Range::Closed(0.01, 50.0);
+        /// Length of the lead-in chamfer at the start of the material, mm: the stock and the
+        /// engagement grow smoothly over it, so that the entry does not depend on where a time
+        /// step falls.
+        pub entry_chamfer_mm: f64 = 0.2, "mm", Range::Closed(1e-3, 10.0);
+        /// Tooth-level forces on top of the mean contact ([`crate::ToothForces`]: tooth passing,
+        /// the cutter's run-out and helix, regeneration); off, the contact is the tooth-averaged
+        /// one the paper's co-simulation cut.
+        pub tooth_forces: bool = false, "";
+        /// Axial slices of the engagement for the helix lag of the tooth forces (1–32).
+        pub tooth_slices: u32 = 4, "", Range::Closed(1.0, 32.0);
+        /// With the tooth forces, the regenerative term: each tooth's instantaneous chip against
+        /// the surface the teeth before it left, clamped at 0 (a tooth out of the cut takes none).
+        pub tooth_regeneration: bool = true, "";
     }
 }
 
