@@ -326,6 +326,18 @@ macro_rules! __param_default {
     };
 }
 
+/// A default in a `required` section (internal to [`params!`](crate::params)).
+#[doc(hidden)]
+#[macro_export]
+macro_rules! __param_no_default {
+    ($e:expr) => {
+        compile_error!(
+            "a `required` params! section has no Default: mark a field that may be left out \
+             #[serde(default)] (its type's default) instead of `= default`"
+        );
+    };
+}
+
 /// The range of a declared field (internal to [`params!`](crate::params)).
 #[doc(hidden)]
 #[macro_export]
@@ -420,8 +432,8 @@ pub const fn same_names(a: &[&str], b: &[&str]) -> bool {
     true
 }
 
-/// A value a declared range checks: a number ([`SpecNumber`]), each element of an array of
-/// numbers (the key indexed, `origin_m[1]`), or an optional number when it is set.
+/// A value a declared range checks: a number ([`SpecNumber`]), each element of an array or a
+/// `Vec` of numbers (the key indexed, `origin_m[1]`), or an optional number when it is set.
 pub trait SpecValue {
     /// Every number in `self` must lie in `range`; `why` (if any) follows the range in the
     /// message, as [`Checker::check_because`] writes it.
@@ -461,6 +473,21 @@ impl<T: SpecNumber, const N: usize> SpecValue for [T; N] {
             v.check_value(c, &format!("{key}[{i}]"), range, why)?;
         }
         Ok(())
+    }
+}
+
+impl<T: SpecNumber> SpecValue for Vec<T> {
+    fn check_value(
+        &self,
+        c: &Checker,
+        key: &str,
+        range: Range,
+        why: Option<&dyn Display>,
+    ) -> Result<(), SpecError> {
+        self.as_slice()
+            .iter()
+            .enumerate()
+            .try_for_each(|(i, v)| v.check_value(c, &format!("{key}[{i}]"), range, why))
     }
 }
 
@@ -510,8 +537,8 @@ impl<T: SpecNumber> SpecValue for Option<T> {
 /// [`Range`] expression that may read the context `p`, the whole configuration, for bounds
 /// that other keys set, optionally followed by `, because "why"`, the text the message adds
 /// after the range; no range: not checked). A field's type is any serde type; a field with a
-/// range is a [`SpecValue`]: a number, an array of numbers (each element checked, the key
-/// indexed) or an `Option` of a number (checked when set). A field may end with
+/// range is a [`SpecValue`]: a number, an array or a `Vec` of numbers (each element checked,
+/// the key indexed) or an `Option` of a number (checked when set). A field may end with
 /// `=> hook`, a function called as `hook(&section, &checker, &ctx)` after the field's range
 /// that returns the section's error type (a check of that key against others that is not a
 /// range, or of a list's entries).
@@ -525,11 +552,19 @@ impl<T: SpecNumber> SpecValue for Option<T> {
 /// * `error(Type)`: the error `check` returns (any type `From<SpecError>`; the hooks return
 ///   it), instead of [`SpecError`].
 ///
+/// A section written `params! { required pub struct .. }` has keys a file must give: no
+/// `Default`, no serde default for the whole table, and no `= default` on its fields; a field
+/// that may be left out carries `#[serde(default)]` (after its doc), and any `#[serde(..)]`
+/// attribute passes to the struct's field.
+///
 /// `check` checks the fields in their order and stops at the first error; checks that tie
 /// several keys together are the configuration's own, after it.
 #[macro_export]
 macro_rules! params {
-    (@default $name:ident { } $( $field:ident { $($default:expr)? } )*) => {
+    (@default [required] $name:ident { } $( $field:ident { $($default:expr)? } )*) => {
+        $( $( $crate::__param_no_default!($default); )? )*
+    };
+    (@default [] $name:ident { } $( $field:ident { $($default:expr)? } )*) => {
         impl Default for $name {
             fn default() -> Self {
                 Self {
@@ -538,36 +573,48 @@ macro_rules! params {
             }
         }
     };
-    (@default $name:ident { $sdefault:expr } $( $field:ident { $($default:expr)? } )*) => {
+    (@default [] $name:ident { $sdefault:expr } $( $field:ident { $($default:expr)? } )*) => {
         impl Default for $name {
             fn default() -> Self {
                 $sdefault
             }
         }
     };
+    (@struct [] $(#[$meta:meta])* $vis:vis struct $name:ident { $($body:tt)* }) => {
+        $(#[$meta])*
+        #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+        #[serde(deny_unknown_fields, default)]
+        $vis struct $name { $($body)* }
+    };
+    (@struct [required] $(#[$meta:meta])* $vis:vis struct $name:ident { $($body:tt)* }) => {
+        $(#[$meta])*
+        #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+        #[serde(deny_unknown_fields)]
+        $vis struct $name { $($body)* }
+    };
     (
+        @section [$($mode:ident)?]
         $(#[$meta:meta])*
         $vis:vis struct $name:ident in $section:literal, ranges($ctx:ident: $cty:ty)
             $(, default($sdefault:expr))? $(, order($($order:ident),+ $(,)?))?
             $(, error($err:ty))? {
             $(
                 $(#[doc = $doc:literal])*
+                $(#[serde($($sattr:tt)*)])*
                 $fvis:vis $field:ident : $ty:ty $(= $default:expr)?, $unit:literal
                     $(, $range:expr $(, because $why:expr)?)? $(=> $hook:expr)?;
             )*
         }
     ) => {
-        $(#[$meta])*
-        #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
-        #[serde(deny_unknown_fields, default)]
-        $vis struct $name {
+        $crate::params!(@struct [$($mode)?] $(#[$meta])* $vis struct $name {
             $(
                 $(#[doc = $doc])*
+                $(#[serde($($sattr)*)])*
                 $fvis $field: $ty,
             )*
-        }
+        });
 
-        $crate::params!(@default $name { $($sdefault)? } $( $field { $($default)? } )*);
+        $crate::params!(@default [$($mode)?] $name { $($sdefault)? } $( $field { $($default)? } )*);
 
         impl $name {
             /// Checks every field against its declared range (and its hook, if any); errors
@@ -618,6 +665,12 @@ macro_rules! params {
                 )*]
             }
         }
+    };
+    (required $(#[$meta:meta])* $vis:vis struct $($rest:tt)*) => {
+        $crate::params!(@section [required] $(#[$meta])* $vis struct $($rest)*);
+    };
+    ($(#[$meta:meta])* $vis:vis struct $($rest:tt)*) => {
+        $crate::params!(@section [] $(#[$meta])* $vis struct $($rest)*);
     };
 }
 
@@ -873,6 +926,55 @@ mod tests {
         );
         assert_eq!(docs[0].range, Range::Closed(0.5, 2.0));
         assert_eq!(docs[5].range, Range::Any);
+    }
+
+    crate::params! {
+        required struct Needed in "needed", ranges(p: Needed) {
+            pub rate_hz: f64, "Hz", Range::Positive;
+            /// May be left out: 0.
+            #[serde(default)]
+            pub delay_ms: f64, "ms", Range::NonNegative;
+            pub gains: Vec<f64>, "", Range::Closed(0.0, 1.0);
+        }
+    }
+
+    crate::params! {
+        required struct Pair in "pair", ranges(p: Pair) {
+            pub a: f64, "";
+            #[serde(default)]
+            pub b: f64, "";
+        }
+    }
+
+    #[test]
+    fn a_required_section_needs_its_keys_and_defaults_the_marked_ones() {
+        use serde::Deserialize;
+        use serde::de::value::{Error, MapDeserializer};
+        let read = |kv: Vec<(&'static str, f64)>| {
+            Pair::deserialize(MapDeserializer::<_, Error>::new(kv.into_iter()))
+        };
+        assert_eq!(read(vec![("a", 2.0)]).unwrap(), Pair { a: 2.0, b: 0.0 });
+        assert!(
+            read(vec![("b", 2.0)])
+                .unwrap_err()
+                .to_string()
+                .contains("missing field `a`")
+        );
+        assert!(read(vec![("a", 2.0), ("c", 1.0)]).is_err());
+        let two = read(vec![("a", 2.0)]).unwrap();
+        assert!(two.check(&Checker::new("p"), &two).is_ok());
+        assert_eq!(Pair::docs(&two).len(), 2);
+        let ok = Needed {
+            rate_hz: 1.0,
+            delay_ms: 0.0,
+            gains: vec![0.5, 2.0],
+        };
+        let c = Checker::new("n");
+        assert_eq!(
+            ok.check(&c, &ok).unwrap_err().to_string(),
+            "n: needed.gains[1] = 2 outside 0..=1"
+        );
+        assert_eq!(Needed::docs(&ok)[1].doc, "May be left out: 0.");
     }
 
     #[test]
