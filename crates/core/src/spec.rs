@@ -552,7 +552,7 @@ impl<T: SpecNumber> SpecValue for Option<T> {
 /// * `error(Type)`: the error `check` returns (any type `From<SpecError>`; the hooks return
 ///   it), instead of [`SpecError`].
 ///
-/// A section written `params! { required pub struct .. }` has keys a file must give: no
+/// A section written `required pub struct ..` (after its doc) has keys a file must give: no
 /// `Default`, no serde default for the whole table, and no `= default` on its fields; a field
 /// that may be left out carries `#[serde(default)]` (after its doc), and any `#[serde(..)]`
 /// attribute passes to the struct's field.
@@ -666,7 +666,7 @@ macro_rules! params {
             }
         }
     };
-    (required $(#[$meta:meta])* $vis:vis struct $($rest:tt)*) => {
+    ($(#[$meta:meta])* required $vis:vis struct $($rest:tt)*) => {
         $crate::params!(@section [required] $(#[$meta])* $vis struct $($rest)*);
     };
     ($(#[$meta:meta])* $vis:vis struct $($rest:tt)*) => {

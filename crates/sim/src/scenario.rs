@@ -90,47 +90,56 @@ pub struct RobotSection {
     pub model: String,
 }
 
-/// The workpiece: which rail the plant cuts, and where the tool starts.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct RailSection {
-    /// The railmill-process configuration the scenario's `[process]` table is laid over: a
-    /// rail preset (`paper-sim`, `paper-experiment`, `full-blade`) or a process `.toml` file (a
-    /// relative path is looked up beside the scenario file first).
-    pub edge: String,
-    /// Free-space approach before the edge begins, mm (the tool starts this far before it).
-    pub approach_mm: f64,
+railmill_core::params! {
+    /// The workpiece: which rail the plant cuts, and where the tool starts.
+    required pub struct RailSection in "rail", ranges(p: Scenario), error(ScenarioError) {
+        /// The railmill-process configuration the scenario's `[process]` table is laid over: a
+        /// rail preset (`paper-sim`, `paper-experiment`, `full-blade`) or a process `.toml` file (a
+        /// relative path is looked up beside the scenario file first).
+        pub edge: String, "" => |r: &Self, c: &Checker, _| match r.edge.is_empty() {
+            true => Err(c.invalid("rail.edge", "must name a rail preset or a process file")),
+            false => Ok(()),
+        };
+        /// Free-space approach before the edge begins, mm (the tool starts this far before it).
+        pub approach_mm: f64, "mm", Range::Closed(0.0, 100.0);
+    }
 }
 
-/// Force/torque sensor: railmill-process's sensor chain (anti-alias filter at the physics
-/// step, sampling on its own grid, bias, drift, noise, quantisation, transport delay and its
-/// jitter). The keys after `bandwidth_hz` default to an ideal sensor (0).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct SensorSection {
-    /// Sample rate, Hz (≤ the control rate; samples are held between).
-    pub rate_hz: f64,
-    /// White-noise SD per force axis, N (added to each sample after the filter).
-    pub noise_sd_n: f64,
-    /// Anti-alias low-pass of the sensor electronics (2nd-order Butterworth), Hz.
-    pub bandwidth_hz: f64,
-    /// Quantisation step of each force axis, N (0: none).
-    #[serde(default)]
-    pub resolution_n: f64,
-    /// SD of the constant force bias drawn once per axis from the seed, N (the controller
-    /// tares it; the metrics see it).
-    #[serde(default)]
-    pub bias_sd_n: f64,
-    /// Random-walk drift of the force bias, N/√s.
-    #[serde(default)]
-    pub drift_n_per_sqrt_s: f64,
-    /// Transport delay from measurement to delivery to the controller (fieldbus, PC), ms.
-    #[serde(default)]
-    pub delay_ms: f64,
-    /// Spread of that delay, ms: each sample arrives `delay_ms + u·jitter_ms` after it was
-    /// measured, u uniform on [0, 1) per sample (below one sample period).
-    #[serde(default)]
-    pub jitter_ms: f64,
+railmill_core::params! {
+    /// Force/torque sensor: railmill-process's sensor chain (anti-alias filter at the physics
+    /// step, sampling on its own grid, bias, drift, noise, quantisation, transport delay and its
+    /// jitter). The keys after `bandwidth_hz` default to an ideal sensor (0).
+    required pub struct SensorSection in "sensor", ranges(p: Scenario), error(ScenarioError) {
+        /// Sample rate, Hz (≤ the control rate; samples are held between).
+        pub rate_hz: f64, "Hz", Range::Closed(1.0, p.control.rate_hz),
+            because "up to control.rate_hz";
+        /// White-noise SD per force axis, N (added to each sample after the filter).
+        pub noise_sd_n: f64, "N", Range::Closed(0.0, 100.0);
+        /// Anti-alias low-pass of the sensor electronics (2nd-order Butterworth), Hz.
+        pub bandwidth_hz: f64, "Hz", Range::Closed(1.0, 1.0e5);
+        /// Quantisation step of each force axis, N (0: none).
+        #[serde(default)]
+        pub resolution_n: f64, "N", Range::Closed(0.0, 10.0);
+        /// SD of the constant force bias drawn once per axis from the seed, N (the controller
+        /// tares it; the metrics see it).
+        #[serde(default)]
+        pub bias_sd_n: f64, "N", Range::Closed(0.0, 100.0);
+        /// Random-walk drift of the force bias, N/√s.
+        #[serde(default)]
+        pub drift_n_per_sqrt_s: f64, "N/√s", Range::Closed(0.0, 10.0);
+        /// Transport delay from measurement to delivery to the controller (fieldbus, PC), ms.
+        #[serde(default)]
+        pub delay_ms: f64, "ms", Range::Closed(0.0, 1000.0);
+        /// Spread of that delay, ms: each sample arrives `delay_ms + u·jitter_ms` after it was
+        /// measured, u uniform on [0, 1) per sample (below one sample period).
+        #[serde(default)]
+        pub jitter_ms: f64, "ms", Range::Closed(0.0, 0.99 * (1e3 / p.sensor.rate_hz)),
+            because concat!(
+                "below one sample period (1000 / sensor.rate_hz ms), ",
+                "so that samples stay in order"
+            )
+            => SensorSection::check_together;
+    }
 }
 
 impl SensorSection {
@@ -150,6 +159,50 @@ impl SensorSection {
             cutoff_hz: self.bandwidth_hz,
         }
     }
+
+    /// No combination that would make the sensor lose samples or deliver nothing in the run.
+    fn check_together(&self, c: &Checker, sc: &Scenario) -> Result<(), ScenarioError> {
+        let s = self;
+        let period_ms = 1e3 / s.rate_hz;
+        // the samples in flight (measured, not yet delivered) live in a fixed queue
+        let in_flight = (railmill_process::config::SENSOR_QUEUE - 2) as f64;
+        c.range_because(
+            "sensor.delay_ms",
+            s.delay_ms,
+            (0.0, in_flight * period_ms - s.jitter_ms),
+            format!(
+                "the sensor holds at most {in_flight} samples in flight (sensor.rate_hz = {}, \
+                 sensor.jitter_ms = {}); a longer delay would drop samples",
+                s.rate_hz, s.jitter_ms
+            ),
+        )?;
+        let latest_s = (s.delay_ms + s.jitter_ms) * 1e-3;
+        if latest_s >= sc.duration_s {
+            return Err(c.invalid(
+                "sensor.delay_ms",
+                format!(
+                    "sensor.delay_ms + sensor.jitter_ms = {} ms is not shorter than duration_s = \
+                     {} s: the sensor would deliver no sample in the run",
+                    s.delay_ms + s.jitter_ms,
+                    sc.duration_s
+                ),
+            ));
+        }
+        // a 2nd-order Butterworth settles (to 1 %) in about 5 time constants 1/(2π f_c)
+        let settle_s = 5.0 / (std::f64::consts::TAU * s.bandwidth_hz);
+        if settle_s >= sc.duration_s {
+            return Err(c.invalid(
+                "sensor.bandwidth_hz",
+                format!(
+                    "an anti-alias filter at {} Hz takes about {settle_s:.3} s to settle \
+                     (5 / (2π·f_c)), not less than duration_s = {} s: the sensor would show \
+                     nothing of the cut",
+                    s.bandwidth_hz, sc.duration_s
+                ),
+            ));
+        }
+        Ok(())
+    }
 }
 
 /// Controller and control rate.
@@ -165,44 +218,153 @@ pub struct ControlSection {
     pub params: String,
 }
 
-/// The simulated arm: servo, compliance, integrator.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct PlantSection {
-    /// Physics sub-steps per control period (fixed step = control period / sub-steps): the
-    /// tool body, its contact and the sensor filter run at this step.
-    pub substeps: u32,
-    /// Arm-dynamics steps per control period (the 7-DOF forward dynamics with the servo);
-    /// `substeps` must be a multiple of it.
-    pub arm_substeps: u32,
-    /// Joint-servo bandwidth (PD on top of RNEA feed-forward), Hz.
-    pub servo_bandwidth_hz: f64,
-    /// Joint-servo damping ratio.
-    pub servo_damping_ratio: f64,
-    /// Stiffness each joint's servo gives at the tool point, N/µm (K_p,i gets k·|J_i|² on top
-    /// of M_ii ω²): the position loops of an industrial arm are stiff; the ~1 N/µm compliance
-    /// at the tool is the structure's (`tool_stiffness_n_per_um`).
-    pub servo_stiffness_n_per_um: f64,
-    /// Tool-point compliance of the arm, as a Cartesian spring between the rigid-arm tool point
-    /// and the tool, N/µm.
-    pub tool_stiffness_n_per_um: f64,
-    /// Modal mass of the tool on that spring, kg.
-    pub tool_modal_mass_kg: f64,
-    /// Damping ratio of the tool mode.
-    pub tool_damping_ratio: f64,
-    /// Integral corner of the joint servos, Hz (K_i = K_p · 2π·this; 0 = no integral action).
-    #[serde(default)]
-    pub servo_integral_hz: f64,
-    /// The robot's position interface (default: one set-point per control period, no delay,
-    /// no filter).
-    #[serde(default)]
-    pub interface: InterfaceSection,
-    /// The linear axis as a real axis (default: an ideal axis on the arm's servo).
-    #[serde(default)]
-    pub axis: AxisSection,
-    /// The arm's joint compliance and its structural mode (absent: a rigid arm).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub structure: Option<StructureSection>,
+railmill_core::params! {
+    /// The simulated arm: servo, compliance, integrator. A bound and the keys a step check
+    /// reads are checked before the keys they bound (`order`).
+    required pub struct PlantSection in "plant", ranges(p: Scenario),
+        order(
+            substeps, arm_substeps, servo_bandwidth_hz, servo_damping_ratio,
+            tool_stiffness_n_per_um, tool_modal_mass_kg, tool_damping_ratio,
+            servo_stiffness_n_per_um, servo_integral_hz, interface, axis, structure,
+        ),
+        error(ScenarioError) {
+        /// Physics sub-steps per control period (fixed step = control period / sub-steps): the
+        /// tool body, its contact and the sensor filter run at this step.
+        pub substeps: u32, "", Range::Closed(1.0, 1000.0);
+        /// Arm-dynamics steps per control period (the 7-DOF forward dynamics with the servo);
+        /// `substeps` must be a multiple of it.
+        pub arm_substeps: u32, "", Range::Closed(1.0, p.plant.substeps as f64),
+            because "up to plant.substeps" => |pl: &Self, c: &Checker, _| {
+                match pl.substeps % pl.arm_substeps {
+                    0 => Ok(()),
+                    _ => Err(c.invalid(
+                        "plant.arm_substeps",
+                        format!(
+                            "{} does not divide plant.substeps = {}",
+                            pl.arm_substeps, pl.substeps
+                        ),
+                    )),
+                }
+            };
+        /// Joint-servo bandwidth (PD on top of RNEA feed-forward), Hz.
+        pub servo_bandwidth_hz: f64, "Hz", Range::Closed(0.5, 500.0);
+        /// Joint-servo damping ratio.
+        pub servo_damping_ratio: f64, "", Range::Closed(0.05, 5.0);
+        /// Stiffness each joint's servo gives at the tool point, N/µm (K_p,i gets k·|J_i|² on top
+        /// of M_ii ω²): the position loops of an industrial arm are stiff; the ~1 N/µm compliance
+        /// at the tool is the structure's (`tool_stiffness_n_per_um`).
+        pub servo_stiffness_n_per_um: f64, "N/µm", Range::Closed(0.0, 1000.0);
+        /// Tool-point compliance of the arm, as a Cartesian spring between the rigid-arm tool point
+        /// and the tool, N/µm.
+        pub tool_stiffness_n_per_um: f64, "N/µm", Range::Closed(1e-3, 1e3);
+        /// Modal mass of the tool on that spring, kg.
+        pub tool_modal_mass_kg: f64, "kg", Range::Closed(1e-3, 1e3);
+        /// Damping ratio of the tool mode.
+        pub tool_damping_ratio: f64, "", Range::Closed(0.0, 5.0) => PlantSection::check_tool_step;
+        /// Integral corner of the joint servos, Hz (K_i = K_p · 2π·this; 0 = no integral action).
+        #[serde(default)]
+        pub servo_integral_hz: f64, "Hz", Range::Closed(0.0, 100.0)
+            => PlantSection::check_servo_step;
+        /// The robot's position interface (default: one set-point per control period, no delay,
+        /// no filter).
+        #[serde(default)]
+        pub interface: InterfaceSection, "" => |pl: &Self, c: &Checker, p| pl.interface.check(c, p);
+        /// The linear axis as a real axis (default: an ideal axis on the arm's servo).
+        #[serde(default)]
+        pub axis: AxisSection, "" => |pl: &Self, c: &Checker, p| pl.axis.check(c, p);
+        /// The arm's joint compliance and its structural mode (absent: a rigid arm).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        pub structure: Option<StructureSection>, "" => |pl: &Self, c: &Checker, p| {
+            pl.structure.as_ref().map_or(Ok(()), |st| st.check(c, p))
+        };
+    }
+}
+
+impl PlantSection {
+    /// The fastest mode (tool on its spring against the contact) must be resolved by the
+    /// fixed step, and its damping kept accurate.
+    fn check_tool_step(&self, c: &Checker, sc: &Scenario) -> Result<(), ScenarioError> {
+        let (pl, p) = (self, &sc.process);
+        // ω·h < 0.5 keeps the semi-implicit integrator accurate, not just stable.
+        let k = (pl.tool_stiffness_n_per_um + p.cosim.normal_stiffness_n_per_um) * 1e6;
+        let omega = (k / pl.tool_modal_mass_kg).sqrt();
+        let h = 1.0 / (sc.control.rate_hz * pl.substeps as f64);
+        if omega * h > 0.5 {
+            return Err(c.invalid(
+                "plant.substeps",
+                format!(
+                    "{} sub-steps of control.rate_hz = {} Hz give a step of {:.3e} s, too coarse \
+                     for the tool mode ({:.0} Hz: plant.tool_stiffness_n_per_um + \
+                     process.cosim.normal_stiffness_n_per_um on plant.tool_modal_mass_kg); need \
+                     ω·h ≤ 0.5, i.e. at least {} sub-steps",
+                    pl.substeps,
+                    sc.control.rate_hz,
+                    h,
+                    omega / std::f64::consts::TAU,
+                    (omega / (0.5 * sc.control.rate_hz)).ceil()
+                ),
+            ));
+        }
+        // Its damping is explicit in the symplectic Euler step (the tool's and the contact's):
+        // the step is stable only for c·h/m < 2 (and ω²h² + 2c·h/m < 4); c·h/m ≤ 1 keeps it
+        // accurate too. A damping ratio of 4 on a 3.5 N/µm tool at 5 kHz (c·h/m = 2.1, every
+        // value in range) diverged in free space within 42 ms.
+        let c_tool = 2.0
+            * pl.tool_damping_ratio
+            * (pl.tool_stiffness_n_per_um * 1e6 * pl.tool_modal_mass_kg).sqrt();
+        let ch_m = (c_tool + p.cosim.normal_damping_n_s_per_m) * h / pl.tool_modal_mass_kg;
+        if ch_m > 1.0 {
+            return Err(c.invalid(
+                "plant.substeps",
+                format!(
+                    "{} sub-steps of control.rate_hz = {} Hz give a step of {:.3e} s, too coarse \
+                     for the tool's damping (plant.tool_damping_ratio = {} on \
+                     plant.tool_stiffness_n_per_um and plant.tool_modal_mass_kg, plus \
+                     process.cosim.normal_damping_n_s_per_m: c·h/m = {:.3}); need c·h/m ≤ 1, \
+                     i.e. at least {} sub-steps",
+                    pl.substeps,
+                    sc.control.rate_hz,
+                    h,
+                    pl.tool_damping_ratio,
+                    ch_m,
+                    (ch_m * pl.substeps as f64).ceil()
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    /// The servo's integral action below half its bandwidth, and the joint servos' own mode
+    /// resolved by the arm step (ω·h ≤ 0.5; the part a servo stiffness adds on the joint
+    /// inertia is checked when the cell is built).
+    fn check_servo_step(&self, c: &Checker, sc: &Scenario) -> Result<(), ScenarioError> {
+        let pl = self;
+        if pl.servo_integral_hz > 0.5 * pl.servo_bandwidth_hz {
+            return Err(c.invalid(
+                "plant.servo_integral_hz",
+                format!(
+                    "{} Hz is above half plant.servo_bandwidth_hz = {} Hz: the servo's \
+                     integral action would destabilise its position loop",
+                    pl.servo_integral_hz, pl.servo_bandwidth_hz
+                ),
+            ));
+        }
+        let h_arm = sc.physics_dt() * (pl.substeps / pl.arm_substeps.max(1)).max(1) as f64;
+        let f_servo = pl.servo_bandwidth_hz.max(pl.axis.servo_bandwidth_hz);
+        let need = (std::f64::consts::TAU * f_servo * h_arm / 0.5 * pl.arm_substeps as f64).ceil();
+        if std::f64::consts::TAU * f_servo * h_arm > 0.5 {
+            return Err(c.invalid(
+                "plant.arm_substeps",
+                format!(
+                    "{} arm steps per control period are too coarse for a {f_servo} Hz joint \
+                     servo (plant.servo_bandwidth_hz / plant.axis.servo_bandwidth_hz): need \
+                     ω·h ≤ 0.5, at least {need} (and plant.substeps a multiple of it)",
+                    pl.arm_substeps
+                ),
+            ));
+        }
+        Ok(())
+    }
 }
 
 /// The set-point filter of a robot's position interface.
@@ -218,20 +380,23 @@ pub enum FilterKind {
     MovingAverage,
 }
 
-/// `[plant.interface]`: what happens to a joint set-point between the controller and the
-/// servos (docs/plant.md, "Robot interface").
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct InterfaceSection {
-    /// Interface cycle, ms (0 = the control period). A whole number of physics steps and at
-    /// least the control period.
-    pub cycle_ms: f64,
-    /// Transport delay in whole interface cycles.
-    pub delay_cycles: u32,
-    /// Set-point filter.
-    pub filter: FilterKind,
-    /// Filter time constant (first-order) or window (moving average), ms.
-    pub filter_ms: f64,
+railmill_core::params! {
+    /// `[plant.interface]`: what happens to a joint set-point between the controller and the
+    /// servos (docs/plant.md, "Robot interface"). Its keys are all given when the table is;
+    /// without the table, [`InterfaceSection::default`].
+    required pub struct InterfaceSection in "plant.interface", ranges(p: Scenario),
+        error(ScenarioError) {
+        /// Interface cycle, ms (0 = the control period). A whole number of physics steps and at
+        /// least the control period.
+        pub cycle_ms: f64, "ms", Range::Closed(0.0, 100.0) => InterfaceSection::check_cycle;
+        /// Transport delay in whole interface cycles.
+        pub delay_cycles: u32, "",
+            Range::Closed(0.0, crate::interface::MAX_DELAY_CYCLES as f64);
+        /// Set-point filter.
+        pub filter: FilterKind, "";
+        /// Filter time constant (first-order) or window (moving average), ms.
+        pub filter_ms: f64, "ms", Range::Closed(0.0, 1000.0) => InterfaceSection::check_filter;
+    }
 }
 
 impl Default for InterfaceSection {
@@ -245,48 +410,181 @@ impl Default for InterfaceSection {
     }
 }
 
-/// `[plant.axis]`: the linear motor axis (joint 1) as a real axis.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
-#[serde(deny_unknown_fields, default)]
-pub struct AxisSection {
-    /// Position-servo bandwidth of the axis, Hz (0 = `plant.servo_bandwidth_hz`).
-    pub servo_bandwidth_hz: f64,
-    /// Coulomb friction of the carriage, N.
-    pub coulomb_n: f64,
-    /// Viscous friction, N·s/m.
-    pub viscous_n_s_per_m: f64,
-    /// Speed over which the Coulomb friction changes sign, mm/s (0 = 1 mm/s).
-    pub friction_speed_mm_s: f64,
-    /// Linear-motor force ripple amplitude, N.
-    pub ripple_n: f64,
-    /// Pole pitch of the linear motor, mm (the ripple's period).
-    pub pole_pitch_mm: f64,
-    /// Guide straightness error amplitude (sideways), µm.
-    pub straightness_um: f64,
-    /// Wavelength of the straightness error along the axis, mm.
-    pub straightness_wavelength_mm: f64,
+impl InterfaceSection {
+    /// The interface cycle is a whole number of physics steps and of control periods.
+    fn check_cycle(&self, c: &Checker, sc: &Scenario) -> Result<(), ScenarioError> {
+        let (h, dt) = (sc.physics_dt(), sc.control_dt());
+        let cycle = sc.interface_cycle_s();
+        let steps = cycle / h;
+        if (steps - steps.round()).abs() > 1e-6 * steps || cycle < dt * (1.0 - 1e-9) {
+            return Err(c.invalid(
+                "plant.interface.cycle_ms",
+                format!(
+                    "{} ms must be a whole number of control periods (control.rate_hz = {} Hz: \
+                     {} ms) so that the interface samples the controller's set-points on its grid",
+                    cycle * 1e3,
+                    sc.control.rate_hz,
+                    dt * 1e3
+                ),
+            ));
+        }
+        let per_dt = cycle / dt;
+        if (per_dt - per_dt.round()).abs() > 1e-6 * per_dt {
+            return Err(c.invalid(
+                "plant.interface.cycle_ms",
+                format!(
+                    "{} ms is not a whole number of control periods (control.rate_hz = {} Hz: {} ms)",
+                    cycle * 1e3,
+                    sc.control.rate_hz,
+                    dt * 1e3
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    /// The set-point filter is shorter than the pass and fits its kind.
+    fn check_filter(&self, c: &Checker, sc: &Scenario) -> Result<(), ScenarioError> {
+        let itf = self;
+        let cycle = sc.interface_cycle_s();
+        let pass_s = sc.nominal_time_s();
+        if itf.filter_ms * 1e-3 >= pass_s {
+            return Err(c.invalid(
+                "plant.interface.filter_ms",
+                format!(
+                    "a {} ms set-point filter is longer than the {pass_s:.3} s pass: the robot \
+                     would never reach the path",
+                    itf.filter_ms
+                ),
+            ));
+        }
+        match itf.filter {
+            FilterKind::None => {}
+            FilterKind::FirstOrder => {
+                if itf.filter_ms <= 0.0 {
+                    return Err(c.invalid(
+                        "plant.interface.filter_ms",
+                        "a first-order set-point filter needs a time constant above 0 ms",
+                    ));
+                }
+            }
+            FilterKind::MovingAverage => {
+                let n = itf.filter_ms * 1e-3 / cycle;
+                if n < 1.0 - 1e-9
+                    || (n - n.round()).abs() > 1e-6 * n
+                    || n.round() as usize > crate::interface::MAX_AVERAGE_CYCLES
+                {
+                    return Err(c.invalid(
+                        "plant.interface.filter_ms",
+                        format!(
+                            "a moving average spans a whole number of interface cycles \
+                             ({} ms), 1..={}: {} ms is not",
+                            cycle * 1e3,
+                            crate::interface::MAX_AVERAGE_CYCLES,
+                            itf.filter_ms
+                        ),
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
 }
 
-/// `[plant.structure]`: joint stiffnesses (posture-dependent tool compliance J K_θ⁻¹ Jᵀ) and
-/// the structural mode's modal mass and damping.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct StructureSection {
-    /// Stiffness of each joint, axis first: N/µm for the linear axis, then MN·m/rad for the
-    /// six revolute joints.
-    pub joint_stiffness: Vec<f64>,
-    /// Modal mass of the structural mode at the tool point, kg.
-    pub modal_mass_kg: f64,
-    /// Damping ratio of the structural mode.
-    pub damping_ratio: f64,
+/// What a key needs that is above 0 when another one is: `key` above 0 once `on` is.
+fn needs_above_zero(
+    c: &Checker,
+    on: bool,
+    v: f64,
+    key: &str,
+    message: &str,
+) -> Result<(), ScenarioError> {
+    match on && v <= 0.0 {
+        true => Err(c.invalid(key, message)),
+        false => Ok(()),
+    }
 }
 
-/// Trace recording for CSV files and figures.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct TraceSection {
-    /// Trace rate, Hz (0 = no trace).
-    pub rate_hz: f64,
+railmill_core::params! {
+    /// `[plant.axis]`: the linear motor axis (joint 1) as a real axis.
+    pub struct AxisSection in "plant.axis", ranges(p: Scenario), error(ScenarioError) {
+        /// Position-servo bandwidth of the axis, Hz (0 = `plant.servo_bandwidth_hz`).
+        pub servo_bandwidth_hz: f64 = 0.0, "Hz", Range::Closed(0.0, 500.0);
+        /// Coulomb friction of the carriage, N.
+        pub coulomb_n: f64 = 0.0, "N", Range::Closed(0.0, 5000.0);
+        /// Viscous friction, N·s/m.
+        pub viscous_n_s_per_m: f64 = 0.0, "N·s/m", Range::Closed(0.0, 1e5);
+        /// Speed over which the Coulomb friction changes sign, mm/s (0 = 1 mm/s).
+        pub friction_speed_mm_s: f64 = 0.0, "mm/s", Range::Closed(0.0, 100.0);
+        /// Linear-motor force ripple amplitude, N.
+        pub ripple_n: f64 = 0.0, "N", Range::Closed(0.0, 5000.0);
+        /// Pole pitch of the linear motor, mm (the ripple's period).
+        pub pole_pitch_mm: f64 = 0.0, "mm", Range::Closed(0.0, 1000.0)
+            => |ax: &Self, c: &Checker, _| needs_above_zero(
+                c, ax.ripple_n > 0.0, ax.pole_pitch_mm, "plant.axis.pole_pitch_mm",
+                "a force ripple (plant.axis.ripple_n > 0) needs the motor's pole pitch above 0",
+            );
+        /// Guide straightness error amplitude (sideways), µm.
+        pub straightness_um: f64 = 0.0, "µm", Range::Closed(0.0, 1000.0);
+        /// Wavelength of the straightness error along the axis, mm.
+        pub straightness_wavelength_mm: f64 = 0.0, "mm", Range::Closed(0.0, 1e5)
+            => |ax: &Self, c: &Checker, _| needs_above_zero(
+                c, ax.straightness_um > 0.0, ax.straightness_wavelength_mm,
+                "plant.axis.straightness_wavelength_mm",
+                "a straightness error (plant.axis.straightness_um > 0) needs a wavelength above 0",
+            );
+    }
+}
+
+railmill_core::params! {
+    /// `[plant.structure]`: joint stiffnesses (posture-dependent tool compliance J K_θ⁻¹ Jᵀ) and
+    /// the structural mode's modal mass and damping.
+    required pub struct StructureSection in "plant.structure", ranges(p: Scenario),
+        error(ScenarioError) {
+        /// Stiffness of each joint, axis first: N/µm for the linear axis, then MN·m/rad for the
+        /// six revolute joints (7 values, each in 0.001..=10000).
+        pub joint_stiffness: Vec<f64>, "" => |st: &Self, c: &Checker, _| {
+            if st.joint_stiffness.len() != 7 {
+                return Err(c.invalid(
+                    "plant.structure.joint_stiffness",
+                    format!(
+                        "needs 7 values (the axis in N/µm, then six joints in MN·m/rad), got {}",
+                        st.joint_stiffness.len()
+                    ),
+                ));
+            }
+            let range = Range::Closed(1e-3, 1e4);
+            Ok(st.joint_stiffness.check_value(c, "plant.structure.joint_stiffness", range, None)?)
+        };
+        /// Modal mass of the structural mode at the tool point, kg.
+        pub modal_mass_kg: f64, "kg", Range::Closed(0.1, 1e4);
+        /// Damping ratio of the structural mode.
+        pub damping_ratio: f64, "", Range::Closed(0.0, 1.0);
+    }
+}
+
+railmill_core::params! {
+    /// Trace recording for CSV files and figures (without the table: 100 Hz).
+    required pub struct TraceSection in "trace", ranges(p: Scenario), error(ScenarioError) {
+        /// Trace rate, Hz (0 = no trace), at most [`MAX_TRACE_SAMPLES`] over the run.
+        pub rate_hz: f64, "Hz", Range::Closed(0.0, p.control.rate_hz),
+            because "up to control.rate_hz" => |t: &Self, c: &Checker, sc: &Scenario| {
+                // The run reserves and fills the trace in memory.
+                let cap = MAX_TRACE_SAMPLES / sc.duration_s;
+                match t.rate_hz > 0.0 && t.rate_hz > cap {
+                    true => Err(ScenarioError::Spec(c.outside(
+                        "trace.rate_hz",
+                        t.rate_hz,
+                        format_args!(
+                            "0..={cap}: at most {MAX_TRACE_SAMPLES} trace samples over \
+                             duration_s = {} s",
+                            sc.duration_s
+                        ),
+                    ))),
+                    false => Ok(()),
+                }
+            };
+    }
 }
 
 impl Default for TraceSection {
@@ -424,191 +722,6 @@ impl Scenario {
         toml::to_string(self).expect("a scenario always serialises")
     }
 
-    /// Range checks naming the key.
-    /// The robot side of the plant: servo integral, position interface, linear axis,
-    /// structure, and whether the physics step resolves the structural mode.
-    fn validate_robot_side(&self, c: &Checker) -> Result<(), ScenarioError> {
-        let pl = &self.plant;
-        c.range(
-            "plant.servo_stiffness_n_per_um",
-            pl.servo_stiffness_n_per_um,
-            0.0,
-            1000.0,
-        )?;
-        c.range("plant.servo_integral_hz", pl.servo_integral_hz, 0.0, 100.0)?;
-        if pl.servo_integral_hz > 0.5 * pl.servo_bandwidth_hz {
-            return Err(c.invalid(
-                "plant.servo_integral_hz",
-                format!(
-                    "{} Hz is above half plant.servo_bandwidth_hz = {} Hz: the servo's \
-                     integral action would destabilise its position loop",
-                    pl.servo_integral_hz, pl.servo_bandwidth_hz
-                ),
-            ));
-        }
-        let h = self.physics_dt();
-        let dt = self.control_dt();
-        // The joint servos' own mode must be resolved by the arm step (ω·h ≤ 0.5; the part a
-        // servo stiffness adds on the joint inertia is checked when the cell is built).
-        let h_arm = h * (pl.substeps / pl.arm_substeps.max(1)).max(1) as f64;
-        let f_servo = pl.servo_bandwidth_hz.max(pl.axis.servo_bandwidth_hz);
-        let need = (std::f64::consts::TAU * f_servo * h_arm / 0.5 * pl.arm_substeps as f64).ceil();
-        if std::f64::consts::TAU * f_servo * h_arm > 0.5 {
-            return Err(c.invalid(
-                "plant.arm_substeps",
-                format!(
-                    "{} arm steps per control period are too coarse for a {f_servo} Hz joint \
-                     servo (plant.servo_bandwidth_hz / plant.axis.servo_bandwidth_hz): need \
-                     ω·h ≤ 0.5, at least {need} (and plant.substeps a multiple of it)",
-                    pl.arm_substeps
-                ),
-            ));
-        }
-        let itf = &pl.interface;
-        c.range("plant.interface.cycle_ms", itf.cycle_ms, 0.0, 100.0)?;
-        let cycle = self.interface_cycle_s();
-        let steps = cycle / h;
-        if (steps - steps.round()).abs() > 1e-6 * steps || cycle < dt * (1.0 - 1e-9) {
-            return Err(c.invalid(
-                "plant.interface.cycle_ms",
-                format!(
-                    "{} ms must be a whole number of control periods (control.rate_hz = {} Hz: \
-                     {} ms) so that the interface samples the controller's set-points on its grid",
-                    cycle * 1e3,
-                    self.control.rate_hz,
-                    dt * 1e3
-                ),
-            ));
-        }
-        let per_dt = cycle / dt;
-        if (per_dt - per_dt.round()).abs() > 1e-6 * per_dt {
-            return Err(c.invalid(
-                "plant.interface.cycle_ms",
-                format!(
-                    "{} ms is not a whole number of control periods (control.rate_hz = {} Hz: {} ms)",
-                    cycle * 1e3,
-                    self.control.rate_hz,
-                    dt * 1e3
-                ),
-            ));
-        }
-        c.range(
-            "plant.interface.delay_cycles",
-            itf.delay_cycles as f64,
-            0.0,
-            crate::interface::MAX_DELAY_CYCLES as f64,
-        )?;
-        c.range("plant.interface.filter_ms", itf.filter_ms, 0.0, 1000.0)?;
-        let pass_s = self.nominal_time_s();
-        if itf.filter_ms * 1e-3 >= pass_s {
-            return Err(c.invalid(
-                "plant.interface.filter_ms",
-                format!(
-                    "a {} ms set-point filter is longer than the {pass_s:.3} s pass: the robot \
-                     would never reach the path",
-                    itf.filter_ms
-                ),
-            ));
-        }
-        match itf.filter {
-            FilterKind::None => {}
-            FilterKind::FirstOrder => {
-                if itf.filter_ms <= 0.0 {
-                    return Err(c.invalid(
-                        "plant.interface.filter_ms",
-                        "a first-order set-point filter needs a time constant above 0 ms",
-                    ));
-                }
-            }
-            FilterKind::MovingAverage => {
-                let n = itf.filter_ms * 1e-3 / cycle;
-                if n < 1.0 - 1e-9
-                    || (n - n.round()).abs() > 1e-6 * n
-                    || n.round() as usize > crate::interface::MAX_AVERAGE_CYCLES
-                {
-                    return Err(c.invalid(
-                        "plant.interface.filter_ms",
-                        format!(
-                            "a moving average spans a whole number of interface cycles \
-                             ({} ms), 1..={}: {} ms is not",
-                            cycle * 1e3,
-                            crate::interface::MAX_AVERAGE_CYCLES,
-                            itf.filter_ms
-                        ),
-                    ));
-                }
-            }
-        }
-        let ax = &pl.axis;
-        c.range(
-            "plant.axis.servo_bandwidth_hz",
-            ax.servo_bandwidth_hz,
-            0.0,
-            500.0,
-        )?;
-        c.range("plant.axis.coulomb_n", ax.coulomb_n, 0.0, 5000.0)?;
-        c.range(
-            "plant.axis.viscous_n_s_per_m",
-            ax.viscous_n_s_per_m,
-            0.0,
-            1e5,
-        )?;
-        c.range(
-            "plant.axis.friction_speed_mm_s",
-            ax.friction_speed_mm_s,
-            0.0,
-            100.0,
-        )?;
-        c.range("plant.axis.ripple_n", ax.ripple_n, 0.0, 5000.0)?;
-        c.range("plant.axis.pole_pitch_mm", ax.pole_pitch_mm, 0.0, 1000.0)?;
-        if ax.ripple_n > 0.0 && ax.pole_pitch_mm <= 0.0 {
-            return Err(c.invalid(
-                "plant.axis.pole_pitch_mm",
-                "a force ripple (plant.axis.ripple_n > 0) needs the motor's pole pitch above 0",
-            ));
-        }
-        c.range(
-            "plant.axis.straightness_um",
-            ax.straightness_um,
-            0.0,
-            1000.0,
-        )?;
-        c.range(
-            "plant.axis.straightness_wavelength_mm",
-            ax.straightness_wavelength_mm,
-            0.0,
-            1e5,
-        )?;
-        if ax.straightness_um > 0.0 && ax.straightness_wavelength_mm <= 0.0 {
-            return Err(c.invalid(
-                "plant.axis.straightness_wavelength_mm",
-                "a straightness error (plant.axis.straightness_um > 0) needs a wavelength above 0",
-            ));
-        }
-        if let Some(st) = &pl.structure {
-            if st.joint_stiffness.len() != 7 {
-                return Err(c.invalid(
-                    "plant.structure.joint_stiffness",
-                    format!(
-                        "needs 7 values (the axis in N/µm, then six joints in MN·m/rad), got {}",
-                        st.joint_stiffness.len()
-                    ),
-                ));
-            }
-            for (i, k) in st.joint_stiffness.iter().enumerate() {
-                c.range(
-                    &format!("plant.structure.joint_stiffness[{i}]"),
-                    *k,
-                    1e-3,
-                    1e4,
-                )?;
-            }
-            c.range("plant.structure.modal_mass_kg", st.modal_mass_kg, 0.1, 1e4)?;
-            c.range("plant.structure.damping_ratio", st.damping_ratio, 0.0, 1.0)?;
-        }
-        Ok(())
-    }
-
     /// The robot interface's cycle, s (the control period when `plant.interface.cycle_ms` is 0).
     pub fn interface_cycle_s(&self) -> f64 {
         if self.plant.interface.cycle_ms > 0.0 {
@@ -618,17 +731,54 @@ impl Scenario {
         }
     }
 
+    /// Every key against its declared range, section by section in the order a run reads
+    /// them (a key that bounds another first), with the checks that tie keys together in
+    /// their place; the first error is reported.
     pub fn validate(&self, origin: &str) -> Result<(), ScenarioError> {
         let c = Checker::new(origin);
         c.range("duration_s", self.duration_s, 0.01, 1.0e5)?;
         if self.robot.model.is_empty() {
             return Err(c.invalid("robot.model", "must name a robot preset or file"));
         }
-        if self.rail.edge.is_empty() {
-            return Err(c.invalid("rail.edge", "must name a rail preset or a process file"));
+        self.rail.check(&c, self)?;
+        self.validate_process(&c)?;
+        c.range("control.rate_hz", self.control.rate_hz, 50.0, 20_000.0)?;
+        self.sensor.check(&c, self)?;
+        if !CONTROLLERS.contains(&self.control.controller.as_str()) {
+            return Err(c.invalid(
+                "control.controller",
+                format!(
+                    "`{}` is not one of {}",
+                    self.control.controller,
+                    CONTROLLERS.join(", ")
+                ),
+            ));
         }
-        c.range("rail.approach_mm", self.rail.approach_mm, 0.0, 100.0)?;
-        let p = &self.process;
+        self.plant.check(&c, self)?;
+        self.validate_physics_step(&c)?;
+        self.trace.check(&c, self)?;
+        self.validate_segments(&c)?;
+        // The controller's parameters with the facts the scenario sets in them: a combination
+        // they refuse (a nominal feed above the safety's feed limit, …) is a scenario error at
+        // load, not a failure to build the cell.
+        crate::run::control_params(self).map_err(|e| {
+            c.invalid(
+                "control.params",
+                format!(
+                    "{e} (the scenario sets loop.dt_s from control.rate_hz, loop.sensor_period_s \
+                     from sensor.rate_hz, and tangential.flutes, .spindle_rpm and \
+                     .feed_nominal_mm_s from process.cutter.flutes, process.cut.spindle_rpm and \
+                     process.cut.feed_mm_s)"
+                ),
+            )
+        })?;
+        Ok(())
+    }
+
+    /// The process configuration as a process file checks it, and what the simulated cell
+    /// needs of it: material in the pass, a horizontal edge normal.
+    fn validate_process(&self, c: &Checker) -> Result<(), ScenarioError> {
+        let (p, origin) = (&self.process, c.origin());
         p.validate(origin).map_err(|e| process_error(origin, e))?;
         if -p.pass.blade_start_mm >= p.pass.length_mm {
             return Err(c.invalid(
@@ -645,126 +795,27 @@ impl Scenario {
                 "the simulated cell needs `horizontal` (a vertical cutter axis, n horizontal)",
             ));
         }
-        c.range("control.rate_hz", self.control.rate_hz, 50.0, 20_000.0)?;
-        c.range_because(
-            "sensor.rate_hz",
-            self.sensor.rate_hz,
-            (1.0, self.control.rate_hz),
-            "up to control.rate_hz",
-        )?;
-        self.validate_sensor(&c)?;
-        if !CONTROLLERS.contains(&self.control.controller.as_str()) {
-            return Err(c.invalid(
-                "control.controller",
-                format!(
-                    "`{}` is not one of {}",
-                    self.control.controller,
-                    CONTROLLERS.join(", ")
-                ),
-            ));
-        }
-        let pl = &self.plant;
-        c.range("plant.substeps", pl.substeps as f64, 1.0, 1000.0)?;
-        c.range_because(
-            "plant.arm_substeps",
-            pl.arm_substeps as f64,
-            (1.0, pl.substeps as f64),
-            "up to plant.substeps",
-        )?;
-        if pl.substeps % pl.arm_substeps != 0 {
-            return Err(c.invalid(
-                "plant.arm_substeps",
-                format!(
-                    "{} does not divide plant.substeps = {}",
-                    pl.arm_substeps, pl.substeps
-                ),
-            ));
-        }
-        c.range(
-            "plant.servo_bandwidth_hz",
-            pl.servo_bandwidth_hz,
-            0.5,
-            500.0,
-        )?;
-        c.range(
-            "plant.servo_damping_ratio",
-            pl.servo_damping_ratio,
-            0.05,
-            5.0,
-        )?;
-        c.range(
-            "plant.tool_stiffness_n_per_um",
-            pl.tool_stiffness_n_per_um,
-            1e-3,
-            1e3,
-        )?;
-        c.range("plant.tool_modal_mass_kg", pl.tool_modal_mass_kg, 1e-3, 1e3)?;
-        c.range("plant.tool_damping_ratio", pl.tool_damping_ratio, 0.0, 5.0)?;
-        // The fastest mode (tool on its spring against the contact) must be resolved by the
-        // fixed step: ω·h < 0.5 keeps the semi-implicit integrator accurate, not just stable.
-        let k = (pl.tool_stiffness_n_per_um + p.cosim.normal_stiffness_n_per_um) * 1e6;
-        let omega = (k / pl.tool_modal_mass_kg).sqrt();
-        let h = 1.0 / (self.control.rate_hz * pl.substeps as f64);
-        if omega * h > 0.5 {
-            return Err(c.invalid(
-                "plant.substeps",
-                format!(
-                    "{} sub-steps of control.rate_hz = {} Hz give a step of {:.3e} s, too coarse \
-                     for the tool mode ({:.0} Hz: plant.tool_stiffness_n_per_um + \
-                     process.cosim.normal_stiffness_n_per_um on plant.tool_modal_mass_kg); need \
-                     ω·h ≤ 0.5, i.e. at least {} sub-steps",
-                    pl.substeps,
-                    self.control.rate_hz,
-                    h,
-                    omega / std::f64::consts::TAU,
-                    (omega / (0.5 * self.control.rate_hz)).ceil()
-                ),
-            ));
-        }
-        // Its damping is explicit in the symplectic Euler step (the tool's and the contact's):
-        // the step is stable only for c·h/m < 2 (and ω²h² + 2c·h/m < 4); c·h/m ≤ 1 keeps it
-        // accurate too. A damping ratio of 4 on a 3.5 N/µm tool at 5 kHz (c·h/m = 2.1, every
-        // value in range) diverged in free space within 42 ms.
-        let c_tool = 2.0
-            * pl.tool_damping_ratio
-            * (pl.tool_stiffness_n_per_um * 1e6 * pl.tool_modal_mass_kg).sqrt();
-        let ch_m = (c_tool + p.cosim.normal_damping_n_s_per_m) * h / pl.tool_modal_mass_kg;
-        if ch_m > 1.0 {
-            return Err(c.invalid(
-                "plant.substeps",
-                format!(
-                    "{} sub-steps of control.rate_hz = {} Hz give a step of {:.3e} s, too coarse \
-                     for the tool's damping (plant.tool_damping_ratio = {} on \
-                     plant.tool_stiffness_n_per_um and plant.tool_modal_mass_kg, plus \
-                     process.cosim.normal_damping_n_s_per_m: c·h/m = {:.3}); need c·h/m ≤ 1, \
-                     i.e. at least {} sub-steps",
-                    pl.substeps,
-                    self.control.rate_hz,
-                    h,
-                    pl.tool_damping_ratio,
-                    ch_m,
-                    (ch_m * pl.substeps as f64).ceil()
-                ),
-            ));
-        }
-        self.validate_robot_side(&c)?;
-        // The sensor's anti-alias filter runs at the physics step: at or above its Nyquist
-        // frequency the filter is not built (the signal passed unfiltered, without a word).
+        Ok(())
+    }
+
+    /// What runs at the physics step: the sensor's anti-alias filter below its Nyquist
+    /// frequency (at or above it the filter is not built: the signal passed unfiltered,
+    /// without a word), and the tooth forces, which resolve the tooth period with the step and
+    /// keep the tool's displacement over one period in a fixed history.
+    fn validate_physics_step(&self, c: &Checker) -> Result<(), ScenarioError> {
+        let (pl, p) = (&self.plant, &self.process);
         let nyquist = 0.5 / self.physics_dt();
         if self.sensor.bandwidth_hz >= nyquist {
-            return Err(ScenarioError::Spec(railmill_core::SpecError {
-                origin: origin.to_string(),
-                key: "sensor.bandwidth_hz".into(),
-                value: format!("{}", self.sensor.bandwidth_hz),
-                range: format!(
+            return Err(ScenarioError::Spec(c.outside(
+                "sensor.bandwidth_hz",
+                self.sensor.bandwidth_hz,
+                format_args!(
                     "1 ≤ x < {nyquist}: below the physics step's Nyquist frequency \
                      (control.rate_hz = {} × plant.substeps = {}, halved)",
                     self.control.rate_hz, pl.substeps
                 ),
-            }));
+            )));
         }
-        // The tooth forces resolve the tooth period with the physics step and keep the tool's
-        // displacement over one period in a fixed history.
         if p.cosim.tooth_forces {
             railmill_process::ToothForces::new(p, self.physics_dt(), "plant.substeps").map_err(
                 |e| match e {
@@ -775,32 +826,15 @@ impl Scenario {
                             self.control.rate_hz, pl.substeps
                         ),
                     ),
-                    other => process_error(origin, other),
+                    other => process_error(c.origin(), other),
                 },
             )?;
         }
-        c.range_because(
-            "trace.rate_hz",
-            self.trace.rate_hz,
-            (0.0, self.control.rate_hz),
-            "up to control.rate_hz",
-        )?;
-        if self.trace.rate_hz > 0.0 {
-            // The run reserves and fills the trace in memory.
-            let cap = MAX_TRACE_SAMPLES / self.duration_s;
-            if self.trace.rate_hz > cap {
-                return Err(ScenarioError::Spec(railmill_core::SpecError {
-                    origin: origin.to_string(),
-                    key: "trace.rate_hz".into(),
-                    value: format!("{}", self.trace.rate_hz),
-                    range: format!(
-                        "0..={cap}: at most {MAX_TRACE_SAMPLES} trace samples over \
-                         duration_s = {} s",
-                        self.duration_s
-                    ),
-                }));
-            }
-        }
+        Ok(())
+    }
+
+    /// The evaluation segments: at least one, named uniquely, each within the pass.
+    fn validate_segments(&self, c: &Checker) -> Result<(), ScenarioError> {
         if self.segments.is_empty() {
             return Err(c.invalid(
                 "segments",
@@ -840,77 +874,6 @@ impl Scenario {
             if sg.to_mm <= sg.from_mm {
                 return Err(c.invalid(&format!("{key}.to_mm"), "must be greater than from_mm"));
             }
-        }
-        // The controller's parameters with the facts the scenario sets in them: a combination
-        // they refuse (a nominal feed above the safety's feed limit, …) is a scenario error at
-        // load, not a failure to build the cell.
-        crate::run::control_params(self).map_err(|e| {
-            c.invalid(
-                "control.params",
-                format!(
-                    "{e} (the scenario sets loop.dt_s from control.rate_hz, loop.sensor_period_s \
-                     from sensor.rate_hz, and tangential.flutes, .spindle_rpm and \
-                     .feed_nominal_mm_s from process.cutter.flutes, process.cut.spindle_rpm and \
-                     process.cut.feed_mm_s)"
-                ),
-            )
-        })?;
-        Ok(())
-    }
-
-    /// The sensor chain's keys, alone and together: each in its range, and no combination
-    /// that would make the sensor deliver nothing or lose samples.
-    fn validate_sensor(&self, c: &Checker) -> Result<(), ScenarioError> {
-        let s = &self.sensor;
-        c.range("sensor.noise_sd_n", s.noise_sd_n, 0.0, 100.0)?;
-        c.range("sensor.bandwidth_hz", s.bandwidth_hz, 1.0, 1.0e5)?;
-        c.range("sensor.resolution_n", s.resolution_n, 0.0, 10.0)?;
-        c.range("sensor.bias_sd_n", s.bias_sd_n, 0.0, 100.0)?;
-        c.range("sensor.drift_n_per_sqrt_s", s.drift_n_per_sqrt_s, 0.0, 10.0)?;
-        c.range("sensor.delay_ms", s.delay_ms, 0.0, 1000.0)?;
-        let period_ms = 1e3 / s.rate_hz;
-        c.range_because(
-            "sensor.jitter_ms",
-            s.jitter_ms,
-            (0.0, 0.99 * period_ms),
-            "below one sample period (1000 / sensor.rate_hz ms), so that samples stay in order",
-        )?;
-        // the samples in flight (measured, not yet delivered) live in a fixed queue
-        let in_flight = (railmill_process::config::SENSOR_QUEUE - 2) as f64;
-        c.range_because(
-            "sensor.delay_ms",
-            s.delay_ms,
-            (0.0, in_flight * period_ms - s.jitter_ms),
-            format!(
-                "the sensor holds at most {in_flight} samples in flight (sensor.rate_hz = {}, \
-                 sensor.jitter_ms = {}); a longer delay would drop samples",
-                s.rate_hz, s.jitter_ms
-            ),
-        )?;
-        let latest_s = (s.delay_ms + s.jitter_ms) * 1e-3;
-        if latest_s >= self.duration_s {
-            return Err(c.invalid(
-                "sensor.delay_ms",
-                format!(
-                    "sensor.delay_ms + sensor.jitter_ms = {} ms is not shorter than duration_s = \
-                     {} s: the sensor would deliver no sample in the run",
-                    s.delay_ms + s.jitter_ms,
-                    self.duration_s
-                ),
-            ));
-        }
-        // a 2nd-order Butterworth settles (to 1 %) in about 5 time constants 1/(2π f_c)
-        let settle_s = 5.0 / (std::f64::consts::TAU * s.bandwidth_hz);
-        if settle_s >= self.duration_s {
-            return Err(c.invalid(
-                "sensor.bandwidth_hz",
-                format!(
-                    "an anti-alias filter at {} Hz takes about {settle_s:.3} s to settle \
-                     (5 / (2π·f_c)), not less than duration_s = {} s: the sensor would show \
-                     nothing of the cut",
-                    s.bandwidth_hz, self.duration_s
-                ),
-            ));
         }
         Ok(())
     }
