@@ -32,7 +32,7 @@ use railmill_control::hw::{ForceTorqueSource, JointCommand, RobotLink, WrenchSam
 use railmill_core::SpecError;
 use railmill_core::spec::Checker;
 use railmill_core::{CycleInput, CycleOutput, CycleStep, SafetyState};
-use serde::{Deserialize, Serialize};
+use serde::Serialize;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
@@ -146,28 +146,18 @@ impl CellRobot<7> for crate::rsi_driver::RsiDriver {
     }
 }
 
-/// Watchdog thresholds and fault reactions.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct Watchdogs {
-    /// Cycles without a new sensor sample before the sensor counts as stale (a 100 Hz
-    /// sensor in a 1 kHz loop is normally 10 cycles old at worst): the window the cell gives
-    /// the control cycle's monitor ([`Watchdogs::stale_after_s`]), and the longest wait for
-    /// the stream's first sample.
-    pub sensor_stale_periods: u32,
-    /// Robot silent for longer than this: stop commanding, ms.
-    pub robot_late_budget_ms: f64,
-    /// Safe stop on SIGINT/SIGTERM or at the end of the path: ramp the motion down over, s.
-    pub stop_ramp_s: f64,
-}
-
-impl Default for Watchdogs {
-    fn default() -> Self {
-        Self {
-            sensor_stale_periods: 30,
-            robot_late_budget_ms: 20.0,
-            stop_ramp_s: 0.1,
-        }
+railmill_core::params! {
+    /// Watchdog thresholds and fault reactions.
+    pub struct Watchdogs in "watchdogs", ranges(p: Watchdogs) {
+        /// Cycles without a new sensor sample before the sensor counts as stale (a 100 Hz
+        /// sensor in a 1 kHz loop is normally 10 cycles old at worst): the window the cell gives
+        /// the control cycle's monitor ([`Watchdogs::stale_after_s`]), and the longest wait for
+        /// the stream's first sample.
+        pub sensor_stale_periods: u32 = 30, "", Range::Closed(1.0, 100_000.0);
+        /// Robot silent for longer than this: stop commanding, ms.
+        pub robot_late_budget_ms: f64 = 20.0, "ms", Range::Closed(0.1, 10_000.0);
+        /// Safe stop on SIGINT/SIGTERM or at the end of the path: ramp the motion down over, s.
+        pub stop_ramp_s: f64 = 0.1, "s", Range::Closed(0.0, 10.0);
     }
 }
 
@@ -177,24 +167,10 @@ impl Watchdogs {
     pub fn stale_after_s(&self, period_s: f64) -> f64 {
         f64::from(self.sensor_stale_periods) * period_s
     }
-    /// Range checks; the error names the key, the value and the allowed range.
+    /// Range checks (the declaration's); the error names the key, the value and the
+    /// allowed range.
     pub fn validate(&self, c: &Checker) -> Result<(), SpecError> {
-        let w = "watchdogs.";
-        let k = |key: &str| format!("{w}{key}");
-        c.range_int(
-            &k("sensor_stale_periods"),
-            self.sensor_stale_periods,
-            1,
-            100_000,
-        )?;
-        c.range(
-            &k("robot_late_budget_ms"),
-            self.robot_late_budget_ms,
-            0.1,
-            10_000.0,
-        )?;
-        c.range(&k("stop_ramp_s"), self.stop_ramp_s, 0.0, 10.0)?;
-        Ok(())
+        self.check(c, self)
     }
 }
 

@@ -170,32 +170,24 @@ pub struct RailSection {
     pub registration: Option<crate::registration::Registration>,
 }
 
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct RecorderSection {
-    /// Log file; `None`: no log.
-    pub path: Option<String>,
-    /// `bin` or `csv` (default: from the file name).
-    pub format: Option<LogFormat>,
-    /// The writer thread hands rows to the OS in batches of this many.
-    pub flush_every: u32,
-    /// ... and writes whatever rows are waiting once this many ms have passed since its last
-    /// write, so that a crash loses at most about this long of the log (1..=1000).
-    pub flush_ms: u32,
-    /// Rows the ring between the loop and the writer holds: the hard bound on the rows a
-    /// crash loses (default: 4 × flush_every, 256..=16384).
-    pub ring_rows: Option<u32>,
-}
-
-impl Default for RecorderSection {
-    fn default() -> Self {
-        Self {
-            path: None,
-            format: None,
-            flush_every: 100,
-            flush_ms: crate::recorder::DEFAULT_FLUSH_INTERVAL.as_millis() as u32,
-            ring_rows: None,
-        }
+railmill_core::params! {
+    /// `[recorder]`: the log the loop writes.
+    pub struct RecorderSection in "recorder", ranges(p: CellConfig) {
+        /// Log file; `None`: no log.
+        pub path: Option<String> = None, "";
+        /// `bin` or `csv` (default: from the file name).
+        pub format: Option<LogFormat> = None, "";
+        /// The writer thread hands rows to the OS in batches of this many.
+        pub flush_every: u32 = 100, "", Range::Closed(1.0, 100_000.0);
+        /// ... and writes whatever rows are waiting once this many ms have passed since its last
+        /// write, so that a crash loses at most about this long of the log (1..=1000).
+        pub flush_ms: u32 = crate::recorder::DEFAULT_FLUSH_INTERVAL.as_millis() as u32, "ms",
+            Range::Closed(1.0, 1000.0);
+        /// Rows the ring between the loop and the writer holds: the hard bound on the rows a
+        /// crash loses (default: 4 × flush_every, 256..=16384).
+        pub ring_rows: Option<u32> = None, "",
+            Range::Closed(p.recorder.flush_every.saturating_mul(2).into(), 1e6),
+            because "at least 2 × flush_every";
     }
 }
 
@@ -273,14 +265,7 @@ impl CellConfig {
         if let Some(sp) = self.cell.sensor_period_s {
             c.range("cell.sensor_period_s", sp, 1e-4, 1.0)?;
         }
-        let rec = &self.recorder;
-        c.range_int("recorder.flush_every", rec.flush_every, 1, 100_000)?;
-        c.range_int("recorder.flush_ms", rec.flush_ms, 1, 1000)?;
-        if let Some(n) = rec.ring_rows {
-            let lo = rec.flush_every.saturating_mul(2);
-            let why = "at least 2 × flush_every";
-            c.check_because("recorder.ring_rows", n, Range::Closed(lo.into(), 1e6), why)?;
-        }
+        self.recorder.check(&c, self)?;
         let RobotSection::Rsi(r) = &self.robot;
         c.check("robot.ipoc_tick_s", r.ipoc_tick_s, Range::AboveTo(0.0, 1.0))?;
         c.check(

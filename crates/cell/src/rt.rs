@@ -15,7 +15,7 @@
 
 use hdrhistogram::Histogram;
 use railmill_core::SpecError;
-use railmill_core::spec::{Checker, Range};
+use railmill_core::spec::Checker;
 use serde::{Deserialize, Serialize};
 use std::time::Duration;
 
@@ -49,43 +49,35 @@ impl WaitStrategy {
 /// (130–500 µs on that VM, depending on its load): docs/cell.md, "Real time".
 pub const DEFAULT_SPIN_MARGIN_US: f64 = 150.0;
 
-/// `[rt]` of a cell file: what the loop asks of the OS and how it waits.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct RtOptions {
-    /// Lock all current and future pages in RAM (`mlockall`).
-    pub lock_memory: bool,
-    /// SCHED_FIFO priority (1..=99); `None` keeps the normal scheduler.
-    pub fifo_priority: Option<i32>,
-    /// Pin the loop thread to this CPU.
-    pub cpu: Option<usize>,
-    /// Refuse to run when anything asked for here is not granted (default: run without it
-    /// and say so).
-    pub require: bool,
-    /// How the loop waits for its deadline (`hybrid` by default; `sleep` turns the spin off).
-    /// Over RSI, where the robot's telegram paces the loop, `hybrid` busy-polls the socket
-    /// from `spin_margin_us` before the telegram is expected to `spin_margin_us` after.
-    pub wait: WaitStrategy,
-    /// The hybrid wait's spin before each deadline (and the RSI poll window's half-width),
-    /// µs, 0 ≤ margin < the period.
-    pub spin_margin_us: f64,
-    /// Set the loop thread's timer slack to its minimum, 1 ns (`PR_SET_TIMERSLACK`; the
-    /// default slack of a normal thread is 50 µs, added to every sleep; SCHED_FIFO threads
-    /// have none).
-    pub min_timerslack: bool,
-}
-
-impl Default for RtOptions {
-    fn default() -> Self {
-        Self {
-            lock_memory: true,
-            fifo_priority: Some(80),
-            cpu: None,
-            require: false,
-            wait: WaitStrategy::Hybrid,
-            spin_margin_us: DEFAULT_SPIN_MARGIN_US,
-            min_timerslack: true,
-        }
+railmill_core::params! {
+    /// `[rt]` of a cell file: what the loop asks of the OS and how it waits. Its ranges read
+    /// the loop period, s.
+    pub struct RtOptions in "rt", ranges(period_s: f64),
+        order(fifo_priority, spin_margin_us, cpu, lock_memory, require, wait, min_timerslack) {
+        /// Lock all current and future pages in RAM (`mlockall`).
+        pub lock_memory: bool = true, "";
+        /// SCHED_FIFO priority (1..=99); `None` keeps the normal scheduler.
+        pub fifo_priority: Option<i32> = Some(80), "", Range::Closed(1.0, 99.0);
+        /// Pin the loop thread to this CPU.
+        pub cpu: Option<usize> = None, "",
+            Range::Closed(0.0, online_cpus().saturating_sub(1) as f64),
+            because "no such CPU on this machine";
+        /// Refuse to run when anything asked for here is not granted (default: run without it
+        /// and say so).
+        pub require: bool = false, "";
+        /// How the loop waits for its deadline (`hybrid` by default; `sleep` turns the spin
+        /// off). Over RSI, where the robot's telegram paces the loop, `hybrid` busy-polls the
+        /// socket from `spin_margin_us` before the telegram is expected to `spin_margin_us`
+        /// after.
+        pub wait: WaitStrategy = WaitStrategy::Hybrid, "";
+        /// The hybrid wait's spin before each deadline (and the RSI poll window's half-width),
+        /// µs, 0 ≤ margin < the period.
+        pub spin_margin_us: f64 = DEFAULT_SPIN_MARGIN_US, "µs", Range::Below(0.0, *period_s * 1e6),
+            because format_args!("below the loop period ({} µs)", *period_s * 1e6);
+        /// Set the loop thread's timer slack to its minimum, 1 ns (`PR_SET_TIMERSLACK`; the
+        /// default slack of a normal thread is 50 µs, added to every sleep; SCHED_FIFO threads
+        /// have none).
+        pub min_timerslack: bool = true, "";
     }
 }
 
@@ -108,29 +100,10 @@ impl RtOptions {
         (self.spin_margin_us * 1e3).round().max(0.0) as u64
     }
 
-    /// Range checks against the loop period `period_s`; the error names the key, the value
-    /// and what is allowed.
+    /// Range checks against the loop period `period_s` (the declaration's); the error names
+    /// the key, the value and what is allowed.
     pub fn validate(&self, c: &Checker, period_s: f64) -> Result<(), SpecError> {
-        if let Some(prio) = self.fifo_priority {
-            c.range_int("rt.fifo_priority", prio, 1, 99)?;
-        }
-        let period_us = period_s * 1e6;
-        c.check_because(
-            "rt.spin_margin_us",
-            self.spin_margin_us,
-            Range::Below(0.0, period_us),
-            format_args!("below the loop period ({period_us} µs)"),
-        )?;
-        if let Some(cpu) = self.cpu {
-            let n = online_cpus();
-            c.check_because(
-                "rt.cpu",
-                cpu,
-                Range::Closed(0.0, n.saturating_sub(1) as f64),
-                "no such CPU on this machine",
-            )?;
-        }
-        Ok(())
+        self.check(c, &period_s)
     }
 }
 

@@ -107,6 +107,16 @@ impl SpecNumber for usize {
         self as f64
     }
 }
+impl SpecNumber for i32 {
+    fn spec_f64(self) -> f64 {
+        f64::from(self)
+    }
+}
+impl SpecNumber for i64 {
+    fn spec_f64(self) -> f64 {
+        self as f64
+    }
+}
 impl SpecNumber for u64 {
     fn spec_f64(self) -> f64 {
         self as f64
