@@ -12,11 +12,11 @@
 //! `railmill emulate cell` runs both servers on one plant in one process (the RSI thread
 //! advances the plant, the RDT thread reads its wrench).
 
-mod kuka;
-mod netft;
+mod ft_box;
+mod rsi_controller;
 
-pub use kuka::{RsiEmuStats, RsiEmulator, RsiEmulatorConfig, RsiFaults};
-pub use netft::{FtEmuCounters, FtEmuStats, FtEmulator, FtEmulatorConfig, FtFaults};
+pub use ft_box::{FtEmuCounters, FtEmuStats, FtEmulator, FtEmulatorConfig, FtFaults};
+pub use rsi_controller::{RsiEmuStats, RsiEmulator, RsiEmulatorConfig, RsiFaults};
 
 use nalgebra::{SVector, Vector3};
 use railmill_control::hw::{JointCommand, JointState};
