@@ -22,6 +22,8 @@
 //! cycle) and busy-polls the socket from there to `margin` after, then blocks again; `spin`
 //! busy-polls all the time. Every wait ends at the timeout it was given (the late-robot
 //! watchdog's budget): a telegram that never comes is reported on time, spinning or not.
+//!
+//! (About 570 lines of code; the unit tests of the telegram exchange below make the file longer.)
 
 use crate::rsi::{self, RobFrame, RsiTags, SenFrame, Six, TELEGRAM_CAPACITY};
 use crate::rt::{self, WaitStrategy};

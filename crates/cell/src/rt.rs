@@ -12,6 +12,8 @@
 //! period, for deadline accuracy. `Spin` spins the whole period (a whole core; for
 //! measurement). Every spin ends at a deadline the loop computed before it began, so no wait
 //! is unbounded.
+//!
+//! (About 500 lines of code; the unit tests of the waits and histograms below make the file longer.)
 
 use hdrhistogram::Histogram;
 use railmill_core::SpecError;

@@ -22,6 +22,9 @@
 //!   struct holding them is copied at `fmi2Instantiate`, so its storage need not outlive it.
 //! - the strings `fmi2GetString` hands out are owned by the component and stay valid until
 //!   the next call on it, as the standard requires.
+//!
+//! (One file because it is one table: every function of the FMI 2.0 co-simulation C API, each a
+//! short `extern "C"` wrapper over [`Instance`]; splitting it would scatter the standard's list.)
 
 use std::ffi::{CStr, CString, c_char, c_int, c_uint, c_void};
 use std::panic::{AssertUnwindSafe, catch_unwind};

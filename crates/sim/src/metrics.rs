@@ -8,6 +8,8 @@
 //! controller that moves its normal reference (FDAFC's F_dd after the feed coupling): the
 //! deviation from the reference the controller itself was tracking (equal to the nominal one
 //! for the others).
+//!
+//! (About 460 lines of code; the unit tests of each metric's definition below make the file longer.)
 
 use serde::Serialize;
 
