@@ -611,7 +611,9 @@ impl MillingProcess {
     }
 
     /// One physics sub-step: the wrench on the tool, the engagement, and the material removed.
-    /// Allocation-free and deterministic.
+    /// Allocation-free and deterministic. The stages: place the tool on the edge, the chip
+    /// ahead of it, the edge's elastic yield under the cut (`yield_under_cut`), the flank
+    /// friction, the record of the material removed, the output.
     pub fn step(&self, state: &mut ProcessState, tool: &ToolState, dt: f64) -> ProcessOutput {
         let p = tool.pose.translation.vector;
         let axis = tool.pose.rotation * Vector3::z();
@@ -635,32 +637,24 @@ impl MillingProcess {
             return ProcessOutput::free(s, &loc.frame, loc.hb);
         }
         let f = loc.frame;
-        // The chip comes from the material just ahead of the cutter's deepest point (the cells
-        // at and behind it were cut in earlier steps): look up the record there.
-        let (eng_free, xi_free, interference_free) = self.engagement(&loc, &p, &axis, UNTOUCHED);
-        let look = {
-            let a = eng_free.a_e().clamp(0.0, 2.0 * self.radius);
-            (0.5 * (a * (2.0 * self.radius - a)).sqrt()).max(1.5 * self.grid)
-        };
-        let r_look = self.removed_at(state, (s + look).min(len));
-        let (eng0, xi0, interference) = if r_look > UNTOUCHED {
-            self.engagement(&loc, &p, &axis, r_look)
-        } else {
-            // the record ahead is untouched: the free engagement is the engagement
-            (eng_free, xi_free, interference_free)
-        };
+        let (eng0, xi0, interference) = self.chip_ahead(state, &loc, &p, &axis, s, len);
 
         let k = self.edge_stiffness_of_width(s, f.section.width * 1e3);
         let c = self.cfg.contact.c_edge_n_s_mm * 1e3;
         let cdt = if dt > 0.0 { c / dt } else { 0.0 };
         let u_prev = state.deflection;
-        let u_relax = cdt * u_prev / (k + cdt);
+        let spring = EdgeSpring {
+            k,
+            cdt,
+            u_prev,
+            u_relax: cdt * u_prev / (k + cdt),
+        };
         let dmax = eng0.a_e();
         let mut out = ProcessOutput::free(s, &f, loc.hb);
         out.interference = interference;
         out.cut_depth = self.cut_depth(state, s);
-        if dmax <= u_relax || eng0.slices == 0 {
-            state.deflection = u_relax;
+        if dmax <= spring.u_relax || eng0.slices == 0 {
+            state.deflection = spring.u_relax;
             state.was_engaged = false;
             return out;
         }
@@ -683,7 +677,6 @@ impl MillingProcess {
             omega,
             dt,
         };
-
         let (u, cf, fn_contact) = if omega <= 0.0 {
             // A cutter that does not turn cannot cut: pure penalty contact.
             let u = dmax;
@@ -697,75 +690,12 @@ impl MillingProcess {
                 fnv.max(0.0),
             )
         } else {
-            let kk = k + cdt;
-            let g = |u: f64| -> (f64, CutForce) {
-                let cf = self.law_force(&eng0.shifted(u), &kin);
-                (-cf.tnb.y - kk * u + cdt * u_prev, cf)
-            };
-            let (mut lo, mut hi) = (u_relax, dmax);
-            let x0 = u_prev.clamp(lo, hi);
-            let (g0, cf0) = g(x0);
-            if g0 >= 0.0 {
-                lo = x0
-            } else {
-                hi = x0
-            }
-            let slope0 = -(kk + state.k_cut_est);
-            let mut x1 = x0 - g0 / slope0;
-            if !(x1 > lo && x1 < hi) {
-                x1 = 0.5 * (lo + hi);
-            }
-            let (g1, cf1) = g(x1);
-            if g1 >= 0.0 {
-                lo = x1
-            } else {
-                hi = x1
-            }
-            let sec = if (x1 - x0).abs() > 1e-12 {
-                (g1 - g0) / (x1 - x0)
-            } else {
-                slope0
-            };
-            if sec < 0.0 {
-                state.k_cut_est = (-sec - kk).clamp(0.0, 1.0e8);
-            }
-            let mut x2 = if sec < 0.0 {
-                x1 - g1 / sec
-            } else {
-                0.5 * (lo + hi)
-            };
-            if !(x2 >= lo && x2 <= hi) {
-                x2 = 0.5 * (lo + hi);
-            }
-            if (x2 - x1).abs() < 1.0e-9 {
-                // converged: the secant step is below a nanometre
-                (x1, cf1, (-cf1.tnb.y).max(0.0))
-            } else {
-                let (g2, cf2) = g(x2);
-                // keep the best of the three evaluations
-                let (u, cf) = if g2.abs() <= g1.abs() && g2.abs() <= g0.abs() {
-                    (x2, cf2)
-                } else if g1.abs() <= g0.abs() {
-                    (x1, cf1)
-                } else {
-                    (x0, cf0)
-                };
-                (u, cf, (-cf.tnb.y).max(0.0))
-            }
+            self.yield_under_cut(state, &eng0, &kin, &spring, dmax)
         };
         state.deflection = u;
         let eng = eng0.shifted(u);
         let engaged = eng.a_e() > 0.0;
-        // friction on the flank: regularised Coulomb + viscous, against the slip velocity
-        let slip = v - f.n * v.dot(&f.n);
-        let vs = slip.norm();
-        let mut force = f.t * cf.tnb.x + f.n * cf.tnb.y + f.b * cf.tnb.z;
-        if vs > 0.0 && fn_contact > 0.0 {
-            let cc = &self.cfg.contact;
-            let mag = cc.mu * fn_contact * (vs / (cc.v_reg_mm_s * 1e-3)).tanh()
-                + cc.viscous_n_s_mm * 1e3 * vs;
-            force -= slip * (mag / vs);
-        }
+        let force = self.with_flank_friction(&f, &cf, &v, fn_contact);
         let n_perp = {
             let q = f.n - axis * axis.dot(&f.n);
             let qn = q.norm();
@@ -773,24 +703,9 @@ impl MillingProcess {
         };
         let arm = axis * cf.z_c + n_perp * self.radius;
         let torque = arm.cross(&force);
-        // record the material removed under the cutter's deepest point (after spring-back)
-        let xi_cut = xi0 - u;
         if engaged {
-            let (a, b) = if state.was_engaged {
-                (s_prev.min(s), s_prev.max(s))
-            } else {
-                (s, s)
-            };
-            if b - a < 0.05 {
-                if let (Some(i0), Some(i1)) = (self.cell(a.max(0.0)), self.cell(b.min(len))) {
-                    let i1 = i1.min(state.removed.len() - 1);
-                    for r in state.removed[i0.min(i1)..=i1].iter_mut() {
-                        if xi_cut > *r {
-                            *r = xi_cut;
-                        }
-                    }
-                }
-            }
+            // the material removed under the cutter's deepest point (after spring-back)
+            self.record_cut(state, s_prev, s, len, xi0 - u);
         }
         state.was_engaged = engaged;
         out.in_contact = engaged || fn_contact > 0.0;
@@ -817,12 +732,163 @@ impl MillingProcess {
         out
     }
 
+    /// The engagement with the material just ahead of the cutter's deepest point (the cells at
+    /// and behind it were cut in earlier steps): the record there, or the free engagement where
+    /// it is untouched. Returns the engagement, the periphery depth and the interference.
+    fn chip_ahead(
+        &self,
+        state: &ProcessState,
+        loc: &Local,
+        p: &Vector3<f64>,
+        axis: &Vector3<f64>,
+        s: f64,
+        len: f64,
+    ) -> (Engagement, f64, f64) {
+        let (eng_free, xi_free, interference_free) = self.engagement(loc, p, axis, UNTOUCHED);
+        let look = {
+            let a = eng_free.a_e().clamp(0.0, 2.0 * self.radius);
+            (0.5 * (a * (2.0 * self.radius - a)).sqrt()).max(1.5 * self.grid)
+        };
+        let r_look = self.removed_at(state, (s + look).min(len));
+        if r_look > UNTOUCHED {
+            self.engagement(loc, p, axis, r_look)
+        } else {
+            (eng_free, xi_free, interference_free)
+        }
+    }
+
+    /// The edge's yield u under the cut: the root of the normal balance
+    /// F_n,cut(u) = k·u + c·(u − u_prev)/dt between the relaxed yield and the full depth, by at
+    /// most three evaluations of the law (a Newton step on the last cut stiffness, then a
+    /// secant step; the best of the three is kept). Returns u, the law's force there and the
+    /// normal contact force.
+    fn yield_under_cut(
+        &self,
+        state: &mut ProcessState,
+        eng0: &Engagement,
+        kin: &CutKinematics,
+        spring: &EdgeSpring,
+        dmax: f64,
+    ) -> (f64, CutForce, f64) {
+        let EdgeSpring {
+            k,
+            cdt,
+            u_prev,
+            u_relax,
+        } = *spring;
+        let kk = k + cdt;
+        let g = |u: f64| -> (f64, CutForce) {
+            let cf = self.law_force(&eng0.shifted(u), kin);
+            (-cf.tnb.y - kk * u + cdt * u_prev, cf)
+        };
+        let (mut lo, mut hi) = (u_relax, dmax);
+        let x0 = u_prev.clamp(lo, hi);
+        let (g0, cf0) = g(x0);
+        if g0 >= 0.0 {
+            lo = x0
+        } else {
+            hi = x0
+        }
+        let slope0 = -(kk + state.k_cut_est);
+        let mut x1 = x0 - g0 / slope0;
+        if !(x1 > lo && x1 < hi) {
+            x1 = 0.5 * (lo + hi);
+        }
+        let (g1, cf1) = g(x1);
+        if g1 >= 0.0 {
+            lo = x1
+        } else {
+            hi = x1
+        }
+        let sec = if (x1 - x0).abs() > 1e-12 {
+            (g1 - g0) / (x1 - x0)
+        } else {
+            slope0
+        };
+        if sec < 0.0 {
+            state.k_cut_est = (-sec - kk).clamp(0.0, 1.0e8);
+        }
+        let mut x2 = if sec < 0.0 {
+            x1 - g1 / sec
+        } else {
+            0.5 * (lo + hi)
+        };
+        if !(x2 >= lo && x2 <= hi) {
+            x2 = 0.5 * (lo + hi);
+        }
+        if (x2 - x1).abs() < 1.0e-9 {
+            // converged: the secant step is below a nanometre
+            return (x1, cf1, (-cf1.tnb.y).max(0.0));
+        }
+        let (g2, cf2) = g(x2);
+        // keep the best of the three evaluations
+        let (u, cf) = if g2.abs() <= g1.abs() && g2.abs() <= g0.abs() {
+            (x2, cf2)
+        } else if g1.abs() <= g0.abs() {
+            (x1, cf1)
+        } else {
+            (x0, cf0)
+        };
+        (u, cf, (-cf.tnb.y).max(0.0))
+    }
+
+    /// The law's force in the world frame with the flank friction added: regularised Coulomb
+    /// plus viscous, against the slip velocity.
+    fn with_flank_friction(
+        &self,
+        f: &EdgeFrame,
+        cf: &CutForce,
+        v: &Vector3<f64>,
+        fn_contact: f64,
+    ) -> Vector3<f64> {
+        let slip = v - f.n * v.dot(&f.n);
+        let vs = slip.norm();
+        let mut force = f.t * cf.tnb.x + f.n * cf.tnb.y + f.b * cf.tnb.z;
+        if vs > 0.0 && fn_contact > 0.0 {
+            let cc = &self.cfg.contact;
+            let mag = cc.mu * fn_contact * (vs / (cc.v_reg_mm_s * 1e-3)).tanh()
+                + cc.viscous_n_s_mm * 1e3 * vs;
+            force -= slip * (mag / vs);
+        }
+        force
+    }
+
+    /// Records a cut to depth `xi_cut` over the cells the cutter swept since the last step.
+    fn record_cut(&self, state: &mut ProcessState, s_prev: f64, s: f64, len: f64, xi_cut: f64) {
+        let (a, b) = if state.was_engaged {
+            (s_prev.min(s), s_prev.max(s))
+        } else {
+            (s, s)
+        };
+        if b - a >= 0.05 {
+            return;
+        }
+        if let (Some(i0), Some(i1)) = (self.cell(a.max(0.0)), self.cell(b.min(len))) {
+            let i1 = i1.min(state.removed.len() - 1);
+            for r in state.removed[i0.min(i1)..=i1].iter_mut() {
+                if xi_cut > *r {
+                    *r = xi_cut;
+                }
+            }
+        }
+    }
+
     fn removed_at(&self, state: &ProcessState, s: f64) -> f64 {
         match self.cell(s) {
             Some(i) if i < state.removed.len() => state.removed[i],
             _ => UNTOUCHED,
         }
     }
+}
+
+/// The edge's spring–damper under the cutter for one step: stiffness k, damping over the step
+/// c/dt, the last step's yield and the yield it relaxes to without a cut.
+#[derive(Debug, Clone, Copy)]
+struct EdgeSpring {
+    k: f64,
+    cdt: f64,
+    u_prev: f64,
+    u_relax: f64,
 }
 
 #[derive(Debug, Clone, Copy)]
