@@ -305,8 +305,9 @@ impl PiAdmittanceControl {
             return 1.0;
         }
         let k = if self.est_cfg.estimator {
-            self.est
-                .update(self.motion.x, f_n, in_contact, dt, &self.est_cfg)
+            // The command carried the estimator's dither on top of the admittance's offset.
+            let x_c = self.motion.x + self.est.dither;
+            self.est.update(x_c, f_n, in_contact, dt, &self.est_cfg)
         } else {
             self.est_cfg.k_contact_prior
         };
@@ -342,6 +343,8 @@ impl ForceController for PiAdmittanceControl {
             .motion
             .step(&self.common, input, e, (trial, v_trial), bounds, dt);
         if self.scheduled {
+            out.x_c += self.est.dither;
+            out.x_c_rate += self.est.dither_v;
             out.diag.jacobian = if input.in_contact {
                 self.k_nominal / sched
             } else {

@@ -35,6 +35,10 @@ railmill_core::slewed! {
         slew pub est_filter: f64,
         slew pub est_lag: f64,
         slew pub est_excitation: f64,
+        /// Dither force amplitude, N (0 = the rate fit), frequency, rad/s, lock-in horizon, s.
+        slew pub est_dither: f64,
+        slew pub est_dither_w: f64,
+        slew pub est_dither_t: f64,
         slew pub zeta_min: f64,
         slew pub w_lo: f64,
         slew pub w_hi: f64,
@@ -102,6 +106,9 @@ impl NormalCfg {
             est_filter: n.estimator_filter_s,
             est_lag: n.estimator_lag_s,
             est_excitation: n.estimator_excitation_mm_s / 1000.0,
+            est_dither: n.estimator_dither_n,
+            est_dither_w: 2.0 * std::f64::consts::PI * n.estimator_dither_hz,
+            est_dither_t: n.estimator_dither_horizon_s,
             zeta_min: n.zeta_min,
             w_lo: 2.0 * std::f64::consts::PI * n.bandwidth_min_hz,
             w_hi: 2.0 * std::f64::consts::PI * n.bandwidth_max_hz,
@@ -188,6 +195,17 @@ pub struct StiffnessEstimator {
     /// This cycle's estimate came from the at-rest rule (not from the least-squares fit).
     pub at_rest: bool,
     pub k: f64,
+    /// Lock-in (with a dither, `est_dither` > 0): the dither's phase, rad; the demodulated
+    /// offset and force rates through two cascaded low-passes, [re₁, im₁, re₂, im₂]; the time
+    /// since the lock-in restarted at contact onset, s.
+    phase: f64,
+    lock_x: [f64; 4],
+    lock_f: [f64; 4],
+    t_lock: f64,
+    /// The dither this cycle's command carries (the controller adds it to x_c), m, and its
+    /// rate, m/s; 0 out of contact and without a dither.
+    pub dither: f64,
+    pub dither_v: f64,
 }
 
 impl StiffnessEstimator {
@@ -205,10 +223,19 @@ impl StiffnessEstimator {
             x0: 0.0,
             at_rest: false,
             k: prior,
+            phase: 0.0,
+            lock_x: [0.0; 4],
+            lock_f: [0.0; 4],
+            t_lock: 0.0,
+            dither: 0.0,
+            dither_v: 0.0,
         }
     }
     /// One cycle: x_c = the offset commanded in the previous cycle, f_n = measured force.
     pub fn update(&mut self, x_c: f64, f_n: f64, in_contact: bool, dt: f64, c: &NormalCfg) -> f64 {
+        if c.est_dither > 0.0 {
+            return self.lock_in(x_c, f_n, in_contact, dt, c);
+        }
         self.x_m += (x_c - self.x_m) * (dt / (c.est_lag + dt));
         self.at_rest = false;
         if !in_contact {
@@ -267,7 +294,75 @@ impl StiffnessEstimator {
     }
 }
 
+/// One step of two cascaded first-order low-passes (gain `b` each) of the complex sample
+/// (re, im): `s` = [re₁, im₁, re₂, im₂].
+fn low_pass2(s: &mut [f64; 4], re: f64, im: f64, b: f64) {
+    s[0] += (re - s[0]) * b;
+    s[1] += (im - s[1]) * b;
+    s[2] += (s[0] - s[2]) * b;
+    s[3] += (s[1] - s[3]) * b;
+}
+
 impl StiffnessEstimator {
+    /// The estimate with a dither (an instrumental-variable fit). In contact the controller adds
+    /// d = (F_d/k̂)·sin φ to its commanded offset (φ advancing at ω_d); the offset x_c and the
+    /// force F_n (both through the rate filter, which removes the surface position and any
+    /// offset) are demodulated by e^(−iφ) and averaged over the horizon T (two cascaded
+    /// first-order low-passes of T/2: a rate that is constant over a stretch, a tracked slope,
+    /// leaks in as 1/(ωT)², not 1/(ωT)). With F_n = k·(H x_c − x_s) (H the motion and sensor
+    /// chain), the force's component at ω_d over the offset's is k·H(ω_d) plus the surface's
+    /// component at ω_d over the offset's, and the dither, uncorrelated with the surface, makes
+    /// the offset's component grow with T while the surface's averages out: the closed loop's
+    /// tracking of the surface (ẋ_c ≈ ẋ_s, which biases the rate fit low) does not enter. The
+    /// loop's own answer to the dither's force is part of x_c and of F_n alike, so it cancels
+    /// in the ratio. The magnitude ratio is used (a delay in the chain changes the phase, not
+    /// the magnitude); |H(ω_d)| is read as 1, so ω_d lies well below the chain's corner. The
+    /// estimate is taken once the lock-in has run for one horizon and the offset carries at
+    /// least a quarter of the dither's rate amplitude (the loop cancels less than that), and is
+    /// held otherwise; projected on [k_contact_min, k_contact_max]. No at-rest rule: the dither
+    /// keeps the offset moving.
+    fn lock_in(&mut self, x_c: f64, f_n: f64, in_contact: bool, dt: f64, c: &NormalCfg) -> f64 {
+        self.at_rest = false;
+        if !in_contact {
+            self.active = false;
+            self.dither = 0.0;
+            self.dither_v = 0.0;
+            return self.k;
+        }
+        if !self.active {
+            self.active = true;
+            self.x_f = x_c;
+            self.f_f = f_n;
+            self.lock_x = [0.0; 4];
+            self.lock_f = [0.0; 4];
+            self.t_lock = 0.0;
+            self.phase = 0.0;
+        }
+        let a = dt / (c.est_filter + dt);
+        let dx = (x_c - self.x_f) * a / dt;
+        let df = (f_n - self.f_f) * a / dt;
+        self.x_f += dx * dt;
+        self.f_f += df * dt;
+        let (s, co) = self.phase.sin_cos();
+        let b = dt / (0.5 * c.est_dither_t + dt);
+        low_pass2(&mut self.lock_x, dx * co, -dx * s, b);
+        low_pass2(&mut self.lock_f, df * co, -df * s, b);
+        self.t_lock += dt;
+        let mx = self.lock_x[2].hypot(self.lock_x[3]);
+        let mf = self.lock_f[2].hypot(self.lock_f[3]);
+        // The dither's rate amplitude is (F_d/k̂)·ω_d; its demodulated component half that.
+        let expected = 0.5 * c.est_dither / self.k * c.est_dither_w;
+        if self.t_lock >= c.est_dither_t && mx >= 0.25 * expected {
+            self.k = (mf / mx).clamp(c.k_contact_min, c.k_contact_max);
+        }
+        self.phase = (self.phase + c.est_dither_w * dt) % std::f64::consts::TAU;
+        let amp = c.est_dither / self.k;
+        let (s, co) = self.phase.sin_cos();
+        self.dither = amp * s;
+        self.dither_v = amp * c.est_dither_w * co;
+        self.k
+    }
+
     /// At rest (the offset not moving: this cycle's filtered, lagged ẋ below the excitation
     /// threshold) the rate form learns nothing, and it rejects the one signal a softer contact
     /// gives there (Ḟ < 0 at ẋ ≈ 0). On the model the estimator is built on (a linear contact
@@ -510,7 +605,8 @@ impl NormalLoop {
                 v_lim.1 - self.ff.v - self.v_ff_direct,
             ),
         );
-        let x = self.adm.x + self.ff.x;
+        // The estimator's dither (0 without one or out of contact) rides on the command.
+        let x = self.adm.x + self.ff.x + self.est.dither;
         self.x_prev = x;
         // Lyapunov diagnostic on the contact error coordinate e = x_c − x_eq = (K x_c − E)/K_eff.
         let k_eff = self.k + id.jacobian;
@@ -518,7 +614,7 @@ impl NormalLoop {
         let v = lyapunov(self.m, self.c, k_eff, e, self.adm.v) + 0.5 * id.id_error * id.id_error;
         NormalOut {
             x,
-            v: self.adm.v + self.ff.v + self.v_ff_direct,
+            v: self.adm.v + self.ff.v + self.v_ff_direct + self.est.dither_v,
             a: self.adm.a + self.ff.a,
             x_clamped,
             constrained,
@@ -699,5 +795,122 @@ impl NormalLoop {
         };
         self.fr_lp += (f_dot_ref - self.fr_lp) * a_f;
         (e_m, e_m - cfg.t_d * (f_dot - self.fr_lp))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::params::ControlParams;
+
+    /// A tiny deterministic generator (xorshift64*), uniform in [0, 1).
+    struct Rng(u64);
+    impl Rng {
+        fn uniform(&mut self) -> f64 {
+            self.0 ^= self.0 >> 12;
+            self.0 ^= self.0 << 25;
+            self.0 ^= self.0 >> 27;
+            (self.0.wrapping_mul(0x2545_F491_4F6C_DD1D) >> 11) as f64 / (1u64 << 53) as f64
+        }
+        /// Standard normal (Box–Muller).
+        fn normal(&mut self) -> f64 {
+            let (u, v) = (self.uniform().max(1e-300), self.uniform());
+            (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()
+        }
+    }
+
+    /// The closed-loop model of docs/plant.md "Numerics": a surface that moves like the burr
+    /// field (a Gauss–Markov height on knots 125 ms apart, SD 0.36 mm, correlation 1 s: 5 mm at
+    /// 5 mm/s, linear between the knots), a commanded offset that follows it 25 ms late (the
+    /// loop tracking it) plus the estimator's dither, the command reaching the tool through the
+    /// tuning's motion model (critically damped at ω_m, 2/ω_m = 16 ms) and 5 ms of transport,
+    /// and the force k·(x_tool − x_s) measured with 0.2 N of noise at 1 kHz. Returns the lowest
+    /// and the mean estimate over the last 15 s of a 20 s run, as fractions of k.
+    fn closed_loop(k: f64, seed: u64, dither: (f64, f64, f64)) -> (f64, f64) {
+        let dt = 1e-3;
+        let p = ControlParams::default();
+        let mut c = NormalCfg::from_params(&p.normal, false);
+        c.est_dither = dither.0;
+        c.est_dither_w = std::f64::consts::TAU * dither.1;
+        c.est_dither_t = dither.2;
+        let mut est = StiffnessEstimator::new(c.k_contact_prior);
+        let mut rng = Rng(seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1);
+        let n = 20_000;
+        let knot = 125;
+        let rho: f64 = (-0.125f64).exp();
+        let mut h = vec![0.0f64; n / knot + 2];
+        for i in 1..h.len() {
+            h[i] = rho * h[i - 1] + (1.0 - rho * rho).sqrt() * 0.36e-3 * rng.normal();
+        }
+        let surf = |i: usize| {
+            let (j, r) = (i / knot, (i % knot) as f64 / knot as f64);
+            h[j] + r * (h[j + 1] - h[j])
+        };
+        let w_m = 2.0 / 0.016;
+        let (mut x_t, mut v_t) = (0.0f64, 0.0f64);
+        let mut cmd = vec![0.0f64; n];
+        let (mut lo, mut sum, mut cnt) = (f64::MAX, 0.0, 0.0);
+        let p0 = 1e-3;
+        for i in 0..n {
+            let follow = surf(i.saturating_sub(25));
+            cmd[i] = follow + p0 + est.dither;
+            // 5 ms of transport, then the motion loop (semi-implicit Euler, ω_m·dt = 0.125).
+            let target = cmd[i.saturating_sub(5)];
+            v_t += dt * (w_m * w_m * (target - x_t) - 2.0 * w_m * v_t);
+            x_t += dt * v_t;
+            if i < 200 {
+                x_t = target;
+                v_t = 0.0;
+            }
+            let f = k * (x_t - surf(i)) + 0.2 * rng.normal();
+            // The estimator sees the previous cycle's command.
+            let x_prev = cmd[i.saturating_sub(1)];
+            let kh = est.update(x_prev, f, true, dt, &c);
+            if i >= 5000 {
+                lo = lo.min(kh / k);
+                sum += kh / k;
+                cnt += 1.0;
+            }
+        }
+        (lo, sum / cnt)
+    }
+
+    /// The bias the lock-in removes: on the closed-loop model the rate fit Ḟ_n = k·ẋ_c falls to
+    /// 0.52–0.62 of the true 13.8 N/mm at its lowest (three surfaces), because ẋ_c ≈ ẋ_s.
+    #[test]
+    fn rate_fit_reads_a_soft_contact_when_the_offset_follows_the_surface() {
+        for seed in 1..4 {
+            let (lo, mean) = closed_loop(13.8e3, seed, (0.0, 15.0, 2.0));
+            println!("rate fit, seed {seed}: lowest {lo:.3}, mean {mean:.3} of k");
+            assert!(lo < 0.7, "seed {seed}: lowest {lo}");
+        }
+    }
+
+    /// The lock-in on the same model (dither 0.2 N at 15 Hz, horizon 2 s): its estimate is the
+    /// contact stiffness times the chain's magnitude |H(ω_d)| at the dither frequency (the
+    /// model's motion loop: 1/(1 + (ω_d/ω_m)²) = 0.64), mean within 8 % of k·|H| and never below
+    /// 0.75·k·|H| after the first 5 s, at 13.8 and 58 N/mm: the offset's tracking of the surface
+    /// no longer enters. It fails if that bias returns (the rate fit's 0.5). What it does not
+    /// remove is |H(ω_d)| itself, which the controller does not know (docs/plant.md, "Numerics").
+    #[test]
+    fn lock_in_is_unbiased_by_the_tracked_surface_up_to_the_chain_magnitude() {
+        let w = std::f64::consts::TAU * 15.0;
+        let h = 1.0 / (1.0 + (w * 0.016 / 2.0).powi(2));
+        for k in [13.8e3, 58e3] {
+            for seed in 1..4 {
+                let (lo, mean) = closed_loop(k, seed, (0.2, 15.0, 2.0));
+                println!(
+                    "lock-in, {:.1} N/mm, seed {seed}: lowest {:.3}, mean {:.3} of k·|H|",
+                    k / 1e3,
+                    lo / h,
+                    mean / h
+                );
+                assert!(
+                    (mean / h - 1.0).abs() < 0.08,
+                    "{k} seed {seed}: mean {mean}"
+                );
+                assert!(lo / h > 0.75, "{k} seed {seed}: lowest {lo}");
+            }
+        }
     }
 }

@@ -148,6 +148,18 @@ railmill_core::params! {
         pub estimator_lag_s: f64, "s", Range::Positive;
         /// RMS filtered normal speed below which the estimate is held (no excitation), mm/s.
         pub estimator_excitation_mm_s: f64, "mm/s", Range::Positive;
+        /// Force amplitude of the estimator's dither, N (0 = no dither: the rate fit). In contact
+        /// a sinusoid of amplitude `estimator_dither_n`/k̂ at `estimator_dither_hz` is added to
+        /// the commanded offset, and k̂ is the ratio of the force's to the offset's component at
+        /// that frequency (a lock-in; the dither is the instrument: it is uncorrelated with the
+        /// surface, so the estimate is not biased by an offset that follows the surface).
+        pub estimator_dither_n: f64, "N", Range::NonNegative;
+        /// Frequency of the dither, Hz: below the motion chain's corner (its magnitude there is
+        /// read as 1) and the sensor's Nyquist frequency.
+        pub estimator_dither_hz: f64, "Hz", Range::Closed(0.01, 0.25 / p.loop_.sensor_period_s);
+        /// Averaging horizon of the lock-in (two cascaded first-order low-passes of half this
+        /// each), s; at least two dither periods.
+        pub estimator_dither_horizon_s: f64, "s", Range::Closed(2.0 / p.normal.estimator_dither_hz, 1e4);
         /// Damping-ratio floor of the contact loop (projection of C from below), 0 < ζ_min < ζ_max.
         pub zeta_min: f64, "", Range::Open(0.0, p.normal.zeta_max);
         /// Band kept on the contact loop's natural frequency √((K_d + k̂)/M_d)/2π, Hz

@@ -242,8 +242,9 @@ impl RailmillControl {
     /// The contact stiffness in use, N/m: the estimate, or the prior without the estimator.
     fn stiffness(&mut self, f_n: f64, in_contact: bool, dt: f64) -> f64 {
         if self.est_cfg.estimator {
-            self.est
-                .update(self.motion.x, f_n, in_contact, dt, &self.est_cfg)
+            // The command carried the estimator's dither on top of the admittance's offset.
+            let x_c = self.motion.x + self.est.dither;
+            self.est.update(x_c, f_n, in_contact, dt, &self.est_cfg)
         } else {
             self.est_cfg.k_contact_prior
         }
@@ -295,6 +296,8 @@ impl ForceController for RailmillControl {
         let mut out = self
             .motion
             .step(&self.common, input, e, (trial, v_trial), bounds, dt);
+        out.x_c += self.est.dither;
+        out.x_c_rate += self.est.dither_v;
         out.diag.jacobian = if input.in_contact { k } else { 0.0 };
         out
     }
