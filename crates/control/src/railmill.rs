@@ -240,22 +240,22 @@ impl RailmillControl {
         self.est_cfg = t.est_cfg;
     }
     /// The contact stiffness in use, N/m: the estimate, or the prior without the estimator.
-    fn stiffness(&mut self, f_n: f64, in_contact: bool, dt: f64) -> f64 {
+    /// `x` = the offset last commanded (the admittance's and the estimator's dither).
+    fn stiffness(&mut self, x: f64, f_n: f64, in_contact: bool, dt: f64) -> f64 {
         if self.est_cfg.estimator {
-            // The command carried the estimator's dither on top of the admittance's offset.
-            let x_c = self.motion.x + self.est.dither;
-            self.est.update(x_c, f_n, in_contact, dt, &self.est_cfg)
+            self.est.update(x, f_n, in_contact, dt, &self.est_cfg)
         } else {
             self.est_cfg.k_contact_prior
         }
     }
     /// The predicted force F̂_n and this cycle's predictor state.
-    fn predict(&mut self, f_n: f64, k: f64, input: &ControllerInput, dt: f64) -> f64 {
+    /// `x` = the offset last commanded (the admittance's and the estimator's dither).
+    fn predict(&mut self, x: f64, f_n: f64, k: f64, input: &ControllerInput, dt: f64) -> f64 {
         let in_contact = input.in_contact;
         let g = &self.g;
         let delay = ((g.delay_s / dt).round().max(0.0) as usize).min(MAX_DELAY_CYCLES);
         let sample = input.new_sample || !self.sample_hold;
-        let m = self.model.step(self.motion.x, delay, g.lag_s, sample, dt);
+        let m = self.model.step(x, delay, g.lag_s, sample, dt);
         let blend = if in_contact && self.predictor {
             let b = if g.blend_s > 0.0 {
                 dt / (g.blend_s + dt)
@@ -266,7 +266,7 @@ impl RailmillControl {
         } else {
             0.0
         };
-        let correction = blend * g.stiffness_factor * k * (self.motion.x - m);
+        let correction = blend * g.stiffness_factor * k * (x - m);
         self.last = PredictorState {
             correction_n: correction,
             blend,
@@ -282,9 +282,11 @@ impl ForceController for RailmillControl {
         self.common.slew(&tc, al);
         self.g.slew(&tg, al);
         let (_, f_n) = self.common.forces(input);
-        let k = self.stiffness(f_n, input.in_contact, dt);
+        // The offset last commanded: the admittance's and the estimator's dither on it.
+        let x_sent = self.motion.x + self.est.dither;
+        let k = self.stiffness(x_sent, f_n, input.in_contact, dt);
         let sched = self.g.k_nominal / k;
-        let f_hat = self.predict(f_n, k, input, dt);
+        let f_hat = self.predict(x_sent, f_n, k, input, dt);
         let (kp, ki, vmax) = (self.g.kp, self.g.ki, self.g.v_max);
         let (g_lo, g_hi) = self.common.rate_bounds(input.in_contact, self.motion.x, dt);
         let bounds = (g_lo.max(-vmax), g_hi.min(vmax));
