@@ -152,7 +152,9 @@ railmill_core::params! {
         /// a sinusoid of amplitude `estimator_dither_n`/k̂ at `estimator_dither_hz` is added to
         /// the commanded offset, and k̂ is the ratio of the force's to the offset's component at
         /// that frequency (a lock-in; the dither is the instrument: it is uncorrelated with the
-        /// surface, so the estimate is not biased by an offset that follows the surface).
+        /// surface, so the estimate is not biased by an offset that follows the surface; it reads
+        /// k·|H| of the motion chain at the dither frequency). Off in every shipped preset: the
+        /// presets are tuned on the rate fit (docs/plant.md, "Numerics").
         pub estimator_dither_n: f64, "N", Range::NonNegative;
         /// Frequency of the dither, Hz: below the motion chain's corner (its magnitude there is
         /// read as 1) and the sensor's Nyquist frequency.
