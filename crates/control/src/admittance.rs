@@ -85,3 +85,45 @@ impl Admittance {
         nalgebra::Matrix2::new(1.0 + dt * vx, dt * vv, vx, vv)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::params::NormalParams;
+    use approx::assert_relative_eq;
+
+    #[test]
+    fn eq18_free_space_degenerates_to_position_control() {
+        let (m, c, k) = (64.0, 1500.0, 3158.0);
+        let mut a = Admittance::default();
+        for _ in 0..20_000 {
+            a.step(50.0, m, c, k, 1e-3, -1.0, 1.0);
+        }
+        assert_relative_eq!(a.x, 50.0 / k, max_relative = 1e-6);
+    }
+
+    #[test]
+    fn eq18_discretisation_stable_over_whole_parameter_range() {
+        let n = NormalParams::default();
+        let mut worst: f64 = 0.0;
+        for &m in &[n.m_min_kg, n.m_d_kg, n.m_max_kg, 1e-3, 1e4] {
+            for &c in &[0.0, n.c_min_ns_per_m, n.c_max_ns_per_m, 1e5] {
+                for &k in &[n.k_min_n_per_m, n.k_max_n_per_m, 1e7] {
+                    let t = Admittance::transition(m, c, k, 1e-3);
+                    let r = t
+                        .complex_eigenvalues()
+                        .iter()
+                        .map(|z| z.norm())
+                        .fold(0.0, f64::max);
+                    worst = worst.max(r);
+                    assert!(r < 1.0, "spectral radius {r} at M={m} C={c} K={k}");
+                }
+            }
+        }
+        println!("worst spectral radius over the grid: {worst}");
+        // Contrast: explicit Euler is unstable at a light-inertia corner (M=1e-3, K=1e7 at 1 kHz).
+        let (m, c, k, dt) = (1e-3f64, 0.0f64, 1e7f64, 1e-3f64);
+        let expl = nalgebra::Matrix2::new(1.0, dt, -k / m * dt, 1.0 - c / m * dt);
+        assert!(expl.complex_eigenvalues().iter().any(|z| z.norm() > 1.0));
+    }
+}

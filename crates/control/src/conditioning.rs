@@ -5,8 +5,8 @@
 
 use nalgebra::{Rotation3, Vector3, Vector6};
 
-use crate::controller::ContactWrench;
 use crate::params::ConditioningParams;
+use railmill_core::cycle::ContactWrench;
 
 /// Second-order Butterworth low-pass on six channels (bilinear transform with pre-warping,
 /// direct form II transposed).
@@ -285,5 +285,160 @@ impl Conditioner {
             force_raw_norm,
             taring: false,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use approx::assert_relative_eq;
+    use proptest::prelude::*;
+
+    proptest! {
+        /// deadband_inverse undoes deadband outside the band, and returns 0 inside it.
+        #[test]
+        fn deadband_inverse_undoes_the_shift(x in -100.0f64..100.0, d in 0.0f64..2.0) {
+            let y = deadband(x, d);
+            let back = deadband_inverse(y, d);
+            if x.abs() > d {
+                prop_assert!((back - x).abs() < 1e-9 * (1.0 + x.abs()));
+            } else {
+                prop_assert_eq!(back, 0.0);
+            }
+        }
+    }
+
+    #[test]
+    fn butterworth_dc_gain_and_cutoff() {
+        let dt = 1e-3;
+        let mut f = Butterworth6::new(40.0, dt);
+        let x = Vector6::new(1.0, 2.0, 3.0, 4.0, 5.0, 6.0);
+        let mut y = Vector6::zeros();
+        for _ in 0..100 {
+            y = f.step(&x, dt);
+        }
+        assert_relative_eq!(y, x, epsilon = 1e-9);
+        // Amplitude at the cut-off ≈ 1/√2.
+        let mut f = Butterworth6::new(40.0, dt);
+        let mut peak: f64 = 0.0;
+        for k in 0..4000 {
+            let s = (2.0 * std::f64::consts::PI * 40.0 * k as f64 * dt).sin();
+            let y = f.step(&Vector6::new(s, 0.0, 0.0, 0.0, 0.0, 0.0), dt);
+            if k > 2000 {
+                peak = peak.max(y[0].abs());
+            }
+        }
+        assert!(
+            (peak - std::f64::consts::FRAC_1_SQRT_2).abs() < 0.02,
+            "gain at cut-off {peak}"
+        );
+    }
+
+    #[test]
+    fn deadband_is_continuous() {
+        assert_eq!(deadband(0.1, 0.2), 0.0);
+        assert_relative_eq!(deadband(0.5, 0.2), 0.3);
+        assert_relative_eq!(deadband(-0.5, 0.2), -0.3);
+    }
+
+    #[test]
+    fn contact_hysteresis_and_debounce() {
+        let mut d = ContactDetector::new(5.0, 2.0, 3);
+        for _ in 0..3 {
+            assert!(!d.update(6.0), "debounced");
+        }
+        assert!(d.update(6.0));
+        // Between off and on: stays in contact (hysteresis).
+        for _ in 0..10 {
+            assert!(d.update(3.0));
+        }
+        // A short dip below off is ignored.
+        d.update(1.0);
+        d.update(1.0);
+        assert!(d.update(3.0));
+        for _ in 0..3 {
+            d.update(1.0);
+        }
+        assert!(!d.update(1.0));
+    }
+
+    #[test]
+    fn gravity_removal_makes_reading_orientation_independent() {
+        let p = ConditioningParams {
+            lowpass_hz: 0.0,
+            deadband_n: 0.0,
+            tare_samples: 0,
+            ..Default::default()
+        };
+        let load = ToolLoad {
+            mass: 8.0,
+            com_sensor: Vector3::new(0.01, 0.0, 0.12),
+            gravity: Vector3::new(0.0, 0.0, -9.81),
+        };
+        let mut c = Conditioner::new(&p, load, 1e-3);
+        let frame = ContactFrame {
+            t: Vector3::x(),
+            n: Vector3::y(),
+            b: Vector3::z(),
+        };
+        let contact_world = Vector3::new(-20.0, -50.0, 3.0);
+        for (i, ax) in [
+            (0.0, 0.0, 0.0),
+            (0.4, 0.0, 0.0),
+            (0.0, -0.7, 0.2),
+            (1.2, 0.3, -0.5),
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            let r = Rotation3::from_euler_angles(ax.0, ax.1, ax.2);
+            // What the sensor reads: (contact + weight) in the sensor frame; torque of the weight.
+            let w = load.gravity * load.mass;
+            let f_s = r.inverse() * (contact_world + w);
+            let t_s = load.com_sensor.cross(&(r.inverse() * w));
+            let raw = Vector6::new(f_s.x, f_s.y, f_s.z, t_s.x, t_s.y, t_s.z);
+            let out = c.process(&raw, &r, &frame, true, 1e-3);
+            assert_relative_eq!(out.wrench.force, contact_world, epsilon = 1e-9);
+            assert!(
+                out.wrench.torque.norm() < 1e-9,
+                "pose {i}: torque {}",
+                out.wrench.torque
+            );
+        }
+    }
+
+    #[test]
+    fn tare_removes_bias_and_rotation_into_contact_frame() {
+        let p = ConditioningParams {
+            lowpass_hz: 0.0,
+            deadband_n: 0.0,
+            tare_samples: 10,
+            gravity_compensation: false,
+            ..Default::default()
+        };
+        let load = ToolLoad {
+            mass: 0.0,
+            com_sensor: Vector3::zeros(),
+            gravity: Vector3::zeros(),
+        };
+        let mut c = Conditioner::new(&p, load, 1e-3);
+        let bias = Vector6::new(3.0, -2.0, 1.0, 0.1, 0.2, 0.3);
+        let r = Rotation3::identity();
+        // Contact frame rotated 90° about z: t = y_world, n = −x_world.
+        let frame = ContactFrame {
+            t: Vector3::y(),
+            n: -Vector3::x(),
+            b: Vector3::z(),
+        };
+        for _ in 0..10 {
+            // Held copies between samples do not count toward the tare.
+            assert!(c.process(&(bias * 5.0), &r, &frame, false, 1e-3).taring);
+            assert!(c.process(&bias, &r, &frame, true, 1e-3).taring);
+        }
+        let f = Vector3::new(40.0, -10.0, 0.0); // world: pushes the tool along +x = −n.
+        let raw = bias + Vector6::new(f.x, f.y, f.z, 0.0, 0.0, 0.0);
+        let out = c.process(&raw, &r, &frame, true, 1e-3);
+        assert_relative_eq!(out.wrench.normal(), 40.0, epsilon = 1e-9);
+        assert_relative_eq!(out.wrench.tangential(), 10.0, epsilon = 1e-9);
     }
 }

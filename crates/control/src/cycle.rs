@@ -16,14 +16,12 @@ use nalgebra::{Isometry3, Rotation3, UnitQuaternion, Vector3, Vector6};
 use railmill_robot::{JointVec, RedundancyParams, RedundancyResolver, RobotModel, RobotWorkspace};
 
 use railmill_core::CellFacts;
-use railmill_core::cycle::{CycleInput, CycleOutput, CycleStep};
+use railmill_core::cycle::{ControllerOutput, CycleInput, CycleOutput, CycleStep, SafetyState};
 
 use crate::conditioning::{Conditioned, Conditioner, ContactFrame, ToolLoad};
-use crate::controller::{
-    ControllerInput, ControllerKind, ControllerOutput, ForceController, PathState, SafetyState,
-    ToolOffset,
+use crate::force_controller::{
+    Controller, ControllerInput, ControllerKind, ForceController, PathState, ToolOffset,
 };
-use crate::controllers::Controller;
 use crate::hw::JointCommand;
 use crate::params::{ControlParams, MotionParams};
 use crate::path::{PathSample, TaskPath};

@@ -23,15 +23,17 @@
 //! the impedance state itself; with the paper's learning rate the normalised update fits the
 //! current force every cycle, and in a steady cut x_c hardly moves, so the slope is identified
 //! only while the state is excited (contact onset, reference steps, stiffness changes).
-//! [`crate::controller::Diagnostics::jacobian`] reports the Jacobian the law uses (N/m), so
+//! [`railmill_core::cycle::Diagnostics::jacobian`] reports the Jacobian the law uses (N/m), so
 //! its identification can be measured against the true contact stiffness.
 
 use nalgebra::Vector3;
 
 use crate::admittance::Admittance;
-use crate::controller::{ControllerInput, ControllerOutput, ForceController};
-use crate::controllers::Common;
+use railmill_core::cycle::ControllerOutput;
+
 use crate::fdafc::lyapunov;
+use crate::force_controller::{ControllerInput, ForceController};
+use crate::laws::Common;
 use crate::params::{ControlParams, GradientSign, ReferenceLaw};
 use crate::rbf::Rbf;
 use crate::tangential::normal_reference;
@@ -325,7 +327,8 @@ impl ForceController for FdafcPaper {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::controller::{ContactWrench, PathState};
+    use crate::force_controller::PathState;
+    use railmill_core::cycle::ContactWrench;
 
     fn params() -> ControlParams {
         ControlParams::preset("paper").unwrap()

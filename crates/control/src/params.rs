@@ -10,8 +10,6 @@ use railmill_core::SpecError;
 use railmill_core::spec::{Checker, Loaded, ParamDoc, Presets};
 use serde::{Deserialize, Serialize};
 
-pub use crate::switches::{SwitchInfo, switches};
-
 /// Error in a controller parameter file.
 #[derive(Debug, thiserror::Error)]
 pub enum ParamError {

@@ -9,7 +9,7 @@
 //! loop behind that latency makes it ring.
 //!
 //! **Law.** The normal channel is the PI-admittance law of `pi-admittance-gs`
-//! ([`crate::controllers::PiAdmittanceControl`]): ẋ_c = s(k̂)(k_p E + ∫k_i E dt), limited to
+//! ([`crate::laws::PiAdmittanceControl`]): ẋ_c = s(k̂)(k_p E + ∫k_i E dt), limited to
 //! ±v_max and to the common guarded-approach bounds, integrated to x_c, with conditional
 //! integration and both gains scheduled by s(k̂) = k_n/k̂ on FDAFC's contact-stiffness estimator
 //! (the same estimator, with the same settings and switches). The feed is the nominal one.
@@ -39,9 +39,11 @@
 //!
 //! Nothing here allocates; the delay line is a fixed array of [`MAX_DELAY_CYCLES`] + 1 samples.
 
-use crate::controller::{ControllerInput, ControllerOutput, ForceController};
-use crate::controllers::{AdmittanceMotion, Common};
+use railmill_core::cycle::ControllerOutput;
+
 use crate::fdafc::{NormalCfg, StiffnessEstimator};
+use crate::force_controller::{ControllerInput, ForceController};
+use crate::laws::{AdmittanceMotion, Common};
 use crate::params::ControlParams;
 
 /// Longest model delay in control cycles (`railmill.model_delay_s` ≤ this · `loop.dt_s`).
@@ -325,7 +327,7 @@ mod tests {
         p.railmill.ki_m_per_s2_n = p.pi_admittance.ki_m_per_s2_n;
         p.railmill.v_max_mm_s = p.pi_admittance.v_max_mm_s;
         let mut a = RailmillControl::new(&p);
-        let mut b = crate::controllers::PiAdmittanceControl::new(&p, true);
+        let mut b = crate::laws::PiAdmittanceControl::new(&p, true);
         let k = 4.0e4;
         let (mut xa, mut moved) = (0.0_f64, 0.0_f64);
         for i in 0..3000 {
@@ -336,7 +338,7 @@ mod tests {
                 wrench: crate::ContactWrench::from_magnitudes(0.5 * f, f),
                 in_contact: f > 5.0,
                 new_sample: i % 10 == 0,
-                path: crate::PathState {
+                path: crate::force_controller::PathState {
                     f_n_ref: 50.0,
                     f_t_ref: 25.0,
                     feed_nominal: 0.005,
@@ -413,7 +415,7 @@ mod tests {
                     wrench: crate::ContactWrench::from_magnitudes(0.0, f),
                     in_contact: true,
                     new_sample: sample,
-                    path: crate::PathState {
+                    path: crate::force_controller::PathState {
                         f_n_ref: 50.0,
                         feed_nominal: 0.005,
                         ..Default::default()

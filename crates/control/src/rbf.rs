@@ -103,3 +103,66 @@ impl Rbf {
         s
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use approx::assert_relative_eq;
+
+    #[test]
+    fn eq19_centres_width_weights() {
+        let r = Rbf::new(0.5, 0.5);
+        let c = r.centres();
+        assert_eq!(c.len(), 6);
+        let mean: Vector3<f64> = c.iter().sum::<Vector3<f64>>() / 6.0;
+        assert!(mean.norm() < 1e-12, "centres symmetric about the origin");
+        for i in 0..3 {
+            assert_eq!(
+                c.iter().filter(|v| v[i].abs() > 0.0).count(),
+                2,
+                "two neurons per input axis"
+            );
+        }
+        // Mean pairwise distance: 3 pairs at 2r, 12 pairs at r√2.
+        let expect = (3.0 * 1.0 + 12.0 * 0.5 * 2f64.sqrt()) / 15.0;
+        assert_relative_eq!(r.width(), expect, max_relative = 1e-12);
+        assert!(r.weights().iter().all(|w| *w == 0.0));
+    }
+
+    #[test]
+    fn eq21_25_28_identifier_learns_and_jacobian_matches_finite_difference() {
+        let mut r = Rbf::new(0.5, 0.5);
+        // Persistently exciting input, plant y = 0.3 + 0.6 ξ1.
+        let mut err0 = 0.0;
+        let mut err_end = 0.0;
+        for k in 0..20_000 {
+            let t = k as f64 * 1e-3;
+            let xi = Vector3::new(
+                0.5 * (7.0 * t).sin(),
+                0.2 * (3.0 * t).cos(),
+                0.1 * (11.0 * t).sin(),
+            );
+            r.forward(&xi);
+            let e = r.learn(0.3 + 0.6 * xi.x).abs();
+            if k < 100 {
+                err0 += e;
+            }
+            if k >= 19_900 {
+                err_end += e;
+            }
+        }
+        assert!(err_end < 0.2 * err0, "identifier error {err0} → {err_end}");
+        let xi = Vector3::new(0.1, 0.0, 0.0);
+        let j = r.jacobian(&xi);
+        let h = 1e-6;
+        let (mut a, mut b) = (r, r);
+        let fd = (a.forward(&(xi + Vector3::new(h, 0.0, 0.0)))
+            - b.forward(&(xi - Vector3::new(h, 0.0, 0.0))))
+            / (2.0 * h);
+        assert_relative_eq!(j, fd, max_relative = 1e-5);
+        // The slope itself is poorly identified at η = 0.5 (the fast normalised update tracks the
+        // current value rather than the global shape); printed, and the reason fdafc takes the
+        // Jacobian from a least-squares stiffness estimate instead (docs/paper-mapping.md, Eq. 25).
+        println!("learned slope at ξ1 = 0.1: {j:.3} (plant: 0.6)");
+    }
+}

@@ -16,8 +16,8 @@
 //!
 //! Faults latch until [`SafetyMonitor::reset`]; the most severe one wins.
 
-use crate::controller::{ControllerOutput, SafetyState};
 use crate::params::ControlParams;
+use railmill_core::cycle::{ControllerOutput, SafetyState};
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SafetyCfg {
@@ -423,5 +423,175 @@ mod tests {
         assert_eq!(m.state(), SafetyState::OscillationRetract);
         assert!(m.last.x_c < 0.001 - 1e-4);
         assert!(m.last.feed_speed < 0.005);
+    }
+
+    fn monitor() -> SafetyMonitor {
+        SafetyMonitor::new(SafetyCfg::from_params(&ControlParams::default()))
+    }
+
+    const OK: SafetyInput = SafetyInput {
+        finite: true,
+        new_sample: true,
+        force_norm: 10.0,
+    };
+
+    #[test]
+    fn max_offset_and_max_feed_never_exceeded() {
+        let mut s = monitor();
+        let c = s.cfg;
+        for (feed, x) in [
+            (1.0, 1.0),
+            (-1.0, -1.0),
+            (0.004, 0.001),
+            (f64::MAX, f64::MAX),
+        ] {
+            assert!(s.check(&OK, 1e-3));
+            let p = ControllerOutput {
+                feed_speed: feed,
+                x_c: x,
+                ..Default::default()
+            };
+            let o = s.supervise(Some(&p), 1e-3);
+            assert!(
+                o.feed_speed >= 0.0 && o.feed_speed <= c.max_feed,
+                "feed {}",
+                o.feed_speed
+            );
+            assert!(o.x_c >= c.x_min && o.x_c <= c.x_max, "x_c {}", o.x_c);
+            assert_eq!(o.diag.x_c_saturated, x != 0.001);
+        }
+    }
+
+    #[test]
+    fn nan_holds_and_latches() {
+        let mut s = monitor();
+        s.check(&OK, 1e-3);
+        s.supervise(
+            Some(&ControllerOutput {
+                feed_speed: 0.005,
+                x_c: 0.001,
+                ..Default::default()
+            }),
+            1e-3,
+        );
+        assert!(!s.check(
+            &SafetyInput {
+                finite: false,
+                ..OK
+            },
+            1e-3
+        ));
+        let o = s.supervise(None, 1e-3);
+        assert_eq!(o.diag.safety, SafetyState::Hold);
+        assert_eq!(o.x_c, 0.001);
+        assert!(
+            o.feed_speed < 0.005 && o.feed_speed > 0.0,
+            "feed ramps: {}",
+            o.feed_speed
+        );
+        // Latched even when the input is fine again, until reset.
+        assert!(!s.check(&OK, 1e-3));
+        s.reset();
+        assert!(s.check(&OK, 1e-3));
+        // A non-finite controller output is caught too.
+        let o = s.supervise(
+            Some(&ControllerOutput {
+                x_c: f64::NAN,
+                ..Default::default()
+            }),
+            1e-3,
+        );
+        assert_eq!(o.diag.safety, SafetyState::Hold);
+        assert!(o.x_c.is_finite());
+    }
+
+    #[test]
+    fn stale_and_force_limit() {
+        let mut s = monitor();
+        let stale = s.cfg.stale_time;
+        s.check(&OK, 1e-3);
+        s.supervise(
+            Some(&ControllerOutput {
+                feed_speed: 0.005,
+                x_c: 0.002,
+                ..Default::default()
+            }),
+            1e-3,
+        );
+        let mut k = 0;
+        while s.check(
+            &SafetyInput {
+                new_sample: false,
+                ..OK
+            },
+            1e-3,
+        ) {
+            k += 1;
+            s.supervise(
+                Some(&ControllerOutput {
+                    feed_speed: 0.005,
+                    x_c: 0.002,
+                    ..Default::default()
+                }),
+                1e-3,
+            );
+        }
+        assert_eq!(k, (stale / 1e-3).round() as usize);
+        let o = s.supervise(None, 1e-3);
+        assert_eq!(o.diag.safety, SafetyState::StaleRetract);
+        assert!(o.x_c < 0.002 && o.feed_speed > 0.0 && o.feed_speed < 0.005);
+        // Force limit wins over stale and stops the feed at once.
+        let mut s = monitor();
+        s.check(&OK, 1e-3);
+        s.supervise(
+            Some(&ControllerOutput {
+                feed_speed: 0.005,
+                x_c: 0.002,
+                ..Default::default()
+            }),
+            1e-3,
+        );
+        assert!(!s.check(
+            &SafetyInput {
+                force_norm: 1e4,
+                ..OK
+            },
+            1e-3
+        ));
+        let o = s.supervise(None, 1e-3);
+        assert_eq!(
+            (o.diag.safety, o.feed_speed),
+            (SafetyState::ForceRetract, 0.0)
+        );
+        assert!(o.x_c < 0.002);
+    }
+
+    /// The wait for the first sample is the sensor chain's latency, not a stale stream: a first
+    /// sample later than `stale_periods` sensor periods but within `first_sample_timeout_s` does
+    /// not trip, one that never comes trips at that timeout, and after the first sample the
+    /// stale limit is the stream's again.
+    #[test]
+    fn the_first_sample_has_its_own_timeout() {
+        let none = SafetyInput {
+            new_sample: false,
+            ..OK
+        };
+        let dt = 1e-3;
+        let mut s = monitor();
+        let (stale, first) = (s.cfg.stale_time, s.cfg.first_sample_timeout);
+        assert!(first > 4.0 * stale, "{first} vs {stale}");
+        // 4 stale times without a sample, then the first one: no fault
+        let wait = (4.0 * stale / dt).round() as usize;
+        assert!((0..wait).all(|_| s.check(&none, dt)));
+        assert!(s.check(&OK, dt));
+        // then a gap of the stream's stale time trips
+        let k = (0..100_000).take_while(|_| s.check(&none, dt)).count();
+        assert_eq!(k, (stale / dt).round() as usize);
+        assert_eq!(s.state(), SafetyState::StaleRetract);
+        // a sensor that never delivers trips at the first-sample timeout
+        let mut s = monitor();
+        let k = (0..100_000).take_while(|_| s.check(&none, dt)).count();
+        assert_eq!(k, (first / dt).round() as usize);
+        assert_eq!(s.state(), SafetyState::StaleRetract);
     }
 }

@@ -12,7 +12,7 @@
 //! [`ControlParams::set_switch`] sets one; both name the switch and the controller in their
 //! error.
 
-use crate::controller::ControllerKind;
+use crate::force_controller::ControllerKind;
 use crate::params::{ControlParams, FeedUpdate, ParamError, ReferenceLaw};
 
 /// One switch: its TOML key, what it does, and whether it is shared by every controller (a

@@ -4,15 +4,12 @@
 //! force follows Eq. 11's feed law F_t = F_t0·(v/v_d)^0.75 while in contact. The sensor
 //! sample is held at the sensor period with uniform noise and conditioned as the control cycle
 //! does it: second-order low-pass, deadband, contact detection.
-#![allow(dead_code)]
 
-pub mod cell;
-
-use railmill_control::conditioning::{Butterworth6, ContactDetector, deadband};
-use railmill_control::{
-    ContactWrench, ControlParams, Controller, ControllerInput, ControllerKind, ControllerOutput,
-    ForceController, PathState,
+use crate::conditioning::{Butterworth6, ContactDetector, deadband};
+use crate::force_controller::{
+    Controller, ControllerInput, ControllerKind, ForceController, PathState,
 };
+use crate::{ContactWrench, ControlParams, ControllerOutput};
 
 pub struct Scenario {
     pub duration: f64,
@@ -109,6 +106,7 @@ pub struct Metrics {
 
 /// Small deterministic noise (xorshift → uniform ±a).
 struct Noise(u64);
+
 impl Noise {
     fn next(&mut self, a: f64) -> f64 {
         self.0 ^= self.0 << 13;
@@ -233,7 +231,7 @@ pub fn run_with(ctl: &mut Controller, p: &ControlParams, sc: &Scenario) -> Metri
 /// conditioned one, i.e. less the conditioning's deadband d (the feed loop undoes that shift,
 /// so a conditioned 30 N would be a true 30 + d N and not balanced).
 pub fn steady_cut_input() -> ControllerInput {
-    let d = railmill_control::params::ConditioningParams::default().deadband_n;
+    let d = crate::params::ConditioningParams::default().deadband_n;
     ControllerInput {
         wrench: ContactWrench::from_magnitudes(30.0 - d, 45.0 - d),
         in_contact: true,

@@ -1,20 +1,19 @@
-//! The controllers behind [`ForceController`], with bumpless parameter changes: a new
-//! parameter set becomes the *target*; the numeric gains in use move toward it with the first-
-//! order time constant `slew.time_constant_s`, and no state is reset, so the command is
-//! continuous. Every controller takes its forces through the same stage,
+//! The control laws `none`, `impedance`, `pi-admittance(-gs)` and `fdafc(-normal)` behind
+//! [`ForceController`] (dispatched by [`crate::force_controller::Controller`]), with bumpless
+//! parameter changes: a new parameter set becomes the *target*; the numeric gains in use move
+//! toward it with the first-order time constant `slew.time_constant_s`, and no state is reset,
+//! so the command is continuous. Every law takes its forces through the same stage,
 //! [`Common::forces`] (the conditioning's deadband shift undone when
 //! `conditioning.deadband_compensation`), its references from the path, and the same guarded
 //! approach ([`Common::rate_bounds`]).
 
+use railmill_core::cycle::{ControllerOutput, Diagnostics};
+
 use crate::admittance::Admittance;
 use crate::conditioning::deadband_inverse;
-use crate::controller::{
-    ControllerInput, ControllerKind, ControllerOutput, Diagnostics, ForceController,
-};
 use crate::fdafc::{NormalCfg, NormalLoop, StiffnessEstimator};
-use crate::fdafc_paper::FdafcPaper;
+use crate::force_controller::{ControllerInput, ForceController};
 use crate::params::{ControlParams, ReferenceLaw};
-use crate::railmill::RailmillControl;
 use crate::rbf::Rbf;
 use crate::tangential::{FeedLoop, FeedLoopCfg, feed_per_tooth, normal_reference};
 
@@ -160,7 +159,7 @@ impl ImpedanceControl {
             adm: Admittance::default(),
         }
     }
-    fn set_target(&mut self, p: &ControlParams) {
+    pub(crate) fn set_target(&mut self, p: &ControlParams) {
         let t = Self::new(p);
         self.target = (t.common, t.mck);
     }
@@ -293,7 +292,7 @@ impl PiAdmittanceControl {
             est: StiffnessEstimator::new(est_cfg.k_contact_prior),
         }
     }
-    fn set_target(&mut self, p: &ControlParams) {
+    pub(crate) fn set_target(&mut self, p: &ControlParams) {
         let t = Self::new(p, self.scheduled);
         self.target = (t.common, t.gains, t.k_nominal);
         // The estimator's settings take effect at once (they are not gains of the loop).
@@ -402,7 +401,7 @@ impl Fdafc {
             slewing: 0.0,
         }
     }
-    fn set_target(&mut self, p: &ControlParams) {
+    pub(crate) fn set_target(&mut self, p: &ControlParams) {
         let t = Self::new(p, self.compound);
         self.target = (t.common, t.feed.cfg, t.normal.cfg, t.gamma);
         self.law = t.law;
@@ -490,98 +489,65 @@ impl ForceController for Fdafc {
     }
 }
 
-/// Any of the controllers (static dispatch, `Copy`, no allocation; the size difference
-/// between variants is intended: no boxing in the control cycle).
-#[allow(clippy::large_enum_variant)]
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Controller {
-    None(NoForceControl),
-    Impedance(ImpedanceControl),
-    PiAdmittance(PiAdmittanceControl),
-    Fdafc(Fdafc),
-    FdafcPaper(FdafcPaper),
-    Railmill(RailmillControl),
-}
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::conditioning::deadband;
+    use crate::params::{ConditioningParams, FeedUpdate};
+    use crate::tangential::tests::feed_cfg;
 
-impl Controller {
-    pub fn new(kind: ControllerKind, p: &ControlParams) -> Self {
-        match kind {
-            ControllerKind::None => Controller::None(NoForceControl {
-                common: Common::from(p),
-            }),
-            ControllerKind::Impedance => Controller::Impedance(ImpedanceControl::new(p)),
-            ControllerKind::PiAdmittance => {
-                Controller::PiAdmittance(PiAdmittanceControl::new(p, false))
+    /// `conditioning.deadband_compensation`, the shared stage every controller takes its forces
+    /// through (`Common::forces`). The conditioning's continuous deadband shifts every force above d
+    /// toward zero by d; the incremental feed law is an integrator, so on the conditioned force it
+    /// settles with the true force d above its reference (the bias passes one-to-one). With the
+    /// shift undone the true force settles on the reference.
+    #[test]
+    fn feed_loop_deadband_compensation_removes_the_deadband_bias() {
+        let d = ConditioningParams::default().deadband_n;
+        assert!(d > 0.0);
+        let run = |comp: f64| {
+            let mut l = FeedLoop::new(feed_cfg(FeedUpdate::Incremental));
+            let (f0, f_ref) = (30.0, 27.0);
+            let mut u = 0.0;
+            let mut f = f0;
+            for _ in 0..20_000 {
+                f = f0 * (1.0_f64 + u).powf(0.75);
+                u = l
+                    .update(deadband_inverse(deadband(f, d), comp), f_ref, true, 1e-3)
+                    .u;
             }
-            ControllerKind::PiAdmittanceGs => {
-                Controller::PiAdmittance(PiAdmittanceControl::new(p, true))
-            }
-            ControllerKind::FdafcNormal => Controller::Fdafc(Fdafc::new(p, false)),
-            ControllerKind::Fdafc => Controller::Fdafc(Fdafc::new(p, true)),
-            ControllerKind::FdafcPaper => Controller::FdafcPaper(FdafcPaper::new(p)),
-            ControllerKind::Railmill => Controller::Railmill(RailmillControl::new(p)),
+            f - f_ref
+        };
+        let (off, on) = (run(0.0), run(d));
+        println!("steady F_t − F_dt: without compensation {off:.5} N, with {on:.2e} N (d = {d} N)");
+        assert!(
+            (off - d).abs() < 1e-4,
+            "uncompensated loop holds F_dt + d: {off}"
+        );
+        assert!(on.abs() < 1e-4, "compensated loop holds F_dt: {on}");
+        // Every controller's shared stage takes d from the conditioning when the switch is on, 0
+        // when off.
+        let mut p = ControlParams::default();
+        for kind in crate::force_controller::ControllerKind::ALL {
+            let c = crate::force_controller::Controller::new(kind, &p);
+            assert_eq!(common_deadband(&c), d, "{kind}");
+        }
+        p.conditioning.deadband_compensation = false;
+        for kind in crate::force_controller::ControllerKind::ALL {
+            let c = crate::force_controller::Controller::new(kind, &p);
+            assert_eq!(common_deadband(&c), 0.0, "{kind}");
         }
     }
-    pub fn kind(&self) -> ControllerKind {
-        match self {
-            Controller::None(_) => ControllerKind::None,
-            Controller::Impedance(_) => ControllerKind::Impedance,
-            Controller::PiAdmittance(c) if c.scheduled => ControllerKind::PiAdmittanceGs,
-            Controller::PiAdmittance(_) => ControllerKind::PiAdmittance,
-            Controller::Fdafc(f) if f.compound => ControllerKind::Fdafc,
-            Controller::Fdafc(_) => ControllerKind::FdafcNormal,
-            Controller::FdafcPaper(_) => ControllerKind::FdafcPaper,
-            Controller::Railmill(_) => ControllerKind::Railmill,
-        }
-    }
-    /// Bumpless parameter change: gains move toward `p` with `slew.time_constant_s`
-    /// (the slew time constant itself is taken from `p` at once).
-    pub fn set_params(&mut self, p: &ControlParams) {
-        match self {
-            Controller::None(c) => c.common = Common::from(p),
-            Controller::Impedance(c) => {
-                c.common.slew_tau = p.slew.time_constant_s;
-                c.set_target(p)
-            }
-            Controller::PiAdmittance(c) => {
-                c.common.slew_tau = p.slew.time_constant_s;
-                c.set_target(p)
-            }
-            Controller::Fdafc(c) => {
-                c.common.slew_tau = p.slew.time_constant_s;
-                c.set_target(p)
-            }
-            Controller::FdafcPaper(c) => {
-                c.common.slew_tau = p.slew.time_constant_s;
-                c.set_target(p)
-            }
-            Controller::Railmill(c) => {
-                c.common.slew_tau = p.slew.time_constant_s;
-                c.set_target(p)
-            }
-        }
-    }
-}
 
-impl ForceController for Controller {
-    fn update(&mut self, input: &ControllerInput, dt: f64) -> ControllerOutput {
-        match self {
-            Controller::None(c) => c.update(input, dt),
-            Controller::Impedance(c) => c.update(input, dt),
-            Controller::PiAdmittance(c) => c.update(input, dt),
-            Controller::Fdafc(c) => c.update(input, dt),
-            Controller::FdafcPaper(c) => c.update(input, dt),
-            Controller::Railmill(c) => c.update(input, dt),
-        }
-    }
-    fn reset(&mut self) {
-        match self {
-            Controller::None(c) => c.reset(),
-            Controller::Impedance(c) => c.reset(),
-            Controller::PiAdmittance(c) => c.reset(),
-            Controller::Fdafc(c) => c.reset(),
-            Controller::FdafcPaper(c) => c.reset(),
-            Controller::Railmill(c) => c.reset(),
+    fn common_deadband(c: &crate::force_controller::Controller) -> f64 {
+        use crate::force_controller::Controller as C;
+        match c {
+            C::None(x) => x.common.deadband,
+            C::Impedance(x) => x.common.deadband,
+            C::PiAdmittance(x) => x.common.deadband,
+            C::Fdafc(x) => x.common.deadband,
+            C::FdafcPaper(x) => x.common.deadband,
+            C::Railmill(x) => x.common.deadband,
         }
     }
 }

@@ -1,11 +1,10 @@
 //! A kinematic test cell for the ControlCycle: the paper robot, a straight edge along world x
 //! starting at the tool point of the home posture, a perfectly tracking joint servo and a
 //! spring contact along n. (A check of the cycle's plumbing, not a process model.)
-#![allow(dead_code)]
 
+use crate::bench::StraightEdge;
+use crate::hw::{JointState, WrenchSample};
 use nalgebra::Vector3;
-use railmill_control::bench::StraightEdge;
-use railmill_control::hw::{JointState, WrenchSample};
 use railmill_robot::{Robot7, RobotWorkspace, forward_kinematics};
 
 /// The straight edge of the benchmark fixture (one definition for both).
@@ -60,10 +59,10 @@ pub fn state(q: nalgebra::SVector<f64, 7>, qd: nalgebra::SVector<f64, 7>, t: f64
 pub fn input(
     t: f64,
     dt: f64,
-    sample: Option<&railmill_control::hw::WrenchSample>,
+    sample: Option<&crate::hw::WrenchSample>,
     state: &JointState<7>,
-) -> railmill_control::CycleInput<7> {
-    railmill_control::CycleInput {
+) -> crate::CycleInput<7> {
+    crate::CycleInput {
         t,
         dt,
         sample: sample.copied(),

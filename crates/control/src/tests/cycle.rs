@@ -1,8 +1,11 @@
-use crate::common;
+//! The full control cycle ([`crate::ControlCycle`]) on the kinematic test cell ([`super::cell`]).
+
+use super::cell::*;
+use super::plant;
+use crate::force_controller::{Controller, ForceController};
+use crate::*;
 use assert_no_alloc::{AllocDisabler, assert_no_alloc};
-use common::cell::*;
 use nalgebra::Vector3;
-use railmill_control::*;
 use railmill_robot::{RobotWorkspace, forward_kinematics};
 
 #[cfg(debug_assertions)]
@@ -14,7 +17,7 @@ fn run(
     kind: ControllerKind,
     steps: usize,
     depth: f64,
-    mut tamper: impl FnMut(usize, &mut Option<railmill_control::hw::WrenchSample>),
+    mut tamper: impl FnMut(usize, &mut Option<crate::hw::WrenchSample>),
 ) -> (Vec<CycleOutput<7>>, f64) {
     let m = robot();
     let path = line(&m);
@@ -290,7 +293,7 @@ fn timing_breakdown() {
     let p = ControlParams::default();
     for kind in [ControllerKind::Impedance, ControllerKind::Fdafc] {
         let mut c = Controller::new(kind, &p);
-        let input = common::steady_cut_input();
+        let input = plant::steady_cut_input();
         let t0 = Instant::now();
         for _ in 0..n {
             std::hint::black_box(c.update(&input, 1e-3));
@@ -300,7 +303,7 @@ fn timing_breakdown() {
             t0.elapsed().as_nanos() as f64 / n as f64
         );
     }
-    let mut b = railmill_control::bench::BenchCycle::new(ControllerKind::Fdafc).unwrap();
+    let mut b = crate::bench::BenchCycle::new(ControllerKind::Fdafc).unwrap();
     let t0 = Instant::now();
     for _ in 0..n {
         std::hint::black_box(b.step());
@@ -324,7 +327,7 @@ fn command_is_position_setpoints_independent_of_the_measured_state() {
     let mut ws = RobotWorkspace::new(&m);
     let mut a = ControlCycle::new(&m, &p, ControllerKind::None, line(&m), &q0).unwrap();
     let mut b = ControlCycle::new(&m, &p, ControllerKind::None, line(&m), &q0).unwrap();
-    let mut prev: Option<railmill_control::hw::JointCommand<7>> = None;
+    let mut prev: Option<crate::hw::JointCommand<7>> = None;
     for i in 0..400u64 {
         let smp = sensor_reading(&m, &mut ws, &q0, Vector3::new(0.0, 0.0, 30.0), i, 0.0);
         let ca = a

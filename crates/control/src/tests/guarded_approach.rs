@@ -1,10 +1,11 @@
 //! Guarded approach (`safety.approach_speed_mm_s`): out of contact every controller with a
 //! normal loop limits |ẋ_c| to the approach speed; in contact it does not; the state follows
 //! the limited motion, so x_c is continuous when contact is declared.
-//! `cargo test -p railmill-control --test it guarded_approach:: -- --nocapture`
-use railmill_control::controller::*;
-use railmill_control::params::ParamError;
-use railmill_control::{ControlParams, Controller};
+//! `cargo test -p railmill-control --lib tests::guarded_approach:: -- --nocapture`
+
+use crate::force_controller::*;
+use crate::params::ParamError;
+use crate::{ContactWrench, ControlParams};
 
 const DT: f64 = 1e-3;
 
