@@ -14,7 +14,7 @@ fn preset_files() -> Vec<(String, &'static str)> {
         railmill_robot::PRESETS,
         railmill_process::config::PRESETS,
         railmill_sim::scenario::PRESETS,
-        railmill_control::params::PRESETS,
+        railmill_control::PRESETS,
         railmill_cell::config::PRESETS,
     ];
     let mut files: Vec<(String, &'static str)> = kinds

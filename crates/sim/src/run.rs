@@ -649,10 +649,7 @@ pub const TUNED_PARAMS: &str = "tuned";
 pub fn params_name(sc: &Scenario, kind: &str) -> String {
     if sc.control.params == TUNED_PARAMS {
         let tuned = format!("tuned-{kind}");
-        if railmill_control::params::PRESETS
-            .names()
-            .contains(&tuned.as_str())
-        {
+        if railmill_control::PRESETS.names().contains(&tuned.as_str()) {
             tuned
         } else {
             "paper".to_string()

@@ -22,7 +22,7 @@
 //! * **Seeds.** Tuning seeds are 1 ..= k ([`super::tuning_seeds`]), never an evaluation seed.
 //!
 //! The output is the base file with the gains replaced and a `[tuned]` record
-//! ([`railmill_control::provenance::TunedBy`]); [`check_tuned`] checks a file against it.
+//! ([`railmill_control::TunedBy`]); [`check_tuned`] checks a file against it.
 
 use std::sync::Mutex;
 
@@ -30,7 +30,7 @@ use argmin::core::{CostFunction, Executor};
 use argmin::solver::neldermead::NelderMead;
 
 use railmill_control::ControlParams;
-use railmill_control::provenance::TunedBy;
+use railmill_control::TunedBy;
 
 use super::{ContestError, ControllerSpec, Job, SeedRun, run_jobs, with_seed};
 use crate::scenario::Scenario;
@@ -861,7 +861,7 @@ mod shipped {
     /// equal to the recorded one, the first two evaluations of the optimisation replayed.
     #[test]
     fn shipped_presets_are_the_tuners_output() {
-        let names = railmill_control::params::PRESETS.names();
+        let names = railmill_control::PRESETS.names();
         for kind in crate::scenario::CONTROLLERS {
             let name = format!("tuned-{kind}");
             assert_eq!(
