@@ -22,27 +22,6 @@ pub struct Admittance {
 }
 
 impl Admittance {
-    /// One step; returns true when x was clamped.
-    #[allow(clippy::too_many_arguments)]
-    pub fn step(
-        &mut self,
-        e: f64,
-        m: f64,
-        c: f64,
-        k: f64,
-        dt: f64,
-        x_min: f64,
-        x_max: f64,
-    ) -> bool {
-        self.step_limited(
-            e,
-            [m, c, k],
-            dt,
-            (x_min, x_max),
-            (f64::NEG_INFINITY, f64::INFINITY),
-        )
-    }
-
     /// One step with the velocity bounded to `v_lim = (v_lo, v_hi)` (v_lo ≤ 0 ≤ v_hi) and x to
     /// `x_lim`; `mck = [M, C, K]`. Returns true when x was clamped.
     pub fn step_limited(
@@ -75,15 +54,6 @@ impl Admittance {
         self.x = x_new;
         clamped
     }
-
-    /// The discrete transition matrix of [`Admittance::step`] (for stability checks).
-    pub fn transition(m: f64, c: f64, k: f64, dt: f64) -> nalgebra::Matrix2<f64> {
-        let d = m / dt + c + k * dt;
-        // v⁺ = (-K x + M/dt v)/D ; x⁺ = x + dt v⁺
-        let vx = -k / d;
-        let vv = m / dt / d;
-        nalgebra::Matrix2::new(1.0 + dt * vx, dt * vv, vx, vv)
-    }
 }
 
 #[cfg(test)]
@@ -92,12 +62,27 @@ mod tests {
     use crate::params::NormalParams;
     use approx::assert_relative_eq;
 
+    /// The discrete transition matrix of [`Admittance::step_limited`] without its limits.
+    fn transition(m: f64, c: f64, k: f64, dt: f64) -> nalgebra::Matrix2<f64> {
+        let d = m / dt + c + k * dt;
+        // v⁺ = (-K x + M/dt v)/D ; x⁺ = x + dt v⁺
+        let vx = -k / d;
+        let vv = m / dt / d;
+        nalgebra::Matrix2::new(1.0 + dt * vx, dt * vv, vx, vv)
+    }
+
     #[test]
     fn eq18_free_space_degenerates_to_position_control() {
         let (m, c, k) = (64.0, 1500.0, 3158.0);
         let mut a = Admittance::default();
         for _ in 0..20_000 {
-            a.step(50.0, m, c, k, 1e-3, -1.0, 1.0);
+            a.step_limited(
+                50.0,
+                [m, c, k],
+                1e-3,
+                (-1.0, 1.0),
+                (f64::NEG_INFINITY, f64::INFINITY),
+            );
         }
         assert_relative_eq!(a.x, 50.0 / k, max_relative = 1e-6);
     }
@@ -109,7 +94,7 @@ mod tests {
         for &m in &[n.m_min_kg, n.m_d_kg, n.m_max_kg, 1e-3, 1e4] {
             for &c in &[0.0, n.c_min_ns_per_m, n.c_max_ns_per_m, 1e5] {
                 for &k in &[n.k_min_n_per_m, n.k_max_n_per_m, 1e7] {
-                    let t = Admittance::transition(m, c, k, 1e-3);
+                    let t = transition(m, c, k, 1e-3);
                     let r = t
                         .complex_eigenvalues()
                         .iter()

@@ -124,13 +124,6 @@ impl ContactDetector {
             count: 0,
         }
     }
-    pub fn reset(&mut self) {
-        self.state = false;
-        self.count = 0;
-    }
-    pub fn in_contact(&self) -> bool {
-        self.state
-    }
     pub fn update(&mut self, f_n: f64) -> bool {
         let wants_change = if self.state {
             f_n < self.off
@@ -211,9 +204,6 @@ impl Conditioner {
             tare_target: p.tare_samples,
         }
     }
-    pub fn bias(&self) -> &Vector6<f64> {
-        &self.bias
-    }
     /// Start a new tare over `samples` samples (0: clear the bias).
     pub fn tare(&mut self, samples: u32) {
         self.tare_target = samples;
@@ -222,10 +212,6 @@ impl Conditioner {
         if samples == 0 {
             self.bias = Vector6::zeros();
         }
-    }
-    pub fn reset(&mut self) {
-        self.filter.reset();
-        self.contact.reset();
     }
     /// The tool weight as the sensor sees it at orientation `r_ws` (sensor → world):
     /// [force; torque about the sensor origin], sensor frame.

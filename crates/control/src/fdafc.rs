@@ -456,6 +456,7 @@ impl NormalLoop {
     }
 
     /// One cycle: f_dd = expected normal force F_dd, f_n = measured F_n (no rate limit).
+    #[cfg(test)]
     #[allow(clippy::too_many_arguments)]
     pub fn update(
         &mut self,

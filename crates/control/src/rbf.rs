@@ -54,15 +54,6 @@ impl Rbf {
         self.r = [0.0; NEURONS];
         self.y_m = 0.0;
     }
-    pub fn centres(&self) -> &[Vector3<f64>; NEURONS] {
-        &self.centres
-    }
-    pub fn width(&self) -> f64 {
-        self.b2.sqrt()
-    }
-    pub fn weights(&self) -> &[f64; NEURONS] {
-        &self.w
-    }
     /// Eqs. 19 and 21: hidden layer r_j and output y_m = Σ w_j r_j.
     pub fn forward(&mut self, xi: &Vector3<f64>) -> f64 {
         let mut y = 0.0;
@@ -91,6 +82,20 @@ impl Rbf {
             s += self.w[j] * self.r[j] * (self.centres[j].x - xi.x) / self.b2;
         }
         s
+    }
+}
+
+/// The network's shape and, at any point, its slope (Eq. 25), for the tests.
+#[cfg(test)]
+impl Rbf {
+    pub fn centres(&self) -> &[Vector3<f64>; NEURONS] {
+        &self.centres
+    }
+    pub fn width(&self) -> f64 {
+        self.b2.sqrt()
+    }
+    pub fn weights(&self) -> &[f64; NEURONS] {
+        &self.w
     }
     /// Eq. 25 at `xi` (uses the current weights): ∂y_m/∂ξ₁.
     pub fn jacobian(&self, xi: &Vector3<f64>) -> f64 {

@@ -116,14 +116,6 @@ impl OscillationDetector {
     pub fn reset(&mut self) {
         *self = Self::new(self.cfg);
     }
-    /// RMS of the high-passed force over the window, N.
-    pub fn rms(&self) -> f64 {
-        self.power.sqrt()
-    }
-    /// Reversals counted in the window (leaky count).
-    pub fn reversals(&self) -> f64 {
-        self.reversals
-    }
     /// Add one sensor sample of |F| (N); true when an oscillation is detected.
     pub fn push(&mut self, force: f64) -> bool {
         if self.cfg.rms_limit <= 0.0 || !force.is_finite() {
@@ -207,10 +199,6 @@ impl SafetyMonitor {
         self.since_sample = 0.0;
         self.sampled = false;
         self.oscillation.reset();
-    }
-    /// The oscillation detector (its RMS and reversal count, for diagnostics).
-    pub fn oscillation(&self) -> &OscillationDetector {
-        &self.oscillation
     }
     /// Update the fault state from this cycle's checks (before the controller runs); returns
     /// whether the controller may run.

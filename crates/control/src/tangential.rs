@@ -29,7 +29,7 @@ pub fn normal_reference(
     bound: f64,
 ) -> f64 {
     match law {
-        ReferenceLaw::Power => f_dn * (1.0 + u).max(0.0).powf(kappa),
+        ReferenceLaw::Power => f_dn * force_ratio((1.0 + u).max(0.0), 1.0, kappa),
         ReferenceLaw::Scheduled => {
             let rho = u.clamp(-bound, bound);
             f_dn * (1.0 + u) * (1.0 + gamma * rho)
@@ -94,9 +94,6 @@ impl FeedLoop {
     }
     pub fn reset(&mut self) {
         self.u = 0.0;
-    }
-    pub fn u(&self) -> f64 {
-        self.u
     }
     pub fn update(&mut self, f_t: f64, f_t_ref: f64, active: bool, dt: f64) -> FeedLoopOut {
         let c = &self.cfg;
@@ -228,7 +225,7 @@ pub(crate) mod tests {
         for _ in 0..1000 {
             l.update(0.0, 45.0, false, 1e-3);
         }
-        assert_eq!(l.u(), 0.0);
+        assert_eq!(l.u, 0.0);
     }
 
     #[test]
