@@ -15,7 +15,7 @@
 
 /// Admittance state.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct Admittance {
+pub(crate) struct Admittance {
     pub x: f64,
     pub v: f64,
     pub a: f64,

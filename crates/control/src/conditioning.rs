@@ -11,7 +11,7 @@ use railmill_core::cycle::ContactWrench;
 /// Second-order Butterworth low-pass on six channels (bilinear transform with pre-warping,
 /// direct form II transposed).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Butterworth6 {
+pub(crate) struct Butterworth6 {
     cutoff_hz: f64,
     dt: f64,
     b: [f64; 3],
@@ -82,7 +82,7 @@ impl Butterworth6 {
 }
 
 /// Continuous deadband: 0 inside ±d, shifted by d outside (no jump at the edge).
-pub fn deadband(x: f64, d: f64) -> f64 {
+pub(crate) fn deadband(x: f64, d: f64) -> f64 {
     if x > d {
         x - d
     } else if x < -d {
@@ -94,7 +94,7 @@ pub fn deadband(x: f64, d: f64) -> f64 {
 
 /// Inverse of [`deadband`] outside the band: the input `x` that gave the output `y ≠ 0`
 /// (y + d·sign y); inside the band (y = 0) the input is unknown within ±d and 0 is returned.
-pub fn deadband_inverse(y: f64, d: f64) -> f64 {
+pub(crate) fn deadband_inverse(y: f64, d: f64) -> f64 {
     if y > 0.0 {
         y + d
     } else if y < 0.0 {
@@ -106,7 +106,7 @@ pub fn deadband_inverse(y: f64, d: f64) -> f64 {
 
 /// Contact detection on the normal force with hysteresis (on > off) and debounce.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ContactDetector {
+pub(crate) struct ContactDetector {
     pub on: f64,
     pub off: f64,
     pub debounce: u32,
@@ -145,7 +145,7 @@ impl ContactDetector {
 
 /// The tool as the gravity compensation needs it.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ToolLoad {
+pub(crate) struct ToolLoad {
     /// Mass below the sensor's measuring side, kg.
     pub mass: f64,
     /// Its centre of mass in the sensor frame, m.
@@ -156,7 +156,7 @@ pub struct ToolLoad {
 
 /// The contact frame: t, n, b in the world frame.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ContactFrame {
+pub(crate) struct ContactFrame {
     pub t: Vector3<f64>,
     pub n: Vector3<f64>,
     pub b: Vector3<f64>,
@@ -164,7 +164,7 @@ pub struct ContactFrame {
 
 /// Conditioned output of one cycle.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct Conditioned {
+pub(crate) struct Conditioned {
     /// Wrench in (t, n, b), after the deadband.
     pub wrench: ContactWrench,
     /// Force in the world frame after tare, gravity removal and low-pass, N.
@@ -178,7 +178,7 @@ pub struct Conditioned {
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Conditioner {
+pub(crate) struct Conditioner {
     pub load: ToolLoad,
     pub gravity_compensation: bool,
     pub deadband: f64,

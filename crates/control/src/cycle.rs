@@ -29,7 +29,7 @@ use crate::safety::{SafetyCfg, SafetyInput, SafetyMonitor};
 
 /// Largest distance between the tool at `q0` and the path start that `ControlCycle::new`
 /// accepts, m.
-pub const START_TOLERANCE: f64 = 0.005;
+pub(crate) const START_TOLERANCE: f64 = 0.005;
 
 /// Errors building a cycle.
 #[derive(Debug, thiserror::Error)]

@@ -16,7 +16,7 @@ railmill_core::slewed! {
     /// The numeric settings of the normal loop: on a parameter change each `slew` field moves
     /// toward its new value with the slew time constant, each `snap` field takes it at once.
     #[derive(Debug, Clone, Copy, PartialEq)]
-    pub struct NormalCfg {
+    pub(crate) struct NormalCfg {
         slew pub m0: f64,
         slew pub c0: f64,
         slew pub k0: f64,
@@ -171,7 +171,7 @@ impl NormalCfg {
 /// the filters restart at each contact onset (the free-space motion carries no stiffness
 /// information).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct StiffnessEstimator {
+pub(crate) struct StiffnessEstimator {
     x_m: f64,
     x_f: f64,
     f_f: f64,
@@ -315,7 +315,7 @@ impl StiffnessEstimator {
 /// V = ½M/C(Ke + Cė)² + ½(M²K/C − MC)ė² + ½KCe² (+ ½‖W̃‖², reported separately).
 /// Positive definite for every M, C, K > 0 (its quadratic form has determinant
 /// M³K³/C² > 0); with constant parameters and M ë + C ė + K e = 0, dV/dt = −K²e² (Eq. 31).
-pub fn lyapunov(m: f64, c: f64, k: f64, e: f64, e_dot: f64) -> f64 {
+pub(crate) fn lyapunov(m: f64, c: f64, k: f64, e: f64, e_dot: f64) -> f64 {
     0.5 * m / c * (k * e + c * e_dot).powi(2)
         + 0.5 * (m * m * k / c - m * c) * e_dot * e_dot
         + 0.5 * k * c * e * e
@@ -323,7 +323,7 @@ pub fn lyapunov(m: f64, c: f64, k: f64, e: f64, e_dot: f64) -> f64 {
 
 /// Output of one normal-loop update.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct NormalOut {
+pub(crate) struct NormalOut {
     pub x: f64,
     pub v: f64,
     pub a: f64,
@@ -350,7 +350,7 @@ struct Identified {
 
 /// Critically damped second-order prefilter of the feed-forward offset.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct Prefilter {
+pub(crate) struct Prefilter {
     pub target: f64,
     pub x: f64,
     pub v: f64,
@@ -369,7 +369,7 @@ impl Prefilter {
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct NormalLoop {
+pub(crate) struct NormalLoop {
     pub cfg: NormalCfg,
     pub adm: Admittance,
     pub rbf: Rbf,

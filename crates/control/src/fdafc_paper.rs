@@ -43,7 +43,7 @@ railmill_core::slewed! {
     /// moves toward its new value with the slew time constant, each `snap` field takes it at
     /// once.
     #[derive(Debug, Clone, Copy, PartialEq)]
-    pub struct PaperCfg {
+    pub(crate) struct PaperCfg {
         /// g of z = g·v_d/(κ·max(F_dt, F_floor)).
         slew pub feed_gain: f64,
         slew pub kappa: f64,
@@ -108,7 +108,13 @@ impl PaperCfg {
 /// Eqs. 12–13 (sign of Eq. 12 corrected) with Section 4.2's bound: the corrected feed speed
 /// v_t, m/s, from the tangential force F_t and its reference F_dt at the nominal feed v_d.
 /// `active` = in contact; out of contact the feed is v_d.
-pub fn paper_feed(f_t: f64, f_t_ref: f64, v_d: f64, active: bool, c: &PaperCfg) -> (f64, bool) {
+pub(crate) fn paper_feed(
+    f_t: f64,
+    f_t_ref: f64,
+    v_d: f64,
+    active: bool,
+    c: &PaperCfg,
+) -> (f64, bool) {
     if !active {
         return (v_d, false);
     }
@@ -125,7 +131,7 @@ pub fn paper_feed(f_t: f64, f_t_ref: f64, v_d: f64, active: bool, c: &PaperCfg) 
 /// The paper's normal loop: admittance (Eq. 18), RBF identifier (Eqs. 19–24, 28), its
 /// Jacobian (Eq. 25) and the gradient law (Eqs. 26–27) under the condition.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct PaperNormal {
+pub(crate) struct PaperNormal {
     pub cfg: PaperCfg,
     pub adm: Admittance,
     pub rbf: Rbf,
@@ -136,7 +142,7 @@ pub struct PaperNormal {
 
 /// Output of one update of [`PaperNormal`].
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct PaperNormalOut {
+pub(crate) struct PaperNormalOut {
     pub x: f64,
     pub v: f64,
     pub a: f64,
@@ -235,7 +241,7 @@ impl PaperNormal {
 
 /// `fdafc-paper`: both loops and the reference update, as printed.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct FdafcPaper {
+pub(crate) struct FdafcPaper {
     pub common: Common,
     pub normal: PaperNormal,
     target: (Common, PaperCfg),

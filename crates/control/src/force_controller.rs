@@ -13,7 +13,7 @@ use crate::railmill::RailmillControl;
 
 /// Where the task is along the path.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct PathState {
+pub(crate) struct PathState {
     /// Arc length, m.
     pub s: f64,
     /// Nominal (expected) feed speed v_d, m/s.
@@ -27,7 +27,7 @@ pub struct PathState {
 /// The measured tool relative to the path (from forward kinematics): its offset and speeds
 /// in the contact frame.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct ToolOffset {
+pub(crate) struct ToolOffset {
     /// Measured tool offset along n from the nominal path point, m.
     pub x_n: f64,
     /// Measured tool velocity along n, m/s.
@@ -38,7 +38,7 @@ pub struct ToolOffset {
 
 /// Everything a controller sees in one cycle.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct ControllerInput {
+pub(crate) struct ControllerInput {
     /// Time, s (caller's time base; controllers use only `dt`).
     pub t: f64,
     /// Conditioned wrench in the contact frame.
@@ -54,7 +54,7 @@ pub struct ControllerInput {
 
 /// One trait for every force controller. Implementations are deterministic, never allocate,
 /// never do I/O and never read a clock.
-pub trait ForceController {
+pub(crate) trait ForceController {
     fn update(&mut self, input: &ControllerInput, dt: f64) -> ControllerOutput;
     /// Back to the initial state (x_c = 0, adapted parameters to their initial values).
     fn reset(&mut self);
@@ -135,7 +135,7 @@ impl std::str::FromStr for ControllerKind {
 /// between variants is intended: no boxing in the control cycle).
 #[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Controller {
+pub(crate) enum Controller {
     None(NoForceControl),
     Impedance(ImpedanceControl),
     PiAdmittance(PiAdmittanceControl),

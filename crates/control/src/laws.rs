@@ -23,7 +23,7 @@ fn mv(x: &mut f64, target: f64, a: f64) {
 
 /// Settings all controllers share.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Common {
+pub(crate) struct Common {
     pub x_min: f64,
     pub x_max: f64,
     pub flutes: u32,
@@ -127,7 +127,7 @@ impl Common {
 
 /// `none`: nominal path, constant feed.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct NoForceControl {
+pub(crate) struct NoForceControl {
     pub common: Common,
 }
 
@@ -140,7 +140,7 @@ impl ForceController for NoForceControl {
 
 /// Fixed-gain position-based impedance (Hogan) on the normal channel, constant feed.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ImpedanceControl {
+pub(crate) struct ImpedanceControl {
     pub common: Common,
     pub mck: [f64; 3],
     target: (Common, [f64; 3]),
@@ -259,7 +259,7 @@ impl AdmittanceMotion {
 /// damping ζ_b whatever the contact. The integral is then kept as the velocity ∫k_i(k̂)E dt, so
 /// a change of the schedule does not step the command.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct PiAdmittanceControl {
+pub(crate) struct PiAdmittanceControl {
     pub common: Common,
     /// [k_p, k_i, v_max]
     pub gains: [f64; 3],
@@ -359,7 +359,7 @@ impl ForceController for PiAdmittanceControl {
 
 /// FDAFC: the normal loop (always) and, when `compound`, the tangential loop and the coupling.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Fdafc {
+pub(crate) struct Fdafc {
     pub compound: bool,
     pub common: Common,
     pub feed: FeedLoop,

@@ -47,7 +47,7 @@ use crate::laws::{AdmittanceMotion, Common};
 use crate::params::ControlParams;
 
 /// Longest model delay in control cycles (`railmill.model_delay_s` ≤ this · `loop.dt_s`).
-pub const MAX_DELAY_CYCLES: usize = 255;
+pub(crate) const MAX_DELAY_CYCLES: usize = 255;
 const LINE: usize = MAX_DELAY_CYCLES + 1;
 
 fn mv(x: &mut f64, target: f64, a: f64) {
@@ -58,7 +58,7 @@ fn mv(x: &mut f64, target: f64, a: f64) {
 /// [`crate::conditioning::Butterworth6`] (bilinear transform with pre-warping, direct form II
 /// transposed), started at steady state on its first sample.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Lowpass2 {
+pub(crate) struct Lowpass2 {
     cutoff_hz: f64,
     dt: f64,
     b: [f64; 3],
@@ -106,7 +106,7 @@ impl Lowpass2 {
 /// The latency model M: delay line → first-order lag → (optionally) held between sensor
 /// samples → the conditioning's low-pass.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct LatencyModel {
+pub(crate) struct LatencyModel {
     line: [f64; LINE],
     head: usize,
     lag: f64,
@@ -190,7 +190,7 @@ impl Gains {
 
 /// Diagnostics of the predictor (the last cycle).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct PredictorState {
+pub(crate) struct PredictorState {
     /// The correction β·k̂·(x_c − M(x_c)) added to the measured force, N.
     pub correction_n: f64,
     /// β, the blend after contact onset (0 out of contact).
@@ -199,7 +199,7 @@ pub struct PredictorState {
 
 /// `railmill` (see the module doc).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct RailmillControl {
+pub(crate) struct RailmillControl {
     pub common: Common,
     g: Gains,
     target: (Common, Gains),

@@ -13,10 +13,10 @@
 
 use nalgebra::Vector3;
 
-pub const NEURONS: usize = 6;
+pub(crate) const NEURONS: usize = 6;
 
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Rbf {
+pub(crate) struct Rbf {
     centres: [Vector3<f64>; NEURONS],
     b2: f64,
     w: [f64; NEURONS],

@@ -20,7 +20,7 @@ use crate::params::ControlParams;
 use railmill_core::cycle::{ControllerOutput, SafetyState};
 
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct SafetyCfg {
+pub(crate) struct SafetyCfg {
     pub max_force: f64,
     pub stale_time: f64,
     /// The longest wait for the first sensor sample, s.
@@ -58,7 +58,7 @@ impl SafetyCfg {
 
 /// Settings of [`OscillationDetector`] (`safety.oscillation_*`).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct OscillationCfg {
+pub(crate) struct OscillationCfg {
     /// RMS of the high-passed force above which an oscillation trips, N (0 = detector off).
     pub rms_limit: f64,
     /// Averaging window of the RMS and of the reversal count, s.
@@ -83,7 +83,7 @@ pub struct OscillationCfg {
 /// limit cycle of amplitude above √2·`rms_limit` at `min_hz` or faster trips within about
 /// one window. Allocation-free, `Copy`.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct OscillationDetector {
+pub(crate) struct OscillationDetector {
     cfg: OscillationCfg,
     a_mean: f64,
     a_win: f64,
@@ -149,7 +149,7 @@ impl OscillationDetector {
 
 /// What the monitor checks besides the controller's proposal.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct SafetyInput {
+pub(crate) struct SafetyInput {
     /// Wrench and joint state are all finite.
     pub finite: bool,
     /// A new sensor sample arrived this cycle.
@@ -159,7 +159,7 @@ pub struct SafetyInput {
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct SafetyMonitor {
+pub(crate) struct SafetyMonitor {
     pub cfg: SafetyCfg,
     state: SafetyState,
     since_sample: f64,

@@ -4,13 +4,13 @@
 use crate::params::{FeedUpdate, ReferenceLaw};
 
 /// Eq. 10: feed per tooth f_z = V / (Z′·n), with n in rev/min; m per tooth.
-pub fn feed_per_tooth(feed_speed: f64, flutes: u32, spindle_rpm: f64) -> f64 {
+pub(crate) fn feed_per_tooth(feed_speed: f64, flutes: u32, spindle_rpm: f64) -> f64 {
     feed_speed / (flutes as f64 * spindle_rpm / 60.0)
 }
 
 /// Eq. 11: the force law's dependence on the feed per tooth, F ∝ f_z^κ (the other factors of
 /// Eq. 11 — K_F, a_e, a_p, Z″, d — cancel in every ratio the controller takes).
-pub fn force_ratio(fz: f64, fz_nominal: f64, kappa: f64) -> f64 {
+pub(crate) fn force_ratio(fz: f64, fz_nominal: f64, kappa: f64) -> f64 {
     (fz / fz_nominal).powf(kappa)
 }
 
@@ -20,7 +20,7 @@ pub fn force_ratio(fz: f64, fz_nominal: f64, kappa: f64) -> f64 {
 /// * `Scheduled`: F_dd = f_dn·(1+u)·[1 + γ·ρ], ρ = u saturated to ±δ_f before evaluation
 ///   (Eq. 17 with the ratio of Eq. 15 turned the right way up). γ = κ − 1 = −0.25 makes it the
 ///   first-order expansion of the power law.
-pub fn normal_reference(
+pub(crate) fn normal_reference(
     f_dn: f64,
     u: f64,
     law: ReferenceLaw,
@@ -41,7 +41,7 @@ railmill_core::slewed! {
     /// The numeric settings of the feed loop: on a parameter change each `slew` field moves
     /// toward its new value with the slew time constant, each `snap` field takes it at once.
     #[derive(Debug, Clone, Copy, PartialEq)]
-    pub struct FeedLoopCfg {
+    pub(crate) struct FeedLoopCfg {
         snap pub mode: FeedUpdate,
         /// κ, the force-law exponent (Eq. 11).
         slew pub kappa: f64,
@@ -62,7 +62,7 @@ railmill_core::slewed! {
 
 /// Result of one feed-loop update.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct FeedLoopOut {
+pub(crate) struct FeedLoopOut {
     /// u = f_z/f̄_z − 1 = −v_c/v_d.
     pub u: f64,
     pub saturated: bool,
@@ -83,7 +83,7 @@ pub struct FeedLoopOut {
 /// conditioning's deadband shift undone when `conditioning.deadband_compensation`, so the
 /// integrating law settles on the true force).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct FeedLoop {
+pub(crate) struct FeedLoop {
     pub cfg: FeedLoopCfg,
     u: f64,
 }

@@ -28,7 +28,7 @@ use crate::params::{
 
 /// The tuned sections.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Tuned {
+pub(crate) struct Tuned {
     pub normal: NormalParams,
     pub impedance: ImpedanceParams,
     pub pi_admittance: PiAdmittanceParams,
@@ -36,7 +36,7 @@ pub struct Tuned {
 }
 
 /// Run the tuning procedure (see the module docs).
-pub fn tune(
+pub(crate) fn tune(
     t: &TuningParams,
     l: &LoopParams,
     cond: &ConditioningParams,
