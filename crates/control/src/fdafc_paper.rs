@@ -262,6 +262,7 @@ impl FdafcPaper {
         }
     }
     pub(crate) fn set_target(&mut self, p: &ControlParams) {
+        self.common.slew_tau = p.slew.time_constant_s;
         let t = Self::new(p);
         self.target = (t.common, t.normal.cfg);
         self.normal.rbf.eta = t.normal.rbf.eta;

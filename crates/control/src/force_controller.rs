@@ -180,26 +180,11 @@ impl Controller {
     pub fn set_params(&mut self, p: &ControlParams) {
         match self {
             Controller::None(c) => c.common = Common::from(p),
-            Controller::Impedance(c) => {
-                c.common.slew_tau = p.slew.time_constant_s;
-                c.set_target(p)
-            }
-            Controller::PiAdmittance(c) => {
-                c.common.slew_tau = p.slew.time_constant_s;
-                c.set_target(p)
-            }
-            Controller::Fdafc(c) => {
-                c.common.slew_tau = p.slew.time_constant_s;
-                c.set_target(p)
-            }
-            Controller::FdafcPaper(c) => {
-                c.common.slew_tau = p.slew.time_constant_s;
-                c.set_target(p)
-            }
-            Controller::Railmill(c) => {
-                c.common.slew_tau = p.slew.time_constant_s;
-                c.set_target(p)
-            }
+            Controller::Impedance(c) => c.set_target(p),
+            Controller::PiAdmittance(c) => c.set_target(p),
+            Controller::Fdafc(c) => c.set_target(p),
+            Controller::FdafcPaper(c) => c.set_target(p),
+            Controller::Railmill(c) => c.set_target(p),
         }
     }
 }

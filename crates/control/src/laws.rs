@@ -160,6 +160,7 @@ impl ImpedanceControl {
         }
     }
     pub(crate) fn set_target(&mut self, p: &ControlParams) {
+        self.common.slew_tau = p.slew.time_constant_s;
         let t = Self::new(p);
         self.target = (t.common, t.mck);
     }
@@ -293,6 +294,7 @@ impl PiAdmittanceControl {
         }
     }
     pub(crate) fn set_target(&mut self, p: &ControlParams) {
+        self.common.slew_tau = p.slew.time_constant_s;
         let t = Self::new(p, self.scheduled);
         self.target = (t.common, t.gains, t.k_nominal);
         // The estimator's settings take effect at once (they are not gains of the loop).
@@ -402,6 +404,7 @@ impl Fdafc {
         }
     }
     pub(crate) fn set_target(&mut self, p: &ControlParams) {
+        self.common.slew_tau = p.slew.time_constant_s;
         let t = Self::new(p, self.compound);
         self.target = (t.common, t.feed.cfg, t.normal.cfg, t.gamma);
         self.law = t.law;

@@ -46,7 +46,5 @@ pub use params::{
 };
 pub use provenance::TunedBy;
 pub use railmill_core::CellFacts;
-pub use railmill_core::cycle::{
-    ContactWrench, ControllerOutput, CycleInput, CycleOutput, CycleStep, Diagnostics, SafetyState,
-};
+pub use railmill_core::cycle::{ControllerOutput, CycleInput, CycleOutput, CycleStep, SafetyState};
 pub use switches::{SwitchInfo, switches};

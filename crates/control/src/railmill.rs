@@ -234,6 +234,7 @@ impl RailmillControl {
         }
     }
     pub(crate) fn set_target(&mut self, p: &ControlParams) {
+        self.common.slew_tau = p.slew.time_constant_s;
         let t = Self::new(p);
         self.target = (t.common, t.g);
         // Switches and the estimator's settings take effect at once (they are not gains).
@@ -335,7 +336,7 @@ mod tests {
             let d = 1e-3 + 2e-4 * (i as f64 * 0.004).sin();
             let f = (k * (xa - d)).max(0.0);
             let input = ControllerInput {
-                wrench: crate::ContactWrench::from_magnitudes(0.5 * f, f),
+                wrench: railmill_core::cycle::ContactWrench::from_magnitudes(0.5 * f, f),
                 in_contact: f > 5.0,
                 new_sample: i % 10 == 0,
                 path: crate::force_controller::PathState {
@@ -412,7 +413,7 @@ mod tests {
                 let sample = i % 10 == 0;
                 let f = k * plant.step(x, delay, p.railmill.model_lag_s, sample, 1e-3);
                 let input = ControllerInput {
-                    wrench: crate::ContactWrench::from_magnitudes(0.0, f),
+                    wrench: railmill_core::cycle::ContactWrench::from_magnitudes(0.0, f),
                     in_contact: true,
                     new_sample: sample,
                     path: crate::force_controller::PathState {

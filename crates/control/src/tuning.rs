@@ -19,7 +19,7 @@
 //!   normalised and the projection's damping band bounds C from below: without them, with the
 //!   paper's 100 Hz held sensor, the gradient on C (regressor ė, the signal the sensor delay
 //!   corrupts most) drives the damping down until the contact loop limit-cycles (the
-//!   spring–damper plant of `tests/it/closed_loop.rs`, `closed_loop::diagnose_adaptation_variants`;
+//!   spring–damper plant of `src/tests/plant.rs`, `closed_loop_tools::diagnose_adaptation_variants`;
 //!   docs/fdafc.md, "The Eq. 27 gradient step").
 use crate::params::{
     ConditioningParams, DampingCondition, FdafcPaperParams, GradientSign, ImpedanceParams,

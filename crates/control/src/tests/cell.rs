@@ -7,17 +7,15 @@ use crate::hw::{JointState, WrenchSample};
 use nalgebra::Vector3;
 use railmill_robot::{Robot7, RobotWorkspace, forward_kinematics};
 
-/// The straight edge of the benchmark fixture (one definition for both).
-pub type Line = StraightEdge;
-
 pub fn robot() -> Robot7 {
     Robot7::preset("paper-7dof").unwrap()
 }
 
-pub fn line(m: &Robot7) -> Line {
+/// The benchmark fixture's straight edge from the home tool point, 50 mm long.
+pub fn line(m: &Robot7) -> StraightEdge {
     let mut ws = RobotWorkspace::new(m);
     let tool = forward_kinematics(m, &mut ws, &m.home());
-    Line {
+    StraightEdge {
         p0: tool.translation.vector,
         length: 0.05,
     }

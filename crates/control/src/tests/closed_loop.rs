@@ -137,7 +137,7 @@ fn compare_controllers_entry_100hz_sensor() {
 /// Before/after of the σ-modification on the entry scenario: with the leakage the gradient's
 /// K_d excursion at the impact is smaller and the mean normal error lower, at both sensor rates
 /// and for both FDAFC variants.
-/// `cargo test -p railmill-control --test it closed_loop::leakage -- --nocapture`
+/// `cargo test -p railmill-control --lib tests::closed_loop::leakage -- --nocapture`
 #[test]
 fn leakage_lowers_the_error_after_first_contact() {
     let p = ControlParams::preset("paper").unwrap();
@@ -173,7 +173,7 @@ fn leakage_lowers_the_error_after_first_contact() {
 /// The at-rest rule and the re-placement on the entry scenario's stiffness drop (90 → 45 N/mm at 3.0 s), at
 /// both sensor rates and for both FDAFC variants: mean |E_n| over 3.0–3.25 s falls with the
 /// at-rest rule and falls again with the re-placement on top; the whole-run mean falls too.
-/// `cargo test -p railmill-control --test it closed_loop::rest_rule -- --nocapture`
+/// `cargo test -p railmill-control --lib tests::closed_loop::rest_rule -- --nocapture`
 #[test]
 fn rest_rule_and_replacement_lower_the_error_at_the_stiffness_drop() {
     let p = ControlParams::preset("paper").unwrap();

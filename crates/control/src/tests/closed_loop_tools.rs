@@ -4,36 +4,40 @@
 use super::plant;
 use crate::{ControlParams, ControllerKind};
 
+/// The environment variable `key` as a number, or `default`.
+fn env_f64(key: &str, default: f64) -> f64 {
+    std::env::var(key)
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(default)
+}
+
+/// `base` with the keys of `P='[normal]\nkey = value'` overridden (for exploring variants).
+fn params_from_env(base: ControlParams) -> ControlParams {
+    match std::env::var("P") {
+        Ok(t) => ControlParams::from_toml_str(&t.replace("\\n", "\n"), "P").unwrap(),
+        Err(_) => base,
+    }
+}
+
 /// Trace of one run (`K=<controller> SP=<sensor period> SC=standard|entry`), for looking at the loop.
 #[test]
 #[ignore]
 fn debug_trace() {
-    let p = ControlParams::preset("paper").unwrap();
     let kind: ControllerKind = std::env::var("K")
         .unwrap_or("fdafc-normal".into())
         .parse()
         .unwrap();
-    let per: f64 = std::env::var("SP")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(0.001);
+    let per = env_f64("SP", 0.001);
     // `SC=entry` for the harder first contact; `P='[normal]\nkey = value'` overrides keys.
-    let p = match std::env::var("P") {
-        Ok(t) => ControlParams::from_toml_str(&t.replace("\\n", "\n"), "P").unwrap(),
-        Err(_) => p,
-    };
+    let p = params_from_env(ControlParams::preset("paper").unwrap());
     let sc = match std::env::var("SC").as_deref() {
         Ok("entry") => plant::entry(per),
         _ => plant::standard(per),
     };
     let m = plant::run(kind, &p, &sc);
-    let env = |k: &str, d: f64| {
-        std::env::var(k)
-            .ok()
-            .and_then(|s| s.parse().ok())
-            .unwrap_or(d)
-    };
-    let (t0, t1, every) = (env("T0", 0.0), env("T1", 10.0), env("EVERY", 20.0) as usize);
+    let (t0, t1) = (env_f64("T0", 0.0), env_f64("T1", 10.0));
+    let every = env_f64("EVERY", 20.0) as usize;
     for (t, f_n, f_t, o) in m
         .samples
         .iter()
@@ -59,7 +63,7 @@ fn debug_trace() {
 /// Diagnostic: which adapted parameters keep the loop stable at each sensor rate (docs/fdafc.md,
 /// "The Eq. 27 gradient step"). `CFLOOR=1` also raises c_min to the
 /// largest value the damping condition allows.
-/// `cargo test -p railmill-control --test it closed_loop::diagnose_adaptation_variants -- --ignored --nocapture`
+/// `cargo test -p railmill-control --lib tests::closed_loop_tools::diagnose_adaptation_variants -- --ignored --nocapture`
 #[test]
 #[ignore]
 fn diagnose_adaptation_variants() {
@@ -94,21 +98,14 @@ fn diagnose_adaptation_variants() {
 }
 
 /// Where the error is made: mean |E_n| per 2 s window (the disturbances are at 0, 2, 4, 6–8 s).
-/// `cargo test -p railmill-control --test it closed_loop::error_windows -- --ignored --nocapture`
+/// `cargo test -p railmill-control --lib tests::closed_loop_tools::error_windows -- --ignored --nocapture`
 #[test]
 #[ignore]
 fn error_windows() {
-    // `P='[normal]\nkey = value'` overrides keys of the defaults (for exploring variants).
-    let p = match std::env::var("P") {
-        Ok(t) => ControlParams::from_toml_str(&t.replace("\\n", "\n"), "P").unwrap(),
-        Err(_) => ControlParams::preset("paper").unwrap(),
-    };
+    let p = params_from_env(ControlParams::preset("paper").unwrap());
     // `SC=entry` for the entry scenario (windows of 0.5 s), `W=<s>` for another window length.
     let entry = std::env::var("SC").as_deref() == Ok("entry");
-    let width: f64 = std::env::var("W")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(if entry { 0.5 } else { 2.0 });
+    let width = env_f64("W", if entry { 0.5 } else { 2.0 });
     for sp in [0.001, 0.01] {
         for k in [
             ControllerKind::Impedance,
@@ -148,7 +145,7 @@ fn error_windows() {
 /// The ablation on the test plant (docs/fdafc.md, "The closed-loop test plant"): mean |E_n| of fdafc-normal
 /// and fdafc for the preset and for the preset with one part switched off, on the standard and
 /// the entry scenario, at 1 kHz and 100 Hz; baselines for reference.
-/// `cargo test -p railmill-control --test it closed_loop::ablation -- --ignored --nocapture`
+/// `cargo test -p railmill-control --lib tests::closed_loop_tools::ablation -- --ignored --nocapture`
 #[test]
 #[ignore]
 fn ablation() {
@@ -235,7 +232,7 @@ fn ablation() {
 /// four normal-loop controllers, the preset against the preset with the guard lifted
 /// (`safety.approach_speed_mm_s = 999`, above every free-space speed these loops reach, i.e. no
 /// guard), on both scenarios at both sensor rates.
-/// `cargo test -p railmill-control --test it closed_loop::guarded_approach_before_after -- --ignored --nocapture`
+/// `cargo test -p railmill-control --lib tests::closed_loop_tools::guarded_approach_before_after -- --ignored --nocapture`
 #[test]
 #[ignore]
 fn guarded_approach_before_after() {
@@ -271,7 +268,7 @@ fn guarded_approach_before_after() {
 /// The deadband compensation on the test plant: mean |E_n| / mean |E_t| of fdafc for the
 /// preset and with each loop's compensation off, both scenarios, both sensor rates
 /// (docs/fdafc.md, "The closed-loop test plant").
-/// `cargo test -p railmill-control --test it closed_loop::feed_loop_ablation -- --ignored --nocapture`
+/// `cargo test -p railmill-control --lib tests::closed_loop_tools::feed_loop_ablation -- --ignored --nocapture`
 #[test]
 #[ignore]
 fn feed_loop_ablation() {
@@ -343,7 +340,7 @@ fn identification(m: &plant::Metrics, sc: &plant::Scenario) -> (f64, f64, f64) {
 /// test plant's stiffness, 30 → 90 N/mm at 2 s in `standard`, 90 → 45 N/mm at 3 s in `entry`),
 /// beside fdafc's least-squares estimate, for both gradient signs and sensor rates; the
 /// normal error of each run beside it.
-/// `cargo test --release -p railmill-control --test closed_loop identification_quality -- --ignored --nocapture`
+/// `cargo test --release -p railmill-control --lib tests::closed_loop_tools::identification_quality -- --ignored --nocapture`
 #[test]
 #[ignore]
 fn identification_quality() {

@@ -3,9 +3,10 @@
 //! the limited motion, so x_c is continuous when contact is declared.
 //! `cargo test -p railmill-control --lib tests::guarded_approach:: -- --nocapture`
 
+use crate::ControlParams;
 use crate::force_controller::*;
 use crate::params::ParamError;
-use crate::{ContactWrench, ControlParams};
+use railmill_core::cycle::ContactWrench;
 
 const DT: f64 = 1e-3;
 

@@ -39,7 +39,7 @@ fn params_errors_name_key_and_range() {
     assert!(e.contains("normal.c_d_ns_per_m"), "{e}");
 }
 
-/// Regenerate the preset with `RAILMILL_WRITE_PRESET=1 cargo test -p railmill-control --test it params::`.
+/// Regenerate the preset with `RAILMILL_WRITE_PRESET=1 cargo test -p railmill-control --lib tests::params::`.
 #[test]
 fn preset_is_the_tuning_procedure_output() {
     let d = ControlParams::default();

@@ -9,7 +9,8 @@ use crate::conditioning::{Butterworth6, ContactDetector, deadband};
 use crate::force_controller::{
     Controller, ControllerInput, ControllerKind, ForceController, PathState,
 };
-use crate::{ContactWrench, ControlParams, ControllerOutput};
+use crate::{ControlParams, ControllerOutput};
+use railmill_core::cycle::ContactWrench;
 
 pub struct Scenario {
     pub duration: f64,
