@@ -219,10 +219,9 @@ impl<const N: usize, P: TaskPath> ControlCycle<N, P> {
         self.controller.reset();
     }
 
-    /// One cycle: [`Self::read`] the input, [`Self::sense`] the tool and the contact,
-    /// [`Self::decide`] the controller's output under the safety supervision,
-    /// [`Self::advance`] along the path, [`Self::reference`] the desired motion, and
-    /// [`Self::track`] it with the command. Allocation-free.
+    /// One cycle: `read` the input, `sense` the tool and the contact, `decide` the controller's
+    /// output under the safety supervision, `advance` along the path, `reference` the desired
+    /// motion, and `track` it with the command (each a stage of its own). Allocation-free.
     pub fn step(&mut self, input: &CycleInput<N>) -> &CycleOutput<N> {
         let dt = input.dt;
         let read = self.read(input);

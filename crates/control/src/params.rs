@@ -525,7 +525,7 @@ fn railmill_default() -> RailmillParams {
 }
 
 /// The built-in controller presets (files under `presets/controller/`): `paper` (the
-/// pole-placement procedure of [`crate::tuning`] and the paper's values) and, per controller
+/// pole-placement procedure of `tuning.rs` and the paper's values) and, per controller
 /// with gains, `tuned-<kind>`: what `railmill tune` wrote (docs/contest.md), each carrying its
 /// `[tuned]` record.
 pub const PRESETS: Presets = Presets {
