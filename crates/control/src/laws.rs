@@ -376,17 +376,7 @@ pub(crate) struct Fdafc {
 impl Fdafc {
     pub fn new(p: &ControlParams, compound: bool) -> Self {
         let common = Common::from(p);
-        let t = &p.tangential;
-        let fcfg = FeedLoopCfg {
-            mode: t.update,
-            kappa: t.force_exponent,
-            bound: t.feed_bound,
-            time_constant: t.time_constant_s,
-            gain_proportional: t.gain_proportional,
-            rate_limit: t.rate_limit_per_s,
-            force_floor: t.force_floor_n,
-            rate_limited: t.rate_limit,
-        };
+        let fcfg = FeedLoopCfg::from_params(&p.tangential);
         let mut ncfg = NormalCfg::from_params(&p.normal, true);
         ncfg.v_direct = p.safety.approach_speed_mm_s / 1000.0;
         ncfg.meas_lag =

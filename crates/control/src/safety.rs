@@ -380,7 +380,7 @@ mod tests {
 
     #[test]
     fn the_monitor_retracts_on_an_oscillation_and_latches() {
-        let mut m = SafetyMonitor::new(SafetyCfg::from_params(&ControlParams::default()));
+        let mut m = monitor();
         let dt = 1e-3;
         let mut tripped = None;
         for k in 0..10_000 {

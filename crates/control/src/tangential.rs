@@ -1,7 +1,7 @@
 //! FDAFC tangential force–speed loop (Eqs. 10–13) and the normal-force reference update
 //! (Eqs. 14–17).
 
-use crate::params::{FeedUpdate, ReferenceLaw};
+use crate::params::{FeedUpdate, ReferenceLaw, TangentialParams};
 
 /// Eq. 10: feed per tooth f_z = V / (Z′·n), with n in rev/min; m per tooth.
 pub(crate) fn feed_per_tooth(feed_speed: f64, flutes: u32, spindle_rpm: f64) -> f64 {
@@ -57,6 +57,22 @@ railmill_core::slewed! {
         slew pub force_floor: f64,
         /// `tangential.rate_limit`: the rate limit applies (else only the ±δ_f bound).
         snap pub rate_limited: bool,
+    }
+}
+
+impl FeedLoopCfg {
+    /// The feed loop's settings from the `tangential` section.
+    pub(crate) fn from_params(t: &TangentialParams) -> Self {
+        Self {
+            mode: t.update,
+            kappa: t.force_exponent,
+            bound: t.feed_bound,
+            time_constant: t.time_constant_s,
+            gain_proportional: t.gain_proportional,
+            rate_limit: t.rate_limit_per_s,
+            force_floor: t.force_floor_n,
+            rate_limited: t.rate_limit,
+        }
     }
 }
 
@@ -127,20 +143,15 @@ impl FeedLoop {
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
-    use crate::params::{ControlParams, FeedUpdate, ReferenceLaw};
+    use crate::params::ControlParams;
     use approx::assert_relative_eq;
 
+    /// The default feed loop's settings with the law `mode`.
     pub(crate) fn feed_cfg(mode: FeedUpdate) -> FeedLoopCfg {
         let t = ControlParams::default().tangential;
         FeedLoopCfg {
             mode,
-            kappa: t.force_exponent,
-            bound: t.feed_bound,
-            time_constant: t.time_constant_s,
-            gain_proportional: t.gain_proportional,
-            rate_limit: t.rate_limit_per_s,
-            force_floor: t.force_floor_n,
-            rate_limited: t.rate_limit,
+            ..FeedLoopCfg::from_params(&t)
         }
     }
 

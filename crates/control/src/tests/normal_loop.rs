@@ -8,14 +8,18 @@ use crate::rbf::Rbf;
 use approx::assert_relative_eq;
 use proptest::prelude::*;
 
-pub(super) fn normal_loop() -> NormalLoop {
-    let p = ControlParams::default();
-    let mut cfg = NormalCfg::from_params(&p.normal, true);
-    // These tests set the impedance state x_adm and call the loop "in contact" from the first
-    // cycle; the re-anchoring at contact onset (tested on its own below) would hand that x_adm
-    // to the feed-forward offset. They are about the laws at a given impedance state.
-    cfg.anchor = false;
+/// The default normal loop with its settings edited by `edit`.
+fn normal_loop_with(edit: impl FnOnce(&mut NormalCfg)) -> NormalLoop {
+    let mut cfg = NormalCfg::from_params(&ControlParams::default().normal, true);
+    edit(&mut cfg);
     NormalLoop::new(cfg, Rbf::new(0.5, 0.5))
+}
+
+/// These tests set the impedance state x_adm and call the loop "in contact" from the first
+/// cycle; the re-anchoring at contact onset (tested on its own below) would hand that x_adm
+/// to the feed-forward offset. They are about the laws at a given impedance state.
+pub(super) fn normal_loop() -> NormalLoop {
+    normal_loop_with(|c| c.anchor = false)
 }
 
 #[test]
@@ -229,13 +233,12 @@ fn anchor_at_contact_is_bumpless_and_removes_the_path_offset_error() {
     let dt = 1e-3;
     let (k_env, x_surf, f_ref, v_app) = (90_000.0, 3e-3, 50.0, 3e-3);
     let run = |anchor: bool| {
-        let p = ControlParams::default();
-        let mut cfg = NormalCfg::from_params(&p.normal, true);
-        cfg.anchor = anchor;
-        cfg.adapt = false;
-        // The onset anchor alone (the continuous one is tested below).
-        cfg.anchor_rate = 0.0;
-        let mut n = NormalLoop::new(cfg, Rbf::new(0.5, 0.5));
+        let mut n = normal_loop_with(|c| {
+            c.anchor = anchor;
+            c.adapt = false;
+            // The onset anchor alone (the continuous one is tested below).
+            c.anchor_rate = 0.0;
+        });
         let (mut f_n, mut in_contact) = (0.0, false);
         let mut xs = Vec::new();
         for _ in 0..4000 {
@@ -288,12 +291,11 @@ fn continuous_anchor_removes_the_steady_error_of_a_long_contact() {
     let dt = 1e-3;
     let (k_env, x_surf, f_ref, v_app) = (90_000.0, 3e-3, 50.0, 3e-3);
     let run = |rate: f64| {
-        let p = ControlParams::default();
-        let mut cfg = NormalCfg::from_params(&p.normal, true);
-        cfg.anchor = false;
-        cfg.adapt = false;
-        cfg.anchor_rate = rate;
-        let mut n = NormalLoop::new(cfg, Rbf::new(0.5, 0.5));
+        let mut n = normal_loop_with(|c| {
+            c.anchor = false;
+            c.adapt = false;
+            c.anchor_rate = rate;
+        });
         let (mut f_n, mut in_contact) = (0.0, false);
         let (mut x_prev, mut max_step) = (0.0f64, 0.0f64);
         for _ in 0..6000 {
@@ -338,9 +340,7 @@ fn normal_loop_deadband_compensation_removes_the_deadband_bias() {
     let d = ConditioningParams::default().deadband_n;
     let (k_env, x_surf, f_ref) = (60_000.0, 1e-3, 50.0);
     let run = |comp: f64| {
-        let p = ControlParams::default();
-        let cfg = NormalCfg::from_params(&p.normal, true);
-        let mut n = NormalLoop::new(cfg, Rbf::new(0.5, 0.5));
+        let mut n = normal_loop_with(|_| {});
         // Start in contact at the reference force (perfect servo, linear spring).
         let mut x = x_surf + f_ref / k_env;
         n.ff.x = x;
