@@ -1,5 +1,5 @@
-//! The tests that span modules (the closed loop, the cycle, the guarded approach), their test
-//! plants, and the tests of `fdafc.rs` and `params.rs`, whose code is kept apart from them.
+//! The tests that span modules (the closed loop, the cycle, the guarded approach) with their test
+//! plants, and the tests of `fdafc.rs` and `params.rs` (kept out of those two long files).
 
 mod cell;
 mod closed_loop;
