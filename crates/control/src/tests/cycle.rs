@@ -4,13 +4,15 @@ use super::cell::*;
 use super::plant;
 use crate::force_controller::{Controller, ForceController};
 use crate::*;
-use assert_no_alloc::{AllocDisabler, assert_no_alloc};
+use assert_no_alloc::assert_no_alloc;
 use nalgebra::Vector3;
 use railmill_robot::{RobotWorkspace, forward_kinematics};
 
+/// The counting allocator `assert_no_alloc` checks against; without debug assertions (a
+/// `--release` test run) the crate's default `disable_release` removes it and the check.
 #[cfg(debug_assertions)]
 #[global_allocator]
-static A: AllocDisabler = AllocDisabler;
+static A: assert_no_alloc::AllocDisabler = assert_no_alloc::AllocDisabler;
 
 /// Run the cycle on the kinematic cell; surface at depth `depth` along n (m) below the path.
 fn run(
