@@ -9,7 +9,7 @@
 //! loop behind that latency makes it ring.
 //!
 //! **Law.** The normal channel is the PI-admittance law of `pi-admittance-gs`
-//! ([`crate::controllers::PiAdmittanceControl`]): ẋ_c = s(k̂)(k_p E + ∫k_i E dt), limited to
+//! ([`crate::laws::PiAdmittanceControl`]): ẋ_c = s(k̂)(k_p E + ∫k_i E dt), limited to
 //! ±v_max and to the common guarded-approach bounds, integrated to x_c, with conditional
 //! integration and both gains scheduled by s(k̂) = k_n/k̂ on FDAFC's contact-stiffness estimator
 //! (the same estimator, with the same settings and switches). The feed is the nominal one.
@@ -39,13 +39,15 @@
 //!
 //! Nothing here allocates; the delay line is a fixed array of [`MAX_DELAY_CYCLES`] + 1 samples.
 
-use crate::controller::{ControllerInput, ControllerOutput, ForceController};
-use crate::controllers::{AdmittanceMotion, Common};
+use railmill_core::cycle::ControllerOutput;
+
 use crate::fdafc::{NormalCfg, StiffnessEstimator};
+use crate::force_controller::{ControllerInput, ForceController};
+use crate::laws::{AdmittanceMotion, Common};
 use crate::params::ControlParams;
 
 /// Longest model delay in control cycles (`railmill.model_delay_s` ≤ this · `loop.dt_s`).
-pub const MAX_DELAY_CYCLES: usize = 255;
+pub(crate) const MAX_DELAY_CYCLES: usize = 255;
 const LINE: usize = MAX_DELAY_CYCLES + 1;
 
 fn mv(x: &mut f64, target: f64, a: f64) {
@@ -56,7 +58,7 @@ fn mv(x: &mut f64, target: f64, a: f64) {
 /// [`crate::conditioning::Butterworth6`] (bilinear transform with pre-warping, direct form II
 /// transposed), started at steady state on its first sample.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Lowpass2 {
+pub(crate) struct Lowpass2 {
     cutoff_hz: f64,
     dt: f64,
     b: [f64; 3],
@@ -104,7 +106,7 @@ impl Lowpass2 {
 /// The latency model M: delay line → first-order lag → (optionally) held between sensor
 /// samples → the conditioning's low-pass.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct LatencyModel {
+pub(crate) struct LatencyModel {
     line: [f64; LINE],
     head: usize,
     lag: f64,
@@ -188,7 +190,7 @@ impl Gains {
 
 /// Diagnostics of the predictor (the last cycle).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct PredictorState {
+pub(crate) struct PredictorState {
     /// The correction β·k̂·(x_c − M(x_c)) added to the measured force, N.
     pub correction_n: f64,
     /// β, the blend after contact onset (0 out of contact).
@@ -197,7 +199,7 @@ pub struct PredictorState {
 
 /// `railmill` (see the module doc).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct RailmillControl {
+pub(crate) struct RailmillControl {
     pub common: Common,
     g: Gains,
     target: (Common, Gains),
@@ -232,6 +234,7 @@ impl RailmillControl {
         }
     }
     pub(crate) fn set_target(&mut self, p: &ControlParams) {
+        self.common.slew_tau = p.slew.time_constant_s;
         let t = Self::new(p);
         self.target = (t.common, t.g);
         // Switches and the estimator's settings take effect at once (they are not gains).
@@ -330,7 +333,7 @@ mod tests {
         p.railmill.ki_m_per_s2_n = p.pi_admittance.ki_m_per_s2_n;
         p.railmill.v_max_mm_s = p.pi_admittance.v_max_mm_s;
         let mut a = RailmillControl::new(&p);
-        let mut b = crate::controllers::PiAdmittanceControl::new(&p, true);
+        let mut b = crate::laws::PiAdmittanceControl::new(&p, true);
         let k = 4.0e4;
         let (mut xa, mut moved) = (0.0_f64, 0.0_f64);
         for i in 0..3000 {
@@ -338,10 +341,10 @@ mod tests {
             let d = 1e-3 + 2e-4 * (i as f64 * 0.004).sin();
             let f = (k * (xa - d)).max(0.0);
             let input = ControllerInput {
-                wrench: crate::ContactWrench::from_magnitudes(0.5 * f, f),
+                wrench: railmill_core::cycle::ContactWrench::from_magnitudes(0.5 * f, f),
                 in_contact: f > 5.0,
                 new_sample: i % 10 == 0,
-                path: crate::PathState {
+                path: crate::force_controller::PathState {
                     f_n_ref: 50.0,
                     f_t_ref: 25.0,
                     feed_nominal: 0.005,
@@ -415,10 +418,10 @@ mod tests {
                 let sample = i % 10 == 0;
                 let f = k * plant.step(x, delay, p.railmill.model_lag_s, sample, 1e-3);
                 let input = ControllerInput {
-                    wrench: crate::ContactWrench::from_magnitudes(0.0, f),
+                    wrench: railmill_core::cycle::ContactWrench::from_magnitudes(0.0, f),
                     in_contact: true,
                     new_sample: sample,
-                    path: crate::PathState {
+                    path: crate::force_controller::PathState {
                         f_n_ref: 50.0,
                         feed_nominal: 0.005,
                         ..Default::default()
