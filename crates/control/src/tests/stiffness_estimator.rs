@@ -235,3 +235,120 @@ proptest! {
         }
     }
 }
+
+/// The estimate in closed loop: the rate fit's bias and the lock-in that avoids it.
+mod closed_loop_bias {
+    use crate::fdafc::*;
+    use crate::params::ControlParams;
+
+    /// A tiny deterministic generator (xorshift64*), uniform in [0, 1).
+    struct Rng(u64);
+    impl Rng {
+        fn uniform(&mut self) -> f64 {
+            self.0 ^= self.0 >> 12;
+            self.0 ^= self.0 << 25;
+            self.0 ^= self.0 >> 27;
+            (self.0.wrapping_mul(0x2545_F491_4F6C_DD1D) >> 11) as f64 / (1u64 << 53) as f64
+        }
+        /// Standard normal (Box–Muller).
+        fn normal(&mut self) -> f64 {
+            let (u, v) = (self.uniform().max(1e-300), self.uniform());
+            (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()
+        }
+    }
+
+    /// The closed-loop model of docs/plant.md "Numerics": a surface that moves like the burr
+    /// field (a Gauss–Markov height on knots 125 ms apart, SD 0.36 mm, correlation 1 s: 5 mm at
+    /// 5 mm/s, linear between the knots), a commanded offset that follows it 25 ms late (the
+    /// loop tracking it) plus the estimator's dither, the command reaching the tool through the
+    /// tuning's motion model (critically damped at ω_m, 2/ω_m = 16 ms) and 5 ms of transport,
+    /// and the force k·(x_tool − x_s) measured with 0.2 N of noise at 1 kHz. Returns the lowest
+    /// and the mean estimate over the last 15 s of a 20 s run, as fractions of k.
+    fn closed_loop(k: f64, seed: u64, dither: (f64, f64, f64)) -> (f64, f64) {
+        let dt = 1e-3;
+        let p = ControlParams::default();
+        let mut c = NormalCfg::from_params(&p.normal, false);
+        c.est_dither = dither.0;
+        c.est_dither_w = std::f64::consts::TAU * dither.1;
+        c.est_dither_t = dither.2;
+        let mut est = StiffnessEstimator::new(c.k_contact_prior);
+        let mut rng = Rng(seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1);
+        let n = 20_000;
+        let knot = 125;
+        let rho: f64 = (-0.125f64).exp();
+        let mut h = vec![0.0f64; n / knot + 2];
+        for i in 1..h.len() {
+            h[i] = rho * h[i - 1] + (1.0 - rho * rho).sqrt() * 0.36e-3 * rng.normal();
+        }
+        let surf = |i: usize| {
+            let (j, r) = (i / knot, (i % knot) as f64 / knot as f64);
+            h[j] + r * (h[j + 1] - h[j])
+        };
+        let w_m = 2.0 / 0.016;
+        let (mut x_t, mut v_t) = (0.0f64, 0.0f64);
+        let mut cmd = vec![0.0f64; n];
+        let (mut lo, mut sum, mut cnt) = (f64::MAX, 0.0, 0.0);
+        let p0 = 1e-3;
+        for i in 0..n {
+            let follow = surf(i.saturating_sub(25));
+            cmd[i] = follow + p0 + est.dither;
+            // 5 ms of transport, then the motion loop (semi-implicit Euler, ω_m·dt = 0.125).
+            let target = cmd[i.saturating_sub(5)];
+            v_t += dt * (w_m * w_m * (target - x_t) - 2.0 * w_m * v_t);
+            x_t += dt * v_t;
+            if i < 200 {
+                x_t = target;
+                v_t = 0.0;
+            }
+            let f = k * (x_t - surf(i)) + 0.2 * rng.normal();
+            // The estimator sees the previous cycle's command.
+            let x_prev = cmd[i.saturating_sub(1)];
+            let kh = est.update(x_prev, f, true, dt, &c);
+            if i >= 5000 {
+                lo = lo.min(kh / k);
+                sum += kh / k;
+                cnt += 1.0;
+            }
+        }
+        (lo, sum / cnt)
+    }
+
+    /// The bias the lock-in removes: on the closed-loop model the rate fit Ḟ_n = k·ẋ_c falls to
+    /// 0.52–0.62 of the true 13.8 N/mm at its lowest (three surfaces), because ẋ_c ≈ ẋ_s.
+    #[test]
+    fn rate_fit_reads_a_soft_contact_when_the_offset_follows_the_surface() {
+        for seed in 1..4 {
+            let (lo, mean) = closed_loop(13.8e3, seed, (0.0, 15.0, 2.0));
+            println!("rate fit, seed {seed}: lowest {lo:.3}, mean {mean:.3} of k");
+            assert!(lo < 0.7, "seed {seed}: lowest {lo}");
+        }
+    }
+
+    /// The lock-in on the same model (dither 0.2 N at 15 Hz, horizon 2 s): its estimate is the
+    /// contact stiffness times the chain's magnitude |H(ω_d)| at the dither frequency (the
+    /// model's motion loop: 1/(1 + (ω_d/ω_m)²) = 0.64), mean within 8 % of k·|H| and never below
+    /// 0.75·k·|H| after the first 5 s, at 13.8 and 58 N/mm: the offset's tracking of the surface
+    /// no longer enters. It fails if that bias returns (the rate fit's 0.5). What it does not
+    /// remove is |H(ω_d)| itself, which the controller does not know (docs/plant.md, "Numerics").
+    #[test]
+    fn lock_in_is_unbiased_by_the_tracked_surface_up_to_the_chain_magnitude() {
+        let w = std::f64::consts::TAU * 15.0;
+        let h = 1.0 / (1.0 + (w * 0.016 / 2.0).powi(2));
+        for k in [13.8e3, 58e3] {
+            for seed in 1..4 {
+                let (lo, mean) = closed_loop(k, seed, (0.2, 15.0, 2.0));
+                println!(
+                    "lock-in, {:.1} N/mm, seed {seed}: lowest {:.3}, mean {:.3} of k·|H|",
+                    k / 1e3,
+                    lo / h,
+                    mean / h
+                );
+                assert!(
+                    (mean / h - 1.0).abs() < 0.08,
+                    "{k} seed {seed}: mean {mean}"
+                );
+                assert!(lo / h > 0.75, "{k} seed {seed}: lowest {lo}");
+            }
+        }
+    }
+}
