@@ -16,7 +16,7 @@ railmill_core::slewed! {
     /// The numeric settings of the normal loop: on a parameter change each `slew` field moves
     /// toward its new value with the slew time constant, each `snap` field takes it at once.
     #[derive(Debug, Clone, Copy, PartialEq)]
-    pub struct NormalCfg {
+    pub(crate) struct NormalCfg {
         slew pub m0: f64,
         slew pub c0: f64,
         slew pub k0: f64,
@@ -35,6 +35,10 @@ railmill_core::slewed! {
         slew pub est_filter: f64,
         slew pub est_lag: f64,
         slew pub est_excitation: f64,
+        /// Dither force amplitude, N (0 = the rate fit), frequency, rad/s, lock-in horizon, s.
+        slew pub est_dither: f64,
+        slew pub est_dither_w: f64,
+        slew pub est_dither_t: f64,
         slew pub zeta_min: f64,
         slew pub w_lo: f64,
         slew pub w_hi: f64,
@@ -102,6 +106,9 @@ impl NormalCfg {
             est_filter: n.estimator_filter_s,
             est_lag: n.estimator_lag_s,
             est_excitation: n.estimator_excitation_mm_s / 1000.0,
+            est_dither: n.estimator_dither_n,
+            est_dither_w: 2.0 * std::f64::consts::PI * n.estimator_dither_hz,
+            est_dither_t: n.estimator_dither_horizon_s,
             zeta_min: n.zeta_min,
             w_lo: 2.0 * std::f64::consts::PI * n.bandwidth_min_hz,
             w_hi: 2.0 * std::f64::consts::PI * n.bandwidth_max_hz,
@@ -171,7 +178,7 @@ impl NormalCfg {
 /// the filters restart at each contact onset (the free-space motion carries no stiffness
 /// information).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct StiffnessEstimator {
+pub(crate) struct StiffnessEstimator {
     x_m: f64,
     x_f: f64,
     f_f: f64,
@@ -188,6 +195,17 @@ pub struct StiffnessEstimator {
     /// This cycle's estimate came from the at-rest rule (not from the least-squares fit).
     pub at_rest: bool,
     pub k: f64,
+    /// Lock-in (with a dither, `est_dither` > 0): the dither's phase, rad; the demodulated
+    /// offset and force rates through two cascaded low-passes, [re₁, im₁, re₂, im₂]; the time
+    /// since the lock-in restarted at contact onset, s.
+    phase: f64,
+    lock_x: [f64; 4],
+    lock_f: [f64; 4],
+    t_lock: f64,
+    /// The dither this cycle's command carries (the controller adds it to x_c), m, and its
+    /// rate, m/s; 0 out of contact and without a dither.
+    pub dither: f64,
+    pub dither_v: f64,
 }
 
 impl StiffnessEstimator {
@@ -205,10 +223,19 @@ impl StiffnessEstimator {
             x0: 0.0,
             at_rest: false,
             k: prior,
+            phase: 0.0,
+            lock_x: [0.0; 4],
+            lock_f: [0.0; 4],
+            t_lock: 0.0,
+            dither: 0.0,
+            dither_v: 0.0,
         }
     }
     /// One cycle: x_c = the offset commanded in the previous cycle, f_n = measured force.
     pub fn update(&mut self, x_c: f64, f_n: f64, in_contact: bool, dt: f64, c: &NormalCfg) -> f64 {
+        if c.est_dither > 0.0 {
+            return self.lock_in(x_c, f_n, in_contact, dt, c);
+        }
         self.x_m += (x_c - self.x_m) * (dt / (c.est_lag + dt));
         self.at_rest = false;
         if !in_contact {
@@ -267,7 +294,75 @@ impl StiffnessEstimator {
     }
 }
 
+/// One step of two cascaded first-order low-passes (gain `b` each) of the complex sample
+/// (re, im): `s` = [re₁, im₁, re₂, im₂].
+fn low_pass2(s: &mut [f64; 4], re: f64, im: f64, b: f64) {
+    s[0] += (re - s[0]) * b;
+    s[1] += (im - s[1]) * b;
+    s[2] += (s[0] - s[2]) * b;
+    s[3] += (s[1] - s[3]) * b;
+}
+
 impl StiffnessEstimator {
+    /// The estimate with a dither (an instrumental-variable fit). In contact the controller adds
+    /// d = (F_d/k̂)·sin φ to its commanded offset (φ advancing at ω_d); the offset x_c and the
+    /// force F_n (both through the rate filter, which removes the surface position and any
+    /// offset) are demodulated by e^(−iφ) and averaged over the horizon T (two cascaded
+    /// first-order low-passes of T/2: a rate that is constant over a stretch, a tracked slope,
+    /// leaks in as 1/(ωT)², not 1/(ωT)). With F_n = k·(H x_c − x_s) (H the motion and sensor
+    /// chain), the force's component at ω_d over the offset's is k·H(ω_d) plus the surface's
+    /// component at ω_d over the offset's, and the dither, uncorrelated with the surface, makes
+    /// the offset's component grow with T while the surface's averages out: the closed loop's
+    /// tracking of the surface (ẋ_c ≈ ẋ_s, which biases the rate fit low) does not enter. The
+    /// loop's own answer to the dither's force is part of x_c and of F_n alike, so it cancels
+    /// in the ratio. The magnitude ratio is used (a delay in the chain changes the phase, not
+    /// the magnitude); |H(ω_d)| is read as 1, so ω_d lies well below the chain's corner. The
+    /// estimate is taken once the lock-in has run for one horizon and the offset carries at
+    /// least a quarter of the dither's rate amplitude (the loop cancels less than that), and is
+    /// held otherwise; projected on [k_contact_min, k_contact_max]. No at-rest rule: the dither
+    /// keeps the offset moving.
+    fn lock_in(&mut self, x_c: f64, f_n: f64, in_contact: bool, dt: f64, c: &NormalCfg) -> f64 {
+        self.at_rest = false;
+        if !in_contact {
+            self.active = false;
+            self.dither = 0.0;
+            self.dither_v = 0.0;
+            return self.k;
+        }
+        if !self.active {
+            self.active = true;
+            self.x_f = x_c;
+            self.f_f = f_n;
+            self.lock_x = [0.0; 4];
+            self.lock_f = [0.0; 4];
+            self.t_lock = 0.0;
+            self.phase = 0.0;
+        }
+        let a = dt / (c.est_filter + dt);
+        let dx = (x_c - self.x_f) * a / dt;
+        let df = (f_n - self.f_f) * a / dt;
+        self.x_f += dx * dt;
+        self.f_f += df * dt;
+        let (s, co) = self.phase.sin_cos();
+        let b = dt / (0.5 * c.est_dither_t + dt);
+        low_pass2(&mut self.lock_x, dx * co, -dx * s, b);
+        low_pass2(&mut self.lock_f, df * co, -df * s, b);
+        self.t_lock += dt;
+        let mx = self.lock_x[2].hypot(self.lock_x[3]);
+        let mf = self.lock_f[2].hypot(self.lock_f[3]);
+        // The dither's rate amplitude is (F_d/k̂)·ω_d; its demodulated component half that.
+        let expected = 0.5 * c.est_dither / self.k * c.est_dither_w;
+        if self.t_lock >= c.est_dither_t && mx >= 0.25 * expected {
+            self.k = (mf / mx).clamp(c.k_contact_min, c.k_contact_max);
+        }
+        self.phase = (self.phase + c.est_dither_w * dt) % std::f64::consts::TAU;
+        let amp = c.est_dither / self.k;
+        let (s, co) = self.phase.sin_cos();
+        self.dither = amp * s;
+        self.dither_v = amp * c.est_dither_w * co;
+        self.k
+    }
+
     /// At rest (the offset not moving: this cycle's filtered, lagged ẋ below the excitation
     /// threshold) the rate form learns nothing, and it rejects the one signal a softer contact
     /// gives there (Ḟ < 0 at ẋ ≈ 0). On the model the estimator is built on (a linear contact
@@ -315,7 +410,7 @@ impl StiffnessEstimator {
 /// V = ½M/C(Ke + Cė)² + ½(M²K/C − MC)ė² + ½KCe² (+ ½‖W̃‖², reported separately).
 /// Positive definite for every M, C, K > 0 (its quadratic form has determinant
 /// M³K³/C² > 0); with constant parameters and M ë + C ė + K e = 0, dV/dt = −K²e² (Eq. 31).
-pub fn lyapunov(m: f64, c: f64, k: f64, e: f64, e_dot: f64) -> f64 {
+pub(crate) fn lyapunov(m: f64, c: f64, k: f64, e: f64, e_dot: f64) -> f64 {
     0.5 * m / c * (k * e + c * e_dot).powi(2)
         + 0.5 * (m * m * k / c - m * c) * e_dot * e_dot
         + 0.5 * k * c * e * e
@@ -323,7 +418,7 @@ pub fn lyapunov(m: f64, c: f64, k: f64, e: f64, e_dot: f64) -> f64 {
 
 /// Output of one normal-loop update.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct NormalOut {
+pub(crate) struct NormalOut {
     pub x: f64,
     pub v: f64,
     pub a: f64,
@@ -350,7 +445,7 @@ struct Identified {
 
 /// Critically damped second-order prefilter of the feed-forward offset.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct Prefilter {
+pub(crate) struct Prefilter {
     pub target: f64,
     pub x: f64,
     pub v: f64,
@@ -369,7 +464,7 @@ impl Prefilter {
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct NormalLoop {
+pub(crate) struct NormalLoop {
     pub cfg: NormalCfg,
     pub adm: Admittance,
     pub rbf: Rbf,
@@ -456,6 +551,7 @@ impl NormalLoop {
     }
 
     /// One cycle: f_dd = expected normal force F_dd, f_n = measured F_n (no rate limit).
+    #[cfg(test)]
     #[allow(clippy::too_many_arguments)]
     pub fn update(
         &mut self,
@@ -510,7 +606,8 @@ impl NormalLoop {
                 v_lim.1 - self.ff.v - self.v_ff_direct,
             ),
         );
-        let x = self.adm.x + self.ff.x;
+        // The estimator's dither (0 without one or out of contact) rides on the command.
+        let x = self.adm.x + self.ff.x + self.est.dither;
         self.x_prev = x;
         // Lyapunov diagnostic on the contact error coordinate e = x_c − x_eq = (K x_c − E)/K_eff.
         let k_eff = self.k + id.jacobian;
@@ -518,7 +615,7 @@ impl NormalLoop {
         let v = lyapunov(self.m, self.c, k_eff, e, self.adm.v) + 0.5 * id.id_error * id.id_error;
         NormalOut {
             x,
-            v: self.adm.v + self.ff.v + self.v_ff_direct,
+            v: self.adm.v + self.ff.v + self.v_ff_direct + self.est.dither_v,
             a: self.adm.a + self.ff.a,
             x_clamped,
             constrained,

@@ -23,15 +23,17 @@
 //! the impedance state itself; with the paper's learning rate the normalised update fits the
 //! current force every cycle, and in a steady cut x_c hardly moves, so the slope is identified
 //! only while the state is excited (contact onset, reference steps, stiffness changes).
-//! [`crate::controller::Diagnostics::jacobian`] reports the Jacobian the law uses (N/m), so
+//! [`railmill_core::cycle::Diagnostics::jacobian`] reports the Jacobian the law uses (N/m), so
 //! its identification can be measured against the true contact stiffness.
 
 use nalgebra::Vector3;
 
 use crate::admittance::Admittance;
-use crate::controller::{ControllerInput, ControllerOutput, ForceController};
-use crate::controllers::Common;
+use railmill_core::cycle::ControllerOutput;
+
 use crate::fdafc::lyapunov;
+use crate::force_controller::{ControllerInput, ForceController};
+use crate::laws::Common;
 use crate::params::{ControlParams, GradientSign, ReferenceLaw};
 use crate::rbf::Rbf;
 use crate::tangential::normal_reference;
@@ -41,7 +43,7 @@ railmill_core::slewed! {
     /// moves toward its new value with the slew time constant, each `snap` field takes it at
     /// once.
     #[derive(Debug, Clone, Copy, PartialEq)]
-    pub struct PaperCfg {
+    pub(crate) struct PaperCfg {
         /// g of z = g·v_d/(κ·max(F_dt, F_floor)).
         slew pub feed_gain: f64,
         slew pub kappa: f64,
@@ -106,7 +108,13 @@ impl PaperCfg {
 /// Eqs. 12–13 (sign of Eq. 12 corrected) with Section 4.2's bound: the corrected feed speed
 /// v_t, m/s, from the tangential force F_t and its reference F_dt at the nominal feed v_d.
 /// `active` = in contact; out of contact the feed is v_d.
-pub fn paper_feed(f_t: f64, f_t_ref: f64, v_d: f64, active: bool, c: &PaperCfg) -> (f64, bool) {
+pub(crate) fn paper_feed(
+    f_t: f64,
+    f_t_ref: f64,
+    v_d: f64,
+    active: bool,
+    c: &PaperCfg,
+) -> (f64, bool) {
     if !active {
         return (v_d, false);
     }
@@ -123,7 +131,7 @@ pub fn paper_feed(f_t: f64, f_t_ref: f64, v_d: f64, active: bool, c: &PaperCfg) 
 /// The paper's normal loop: admittance (Eq. 18), RBF identifier (Eqs. 19–24, 28), its
 /// Jacobian (Eq. 25) and the gradient law (Eqs. 26–27) under the condition.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct PaperNormal {
+pub(crate) struct PaperNormal {
     pub cfg: PaperCfg,
     pub adm: Admittance,
     pub rbf: Rbf,
@@ -134,7 +142,7 @@ pub struct PaperNormal {
 
 /// Output of one update of [`PaperNormal`].
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct PaperNormalOut {
+pub(crate) struct PaperNormalOut {
     pub x: f64,
     pub v: f64,
     pub a: f64,
@@ -233,7 +241,7 @@ impl PaperNormal {
 
 /// `fdafc-paper`: both loops and the reference update, as printed.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct FdafcPaper {
+pub(crate) struct FdafcPaper {
     pub common: Common,
     pub normal: PaperNormal,
     target: (Common, PaperCfg),
@@ -254,6 +262,7 @@ impl FdafcPaper {
         }
     }
     pub(crate) fn set_target(&mut self, p: &ControlParams) {
+        self.common.slew_tau = p.slew.time_constant_s;
         let t = Self::new(p);
         self.target = (t.common, t.normal.cfg);
         self.normal.rbf.eta = t.normal.rbf.eta;
@@ -325,7 +334,8 @@ impl ForceController for FdafcPaper {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::controller::{ContactWrench, PathState};
+    use crate::force_controller::PathState;
+    use railmill_core::cycle::ContactWrench;
 
     fn params() -> ControlParams {
         ControlParams::preset("paper").unwrap()

@@ -9,7 +9,7 @@
 //! loop behind that latency makes it ring.
 //!
 //! **Law.** The normal channel is the PI-admittance law of `pi-admittance-gs`
-//! ([`crate::controllers::PiAdmittanceControl`]): ẋ_c = s(k̂)(k_p E + ∫k_i E dt), limited to
+//! ([`crate::laws::PiAdmittanceControl`]): ẋ_c = s(k̂)(k_p E + ∫k_i E dt), limited to
 //! ±v_max and to the common guarded-approach bounds, integrated to x_c, with conditional
 //! integration and both gains scheduled by s(k̂) = k_n/k̂ on FDAFC's contact-stiffness estimator
 //! (the same estimator, with the same settings and switches). The feed is the nominal one.
@@ -39,13 +39,15 @@
 //!
 //! Nothing here allocates; the delay line is a fixed array of [`MAX_DELAY_CYCLES`] + 1 samples.
 
-use crate::controller::{ControllerInput, ControllerOutput, ForceController};
-use crate::controllers::{AdmittanceMotion, Common};
+use railmill_core::cycle::ControllerOutput;
+
 use crate::fdafc::{NormalCfg, StiffnessEstimator};
+use crate::force_controller::{ControllerInput, ForceController};
+use crate::laws::{AdmittanceMotion, Common};
 use crate::params::ControlParams;
 
 /// Longest model delay in control cycles (`railmill.model_delay_s` ≤ this · `loop.dt_s`).
-pub const MAX_DELAY_CYCLES: usize = 255;
+pub(crate) const MAX_DELAY_CYCLES: usize = 255;
 const LINE: usize = MAX_DELAY_CYCLES + 1;
 
 fn mv(x: &mut f64, target: f64, a: f64) {
@@ -56,7 +58,7 @@ fn mv(x: &mut f64, target: f64, a: f64) {
 /// [`crate::conditioning::Butterworth6`] (bilinear transform with pre-warping, direct form II
 /// transposed), started at steady state on its first sample.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Lowpass2 {
+pub(crate) struct Lowpass2 {
     cutoff_hz: f64,
     dt: f64,
     b: [f64; 3],
@@ -104,7 +106,7 @@ impl Lowpass2 {
 /// The latency model M: delay line → first-order lag → (optionally) held between sensor
 /// samples → the conditioning's low-pass.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct LatencyModel {
+pub(crate) struct LatencyModel {
     line: [f64; LINE],
     head: usize,
     lag: f64,
@@ -188,7 +190,7 @@ impl Gains {
 
 /// Diagnostics of the predictor (the last cycle).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct PredictorState {
+pub(crate) struct PredictorState {
     /// The correction β·k̂·(x_c − M(x_c)) added to the measured force, N.
     pub correction_n: f64,
     /// β, the blend after contact onset (0 out of contact).
@@ -197,7 +199,7 @@ pub struct PredictorState {
 
 /// `railmill` (see the module doc).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct RailmillControl {
+pub(crate) struct RailmillControl {
     pub common: Common,
     g: Gains,
     target: (Common, Gains),
@@ -232,6 +234,7 @@ impl RailmillControl {
         }
     }
     pub(crate) fn set_target(&mut self, p: &ControlParams) {
+        self.common.slew_tau = p.slew.time_constant_s;
         let t = Self::new(p);
         self.target = (t.common, t.g);
         // Switches and the estimator's settings take effect at once (they are not gains).
@@ -240,21 +243,22 @@ impl RailmillControl {
         self.est_cfg = t.est_cfg;
     }
     /// The contact stiffness in use, N/m: the estimate, or the prior without the estimator.
-    fn stiffness(&mut self, f_n: f64, in_contact: bool, dt: f64) -> f64 {
+    /// `x` = the offset last commanded (the admittance's and the estimator's dither).
+    fn stiffness(&mut self, x: f64, f_n: f64, in_contact: bool, dt: f64) -> f64 {
         if self.est_cfg.estimator {
-            self.est
-                .update(self.motion.x, f_n, in_contact, dt, &self.est_cfg)
+            self.est.update(x, f_n, in_contact, dt, &self.est_cfg)
         } else {
             self.est_cfg.k_contact_prior
         }
     }
     /// The predicted force F̂_n and this cycle's predictor state.
-    fn predict(&mut self, f_n: f64, k: f64, input: &ControllerInput, dt: f64) -> f64 {
+    /// `x` = the offset last commanded (the admittance's and the estimator's dither).
+    fn predict(&mut self, x: f64, f_n: f64, k: f64, input: &ControllerInput, dt: f64) -> f64 {
         let in_contact = input.in_contact;
         let g = &self.g;
         let delay = ((g.delay_s / dt).round().max(0.0) as usize).min(MAX_DELAY_CYCLES);
         let sample = input.new_sample || !self.sample_hold;
-        let m = self.model.step(self.motion.x, delay, g.lag_s, sample, dt);
+        let m = self.model.step(x, delay, g.lag_s, sample, dt);
         let blend = if in_contact && self.predictor {
             let b = if g.blend_s > 0.0 {
                 dt / (g.blend_s + dt)
@@ -265,7 +269,7 @@ impl RailmillControl {
         } else {
             0.0
         };
-        let correction = blend * g.stiffness_factor * k * (self.motion.x - m);
+        let correction = blend * g.stiffness_factor * k * (x - m);
         self.last = PredictorState {
             correction_n: correction,
             blend,
@@ -281,9 +285,11 @@ impl ForceController for RailmillControl {
         self.common.slew(&tc, al);
         self.g.slew(&tg, al);
         let (_, f_n) = self.common.forces(input);
-        let k = self.stiffness(f_n, input.in_contact, dt);
+        // The offset last commanded: the admittance's and the estimator's dither on it.
+        let x_sent = self.motion.x + self.est.dither;
+        let k = self.stiffness(x_sent, f_n, input.in_contact, dt);
         let sched = self.g.k_nominal / k;
-        let f_hat = self.predict(f_n, k, input, dt);
+        let f_hat = self.predict(x_sent, f_n, k, input, dt);
         let (kp, ki, vmax) = (self.g.kp, self.g.ki, self.g.v_max);
         let (g_lo, g_hi) = self.common.rate_bounds(input.in_contact, self.motion.x, dt);
         let bounds = (g_lo.max(-vmax), g_hi.min(vmax));
@@ -295,6 +301,8 @@ impl ForceController for RailmillControl {
         let mut out = self
             .motion
             .step(&self.common, input, e, (trial, v_trial), bounds, dt);
+        out.x_c += self.est.dither;
+        out.x_c_rate += self.est.dither_v;
         out.diag.jacobian = if input.in_contact { k } else { 0.0 };
         out
     }
@@ -325,7 +333,7 @@ mod tests {
         p.railmill.ki_m_per_s2_n = p.pi_admittance.ki_m_per_s2_n;
         p.railmill.v_max_mm_s = p.pi_admittance.v_max_mm_s;
         let mut a = RailmillControl::new(&p);
-        let mut b = crate::controllers::PiAdmittanceControl::new(&p, true);
+        let mut b = crate::laws::PiAdmittanceControl::new(&p, true);
         let k = 4.0e4;
         let (mut xa, mut moved) = (0.0_f64, 0.0_f64);
         for i in 0..3000 {
@@ -333,10 +341,10 @@ mod tests {
             let d = 1e-3 + 2e-4 * (i as f64 * 0.004).sin();
             let f = (k * (xa - d)).max(0.0);
             let input = ControllerInput {
-                wrench: crate::ContactWrench::from_magnitudes(0.5 * f, f),
+                wrench: railmill_core::cycle::ContactWrench::from_magnitudes(0.5 * f, f),
                 in_contact: f > 5.0,
                 new_sample: i % 10 == 0,
-                path: crate::PathState {
+                path: crate::force_controller::PathState {
                     f_n_ref: 50.0,
                     f_t_ref: 25.0,
                     feed_nominal: 0.005,
@@ -410,10 +418,10 @@ mod tests {
                 let sample = i % 10 == 0;
                 let f = k * plant.step(x, delay, p.railmill.model_lag_s, sample, 1e-3);
                 let input = ControllerInput {
-                    wrench: crate::ContactWrench::from_magnitudes(0.0, f),
+                    wrench: railmill_core::cycle::ContactWrench::from_magnitudes(0.0, f),
                     in_contact: true,
                     new_sample: sample,
-                    path: crate::PathState {
+                    path: crate::force_controller::PathState {
                         f_n_ref: 50.0,
                         feed_nominal: 0.005,
                         ..Default::default()
