@@ -13,7 +13,7 @@ use railmill_control::hw::RobotLink;
 use railmill_control::{ControllerKind, SafetyState};
 use railmill_sim::contest::compare::compare as run_compare;
 use railmill_sim::contest::{ControllerSpec, evaluation_seeds};
-use railmill_sim::run::{RunOptions, SimCell, SimError, simulate_with_params};
+use railmill_sim::run::{RunOptions, SimError, SimWorld, simulate_with_params};
 use railmill_sim::scenario::CONTROLLERS;
 use railmill_sim::sweep::{Vary, plan};
 use railmill_sim::{RunResult, Scenario, SegmentMetrics, Trace};
@@ -438,9 +438,10 @@ pub fn record_cycles<'py>(
         .parse()
         .map_err(|e| errors::config(py, format!("{e}"), Some("controller"), None))?;
     let params = params.map(|p| p.p.clone());
-    let cell = SimCell::build_with_params(&sc, params.as_ref()).map_err(|e| errors::sim(py, e))?;
-    let mut cycle = cell.control_cycle(kind).map_err(|e| errors::sim(py, e))?;
-    let SimCell { mut plant, dt, .. } = cell;
+    let world =
+        SimWorld::build_with_params(&sc, params.as_ref()).map_err(|e| errors::sim(py, e))?;
+    let mut cycle = world.control_cycle(kind).map_err(|e| errors::sim(py, e))?;
+    let SimWorld { mut plant, dt, .. } = world;
     let n = (duration_s / dt).ceil() as usize;
     let mut rec = Record::with_capacity(n);
     let res: Result<(), String> = py.detach(|| {

@@ -23,7 +23,7 @@ use railmill_control::path::TaskPath;
 use railmill_control::{ControlCycle, CycleStep};
 use railmill_process::RailPath;
 use railmill_robot::{JointVec, RobotWorkspace, forward_kinematics};
-use railmill_sim::run::{CellPlant, SimCell};
+use railmill_sim::run::{SimWorld, WorldPlant};
 use railmill_sim::{CycleRecord, Scenario, SegmentAccumulator};
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
@@ -187,14 +187,14 @@ pub fn cell_scenario(name_or_path: &str, period_s: f64) -> anyhow::Result<Scenar
 /// robot takes position set-points exactly as in `railmill simulate`: it computes its own
 /// feed-forward of the commanded motion, as a robot controller does.
 pub struct SimPlant {
-    plant: CellPlant,
+    plant: WorldPlant,
 }
 
 impl SimPlant {
     /// The scenario's plant at rest at the robot's home posture (the start of the path),
     /// holding it against gravity, advanced one cycle so the sensor has a first sample.
     pub fn new(sc: &Scenario, cycle_s: f64) -> anyhow::Result<Self> {
-        let SimCell { mut plant, q0, .. } = SimCell::build(sc)?;
+        let SimWorld { mut plant, q0, .. } = SimWorld::build(sc)?;
         plant
             .arm
             .write_command(&JointCommand::hold(q0))

@@ -1,4 +1,4 @@
-//! railmill-sim: the simulated milling cell (the replacement for the paper's ADAMS–Simulink
+//! railmill-sim: the simulated milling world ([`run::SimWorld`], the replacement for the paper's ADAMS–Simulink
 //! co-simulation, Section 5), its scenarios, and the metrics of Tables 2–5.
 
 pub mod contest;
@@ -16,4 +16,4 @@ pub use metrics::{CycleRecord, SegmentAccumulator, SegmentMetrics};
 pub use result::{RunResult, Trace};
 pub use scenario::{Scenario, ScenarioError};
 pub use sensor::SimSensor;
-pub use workpiece::{EdgeFrame, MillingForce, Workpiece};
+pub use workpiece::{MillingForce, Workpiece};

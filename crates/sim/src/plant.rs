@@ -1,4 +1,4 @@
-//! The simulated cell (the plant): the robot as a real cell presents it to a force
+//! The simulated world's plant: the robot as a real cell presents it to a force
 //! controller, the milling contact, and the force sensor.
 //!
 //! * **Position interface** ([`crate::interface`]): the controller writes joint position
@@ -38,7 +38,8 @@ use railmill_robot::{
 
 use crate::interface::{InterfaceParams, RobotInterface};
 use crate::sensor::SimSensor;
-use crate::workpiece::{EdgeFrame, MillingForce, Workpiece};
+use crate::workpiece::{MillingForce, Workpiece};
+use railmill_process::CosimFrame;
 use railmill_process::teeth::MeanCut;
 use railmill_process::{SensorInput, ToothForces, ToothState};
 
@@ -247,7 +248,7 @@ pub struct Plant<W: Workpiece> {
     f_arm: Vector3<f64>,
     // tool's place along the edge, and the edge frame there
     s_edge: f64,
-    frame_at_s: EdgeFrame,
+    frame_at_s: CosimFrame,
     report: ToolReport,
     // sensor geometry (flange frame)
     tool_in_flange: nalgebra::Isometry3<f64>,
@@ -433,7 +434,7 @@ impl<W: Workpiece> Plant<W> {
 
     /// The edge frame at the report's `s_edge` (the one the last physics step computed:
     /// `workpiece().frame(report().s_edge)`, without computing it again).
-    pub fn edge_frame(&self) -> &EdgeFrame {
+    pub fn edge_frame(&self) -> &CosimFrame {
         &self.frame_at_s
     }
 

@@ -17,8 +17,8 @@ use crate::plant::{Plant, PlantParams};
 use crate::result::{RunResult, Trace};
 use crate::scenario::Scenario;
 use crate::sensor::SimSensor;
-use crate::workpiece::{EdgeFrame, MillingForce, Workpiece};
-use railmill_process::CosimContact;
+use crate::workpiece::{MillingForce, Workpiece};
+use railmill_process::{CosimContact, CosimFrame};
 
 /// What can go wrong in a run.
 #[derive(Debug, thiserror::Error)]
@@ -44,7 +44,7 @@ impl<W: Workpiece + ?Sized> Workpiece for Arc<W> {
         (**self).length()
     }
     #[inline]
-    fn frame(&self, s: f64) -> EdgeFrame {
+    fn frame(&self, s: f64) -> CosimFrame {
         (**self).frame(s)
     }
     #[inline]
@@ -226,27 +226,27 @@ pub fn build(
     Ok((model, wp, q0))
 }
 
-/// The workpiece type of the cell the scenarios build.
-pub type CellWorkpiece = Arc<CosimContact>;
-/// The plant of the cell the scenarios build.
-pub type CellPlant = Plant<CellWorkpiece>;
-/// The controller's path of the cell the scenarios build.
-pub type CellPath = railmill_process::RailPath;
+/// The workpiece type of the simulated world the scenarios build.
+pub type WorldWorkpiece = Arc<CosimContact>;
+/// The plant of the simulated world the scenarios build.
+pub type WorldPlant = Plant<WorldWorkpiece>;
+/// The controller's path of the simulated world the scenarios build.
+pub type WorldPath = railmill_process::RailPath;
 
-/// Everything one simulated cell is, built by one call from a [`Scenario`]: the robot model,
+/// Everything one simulated world is, built by one call from a [`Scenario`]: the robot model,
 /// the plant with its two ports (`plant.sensor`: [`railmill_control::hw::ForceTorqueSource`],
 /// `plant.arm`: [`railmill_control::hw::RobotLink<7>`]), the controller's [`TaskPath`], the
 /// start posture, the controller parameters (with the scenario's cell facts) and the control
-/// period. [`simulate`] runs it offline; the real-time emulator drives the same cell on a clock.
-pub struct SimCell {
+/// period. [`simulate`] runs it offline; the real-time emulator drives the same world on a clock.
+pub struct SimWorld {
     /// The robot model (the plant holds its own copy).
     pub model: Robot7,
     /// The workpiece the plant cuts (shared with `path`).
-    pub workpiece: CellWorkpiece,
+    pub workpiece: WorldWorkpiece,
     /// The plant: advance it with [`Plant::advance`] after each control cycle.
-    pub plant: CellPlant,
+    pub plant: WorldPlant,
     /// The path the controller follows (path arc length = edge arc length + approach).
-    pub path: CellPath,
+    pub path: WorldPath,
     /// Start posture (the tool at the start of the approach).
     pub q0: railmill_robot::JointVec<7>,
     /// Controller parameters: the scenario's preset with its cell facts set.
@@ -257,14 +257,14 @@ pub struct SimCell {
     pub approach: f64,
 }
 
-impl SimCell {
-    /// Build the cell of `sc`: robot, workpiece laid from the home tool point, plant at rest
+impl SimWorld {
+    /// Build the simulated world of `sc`: robot, workpiece laid from the home tool point, plant at rest
     /// at `q0`, its sensor seeded with the scenario seed, path and controller parameters.
     pub fn build(sc: &Scenario) -> Result<Self, SimError> {
         Self::build_with_params(sc, None)
     }
 
-    /// [`SimCell::build`] with the controller parameters `params` in place of the file
+    /// [`SimWorld::build`] with the controller parameters `params` in place of the file
     /// `control.params` names (the scenario's cell facts are set on them all the same).
     pub fn build_with_params(
         sc: &Scenario,
@@ -297,11 +297,11 @@ impl SimCell {
         })
     }
 
-    /// A control cycle of controller `kind` on this cell's path, starting at `q0`.
+    /// A control cycle of controller `kind` on this world's path, starting at `q0`.
     pub fn control_cycle(
         &self,
         kind: railmill_control::ControllerKind,
-    ) -> Result<railmill_control::ControlCycle<7, CellPath>, SimError> {
+    ) -> Result<railmill_control::ControlCycle<7, WorldPath>, SimError> {
         railmill_control::ControlCycle::new(
             &self.model,
             &self.params,
@@ -373,7 +373,7 @@ pub fn simulate_with(
 
 /// The read stage of the simulated world: the plant's sensor and arm ports (which cannot fail)
 /// into one cycle's input.
-pub fn read_ports(plant: &mut CellPlant, t: f64, dt: f64) -> CycleInput<7> {
+pub fn read_ports(plant: &mut WorldPlant, t: f64, dt: f64) -> CycleInput<7> {
     let Ok(sample) = plant.sensor.poll();
     let Ok(state) = plant.arm.read_state();
     CycleInput {
@@ -384,11 +384,11 @@ pub fn read_ports(plant: &mut CellPlant, t: f64, dt: f64) -> CycleInput<7> {
     }
 }
 
-/// One simulated run in progress: the cell, its control cycle, and what the run records.
+/// One simulated run in progress: the world, its control cycle, and what the run records.
 struct SimRun {
-    cycle: railmill_control::ControlCycle<7, CellPath>,
-    plant: CellPlant,
-    wp: CellWorkpiece,
+    cycle: railmill_control::ControlCycle<7, WorldPath>,
+    plant: WorldPlant,
+    wp: WorldWorkpiece,
     dt: f64,
     approach: f64,
     x_c_min: f64,
@@ -406,7 +406,7 @@ struct SimRun {
 }
 
 impl SimRun {
-    /// Setup stage: the scenario's cell with the controller's parameters, its control cycle,
+    /// Setup stage: the scenario's world with the controller's parameters, its control cycle,
     /// the segment accumulators and the trace.
     fn new(
         sc: &Scenario,
@@ -417,20 +417,20 @@ impl SimRun {
         let kind: railmill_control::ControllerKind = controller
             .parse()
             .map_err(|e| SimError::Control(format!("{e}")))?;
-        let mut cell = SimCell::build(sc)?;
-        cell.params = match params {
+        let mut world = SimWorld::build(sc)?;
+        world.params = match params {
             Some(p) => with_cell_facts(sc, p.clone())?,
             None => load_params(sc, &params_name(sc, controller))?,
         };
-        let x_c_min = cell.params.safety.x_c_min_mm * 1e-3;
-        let cycle = cell.control_cycle(kind)?;
-        let SimCell {
+        let x_c_min = world.params.safety.x_c_min_mm * 1e-3;
+        let cycle = world.control_cycle(kind)?;
+        let SimWorld {
             workpiece: wp,
             plant,
             dt,
             approach,
             ..
-        } = cell;
+        } = world;
         let segs = sc
             .segments
             .iter()

@@ -1,15 +1,15 @@
 //! The workpiece side of the plant: what the plant needs of the rail edge the tool follows,
 //! the material the cutter meets there, and the milling contact force.
 //!
-//! The plant talks to the workpiece only through [`Workpiece`]. The scenarios' workpiece is
-//! railmill-process's [`railmill_process::CosimContact`] (the co-simulation contact of
-//! Section 5.2 on the scenario's rail: a penalty normal contact as in the paper's ADAMS model,
-//! and the cutting law of Eq. 11 resisting the feed, so that the feed per tooth, the
-//! tangential loop's actuator, sets the tangential force, as Section 4.2 assumes).
+//! The plant talks to the workpiece only through [`Workpiece`]; the edge frame it reads is
+//! railmill-process's [`CosimFrame`] (nominal tool point, tangent, normal, binormal). The
+//! scenarios' workpiece is railmill-process's [`railmill_process::CosimContact`] (the
+//! co-simulation contact of Section 5.2 on the scenario's rail: a penalty normal contact as
+//! in the paper's ADAMS model, and the cutting law of Eq. 11 resisting the feed, so that the
+//! feed per tooth, the tangential loop's actuator, sets the tangential force, as Section 4.2
+//! assumes).
 
-/// The edge at arc length s (world frame): nominal tool point `p`, unit tangent `t` (feed),
-/// unit normal `n` (into the material), binormal `b = t × n` (railmill-process's type).
-pub type EdgeFrame = railmill_process::CosimFrame;
+use railmill_process::CosimFrame;
 
 /// Milling force magnitudes: `f_t` resists the feed, `f_n` pushes the tool out of the
 /// material, `f_b` along the binormal (signed), N (railmill-process's type).
@@ -20,7 +20,7 @@ pub trait Workpiece: Send + Sync {
     /// Edge length, m (material exists for 0 ≤ s ≤ length).
     fn length(&self) -> f64;
     /// The edge frame at s; outside [0, length] the edge is continued along its end tangents.
-    fn frame(&self, s: f64) -> EdgeFrame;
+    fn frame(&self, s: f64) -> CosimFrame;
     /// Material to remove beyond the intended surface at s, m (0 where there is no material):
     /// the uncut face lies at x_n = −stock(s) from the nominal tool point along n.
     fn stock(&self, s: f64) -> f64;
@@ -44,7 +44,7 @@ impl Workpiece for railmill_process::CosimContact {
     }
 
     #[inline]
-    fn frame(&self, s: f64) -> EdgeFrame {
+    fn frame(&self, s: f64) -> CosimFrame {
         railmill_process::CosimContact::frame(self, s)
     }
 

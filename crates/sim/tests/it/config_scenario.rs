@@ -5,7 +5,7 @@
 
 use proptest::prelude::*;
 use railmill_core::SpecError;
-use railmill_sim::run::{RunOptions, SimCell, simulate};
+use railmill_sim::run::{RunOptions, SimWorld, simulate};
 use railmill_sim::scenario::{MAX_TRACE_SAMPLES, PRESETS, Scenario, ScenarioError};
 
 /// A numeric scenario key (dotted, as the messages write it), its validated range and the part
@@ -152,7 +152,7 @@ fn check_run(sc: &Scenario) -> Result<(), TestCaseError> {
     short.duration_s = sc
         .duration_s
         .min((sc.rail.approach_mm + 3.0) / sc.feed_mm_s() + 0.05);
-    SimCell::build(&short)
+    SimWorld::build(&short)
         .map_err(|e| TestCaseError::fail(format!("loaded but the cell does not build: {e}")))?;
     match simulate(&short, &short.control.controller, &RunOptions::default()) {
         Ok(r) => {

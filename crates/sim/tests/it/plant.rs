@@ -4,9 +4,10 @@
 use assert_no_alloc::{AllocDisabler, assert_no_alloc};
 use nalgebra::Vector3;
 use railmill_control::hw::{ForceTorqueSource, JointCommand, RobotLink};
+use railmill_process::CosimFrame;
 use railmill_sim::plant::Plant;
 use railmill_sim::run::{RunOptions, build, plant_params, simulate};
-use railmill_sim::workpiece::{EdgeFrame, MillingForce, Workpiece};
+use railmill_sim::workpiece::{MillingForce, Workpiece};
 use railmill_sim::{Scenario, SimSensor};
 
 #[global_allocator]
@@ -310,8 +311,8 @@ impl Workpiece for Wall {
     fn length(&self) -> f64 {
         1.0
     }
-    fn frame(&self, s: f64) -> EdgeFrame {
-        EdgeFrame {
+    fn frame(&self, s: f64) -> CosimFrame {
+        CosimFrame {
             p: self.p0 + Vector3::x() * s,
             t: Vector3::x(),
             n: Vector3::y(),
@@ -410,25 +411,25 @@ fn plant_advance_does_not_allocate() {
 }
 
 #[test]
-fn a_hand_driven_sim_cell_is_the_simulation() {
-    // What a real-time driver does with `SimCell` (read its ports, step, write, then advance)
-    // gives exactly what `simulate` reports: both build the cell the same way.
+fn a_hand_driven_sim_world_is_the_simulation() {
+    // What a real-time driver does with `SimWorld` (read its ports, step, write, then advance)
+    // gives exactly what `simulate` reports: both build the world the same way.
     use railmill_control::ControllerKind;
     use railmill_control::hw::RobotLink;
-    use railmill_sim::run::{SimCell, read_ports};
+    use railmill_sim::run::{SimWorld, read_ports};
     let sc = short("paper-sim", 15.0);
     let r = simulate(&sc, "fdafc", &RunOptions::default()).unwrap();
-    let mut cell = SimCell::build(&sc).unwrap();
-    let mut cycle = cell.control_cycle(ControllerKind::Fdafc).unwrap();
+    let mut world = SimWorld::build(&sc).unwrap();
+    let mut cycle = world.control_cycle(ControllerKind::Fdafc).unwrap();
     let length = sc.length_mm() * 1e-3;
     let mut k: u64 = 0;
     loop {
-        let t = k as f64 * cell.dt;
-        let input = read_ports(&mut cell.plant, t, cell.dt);
+        let t = k as f64 * world.dt;
+        let input = read_ports(&mut world.plant, t, world.dt);
         let out = cycle.step(&input);
-        cell.plant.arm.write_command(&out.command).unwrap();
-        let (s, done) = (out.s - cell.approach, out.done);
-        cell.plant.advance(cell.dt);
+        world.plant.arm.write_command(&out.command).unwrap();
+        let (s, done) = (out.s - world.approach, out.done);
+        world.plant.advance(world.dt);
         k += 1;
         if done || s >= length {
             break;
@@ -436,7 +437,7 @@ fn a_hand_driven_sim_cell_is_the_simulation() {
     }
     assert!(r.completed);
     assert_eq!(k, r.control_cycles);
-    let reached = cell.plant.report().s_edge.min(length) * 1e3;
+    let reached = world.plant.report().s_edge.min(length) * 1e3;
     assert_eq!(reached.to_bits(), r.reached_mm.to_bits());
 }
 
