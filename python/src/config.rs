@@ -286,7 +286,7 @@ impl PyScenario {
     /// The controller a run uses when none is given.
     #[getter]
     fn controller(&self) -> String {
-        self.sc.control.controller.clone()
+        self.sc.control.controller.to_string()
     }
     /// Machined length, mm.
     #[getter]
@@ -405,8 +405,8 @@ impl PyControllerParams {
         controller: Option<&str>,
     ) -> PyResult<Self> {
         let sc = PyScenario::from_arg(py, scenario)?.sc;
-        let kind = crate::sim::controller_name(py, &sc, controller)?;
-        let name = railmill_sim::run::params_name(&sc, &kind);
+        let kind = crate::sim::controller_kind(py, &sc, controller)?;
+        let name = railmill_sim::run::params_name(&sc, kind);
         Self::load(py, &name)
     }
 

@@ -23,7 +23,12 @@ fn _railmill(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(sim::_sweep_local, m)?)?;
     m.add_function(wrap_pyfunction!(sim::_run_point, m)?)?;
     m.add_function(wrap_pyfunction!(robot::_bench_rust, m)?)?;
-    m.add("CONTROLLERS", railmill_sim::scenario::CONTROLLERS.to_vec())?;
+    m.add(
+        "CONTROLLERS",
+        railmill_control::ControllerKind::ALL
+            .map(railmill_control::ControllerKind::name)
+            .to_vec(),
+    )?;
     m.add("SCENARIOS", railmill_sim::scenario::PRESETS.names())?;
     Ok(())
 }

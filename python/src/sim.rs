@@ -14,29 +14,28 @@ use railmill_control::{ControllerKind, SafetyState};
 use railmill_sim::contest::compare::compare as run_compare;
 use railmill_sim::contest::{ControllerSpec, evaluation_seeds};
 use railmill_sim::run::{RunOptions, SimError, SimWorld, simulate_with_params};
-use railmill_sim::scenario::CONTROLLERS;
 use railmill_sim::sweep::{Vary, plan};
 use railmill_sim::{RunResult, Scenario, SegmentMetrics, Trace};
 
 use crate::config::{PyControllerParams, PyScenario};
 use crate::errors;
 
-/// The controller name, checked (default: the scenario's).
-pub fn controller_name(py: Python<'_>, sc: &Scenario, c: Option<&str>) -> PyResult<String> {
-    let c = c.unwrap_or(&sc.control.controller);
-    if CONTROLLERS.contains(&c) {
-        Ok(c.to_string())
-    } else {
-        Err(errors::config(
+/// The controller a name gives (default: the scenario's).
+pub fn controller_kind(py: Python<'_>, sc: &Scenario, c: Option<&str>) -> PyResult<ControllerKind> {
+    let Some(c) = c else {
+        return Ok(sc.control.controller);
+    };
+    c.parse().map_err(|_| {
+        errors::config(
             py,
             format!(
                 "unknown controller `{c}` (one of {})",
-                CONTROLLERS.join(", ")
+                ControllerKind::ALL.map(ControllerKind::name).join(", ")
             ),
             Some("controller"),
             None,
-        ))
-    }
+        )
+    })
 }
 
 /// The metrics of one segment, keyed as `railmill --json simulate` keys them (and the rest
@@ -184,14 +183,14 @@ pub fn simulate(
         psc = psc.with_seed(py, s)?;
     }
     let sc = psc.sc;
-    let controller = controller_name(py, &sc, controller)?;
+    let controller = controller_kind(py, &sc, controller)?;
     let params = params.map(|p| p.p.clone());
     let (r, wall) = py
         .detach(|| {
             let t0 = Instant::now();
             let r = simulate_with_params(
                 &sc,
-                &controller,
+                controller,
                 params.as_ref(),
                 &RunOptions {
                     trace,
@@ -228,7 +227,7 @@ pub fn simulate(
     } = r;
     Ok(PySimResult {
         scenario,
-        controller,
+        controller: controller.to_string(),
         completed,
         sim_time_s,
         reached_mm,
@@ -291,9 +290,9 @@ pub fn _run_point<'py>(
     controller: &str,
 ) -> PyResult<Bound<'py, PyDict>> {
     let sc = Scenario::from_toml_str(scenario_toml, origin).map_err(|e| errors::scenario(py, e))?;
-    let controller = controller_name(py, &sc, Some(controller))?;
+    let controller = controller_kind(py, &sc, Some(controller))?;
     let r = py
-        .detach(|| railmill_sim::run::simulate(&sc, &controller, &RunOptions::default()))
+        .detach(|| railmill_sim::run::simulate(&sc, controller, &RunOptions::default()))
         .map_err(|e| errors::sim(py, e))?;
     row(py, &[], &r)
 }
@@ -309,13 +308,13 @@ pub fn _sweep_local<'py>(
     length_mm: Option<f64>,
 ) -> PyResult<Bound<'py, PyList>> {
     let sc = PyScenario::from_arg(py, scenario)?.sc;
-    let controller = controller_name(py, &sc, controller)?;
+    let controller = controller_kind(py, &sc, controller)?;
     let vary = parse_vary(py, vary)?;
     let points = plan(&sc, &vary, length_mm).map_err(|e| errors::sweep(py, e))?;
     let results: Vec<Result<RunResult, SimError>> = py.detach(|| {
         points
             .par_iter()
-            .map(|(_, s)| railmill_sim::run::simulate(s, &controller, &RunOptions::default()))
+            .map(|(_, s)| railmill_sim::run::simulate(s, controller, &RunOptions::default()))
             .collect()
     });
     let out = PyList::empty(py);
@@ -345,7 +344,7 @@ fn controller_specs(
         },
     };
     let names: Vec<String> = if names.is_empty() {
-        CONTROLLERS.iter().map(|s| s.to_string()).collect()
+        ControllerKind::ALL.map(|k| k.name().to_string()).to_vec()
     } else {
         names
     };
@@ -420,7 +419,7 @@ pub fn record_cycles<'py>(
         psc = psc.with_seed(py, s)?;
     }
     let sc = psc.sc;
-    let controller = controller_name(py, &sc, controller)?;
+    let controller = controller_kind(py, &sc, controller)?;
     if !(duration_s.is_finite() && duration_s > 0.0 && duration_s <= sc.duration_s) {
         return Err(errors::range(
             py,
@@ -434,13 +433,12 @@ pub fn record_cycles<'py>(
             &format!("(0, {}]", sc.duration_s),
         ));
     }
-    let kind: ControllerKind = controller
-        .parse()
-        .map_err(|e| errors::config(py, format!("{e}"), Some("controller"), None))?;
     let params = params.map(|p| p.p.clone());
     let world =
         SimWorld::build_with_params(&sc, params.as_ref()).map_err(|e| errors::sim(py, e))?;
-    let mut cycle = world.control_cycle(kind).map_err(|e| errors::sim(py, e))?;
+    let mut cycle = world
+        .control_cycle(controller)
+        .map_err(|e| errors::sim(py, e))?;
     let SimWorld { mut plant, dt, .. } = world;
     let n = (duration_s / dt).ceil() as usize;
     let mut rec = Record::with_capacity(n);

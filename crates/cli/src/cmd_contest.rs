@@ -8,7 +8,7 @@ use anyhow::Context;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
-use railmill_control::ControlParams;
+use railmill_control::{ControlParams, ControllerKind};
 use railmill_sim::Scenario;
 use railmill_sim::contest::ablate::{Ablation, TABLE_METRICS, ablate as run_ablate, shown};
 use railmill_sim::contest::compare::{Comparison, compare as run_compare};
@@ -18,7 +18,6 @@ use railmill_sim::contest::tune::{
     TuneSetup, WEIGHTS, check_tuned, gains, tune as run_tune, tuned_toml, tuning_scenario,
 };
 use railmill_sim::contest::{ControllerSpec, Metric, evaluation_seeds, tuning_seeds};
-use railmill_sim::scenario::CONTROLLERS;
 
 use crate::Ctx;
 
@@ -120,7 +119,7 @@ fn bar(ctx: Ctx, len: u64, what: &str) -> ProgressBar {
 fn specs(list: &Option<Vec<String>>) -> anyhow::Result<Vec<ControllerSpec>> {
     let names: Vec<String> = match list {
         Some(l) if !l.is_empty() => l.clone(),
-        _ => CONTROLLERS.iter().map(|s| s.to_string()).collect(),
+        _ => ControllerKind::ALL.map(|k| k.name().to_string()).to_vec(),
     };
     let mut out: Vec<ControllerSpec> = Vec::new();
     for n in names {
@@ -259,23 +258,23 @@ pub fn tune(ctx: Ctx, a: TuneArgs) -> anyhow::Result<()> {
         );
         return Ok(());
     }
-    let kind = a
+    let name = a
         .controller
-        .clone()
+        .as_deref()
         .expect("clap requires --controller without --check");
-    if !CONTROLLERS.contains(&kind.as_str()) {
+    let Ok(kind) = name.parse::<ControllerKind>() else {
         anyhow::bail!(
-            "unknown controller `{kind}` (one of {})",
-            CONTROLLERS.join(", ")
+            "unknown controller `{name}` (one of {})",
+            ControllerKind::ALL.map(ControllerKind::name).join(", ")
         );
-    }
-    if gains(&kind).is_empty() {
+    };
+    if gains(kind).is_empty() {
         anyhow::bail!(
             "--controller {kind}: it has no gains to tune (tunable: {})",
-            CONTROLLERS
-                .iter()
-                .filter(|k| !gains(k).is_empty())
-                .copied()
+            ControllerKind::ALL
+                .into_iter()
+                .filter(|&k| !gains(k).is_empty())
+                .map(ControllerKind::name)
                 .collect::<Vec<_>>()
                 .join(", ")
         );
@@ -300,7 +299,7 @@ pub fn tune(ctx: Ctx, a: TuneArgs) -> anyhow::Result<()> {
         scenario_name: a.scenario.clone(),
         length_mm: a.length_mm,
         scenario: tuning_scenario(&a.scenario, a.length_mm)?,
-        kind: kind.clone(),
+        kind,
         base_name: a.base.clone(),
         base: ControlParams::load(&a.base)?,
         seeds: tuning_seeds(a.seeds)?,
@@ -380,11 +379,10 @@ fn switch_variants(
     spec: &ControllerSpec,
     sc: &Scenario,
 ) -> anyhow::Result<(Variants, Vec<String>)> {
-    use railmill_control::ControllerKind;
-    let kind: ControllerKind = spec.kind.parse()?;
+    let kind = spec.kind;
     let base = match &spec.params {
         Some(p) => p.clone(),
-        None => ControlParams::load(&railmill_sim::run::params_name(sc, &spec.kind))?,
+        None => ControlParams::load(&railmill_sim::run::params_name(sc, kind))?,
     };
     let mut variants = Vec::new();
     let mut off = Vec::new();
@@ -394,7 +392,7 @@ fn switch_variants(
             p.set_switch(kind, sw.name, false)?;
             variants.push((
                 sw.name.to_string(),
-                ControllerSpec::with_params(&format!("{} -{}", spec.label, sw.name), &spec.kind, p),
+                ControllerSpec::with_params(&format!("{} -{}", spec.label, sw.name), kind, p),
             ));
         } else {
             off.push(sw.name.to_string());

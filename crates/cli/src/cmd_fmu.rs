@@ -10,9 +10,8 @@ use anyhow::Context;
 use clap::Args;
 use serde_json::json;
 
-use railmill_control::ControlParams;
+use railmill_control::{ControlParams, ControllerKind};
 use railmill_sim::Scenario;
-use railmill_sim::scenario::CONTROLLERS;
 
 use crate::Ctx;
 
@@ -45,13 +44,13 @@ fn default_library() -> anyhow::Result<PathBuf> {
 }
 
 pub fn export_fmu(ctx: Ctx, a: ExportFmuArgs) -> anyhow::Result<()> {
-    if !CONTROLLERS.contains(&a.controller.as_str()) {
+    let Ok(kind) = a.controller.parse::<ControllerKind>() else {
         anyhow::bail!(
             "--controller `{}`: unknown (one of {})",
             a.controller,
-            CONTROLLERS.join(", ")
+            ControllerKind::ALL.map(ControllerKind::name).join(", ")
         );
-    }
+    };
     let sc = Scenario::load(&a.scenario)?;
     let params = match &a.params {
         Some(p) => ControlParams::load(p)
@@ -81,7 +80,7 @@ pub fn export_fmu(ctx: Ctx, a: ExportFmuArgs) -> anyhow::Result<()> {
             dir.display()
         );
     }
-    railmill_fmu::export(&sc, &params, &a.controller, &library, &a.out)?;
+    railmill_fmu::export(&sc, &params, kind.name(), &library, &a.out)?;
     if ctx.json {
         return crate::output::print_json(&json!({
             "fmu": a.out,

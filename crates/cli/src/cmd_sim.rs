@@ -9,8 +9,9 @@ use clap::Args;
 use rayon::prelude::*;
 use serde_json::{Map, Value, json};
 
+use railmill_control::ControllerKind;
 use railmill_sim::run::{RunOptions, simulate as run_sim};
-use railmill_sim::scenario::{CONTROLLERS, PRESETS};
+use railmill_sim::scenario::PRESETS;
 use railmill_sim::sweep::{Vary, plan};
 use railmill_sim::{RunResult, Scenario, SegmentMetrics};
 
@@ -123,15 +124,19 @@ fn write_out<T>(
     Ok(v)
 }
 
-fn check_controller(c: &str) -> anyhow::Result<()> {
-    if CONTROLLERS.contains(&c) {
-        Ok(())
-    } else {
-        anyhow::bail!(
+/// The controller `--controller` names.
+fn controller_kind(c: &str) -> anyhow::Result<ControllerKind> {
+    c.parse().map_err(|_| {
+        anyhow::anyhow!(
             "unknown controller `{c}` (one of {})",
-            CONTROLLERS.join(", ")
+            ControllerKind::ALL.map(ControllerKind::name).join(", ")
         )
-    }
+    })
+}
+
+/// The controller `--controller` names, or the scenario's.
+fn controller_or_scenarios(c: Option<&str>, sc: &Scenario) -> anyhow::Result<ControllerKind> {
+    c.map_or(Ok(sc.control.controller), controller_kind)
 }
 
 fn segment_json(m: &SegmentMetrics) -> Value {
@@ -176,11 +181,7 @@ fn progress_bar(ctx: Ctx, len: u64, what: &str) -> indicatif::ProgressBar {
 
 pub fn simulate(ctx: Ctx, a: SimulateArgs) -> anyhow::Result<()> {
     let sc = Scenario::load(&a.scenario)?;
-    let controller = a
-        .controller
-        .clone()
-        .unwrap_or_else(|| sc.control.controller.clone());
-    check_controller(&controller)?;
+    let controller = controller_or_scenarios(a.controller.as_deref(), &sc)?;
     if let Some(dir) = &a.out {
         open_out(dir)?;
     }
@@ -189,7 +190,7 @@ pub fn simulate(ctx: Ctx, a: SimulateArgs) -> anyhow::Result<()> {
     let t0 = Instant::now();
     let r = run_sim(
         &sc,
-        &controller,
+        controller,
         &RunOptions {
             trace: a.out.is_some(),
             progress: Some(&cb),
@@ -275,9 +276,9 @@ pub fn reproduce(ctx: Ctx, a: ReproduceArgs) -> anyhow::Result<()> {
     let sim_sc = Scenario::preset("paper-sim")?;
     let exp_sc = Scenario::preset("paper-experiment")?;
     railmill_sim::contest::evaluation_seeds(a.seeds).context("--seeds")?;
-    let jobs: Vec<(&Scenario, &str)> = [&sim_sc, &exp_sc]
+    let jobs: Vec<(&Scenario, ControllerKind)> = [&sim_sc, &exp_sc]
         .into_iter()
-        .flat_map(|s| CONTROLLERS.iter().map(move |c| (s, *c)))
+        .flat_map(|s| ControllerKind::ALL.map(move |c| (s, c)))
         .collect();
     open_out(&a.out)?;
     let pb = progress_bar(ctx, 1000 * jobs.len() as u64, "reproduce");
@@ -293,7 +294,7 @@ pub fn reproduce(ctx: Ctx, a: ReproduceArgs) -> anyhow::Result<()> {
             };
             run_sim(
                 sc,
-                c,
+                *c,
                 &RunOptions {
                     trace: true,
                     progress: Some(&cb),
@@ -474,11 +475,7 @@ pub fn scenarios(ctx: Ctx, _a: ScenariosArgs) -> anyhow::Result<()> {
 
 pub fn sweep(ctx: Ctx, a: SweepArgs) -> anyhow::Result<()> {
     let sc = Scenario::load(&a.scenario)?;
-    let controller = a
-        .controller
-        .clone()
-        .unwrap_or_else(|| sc.control.controller.clone());
-    check_controller(&controller)?;
+    let controller = controller_or_scenarios(a.controller.as_deref(), &sc)?;
     let vary: Vec<Vary> = a
         .vary
         .iter()
@@ -493,7 +490,7 @@ pub fn sweep(ctx: Ctx, a: SweepArgs) -> anyhow::Result<()> {
         .par_iter()
         .map(|(set, s)| {
             let r =
-                run_sim(s, &controller, &RunOptions::default()).with_context(|| format!("{set:?}"));
+                run_sim(s, controller, &RunOptions::default()).with_context(|| format!("{set:?}"));
             pb.inc(1);
             r
         })
@@ -589,7 +586,7 @@ fn write_sweep(dir: &std::path::Path, rows: &[SweepRow], doc: &Value) -> anyhow:
 }
 
 pub fn bench(ctx: Ctx, a: BenchArgs) -> anyhow::Result<()> {
-    check_controller(&a.controller)?;
+    let controller = controller_kind(&a.controller)?;
     if a.runs == 0 {
         anyhow::bail!("--runs must be at least 1");
     }
@@ -600,7 +597,7 @@ pub fn bench(ctx: Ctx, a: BenchArgs) -> anyhow::Result<()> {
     for _ in 0..a.runs {
         let t0 = Instant::now();
         let c0 = railmill_robot::timing::thread_cpu_ns();
-        let r = run_sim(&sc, &a.controller, &RunOptions::default())?;
+        let r = run_sim(&sc, controller, &RunOptions::default())?;
         cpus.push((railmill_robot::timing::thread_cpu_ns() - c0) as f64 * 1e-9);
         walls.push(t0.elapsed().as_secs_f64());
         last = Some(r);

@@ -11,7 +11,14 @@ fn paper_sim_pass(c: &mut Criterion) {
     let mut g = c.benchmark_group("paper_sim");
     g.sample_size(10);
     g.bench_function("full_pass_fdafc", |b| {
-        b.iter(|| simulate(&sc, "fdafc", &RunOptions::default()).unwrap())
+        b.iter(|| {
+            simulate(
+                &sc,
+                railmill_control::ControllerKind::Fdafc,
+                &RunOptions::default(),
+            )
+            .unwrap()
+        })
     });
     g.finish();
 }

@@ -8,7 +8,11 @@ use railmill_sim::run::{RunOptions, simulate};
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let name = args.get(1).map(String::as_str).unwrap_or("paper-sim");
-    let controller = args.get(2).map(String::as_str).unwrap_or("none");
+    let controller: railmill_control::ControllerKind = args
+        .get(2)
+        .map_or("none", String::as_str)
+        .parse()
+        .expect("controller");
     let mut sc = Scenario::load(name).expect("scenario");
     // SUBSTEP_FACTOR=2 halves both physics steps (as the step-halving test does)
     if let Some(f) = std::env::var("SUBSTEP_FACTOR")

@@ -164,7 +164,7 @@ impl SafetyStop {
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct RunResult {
     pub scenario: String,
-    pub controller: String,
+    pub controller: railmill_control::ControllerKind,
     pub segments: Vec<SegmentMetrics>,
     /// Simulated time, s.
     pub sim_time_s: f64,

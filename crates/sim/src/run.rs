@@ -9,7 +9,7 @@ use std::sync::Arc;
 use nalgebra::Vector3;
 use railmill_control::hw::{ForceTorqueSource, RobotLink};
 use railmill_control::path::TaskPath;
-use railmill_control::{CycleInput, CycleOutput};
+use railmill_control::{ControllerKind, CycleInput, CycleOutput};
 use railmill_robot::{Robot7, RobotWorkspace, forward_kinematics};
 
 use crate::metrics::{CycleRecord, SegmentAccumulator};
@@ -300,7 +300,7 @@ impl SimWorld {
     /// A control cycle of controller `kind` on this world's path, starting at `q0`.
     pub fn control_cycle(
         &self,
-        kind: railmill_control::ControllerKind,
+        kind: ControllerKind,
     ) -> Result<railmill_control::ControlCycle<7, WorldPath>, SimError> {
         railmill_control::ControlCycle::new(
             &self.model,
@@ -313,15 +313,19 @@ impl SimWorld {
     }
 }
 
-/// Run `sc` with `controller` (one of [`crate::scenario::CONTROLLERS`]).
-pub fn simulate(sc: &Scenario, controller: &str, opts: &RunOptions) -> Result<RunResult, SimError> {
+/// Run `sc` with `controller`.
+pub fn simulate(
+    sc: &Scenario,
+    controller: ControllerKind,
+    opts: &RunOptions,
+) -> Result<RunResult, SimError> {
     simulate_with(sc, controller, None, opts)
 }
 
 /// [`simulate_with`] under the name the Python package uses.
 pub fn simulate_with_params(
     sc: &Scenario,
-    controller: &str,
+    controller: ControllerKind,
     params: Option<&railmill_control::ControlParams>,
     opts: &RunOptions,
 ) -> Result<RunResult, SimError> {
@@ -344,7 +348,7 @@ pub const SAFETY_STOP_AFTER_S: f64 = 10.0;
 /// [`SAFETY_STOP_AFTER_S`] after it latched: the result's `safety_stop` names it.
 pub fn simulate_with(
     sc: &Scenario,
-    controller: &str,
+    controller: ControllerKind,
     params: Option<&railmill_control::ControlParams>,
     opts: &RunOptions,
 ) -> Result<RunResult, SimError> {
@@ -410,20 +414,17 @@ impl SimRun {
     /// the segment accumulators and the trace.
     fn new(
         sc: &Scenario,
-        controller: &str,
+        controller: ControllerKind,
         params: Option<&railmill_control::ControlParams>,
         opts: &RunOptions,
     ) -> Result<Self, SimError> {
-        let kind: railmill_control::ControllerKind = controller
-            .parse()
-            .map_err(|e| SimError::Control(format!("{e}")))?;
         let mut world = SimWorld::build(sc)?;
         world.params = match params {
             Some(p) => with_cell_facts(sc, p.clone())?,
             None => load_params(sc, &params_name(sc, controller))?,
         };
         let x_c_min = world.params.safety.x_c_min_mm * 1e-3;
-        let cycle = world.control_cycle(kind)?;
+        let cycle = world.control_cycle(controller)?;
         let SimWorld {
             workpiece: wp,
             plant,
@@ -615,11 +616,11 @@ impl SimRun {
     }
 
     /// The run's result.
-    fn finish(self, sc: &Scenario, controller: &str) -> RunResult {
+    fn finish(self, sc: &Scenario, controller: ControllerKind) -> RunResult {
         let reached = self.plant.report().s_edge.min(self.length);
         RunResult {
             scenario: sc.name.clone(),
-            controller: controller.to_string(),
+            controller,
             segments: self.segs.into_iter().map(|g| g.finish()).collect(),
             sim_time_s: self.k as f64 * self.dt,
             reached_mm: reached * 1e3,
@@ -636,7 +637,7 @@ impl SimRun {
 /// cell that the scenario owns (control period, sensor period, flutes, spindle speed, nominal
 /// feed) set from the scenario. No gain is touched.
 pub fn control_params(sc: &Scenario) -> Result<railmill_control::ControlParams, SimError> {
-    load_params(sc, &params_name(sc, &sc.control.controller))
+    load_params(sc, &params_name(sc, sc.control.controller))
 }
 
 /// The value of `control.params` that gives every controller its own tuned preset.
@@ -646,7 +647,7 @@ pub const TUNED_PARAMS: &str = "tuned";
 /// `control.params`, except that [`TUNED_PARAMS`] names each controller's tuner output, the
 /// preset `tuned-<kind>` (a controller without gains, `none`, has none and gets `paper`, the
 /// base every tuned preset starts from).
-pub fn params_name(sc: &Scenario, kind: &str) -> String {
+pub fn params_name(sc: &Scenario, kind: ControllerKind) -> String {
     if sc.control.params == TUNED_PARAMS {
         let tuned = format!("tuned-{kind}");
         if railmill_control::params::PRESETS
@@ -713,7 +714,7 @@ mod tests {
             trace: true,
             progress: None,
         };
-        let r = simulate_with(&sc, "pi-admittance", Some(&params), &opts)
+        let r = simulate_with(&sc, ControllerKind::PiAdmittance, Some(&params), &opts)
             .expect("a safety stop, not a simulation error");
         let st = r.safety_stop.expect("a safety stop");
         assert!(!r.completed);

@@ -4,6 +4,7 @@
 //! Unknown keys are errors (`deny_unknown_fields`); every number is range-checked after
 //! parsing and an out-of-range value names the file, the key, the value and the allowed range.
 
+use railmill_control::ControllerKind;
 use railmill_core::SpecError;
 use railmill_core::spec::{Checker, Loaded, Presets};
 use railmill_process::{NormalConvention, ProcessConfig, ProcessError};
@@ -158,8 +159,10 @@ impl SensorSection {
 pub struct ControlSection {
     /// Control rate, Hz.
     pub rate_hz: f64,
-    /// Default controller (one of [`CONTROLLERS`]).
-    pub controller: String,
+    /// Default controller (a name of [`ControllerKind::ALL`]; [`check_controller`] refuses
+    /// another).
+    #[serde(deserialize_with = "controller_by_name")]
+    pub controller: ControllerKind,
     /// Controller parameter preset name or file (railmill-control); `tuned` gives each
     /// controller its tuner output, the preset `tuned-<kind>` (`crate::run::params_name`).
     pub params: String,
@@ -308,17 +311,33 @@ pub struct Segment {
 /// 5·10⁶ samples are 520 MB (the full-blade preset records 3·10⁵).
 pub const MAX_TRACE_SAMPLES: f64 = 5.0e6;
 
-/// The controller names the scenario accepts (those of railmill-control's `ControllerKind`).
-pub const CONTROLLERS: &[&str] = &[
-    "none",
-    "impedance",
-    "pi-admittance",
-    "pi-admittance-gs",
-    "fdafc-normal",
-    "fdafc",
-    "fdafc-paper",
-    "railmill",
-];
+/// `control.controller` from its name (a string, as the scenario file writes it).
+fn controller_by_name<'de, D: serde::Deserializer<'de>>(d: D) -> Result<ControllerKind, D::Error> {
+    String::deserialize(d)?
+        .parse()
+        .map_err(serde::de::Error::custom)
+}
+
+/// `control.controller` in a scenario's TOML is a controller's name: anything else (a string
+/// that names none) is refused naming the key, the value and the names allowed, before the
+/// value is parsed into its [`ControllerKind`].
+fn check_controller(value: &toml::Value, origin: &str) -> Result<(), ScenarioError> {
+    let name = value
+        .get("control")
+        .and_then(|c| c.get("controller"))
+        .and_then(toml::Value::as_str);
+    match name {
+        Some(n) if n.parse::<ControllerKind>().is_err() => Err(ScenarioError::Invalid {
+            origin: origin.to_string(),
+            key: "control.controller".into(),
+            message: format!(
+                "`{n}` is not one of {}",
+                ControllerKind::ALL.map(ControllerKind::name).join(", ")
+            ),
+        }),
+        _ => Ok(()),
+    }
+}
 
 /// The scenario's errors that are not a value outside a range: a key whose value does not fit
 /// (an unknown controller, a plant step too coarse for the scenario's rates).
@@ -377,6 +396,7 @@ impl Scenario {
     /// Parse from an already-edited TOML value (used by `sweep`).
     pub fn from_toml_value(mut value: toml::Value, origin: &str) -> Result<Self, ScenarioError> {
         let cut_stretches = resolve_process(&mut value, origin)?;
+        check_controller(&value, origin)?;
         let mut s: Scenario =
             value
                 .try_into()
@@ -653,16 +673,6 @@ impl Scenario {
             "up to control.rate_hz",
         )?;
         self.validate_sensor(&c)?;
-        if !CONTROLLERS.contains(&self.control.controller.as_str()) {
-            return Err(c.invalid(
-                "control.controller",
-                format!(
-                    "`{}` is not one of {}",
-                    self.control.controller,
-                    CONTROLLERS.join(", ")
-                ),
-            ));
-        }
         let pl = &self.plant;
         c.range("plant.substeps", pl.substeps as f64, 1.0, 1000.0)?;
         c.range_because(
@@ -1390,13 +1400,13 @@ mod tests {
                 .to_string()
                 .contains("sensor.rate_hz")
         );
-        let mut s = Scenario::preset("paper-sim").unwrap();
-        s.control.controller = "pid".into();
-        assert!(
-            s.validate("x")
-                .unwrap_err()
-                .to_string()
-                .contains("control.controller")
+        let mut v: toml::Value =
+            toml::from_str(&Scenario::preset("paper-sim").unwrap().to_toml_string()).unwrap();
+        v["control"]["controller"] = "pid".into();
+        assert_eq!(
+            Scenario::from_toml_value(v, "x").unwrap_err().to_string(),
+            "x: `control.controller`: `pid` is not one of none, impedance, pi-admittance, \
+             pi-admittance-gs, fdafc-normal, fdafc, fdafc-paper, railmill"
         );
         let mut s = Scenario::preset("paper-sim").unwrap();
         s.segments[1].to_mm = 5000.0;

@@ -13,14 +13,12 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 use anyhow::Context;
+use railmill_control::ControllerKind;
 use railmill_sim::{RunResult, Trace};
 use serde_json::{Map, Value, json};
 
 /// The paper's figures (a copy of shared/paper/tables.toml kept in the repository).
 pub const PAPER_TABLES: &str = include_str!("../../../../presets/paper/tables.toml");
-
-/// Every controller, in report order.
-pub const CONTROLLERS: &[&str] = railmill_sim::scenario::CONTROLLERS;
 
 /// The paper's figures, parsed.
 pub fn paper() -> anyhow::Result<toml::Table> {
@@ -38,7 +36,7 @@ pub(crate) fn pget(p: &toml::Table, path: &[&str]) -> Option<f64> {
         .or_else(|| cur.as_integer().map(|i| i as f64))
 }
 
-pub(crate) fn find<'a>(runs: &'a [RunResult], controller: &str) -> Option<&'a RunResult> {
+pub(crate) fn find(runs: &[RunResult], controller: ControllerKind) -> Option<&RunResult> {
     runs.iter().find(|r| r.controller == controller)
 }
 
@@ -47,7 +45,7 @@ pub fn reproduce_json(sim: &[RunResult], exp: &[RunResult]) -> Value {
     let mut simulation = Map::new();
     for seg in ["A", "B", "C"] {
         let mut per = Map::new();
-        for c in CONTROLLERS {
+        for c in ControllerKind::ALL {
             if let Some(m) = find(sim, c).and_then(|r| r.segment(seg)) {
                 per.insert(
                     c.to_string(),
@@ -70,7 +68,7 @@ pub fn reproduce_json(sim: &[RunResult], exp: &[RunResult]) -> Value {
     let mut experiment = Map::new();
     for seg in ["X", "Y", "Z"] {
         let mut per = Map::new();
-        for c in CONTROLLERS {
+        for c in ControllerKind::ALL {
             if let Some(m) = find(exp, c).and_then(|r| r.segment(seg)) {
                 per.insert(
                     c.to_string(),
@@ -138,9 +136,9 @@ field's spectrum).\n\n";
 pub fn paper_tables(sim: &[RunResult], exp: &[RunResult]) -> anyhow::Result<String> {
     let p = paper()?;
     let mut out = String::new();
-    let none = find(sim, "none");
-    let normal = find(sim, "fdafc-normal");
-    let comp = find(sim, "fdafc");
+    let none = find(sim, ControllerKind::None);
+    let normal = find(sim, ControllerKind::FdafcNormal);
+    let comp = find(sim, ControllerKind::Fdafc);
     out.push_str(NOTE_SIM);
     for (i, seg) in ["A", "B", "C"].iter().enumerate() {
         let g = |r: Option<&RunResult>, f: fn(&railmill_sim::SegmentMetrics) -> f64| {
@@ -232,8 +230,8 @@ pub fn paper_tables(sim: &[RunResult], exp: &[RunResult]) -> anyhow::Result<Stri
         "| segment | source | mean | SD | peak-to-peak | mean change | SD reduction | p2p reduction |"
     )?;
     writeln!(out, "|---|---|---|---|---|---|---|---|")?;
-    let enone = find(exp, "none");
-    let ecomp = find(exp, "fdafc");
+    let enone = find(exp, ControllerKind::None);
+    let ecomp = find(exp, ControllerKind::Fdafc);
     for seg in ["X", "Y", "Z"] {
         let pm = |c: &str, k: &str| pget(&p, &["experiment", seg, c, k]);
         let rm = |r: Option<&RunResult>| {
@@ -357,7 +355,7 @@ pub fn peer_table(runs: &[RunResult]) -> String {
         .map(|r| r.segments.iter().map(|s| s.name.clone()).collect())
         .unwrap_or_default();
     for seg in &segs {
-        for c in CONTROLLERS {
+        for c in ControllerKind::ALL {
             if let Some(m) = find(runs, c).and_then(|r| r.segment(seg)) {
                 let _ = writeln!(
                     out,
@@ -455,7 +453,7 @@ pub fn write_metrics_csv(path: &Path, runs: &[RunResult]) -> anyhow::Result<()> 
                 w.write_record(&h)?;
                 header_done = true;
             }
-            let mut row = vec![r.scenario.clone(), r.controller.clone()];
+            let mut row = vec![r.scenario.clone(), r.controller.to_string()];
             row.extend(obj.values().map(|v| match v {
                 Value::String(s) => s.clone(),
                 other => other.to_string(),

@@ -4,6 +4,7 @@
 use std::path::Path;
 
 use plotters::style::RGBColor;
+use railmill_control::ControllerKind;
 use railmill_sim::{RunResult, Trace};
 
 use super::figures::{self, C_CTRL, C_NONE, C_REF, Panel, Series};
@@ -137,9 +138,9 @@ pub const FIGURE_STEMS: &[&str] = &[
 /// with its reason in the result; the others are still drawn.
 pub fn write_figures(dir: &Path, sim: &[RunResult], exp: &[RunResult]) -> FiguresWritten {
     let mut written = FiguresWritten::default();
-    let none = find(sim, "none");
-    let normal = find(sim, "fdafc-normal");
-    let comp = find(sim, "fdafc");
+    let none = find(sim, ControllerKind::None);
+    let normal = find(sim, ControllerKind::FdafcNormal);
+    let comp = find(sim, ControllerKind::Fdafc);
     let segs = [("A", 5, 6), ("B", 7, 8), ("C", 9, 10)];
     for (seg, fig_n, fig_c) in segs {
         let Some(bounds) = none
@@ -262,7 +263,10 @@ pub fn write_figures(dir: &Path, sim: &[RunResult], exp: &[RunResult]) -> Figure
             written.record(stem, drawn);
         }
     }
-    if let (Some(n), Some(c)) = (find(exp, "none"), find(exp, "fdafc")) {
+    if let (Some(n), Some(c)) = (
+        find(exp, ControllerKind::None),
+        find(exp, ControllerKind::Fdafc),
+    ) {
         let mut panels = Vec::new();
         for (i, seg) in ["X", "Y", "Z"].iter().enumerate() {
             let Some(m) = n.segment(seg) else { continue };

@@ -15,6 +15,7 @@
 //!   (mean and maximum tangential and normal error; in the experiment also the resultant SD and
 //!   peak-to-peak).
 
+use railmill_control::ControllerKind;
 use railmill_sim::{RunResult, SegmentMetrics};
 use serde::Serialize;
 
@@ -50,7 +51,11 @@ pub struct Verdict {
     pub pass: bool,
 }
 
-fn segment<'a>(runs: &'a [RunResult], controller: &str, seg: &str) -> Option<&'a SegmentMetrics> {
+fn segment<'a>(
+    runs: &'a [RunResult],
+    controller: ControllerKind,
+    seg: &str,
+) -> Option<&'a SegmentMetrics> {
     find(runs, controller).and_then(|r| r.segment(seg))
 }
 
@@ -76,7 +81,7 @@ pub fn verdicts(p: &toml::Table, sim: &[RunResult], exp: &[RunResult]) -> Vec<Ve
         ),
     ] {
         for seg in segs {
-            let Some(m) = segment(runs, "none", seg) else {
+            let Some(m) = segment(runs, ControllerKind::None, seg) else {
                 continue;
             };
             for &q in quantities {
@@ -101,7 +106,10 @@ pub fn verdicts(p: &toml::Table, sim: &[RunResult], exp: &[RunResult]) -> Vec<Ve
     }
     // reductions: simulation
     for seg in ["A", "B", "C"] {
-        let (Some(n), Some(f)) = (segment(sim, "none", seg), segment(sim, "fdafc", seg)) else {
+        let (Some(n), Some(f)) = (
+            segment(sim, ControllerKind::None, seg),
+            segment(sim, ControllerKind::Fdafc, seg),
+        ) else {
             continue;
         };
         for q in ["tangential_error_n", "normal_error_n"] {
@@ -119,7 +127,10 @@ pub fn verdicts(p: &toml::Table, sim: &[RunResult], exp: &[RunResult]) -> Vec<Ve
     }
     // reductions and mean change: experiment
     for seg in ["X", "Y", "Z"] {
-        let (Some(n), Some(f)) = (segment(exp, "none", seg), segment(exp, "fdafc", seg)) else {
+        let (Some(n), Some(f)) = (
+            segment(exp, ControllerKind::None, seg),
+            segment(exp, ControllerKind::Fdafc, seg),
+        ) else {
             continue;
         };
         for q in ["sd_n", "p2p_n"] {
@@ -166,10 +177,10 @@ pub fn verdicts(p: &toml::Table, sim: &[RunResult], exp: &[RunResult]) -> Vec<Ve
         (exp, "paper-experiment", ["X", "Y", "Z"], true),
     ] {
         for seg in segs {
-            let Some(fm) = segment(runs, "fdafc", seg) else {
+            let Some(fm) = segment(runs, ControllerKind::Fdafc, seg) else {
                 continue;
             };
-            for base in ["impedance", "pi-admittance"] {
+            for base in [ControllerKind::Impedance, ControllerKind::PiAdmittance] {
                 let Some(b) = segment(runs, base, seg) else {
                     continue;
                 };
@@ -195,7 +206,7 @@ pub fn verdicts(p: &toml::Table, sim: &[RunResult], exp: &[RunResult]) -> Vec<Ve
                         paper: None,
                         railmill: x,
                         reference: y,
-                        reference_source: base,
+                        reference_source: base.name(),
                         rule: format!("≤ `{base}`"),
                         pass: x <= y,
                     });

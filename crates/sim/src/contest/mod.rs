@@ -23,12 +23,12 @@ pub mod tune;
 use rayon::prelude::*;
 use serde::Serialize;
 
-use railmill_control::ControlParams;
+use railmill_control::{ControlParams, ControllerKind};
 
 use crate::metrics::SegmentMetrics;
 use crate::result::RunResult;
 use crate::run::{RunOptions, simulate_with};
-use crate::scenario::{CONTROLLERS, Scenario};
+use crate::scenario::Scenario;
 use stats::{Better, Estimate};
 
 /// Seeds `1 ..= TUNING_SEED_MAX` are for tuning; evaluation seeds start at
@@ -142,8 +142,8 @@ pub struct ControllerSpec {
     /// The name it is reported under (what the user wrote: `pi-admittance`,
     /// `fdafc@my-gains.toml`).
     pub label: String,
-    /// Controller kind (one of [`CONTROLLERS`]).
-    pub kind: String,
+    /// The controller.
+    pub kind: ControllerKind,
     /// Its parameters; `None` = the scenario's (`control.params`, resolved per kind).
     pub params: Option<ControlParams>,
 }
@@ -160,27 +160,27 @@ impl ControllerSpec {
             Some((k, p)) => (k.trim(), Some(p.trim())),
             None => (spec.trim(), None),
         };
-        if !CONTROLLERS.contains(&kind) {
+        let Ok(kind) = kind.parse::<ControllerKind>() else {
             return Err(err(format!(
                 "unknown controller `{kind}` (one of {}; KIND or KIND@PARAMS)",
-                CONTROLLERS.join(", ")
+                ControllerKind::ALL.map(ControllerKind::name).join(", ")
             )));
-        }
+        };
         let params = match params {
             Some(p) => Some(ControlParams::load(p).map_err(|e| err(e.to_string()))?),
             None => None,
         };
         Ok(Self {
             label: spec.trim().to_string(),
-            kind: kind.to_string(),
+            kind,
             params,
         })
     }
     /// A spec with explicit parameters.
-    pub fn with_params(label: &str, kind: &str, params: ControlParams) -> Self {
+    pub fn with_params(label: &str, kind: ControllerKind, params: ControlParams) -> Self {
         Self {
             label: label.to_string(),
-            kind: kind.to_string(),
+            kind,
             params: Some(params),
         }
     }
@@ -279,7 +279,7 @@ pub fn run_jobs(jobs: &[Job], done: &(dyn Fn() + Sync)) -> Vec<SeedRun> {
         .map(|j| {
             let r = simulate_with(
                 &j.scenario,
-                &j.controller.kind,
+                j.controller.kind,
                 j.controller.params.as_ref(),
                 &RunOptions::default(),
             )
@@ -407,13 +407,17 @@ mod tests {
     fn controller_specs_name_kind_and_parameters() {
         let s = ControllerSpec::parse("pi-admittance@paper").unwrap();
         assert_eq!(
-            (s.label.as_str(), s.kind.as_str()),
-            ("pi-admittance@paper", "pi-admittance")
+            (s.label.as_str(), s.kind),
+            ("pi-admittance@paper", ControllerKind::PiAdmittance)
         );
         assert!(s.params.is_some());
         assert!(ControllerSpec::parse("fdafc").unwrap().params.is_none());
         let e = ControllerSpec::parse("pid").unwrap_err().to_string();
-        assert!(e.contains("pid") && e.contains("pi-admittance"), "{e}");
+        assert_eq!(
+            e,
+            "controller `pid`: unknown controller `pid` (one of none, impedance, pi-admittance, \
+             pi-admittance-gs, fdafc-normal, fdafc, fdafc-paper, railmill; KIND or KIND@PARAMS)"
+        );
         let e = ControllerSpec::parse("fdafc@nowhere.toml")
             .unwrap_err()
             .to_string();
@@ -433,9 +437,9 @@ mod tests {
     #[test]
     fn a_normal_pass_finishes_for_every_controller_and_a_delayed_loop_retracts() {
         let sc = short();
-        let specs: Vec<ControllerSpec> = CONTROLLERS
+        let specs: Vec<ControllerSpec> = ControllerKind::ALL
             .iter()
-            .map(|c| ControllerSpec::parse(c).unwrap())
+            .map(|c| ControllerSpec::parse(c.name()).unwrap())
             .collect();
         let delayed = crate::sweep::apply(&sc, "sensor.delay_ms", 40.0, false).unwrap();
         let fdafc = ControllerSpec::parse("fdafc").unwrap();
@@ -456,10 +460,10 @@ mod tests {
             controller: &paper,
         });
         let runs = run_jobs(&jobs, &|| {});
-        let (normal, extra) = runs.split_at(CONTROLLERS.len());
+        let (normal, extra) = runs.split_at(ControllerKind::ALL.len());
         let (delayed_run, paper_run) = (&extra[0], &extra[1]);
-        for (c, r) in CONTROLLERS.iter().zip(normal) {
-            if *c != "fdafc-paper" {
+        for (c, r) in ControllerKind::ALL.iter().zip(normal) {
+            if *c != ControllerKind::FdafcPaper {
                 assert!(r.completed().is_some(), "{c}: {:?}", r.stop());
             }
         }
@@ -486,9 +490,9 @@ mod tests {
         let ss = retracted(paper_run, "fdafc-paper@paper");
         assert!(ss.s_mm < 50.0, "{ss:?}");
         // fdafc-paper tuned: its bounce on and off the edge is retracted before segment X
-        let i = CONTROLLERS
+        let i = ControllerKind::ALL
             .iter()
-            .position(|c| *c == "fdafc-paper")
+            .position(|c| *c == ControllerKind::FdafcPaper)
             .unwrap();
         let ss = retracted(
             &normal[i],

@@ -29,8 +29,8 @@ use std::sync::Mutex;
 use argmin::core::{CostFunction, Executor};
 use argmin::solver::neldermead::NelderMead;
 
-use railmill_control::ControlParams;
 use railmill_control::provenance::TunedBy;
+use railmill_control::{ControlParams, ControllerKind};
 
 use super::{ContestError, ControllerSpec, Job, SeedRun, run_jobs, with_seed};
 use crate::scenario::Scenario;
@@ -158,15 +158,15 @@ const RAILMILL: &[Gain] = &[
 /// The gains `railmill tune` searches for controller `kind` (empty: nothing to tune). The
 /// PI-admittance pair is the same for the fixed and the gain-scheduled form (the schedule
 /// scales those gains by k_n/k̂).
-pub fn gains(kind: &str) -> &'static [Gain] {
+pub fn gains(kind: ControllerKind) -> &'static [Gain] {
     match kind {
-        "impedance" => IMPEDANCE,
-        "pi-admittance" | "pi-admittance-gs" => PI_ADMITTANCE,
-        "fdafc-normal" => FDAFC_NORMAL,
-        "fdafc" => FDAFC,
-        "fdafc-paper" => FDAFC_PAPER,
-        "railmill" => RAILMILL,
-        _ => &[],
+        ControllerKind::None => &[],
+        ControllerKind::Impedance => IMPEDANCE,
+        ControllerKind::PiAdmittance | ControllerKind::PiAdmittanceGs => PI_ADMITTANCE,
+        ControllerKind::FdafcNormal => FDAFC_NORMAL,
+        ControllerKind::Fdafc => FDAFC,
+        ControllerKind::FdafcPaper => FDAFC_PAPER,
+        ControllerKind::Railmill => RAILMILL,
     }
 }
 
@@ -255,12 +255,12 @@ pub fn cost_of_runs(sc: &Scenario, runs: &[SeedRun], w: &CostWeights) -> f64 {
 /// margin run in parallel).
 pub fn evaluate(
     sc: &Scenario,
-    kind: &str,
+    kind: ControllerKind,
     params: &ControlParams,
     seeds: &[u64],
     w: &CostWeights,
 ) -> Result<f64, ContestError> {
-    let spec = ControllerSpec::with_params(kind, kind, params.clone());
+    let spec = ControllerSpec::with_params(kind.name(), kind, params.clone());
     let margin = crate::sweep::apply(
         sc,
         super::robustness::STIFFNESS_KEY,
@@ -358,7 +358,7 @@ pub struct TuneSetup {
     pub length_mm: Option<f64>,
     /// The scenario, already cut to `length_mm`.
     pub scenario: Scenario,
-    pub kind: String,
+    pub kind: ControllerKind,
     /// The base parameters' name as given (preset or file), recorded.
     pub base_name: String,
     pub base: ControlParams,
@@ -418,7 +418,7 @@ impl CostFunction for Problem<'_> {
             Ok(Err(_refused)) => REFUSED * w.failure,
             Ok(Ok(p)) => match evaluate(
                 &self.setup.scenario,
-                &self.setup.kind,
+                self.setup.kind,
                 &p,
                 &self.setup.seeds,
                 w,
@@ -446,7 +446,7 @@ pub fn tune(
     setup: &TuneSetup,
     progress: &(dyn Fn(usize, f64, f64) + Sync),
 ) -> Result<TuneOutput, ContestError> {
-    let gains = gains(&setup.kind);
+    let gains = gains(setup.kind);
     if gains.is_empty() {
         return Err(ContestError::Tune(format!(
             "controller `{}` has no gains to tune",
@@ -520,7 +520,7 @@ pub fn tune(
     let mut params = apply_factors(&setup.base, gains, &best.factors)?
         .map_err(|e| ContestError::Tune(format!("the best point is refused: {e}")))?;
     let record = TunedBy {
-        controller: setup.kind.clone(),
+        controller: setup.kind.name().to_string(),
         scenario: setup.scenario_name.clone(),
         length_mm: setup.length_mm,
         base: setup.base_name.clone(),
@@ -587,7 +587,10 @@ pub fn check_tuned(p: &ControlParams, replay: usize) -> Result<TunedCheck, Conte
         .tuned
         .as_ref()
         .ok_or_else(|| bad("no [tuned] record: not a tuner's output".into()))?;
-    let gains = gains(&r.controller);
+    // the record's controller as the file names it (a name no controller has declares no
+    // gains, and is refused below as recorded gains that are not its declared ones)
+    let kind = r.controller.parse::<ControllerKind>();
+    let gains = kind.as_ref().map_or(&[][..], |&k| gains(k));
     let names: Vec<&str> = gains.iter().map(|g| g.name).collect();
     if r.gains != names || r.factors.len() != gains.len() {
         return Err(bad(format!(
@@ -622,7 +625,8 @@ pub fn check_tuned(p: &ControlParams, replay: usize) -> Result<TunedCheck, Conte
     let sc = tuning_scenario(&r.scenario, r.length_mm)?;
     let mut plain = p.clone();
     plain.tuned = None;
-    let cost = evaluate(&sc, &r.controller, &plain, &r.seeds, &WEIGHTS)?;
+    let kind = kind.map_err(|e| bad(e.to_string()))?;
+    let cost = evaluate(&sc, kind, &plain, &r.seeds, &WEIGHTS)?;
     if (cost - r.cost).abs() > COST_TOLERANCE * r.cost.abs().max(1.0) {
         return Err(bad(format!(
             "the gains' cost at seeds {:?} of `{}` is {cost}, the record says {}: the file is not what the tuner wrote, or the plant changed since (re-tune)",
@@ -633,7 +637,7 @@ pub fn check_tuned(p: &ControlParams, replay: usize) -> Result<TunedCheck, Conte
         scenario_name: r.scenario.clone(),
         length_mm: r.length_mm,
         scenario: sc,
-        kind: r.controller.clone(),
+        kind,
         base_name: r.base.clone(),
         base,
         seeds: r.seeds.clone(),
@@ -663,7 +667,7 @@ mod tests {
     #[test]
     fn every_declared_gain_is_a_float_key_of_the_paper_preset_with_factor_one_inside() {
         let p = ControlParams::preset("paper").unwrap();
-        for kind in crate::scenario::CONTROLLERS {
+        for kind in ControllerKind::ALL {
             for g in gains(kind) {
                 assert!(g.lo < 1.0 && 1.0 < g.hi, "{kind} {}", g.name);
                 for k in g.keys {
@@ -745,7 +749,7 @@ mod tuning_runs {
             scenario_name: scenario.to_string(),
             length_mm: None,
             scenario: Scenario::load(scenario).unwrap(),
-            kind: "pi-admittance".into(),
+            kind: ControllerKind::PiAdmittance,
             base_name: "paper".into(),
             base: ControlParams::preset("paper").unwrap(),
             seeds: vec![1],
@@ -777,7 +781,7 @@ mod tuning_runs {
         );
         let base_cost = evaluate(
             &setup.scenario,
-            "pi-admittance",
+            ControllerKind::PiAdmittance,
             &setup.base,
             &[1],
             &WEIGHTS,
@@ -819,7 +823,7 @@ mod tuning_runs {
     fn a_point_outside_the_box_is_recorded_at_its_projection_with_its_own_cost() {
         let (_dir, scenario) = short();
         let setup = pi_admittance_setup(&scenario, 1);
-        let gains = gains("pi-admittance");
+        let gains = gains(ControllerKind::PiAdmittance);
         let problem = Problem {
             setup: &setup,
             gains,
@@ -839,7 +843,14 @@ mod tuning_runs {
         let p = apply_factors(&setup.base, gains, &h[0].factors)
             .unwrap()
             .unwrap();
-        let own = evaluate(&setup.scenario, "pi-admittance", &p, &[1], &WEIGHTS).unwrap();
+        let own = evaluate(
+            &setup.scenario,
+            ControllerKind::PiAdmittance,
+            &p,
+            &[1],
+            &WEIGHTS,
+        )
+        .unwrap();
         assert_eq!(
             h[0].cost, own,
             "the history holds the projection's own cost"
@@ -862,7 +873,7 @@ mod shipped {
     #[test]
     fn shipped_presets_are_the_tuners_output() {
         let names = railmill_control::params::PRESETS.names();
-        for kind in crate::scenario::CONTROLLERS {
+        for kind in ControllerKind::ALL {
             let name = format!("tuned-{kind}");
             assert_eq!(
                 names.contains(&name.as_str()),

@@ -154,7 +154,7 @@ fn check_run(sc: &Scenario) -> Result<(), TestCaseError> {
         .min((sc.rail.approach_mm + 3.0) / sc.feed_mm_s() + 0.05);
     SimWorld::build(&short)
         .map_err(|e| TestCaseError::fail(format!("loaded but the cell does not build: {e}")))?;
-    match simulate(&short, &short.control.controller, &RunOptions::default()) {
+    match simulate(&short, short.control.controller, &RunOptions::default()) {
         Ok(r) => {
             for g in &r.segments {
                 for (what, v) in [
@@ -397,7 +397,12 @@ fn a_tool_damping_the_physics_step_cannot_resolve_is_refused() {
     let text = text.replacen("substeps = 5", "substeps = 11", 1);
     let mut sc = Scenario::from_toml_str(&text, "s.toml").unwrap();
     sc.duration_s = 0.5;
-    let r = simulate(&sc, "fdafc", &RunOptions::default()).unwrap();
+    let r = simulate(
+        &sc,
+        railmill_control::ControllerKind::Fdafc,
+        &RunOptions::default(),
+    )
+    .unwrap();
     assert!((r.sim_time_s - 0.5).abs() < 2e-3, "{}", r.sim_time_s);
 }
 

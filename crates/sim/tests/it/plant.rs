@@ -3,6 +3,7 @@
 
 use assert_no_alloc::{AllocDisabler, assert_no_alloc};
 use nalgebra::Vector3;
+use railmill_control::ControllerKind;
 use railmill_control::hw::{ForceTorqueSource, JointCommand, RobotLink};
 use railmill_process::CosimFrame;
 use railmill_sim::plant::Plant;
@@ -26,7 +27,7 @@ fn same_scenario_and_seed_give_bit_identical_results() {
     let sc = short("paper-sim", 40.0);
     let a = simulate(
         &sc,
-        "fdafc",
+        ControllerKind::Fdafc,
         &RunOptions {
             trace: true,
             progress: None,
@@ -35,7 +36,7 @@ fn same_scenario_and_seed_give_bit_identical_results() {
     .unwrap();
     let b = simulate(
         &sc,
-        "fdafc",
+        ControllerKind::Fdafc,
         &RunOptions {
             trace: true,
             progress: None,
@@ -54,7 +55,7 @@ fn same_scenario_and_seed_give_bit_identical_results() {
     assert_eq!(a.trace, b.trace, "every trace sample is bit-identical");
     let mut other = sc.clone();
     other.set_seed(sc.seed + 1);
-    let c = simulate(&other, "fdafc", &RunOptions::default()).unwrap();
+    let c = simulate(&other, ControllerKind::Fdafc, &RunOptions::default()).unwrap();
     assert_ne!(
         a.segments[0].sd_n.to_bits(),
         c.segments[0].sd_n.to_bits(),
@@ -104,8 +105,9 @@ fn halving_the_physics_step_changes_the_metrics_by_under_2_percent() {
                 s
             })
             .collect();
-        for controller in railmill_sim::scenario::CONTROLLERS {
-            let run = |s: &Scenario| simulate(s, controller, &RunOptions::default()).unwrap();
+        for kind in ControllerKind::ALL {
+            let controller = kind.name();
+            let run = |s: &Scenario| simulate(s, kind, &RunOptions::default()).unwrap();
             let (a, b) = (run(&sc), run(&fine));
             assert!(!a.segments.is_empty());
             match (&a.safety_stop, &b.safety_stop) {
@@ -160,7 +162,7 @@ fn halving_the_physics_step_changes_the_metrics_by_under_2_percent() {
                     );
                     eprintln!("{line}");
                     if rel >= 0.02 && rel > 2.0 * floor {
-                        if OPEN.contains(&(scenario, *controller)) {
+                        if OPEN.contains(&(scenario, controller)) {
                             eprintln!("  (open, not asserted)");
                         } else {
                             bad.push(line);
@@ -206,7 +208,7 @@ fn tooth_forces_converge_with_the_physics_step() {
         progress: None,
     };
     let mut bad = Vec::new();
-    for controller in ["none", "fdafc"] {
+    for controller in [ControllerKind::None, ControllerKind::Fdafc] {
         let ra = simulate(&sc, controller, &traced).unwrap();
         let rb = simulate(&fine, controller, &RunOptions::default()).unwrap();
         let ro = simulate(&averaged, controller, &traced).unwrap();
@@ -282,7 +284,7 @@ fn a_step_too_coarse_for_the_tooth_frequency_is_refused() {
 fn uncontrolled_paper_sim_segments_a_and_b_are_near_the_paper() {
     // The calibration target on a real preset: `none` within ±15 % of Tables 2 and 3.
     let sc = short("paper-sim", 250.0);
-    let r = simulate(&sc, "none", &RunOptions::default()).unwrap();
+    let r = simulate(&sc, ControllerKind::None, &RunOptions::default()).unwrap();
     let a = r.segment("A").unwrap();
     let b = r.segment("B").unwrap();
     for (what, got, paper) in [
@@ -414,11 +416,10 @@ fn plant_advance_does_not_allocate() {
 fn a_hand_driven_sim_world_is_the_simulation() {
     // What a real-time driver does with `SimWorld` (read its ports, step, write, then advance)
     // gives exactly what `simulate` reports: both build the world the same way.
-    use railmill_control::ControllerKind;
     use railmill_control::hw::RobotLink;
     use railmill_sim::run::{SimWorld, read_ports};
     let sc = short("paper-sim", 15.0);
-    let r = simulate(&sc, "fdafc", &RunOptions::default()).unwrap();
+    let r = simulate(&sc, ControllerKind::Fdafc, &RunOptions::default()).unwrap();
     let mut world = SimWorld::build(&sc).unwrap();
     let mut cycle = world.control_cycle(ControllerKind::Fdafc).unwrap();
     let length = sc.length_mm() * 1e-3;
@@ -453,7 +454,7 @@ fn paper_experiment_robot_is_stable_in_free_space() {
     sc.validate("test").unwrap();
     let r = simulate(
         &sc,
-        "none",
+        ControllerKind::None,
         &RunOptions {
             trace: true,
             ..Default::default()
