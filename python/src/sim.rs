@@ -13,7 +13,7 @@ use railmill_control::hw::RobotLink;
 use railmill_control::{ControllerKind, SafetyState};
 use railmill_sim::contest::compare::compare as run_compare;
 use railmill_sim::contest::{ControllerSpec, evaluation_seeds};
-use railmill_sim::run::{RunOptions, SimError, SimWorld, simulate_with_params};
+use railmill_sim::run::{RunOptions, SimError, SimWorld, simulate_with};
 use railmill_sim::sweep::{Vary, plan};
 use railmill_sim::{RunResult, Scenario, SegmentMetrics, Trace};
 
@@ -188,7 +188,7 @@ pub fn simulate(
     let (r, wall) = py
         .detach(|| {
             let t0 = Instant::now();
-            let r = simulate_with_params(
+            let r = simulate_with(
                 &sc,
                 controller,
                 params.as_ref(),

@@ -5,13 +5,19 @@ use anyhow::{Context, bail};
 use clap::{Args, Subcommand};
 use nalgebra::{Isometry3, Matrix3, Translation3, UnitQuaternion, Vector3, Vector6};
 use railmill_robot::{
-    IkOptions, JointType, JointVec, RedundancyParams, RedundancyResolver, Robot7, RobotWorkspace,
-    Wrench, crba, forward_dynamics, forward_kinematics, inverse_kinematics, rnea, tool_jacobian,
+    IkOptions, JointType, JointVec, RedundancyParams, RedundancyResolver, RobotModel,
+    RobotWorkspace, Wrench, crba, forward_dynamics, forward_kinematics, inverse_kinematics, rnea,
+    tool_jacobian,
 };
 use serde_json::{Value, json};
 
 use crate::Ctx;
 use crate::output::print_json;
+
+/// The joint count the robot commands are built for: the paper's robot (railmill-robot's
+/// `Robot7`, the `paper-7dof` preset). The commands are generic over it; a robot file with
+/// another count is refused by railmill-robot, naming the count it found.
+const DOF: usize = 7;
 
 /// Which robot: a preset name or a .toml / .urdf file.
 #[derive(Args, Clone)]
@@ -47,15 +53,15 @@ pub struct StateArgs {
 }
 
 /// A parsed [`StateArgs`].
-struct State {
-    m: Robot7,
-    ws: RobotWorkspace<7>,
-    q: JointVec<7>,
-    qd: JointVec<7>,
+struct State<const N: usize> {
+    m: RobotModel<N>,
+    ws: RobotWorkspace<N>,
+    q: JointVec<N>,
+    qd: JointVec<N>,
     wrench: Option<Wrench>,
 }
 
-fn state(a: &StateArgs) -> anyhow::Result<State> {
+fn state<const N: usize>(a: &StateArgs) -> anyhow::Result<State<N>> {
     let (m, q, ws) = robot_at(&a.robot, &a.q)?;
     Ok(State {
         m,
@@ -135,16 +141,16 @@ pub struct BenchArgs {
     portable: bool,
 }
 
-fn load(r: &RobotArg) -> anyhow::Result<Robot7> {
-    Robot7::load(&r.robot).with_context(|| format!("loading robot `{}`", r.robot))
+fn load<const N: usize>(r: &RobotArg) -> anyhow::Result<RobotModel<N>> {
+    RobotModel::load(&r.robot).with_context(|| format!("loading robot `{}`", r.robot))
 }
 
 /// The robot, `--q` (default: home) checked against its limits, and a workspace: what every
 /// per-state command starts from.
-fn robot_at(
+fn robot_at<const N: usize>(
     robot: &RobotArg,
     q: &QArg,
-) -> anyhow::Result<(Robot7, JointVec<7>, RobotWorkspace<7>)> {
+) -> anyhow::Result<(RobotModel<N>, JointVec<N>, RobotWorkspace<N>)> {
     let m = load(robot)?;
     let q = joint_vec("q", q.q.as_deref(), m.home())?;
     check_limits(&m, &q)?;
@@ -174,10 +180,14 @@ fn parse_list(name: &str, text: &str, n: usize) -> anyhow::Result<Vec<f64>> {
         .collect()
 }
 
-fn joint_vec(name: &str, text: Option<&str>, default: JointVec<7>) -> anyhow::Result<JointVec<7>> {
+fn joint_vec<const N: usize>(
+    name: &str,
+    text: Option<&str>,
+    default: JointVec<N>,
+) -> anyhow::Result<JointVec<N>> {
     match text {
         None => Ok(default),
-        Some(t) => Ok(JointVec::from_column_slice(&parse_list(name, t, 7)?)),
+        Some(t) => Ok(JointVec::from_column_slice(&parse_list(name, t, N)?)),
     }
 }
 
@@ -192,7 +202,7 @@ fn wrench(text: Option<&str>) -> anyhow::Result<Option<Wrench>> {
     .transpose()
 }
 
-fn check_limits(m: &Robot7, q: &JointVec<7>) -> anyhow::Result<()> {
+fn check_limits<const N: usize>(m: &RobotModel<N>, q: &JointVec<N>) -> anyhow::Result<()> {
     for (i, j) in m.joints().iter().enumerate() {
         if q[i] < j.q_min || q[i] > j.q_max {
             bail!(
@@ -220,7 +230,7 @@ fn mat3(m: &Matrix3<f64>) -> Value {
     )
 }
 
-fn list(v: &JointVec<7>) -> Value {
+fn list<const N: usize>(v: &JointVec<N>) -> Value {
     json!(v.iter().copied().collect::<Vec<f64>>())
 }
 
@@ -231,7 +241,7 @@ fn pose_rows(p: &Isometry3<f64>) -> Vec<Vec<f64>> {
         .collect()
 }
 
-fn show_json(m: &Robot7) -> Value {
+fn show_json<const N: usize>(m: &RobotModel<N>) -> Value {
     let joints: Vec<Value> = m
         .joints()
         .iter()
@@ -284,16 +294,20 @@ fn print_matrix(name: &str, rows: &[Vec<f64>]) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn print_vec(name: &str, v: &JointVec<7>) -> anyhow::Result<()> {
+fn print_vec<const N: usize>(name: &str, v: &JointVec<N>) -> anyhow::Result<()> {
     let cells: Vec<String> = v.iter().map(|x| format!("{x:.6}")).collect();
     outln!("{name}: [{}]", cells.join(", "));
     Ok(())
 }
 
 pub fn run(ctx: Ctx, c: RobotCmd) -> anyhow::Result<()> {
+    run_for::<DOF>(ctx, c)
+}
+
+fn run_for<const N: usize>(ctx: Ctx, c: RobotCmd) -> anyhow::Result<()> {
     match c {
         RobotCmd::Show { robot } => {
-            let m = load(&robot)?;
+            let m = load::<N>(&robot)?;
             if ctx.json {
                 return print_json(&show_json(&m));
             }
@@ -349,7 +363,7 @@ pub fn run(ctx: Ctx, c: RobotCmd) -> anyhow::Result<()> {
             Ok(())
         }
         RobotCmd::Fk { robot, q } => {
-            let (m, q, mut ws) = robot_at(&robot, &q)?;
+            let (m, q, mut ws) = robot_at::<N>(&robot, &q)?;
             let pose = forward_kinematics(&m, &mut ws, &q);
             let rows = pose_rows(&pose);
             if ctx.json {
@@ -359,10 +373,10 @@ pub fn run(ctx: Ctx, c: RobotCmd) -> anyhow::Result<()> {
             Ok(())
         }
         RobotCmd::Jacobian { robot, q } => {
-            let (m, q, mut ws) = robot_at(&robot, &q)?;
+            let (m, q, mut ws) = robot_at::<N>(&robot, &q)?;
             let j = tool_jacobian(&m, &mut ws, &q);
             let rows: Vec<Vec<f64>> = (0..6)
-                .map(|r| (0..7).map(|c| j[(r, c)]).collect())
+                .map(|r| (0..N).map(|c| j[(r, c)]).collect())
                 .collect();
             if ctx.json {
                 return print_json(&json!({ "q": list(&q), "jacobian": rows }));
@@ -380,7 +394,7 @@ pub fn run(ctx: Ctx, c: RobotCmd) -> anyhow::Result<()> {
                 q,
                 qd,
                 wrench: w,
-            } = state(&st)?;
+            } = state::<N>(&st)?;
             let qdd = joint_vec("qdd", qdd.as_deref(), JointVec::zeros())?;
             let tau = rnea(&m, &mut ws, &q, &qd, &qdd, w.as_ref());
             if ctx.json {
@@ -396,7 +410,7 @@ pub fn run(ctx: Ctx, c: RobotCmd) -> anyhow::Result<()> {
                 q,
                 qd,
                 wrench: w,
-            } = state(&st)?;
+            } = state::<N>(&st)?;
             let tau = joint_vec("tau", tau.as_deref(), JointVec::zeros())?;
             let qdd = forward_dynamics(&m, &mut ws, &q, &qd, &tau, w.as_ref());
             if !qdd.iter().all(|v| v.is_finite()) {
@@ -411,7 +425,7 @@ pub fn run(ctx: Ctx, c: RobotCmd) -> anyhow::Result<()> {
             Ok(())
         }
         RobotCmd::Ik { robot, q, xyz, rpy } => {
-            let (m, seed, mut ws) = robot_at(&robot, &q)?;
+            let (m, seed, mut ws) = robot_at::<N>(&robot, &q)?;
             let p = parse_list("xyz", &xyz, 3)?;
             let rot = match rpy.as_deref() {
                 Some(t) => {
@@ -496,7 +510,7 @@ pub fn bench(ctx: Ctx, a: BenchArgs) -> anyhow::Result<()> {
     if a.samples == 0 || a.iters == 0 {
         bail!("--samples and --iters must be at least 1");
     }
-    let m = load(&a.robot)?;
+    let m = load::<DOF>(&a.robot)?;
     railmill_robot::simd::force_portable(a.portable);
     let code_path = if railmill_robot::simd::uses_avx2() {
         "avx2"
@@ -506,7 +520,7 @@ pub fn bench(ctx: Ctx, a: BenchArgs) -> anyhow::Result<()> {
     let mut ws = RobotWorkspace::new(&m);
     let mut res = RedundancyResolver::new(&m, RedundancyParams::default())?;
     let b = Baseline::new(&m, RedundancyParams::default());
-    let mut bw = BaselineWs::<7>::new();
+    let mut bw = BaselineWs::<DOF>::new();
     // A small set of varied states near home, cycled through so that no call sees the inputs
     // of the previous one and nothing is constant-folded.
     let states = railmill_robot::timing::bench_states(&m);

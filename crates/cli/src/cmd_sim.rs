@@ -134,11 +134,6 @@ fn controller_kind(c: &str) -> anyhow::Result<ControllerKind> {
     })
 }
 
-/// The controller `--controller` names, or the scenario's.
-fn controller_or_scenarios(c: Option<&str>, sc: &Scenario) -> anyhow::Result<ControllerKind> {
-    c.map_or(Ok(sc.control.controller), controller_kind)
-}
-
 fn segment_json(m: &SegmentMetrics) -> Value {
     json!({
         "tangential_error_n": m.tangential_error_n,
@@ -181,7 +176,10 @@ fn progress_bar(ctx: Ctx, len: u64, what: &str) -> indicatif::ProgressBar {
 
 pub fn simulate(ctx: Ctx, a: SimulateArgs) -> anyhow::Result<()> {
     let sc = Scenario::load(&a.scenario)?;
-    let controller = controller_or_scenarios(a.controller.as_deref(), &sc)?;
+    let controller = a
+        .controller
+        .as_deref()
+        .map_or(Ok(sc.control.controller), controller_kind)?;
     if let Some(dir) = &a.out {
         open_out(dir)?;
     }
@@ -475,7 +473,10 @@ pub fn scenarios(ctx: Ctx, _a: ScenariosArgs) -> anyhow::Result<()> {
 
 pub fn sweep(ctx: Ctx, a: SweepArgs) -> anyhow::Result<()> {
     let sc = Scenario::load(&a.scenario)?;
-    let controller = controller_or_scenarios(a.controller.as_deref(), &sc)?;
+    let controller = a
+        .controller
+        .as_deref()
+        .map_or(Ok(sc.control.controller), controller_kind)?;
     let vary: Vec<Vary> = a
         .vary
         .iter()

@@ -51,30 +51,30 @@ pub struct InterfaceParams {
     pub filter: SetpointFilter,
 }
 
-/// The interface's state: the delay queue, the filter's memory and the segment being
-/// interpolated.
+/// The interface's state for `N` joints: the delay queue, the filter's memory and the
+/// segment being interpolated.
 #[derive(Debug, Clone)]
-pub struct RobotInterface {
+pub struct RobotInterface<const N: usize> {
     p: InterfaceParams,
-    queue: [JointVec<7>; MAX_DELAY_CYCLES + 1],
+    queue: [JointVec<N>; MAX_DELAY_CYCLES + 1],
     head: usize,
-    avg: [JointVec<7>; MAX_AVERAGE_CYCLES],
-    avg_sum: JointVec<7>,
+    avg: [JointVec<N>; MAX_AVERAGE_CYCLES],
+    avg_sum: JointVec<N>,
     avg_head: usize,
-    lp: JointVec<7>,
+    lp: JointVec<N>,
     lp_alpha: f64,
-    from: JointVec<7>,
-    to: JointVec<7>,
-    vel: JointVec<7>,
-    vel_prev: JointVec<7>,
+    from: JointVec<N>,
+    to: JointVec<N>,
+    vel: JointVec<N>,
+    vel_prev: JointVec<N>,
     /// Physics steps since the last cycle tick.
     since_tick: u64,
     ticks: u64,
 }
 
-impl RobotInterface {
+impl<const N: usize> RobotInterface<N> {
     /// An interface at rest at `q0` (every queue and filter state filled with it).
-    pub fn new(p: InterfaceParams, q0: JointVec<7>) -> Self {
+    pub fn new(p: InterfaceParams, q0: JointVec<N>) -> Self {
         let n_avg = match p.filter {
             SetpointFilter::MovingAverage { cycles } => cycles.max(1),
             _ => 1,
@@ -114,7 +114,7 @@ impl RobotInterface {
     /// A cycle tick: take the controller's newest set-point `q_cmd`, pass it through the queue
     /// and the filter, and start interpolating towards the result. Returns the new segment's
     /// end point, velocity and acceleration (for the robot's feed-forward).
-    pub fn tick(&mut self, q_cmd: &JointVec<7>) -> (JointVec<7>, JointVec<7>, JointVec<7>) {
+    pub fn tick(&mut self, q_cmd: &JointVec<N>) -> (JointVec<N>, JointVec<N>, JointVec<N>) {
         // the queue: write at head, read delay_cycles behind it
         let n = self.queue.len();
         self.queue[self.head] = *q_cmd;
@@ -151,14 +151,14 @@ impl RobotInterface {
     /// The servo reference after `steps` more physics steps into the current cycle, and
     /// advance the cycle clock by one physics step.
     #[inline]
-    pub fn reference_and_advance(&mut self) -> (JointVec<7>, JointVec<7>) {
+    pub fn reference_and_advance(&mut self) -> (JointVec<N>, JointVec<N>) {
         self.since_tick += 1;
         let frac = (self.since_tick as f64 / self.p.cycle_steps as f64).min(1.0);
         (self.from + (self.to - self.from) * frac, self.vel)
     }
 
     /// The current segment's end point (where the servo reference goes this cycle).
-    pub fn target(&self) -> &JointVec<7> {
+    pub fn target(&self) -> &JointVec<N> {
         &self.to
     }
 }
@@ -166,6 +166,8 @@ impl RobotInterface {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    // The interface works joint by joint: three joints show it for any number.
 
     fn params(cycle_steps: u64, delay: usize, filter: SetpointFilter) -> InterfaceParams {
         InterfaceParams {
@@ -178,7 +180,7 @@ mod tests {
 
     #[test]
     fn delay_is_whole_cycles() {
-        let q0 = JointVec::zeros();
+        let q0 = JointVec::<3>::zeros();
         let mut itf = RobotInterface::new(params(10, 3, SetpointFilter::None), q0);
         let step = JointVec::repeat(1.0);
         let mut seen = vec![];
@@ -192,7 +194,7 @@ mod tests {
 
     #[test]
     fn reference_interpolates_linearly_over_the_cycle() {
-        let q0 = JointVec::zeros();
+        let q0 = JointVec::<3>::zeros();
         let mut itf = RobotInterface::new(params(4, 0, SetpointFilter::None), q0);
         let (_, vel, _) = itf.tick(&JointVec::repeat(4.0));
         assert!((vel[0] - 4.0 / 4e-4).abs() < 1e-9);
@@ -202,7 +204,7 @@ mod tests {
 
     #[test]
     fn first_order_filter_has_its_time_constant() {
-        let q0 = JointVec::zeros();
+        let q0 = JointVec::<3>::zeros();
         let tau = 8e-3;
         let mut itf = RobotInterface::new(params(10, 0, SetpointFilter::FirstOrder { tau }), q0);
         let one = JointVec::repeat(1.0);
@@ -216,7 +218,7 @@ mod tests {
 
     #[test]
     fn moving_average_reaches_the_step_after_its_window() {
-        let q0 = JointVec::zeros();
+        let q0 = JointVec::<3>::zeros();
         let mut itf = RobotInterface::new(
             params(10, 0, SetpointFilter::MovingAverage { cycles: 4 }),
             q0,

@@ -12,9 +12,10 @@
 //!   K_i = K_p ω_i. The linear axis (joint 1) has a servo of its own bandwidth, Coulomb and
 //!   viscous friction, linear-motor force ripple at its pole pitch, and a guide whose
 //!   straightness error moves the carriage sideways (seen by the tool, not by the encoder).
-//! * The 7-DOF arm moves by its forward dynamics (railmill-robot
-//!   `forward_dynamics_with_armature`: bias RNEA, CRBA on one set of link transforms and a
-//!   Cholesky solve, the full model with gravity), integrated semi-implicitly.
+//! * The arm (`N` joints; the scenarios' robot is the paper's 7) moves by its forward
+//!   dynamics (railmill-robot `forward_dynamics_with_armature`: bias RNEA, CRBA on one set of
+//!   link transforms and a Cholesky solve, the full model with gravity), integrated
+//!   semi-implicitly.
 //! * **Structure.** The joints' elasticity (stiffness K_θ per joint) gives the tool point a
 //!   posture-dependent compliance J_v K_θ⁻¹ J_vᵀ; with a modal mass it is the arm's lowest
 //!   mode (tens of Hz), a 3-D body between the servo-positioned rigid-arm tool point and the
@@ -32,7 +33,7 @@
 use nalgebra::{Matrix3, SymmetricEigen, Vector3};
 use railmill_control::hw::{JointCommand, JointState, RobotLink};
 use railmill_robot::{
-    JointVec, Robot7, RobotWorkspace, Wrench, crba, forward_dynamics_with_armature, rnea,
+    JointVec, RobotModel, RobotWorkspace, Wrench, crba, forward_dynamics_with_armature, rnea,
     tool_jacobian,
 };
 
@@ -43,7 +44,7 @@ use railmill_process::CosimFrame;
 use railmill_process::teeth::MeanCut;
 use railmill_process::{SensorInput, ToothForces, ToothState};
 
-/// The linear axis as a real axis (joint 1 of the 7-DOF model, SI).
+/// The linear axis as a real axis (joint 1 of the model, where it is prismatic; SI).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct AxisParams {
     /// Servo bandwidth of the axis, rad/s (0 = the arm's `servo_omega`).
@@ -66,9 +67,9 @@ pub struct AxisParams {
 
 /// The arm's structural compliance (SI).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct StructureParams {
+pub struct StructureParams<const N: usize> {
     /// Joint stiffness K_θ per joint (N/m for a prismatic joint, N·m/rad for a revolute one).
-    pub joint_stiffness: JointVec<7>,
+    pub joint_stiffness: JointVec<N>,
     /// Modal mass of the structural mode at the tool point, kg.
     pub modal_mass: f64,
     /// Damping ratio of the structural mode.
@@ -77,7 +78,7 @@ pub struct StructureParams {
 
 /// Plant parameters (SI).
 #[derive(Debug, Clone, PartialEq)]
-pub struct PlantParams {
+pub struct PlantParams<const N: usize> {
     /// Physics step, s.
     pub h: f64,
     /// Arm dynamics every this many physics steps.
@@ -100,34 +101,34 @@ pub struct PlantParams {
     pub interface: InterfaceParams,
     pub axis: AxisParams,
     /// `None`: a rigid arm (the flange is the rigid-arm tool point).
-    pub structure: Option<StructureParams>,
+    pub structure: Option<StructureParams<N>>,
 }
 
-/// The arm's side of the plant: implements [`RobotLink<7>`] (what a real robot controller
+/// The arm's side of the plant: implements [`RobotLink<N>`] (what a real robot controller
 /// would be to the control cycle).
 #[derive(Debug, Clone)]
-pub struct SimArm {
-    state: JointState<7>,
-    command: JointCommand<7>,
+pub struct SimArm<const N: usize> {
+    state: JointState<N>,
+    command: JointCommand<N>,
     commands: u64,
 }
 
 /// The simulated arm never fails.
-impl RobotLink<7> for SimArm {
+impl<const N: usize> RobotLink<N> for SimArm<N> {
     type Error = std::convert::Infallible;
-    fn read_state(&mut self) -> Result<JointState<7>, Self::Error> {
+    fn read_state(&mut self) -> Result<JointState<N>, Self::Error> {
         Ok(self.state)
     }
-    fn write_command(&mut self, cmd: &JointCommand<7>) -> Result<(), Self::Error> {
+    fn write_command(&mut self, cmd: &JointCommand<N>) -> Result<(), Self::Error> {
         self.command = *cmd;
         self.commands += 1;
         Ok(())
     }
 }
 
-impl SimArm {
+impl<const N: usize> SimArm<N> {
     /// The newest command the controller wrote.
-    pub fn command(&self) -> &JointCommand<7> {
+    pub fn command(&self) -> &JointCommand<N> {
         &self.command
     }
 }
@@ -154,8 +155,8 @@ pub struct ToolReport {
 
 /// The structural mode's body and its posture-dependent spring.
 #[derive(Debug, Clone, Copy)]
-struct StructureState {
-    p: StructureParams,
+struct StructureState<const N: usize> {
+    p: StructureParams<N>,
     /// Tool-point stiffness and damping at the current arm step's posture, N/m and N·s/m.
     k: Matrix3<f64>,
     c: Matrix3<f64>,
@@ -166,15 +167,15 @@ struct StructureState {
 /// Translational tool-point stiffness (J_v K_θ⁻¹ J_vᵀ)⁻¹ of joint stiffnesses `k_theta` at the
 /// posture of Jacobian `j`, and the damping 2ζ √m K^{1/2} of a mode of modal mass `m`.
 /// Allocation-free (fixed-size eigen-decomposition).
-pub fn structural_stiffness(
-    j: &nalgebra::SMatrix<f64, 6, 7>,
-    k_theta: &JointVec<7>,
+pub fn structural_stiffness<const N: usize>(
+    j: &nalgebra::SMatrix<f64, 6, N>,
+    k_theta: &JointVec<N>,
     m: f64,
     zeta: f64,
 ) -> (Matrix3<f64>, Matrix3<f64>) {
-    let jv = j.fixed_view::<3, 7>(0, 0);
+    let jv = j.fixed_view::<3, N>(0, 0);
     let mut compliance = Matrix3::zeros();
-    for i in 0..7 {
+    for i in 0..N {
         let col = jv.column(i);
         compliance += col * col.transpose() / k_theta[i];
     }
@@ -195,11 +196,11 @@ pub fn structural_stiffness(
 /// `jac`: K_p,i = M_ii ω_i² + servo_stiffness·|J_i|², ω_1 the axis's own bandwidth when it has
 /// one. The plant builds its servos and the step check ([`crate::run::check_numerics`]) judges
 /// their modes from this one formula.
-pub fn servo_kp(
-    p: &PlantParams,
-    m: &nalgebra::SMatrix<f64, 7, 7>,
-    jac: &nalgebra::SMatrix<f64, 6, 7>,
-) -> JointVec<7> {
+pub fn servo_kp<const N: usize>(
+    p: &PlantParams<N>,
+    m: &nalgebra::SMatrix<f64, N, N>,
+    jac: &nalgebra::SMatrix<f64, 6, N>,
+) -> JointVec<N> {
     JointVec::from_fn(|i, _| {
         let w = if i == 0 && p.axis.servo_omega > 0.0 {
             p.axis.servo_omega
@@ -212,21 +213,21 @@ pub fn servo_kp(
 }
 
 /// The plant.
-pub struct Plant<W: Workpiece> {
-    model: Robot7,
-    ws: RobotWorkspace<7>,
+pub struct Plant<W: Workpiece, const N: usize> {
+    model: RobotModel<N>,
+    ws: RobotWorkspace<N>,
     wp: W,
-    p: PlantParams,
-    kp: JointVec<7>,
-    kd: JointVec<7>,
-    ki: JointVec<7>,
+    p: PlantParams<N>,
+    kp: JointVec<N>,
+    kd: JointVec<N>,
+    ki: JointVec<N>,
     /// h_a K_d + h_a² K_p: the stable-PD servo's share of the arm step's effective inertia
     /// (added to M's diagonal as an armature), h_a = arm_every·h.
-    servo_armature: JointVec<7>,
-    q: JointVec<7>,
-    qd: JointVec<7>,
+    servo_armature: JointVec<N>,
+    q: JointVec<N>,
+    qd: JointVec<N>,
     /// ∫(q_ref − q) dt of the servos' integral action.
-    e_int: JointVec<7>,
+    e_int: JointVec<N>,
     t: f64,
     steps: u64,
     /// Physics steps taken in the current arm step (steps mod arm_every, kept as a counter).
@@ -237,7 +238,7 @@ pub struct Plant<W: Workpiece> {
     r_tool: Matrix3<f64>,
     /// Unit sideways direction of the guide's straightness error (horizontal, ⟂ the axis).
     e_lateral: Vector3<f64>,
-    structure: Option<StructureState>,
+    structure: Option<StructureState<N>>,
     // tool body
     x: Vector3<f64>,
     v: Vector3<f64>,
@@ -265,21 +266,27 @@ pub struct Plant<W: Workpiece> {
     /// tooth-averaged contact).
     teeth: Option<(ToothForces, ToothState)>,
     /// The robot's position interface and the servo reference it gives.
-    interface: RobotInterface,
-    q_ref: JointVec<7>,
-    qd_ref: JointVec<7>,
+    interface: RobotInterface<N>,
+    q_ref: JointVec<N>,
+    qd_ref: JointVec<N>,
     /// The robot controller's own feed-forward of the commanded motion (gravity and RNEA of
     /// the interpolated set-points); never the measured contact force.
-    tau_ff: JointVec<7>,
+    tau_ff: JointVec<N>,
     /// The sensor port.
     pub sensor: SimSensor,
     /// The arm port.
-    pub arm: SimArm,
+    pub arm: SimArm<N>,
 }
 
-impl<W: Workpiece> Plant<W> {
+impl<W: Workpiece, const N: usize> Plant<W, N> {
     /// A plant at rest at `q0`, the tool body at the rigid tool point (no load).
-    pub fn new(model: Robot7, wp: W, p: PlantParams, sensor: SimSensor, q0: JointVec<7>) -> Self {
+    pub fn new(
+        model: RobotModel<N>,
+        wp: W,
+        p: PlantParams<N>,
+        sensor: SimSensor,
+        q0: JointVec<N>,
+    ) -> Self {
         let frame0 = wp.frame(0.0); // replaced by the frame at the projected start below
         let mut ws = RobotWorkspace::new(&model);
         let m = crba(&model, &mut ws, &q0);
@@ -402,12 +409,12 @@ impl<W: Workpiece> Plant<W> {
     }
 
     /// Joint positions and velocities.
-    pub fn joints(&self) -> (&JointVec<7>, &JointVec<7>) {
+    pub fn joints(&self) -> (&JointVec<N>, &JointVec<N>) {
         (&self.q, &self.qd)
     }
 
     /// The servo reference the interface gives now (position, velocity).
-    pub fn servo_reference(&self) -> (&JointVec<7>, &JointVec<7>) {
+    pub fn servo_reference(&self) -> (&JointVec<N>, &JointVec<N>) {
         (&self.q_ref, &self.qd_ref)
     }
 

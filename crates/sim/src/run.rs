@@ -10,7 +10,7 @@ use nalgebra::Vector3;
 use railmill_control::hw::{ForceTorqueSource, RobotLink};
 use railmill_control::path::TaskPath;
 use railmill_control::{ControllerKind, CycleInput, CycleOutput};
-use railmill_robot::{Robot7, RobotWorkspace, forward_kinematics};
+use railmill_robot::{JointVec, RobotModel, RobotWorkspace, forward_kinematics};
 
 use crate::metrics::{CycleRecord, SegmentAccumulator};
 use crate::plant::{Plant, PlantParams};
@@ -65,6 +65,11 @@ impl<W: Workpiece + ?Sized> Workpiece for Arc<W> {
     }
 }
 
+/// The joint count of the scenarios' robot: the paper's arm (a linear axis and six revolute
+/// joints, railmill-robot's `Robot7`), whose per-joint values a scenario file holds
+/// (`plant.structure.joint_stiffness`). The plant and the control cycle take any count.
+pub const DOF: usize = 7;
+
 /// Options of a run.
 #[derive(Default)]
 pub struct RunOptions<'a> {
@@ -75,7 +80,7 @@ pub struct RunOptions<'a> {
 }
 
 /// The plant parameters a scenario sets.
-pub fn plant_params(sc: &Scenario) -> PlantParams {
+pub fn plant_params(sc: &Scenario) -> PlantParams<DOF> {
     use crate::interface::{InterfaceParams, SetpointFilter};
     use crate::plant::{AxisParams, StructureParams};
     use crate::scenario::FilterKind;
@@ -127,7 +132,7 @@ pub fn plant_params(sc: &Scenario) -> PlantParams {
             straightness_wavelength: ax.straightness_wavelength_mm * 1e-3,
         },
         structure: sc.plant.structure.as_ref().map(|st| StructureParams {
-            joint_stiffness: railmill_robot::JointVec::from_fn(|i, _| {
+            joint_stiffness: JointVec::from_fn(|i, _| {
                 // the axis in N/µm, the revolute joints in MN·m/rad
                 st.joint_stiffness[i] * 1e6
             }),
@@ -142,8 +147,8 @@ pub fn plant_params(sc: &Scenario) -> PlantParams {
 /// K_p,i / M_ii). A step too coarse is refused naming `plant.substeps` or `plant.arm_substeps`.
 pub fn check_numerics(
     sc: &Scenario,
-    model: &Robot7,
-    q0: &railmill_robot::JointVec<7>,
+    model: &RobotModel<DOF>,
+    q0: &JointVec<DOF>,
 ) -> Result<(), SimError> {
     use crate::scenario::ScenarioError;
     let pp = plant_params(sc);
@@ -185,7 +190,7 @@ pub fn check_numerics(
     }
     let ha = pp.arm_every as f64 * pp.h;
     let kp = crate::plant::servo_kp(&pp, &m, &j);
-    for i in 0..7 {
+    for i in 0..DOF {
         let omega = (kp[i] / m[(i, i)]).sqrt();
         if omega * ha > 0.5 {
             let need = (omega / (0.5 * sc.control.rate_hz)).ceil();
@@ -210,8 +215,8 @@ pub fn check_numerics(
 /// `process.placement.origin_m` is replaced by that placement; the rail's heading is its own).
 pub fn build(
     sc: &Scenario,
-) -> Result<(Robot7, Arc<CosimContact>, railmill_robot::JointVec<7>), SimError> {
-    let model = Robot7::load(&sc.robot.model).map_err(|e| SimError::Robot {
+) -> Result<(RobotModel<DOF>, Arc<CosimContact>, JointVec<DOF>), SimError> {
+    let model = RobotModel::load(&sc.robot.model).map_err(|e| SimError::Robot {
         name: sc.robot.model.clone(),
         message: e.to_string(),
     })?;
@@ -229,18 +234,18 @@ pub fn build(
 /// The workpiece type of the simulated world the scenarios build.
 pub type WorldWorkpiece = Arc<CosimContact>;
 /// The plant of the simulated world the scenarios build.
-pub type WorldPlant = Plant<WorldWorkpiece>;
+pub type WorldPlant = Plant<WorldWorkpiece, DOF>;
 /// The controller's path of the simulated world the scenarios build.
 pub type WorldPath = railmill_process::RailPath;
 
 /// Everything one simulated world is, built by one call from a [`Scenario`]: the robot model,
 /// the plant with its two ports (`plant.sensor`: [`railmill_control::hw::ForceTorqueSource`],
-/// `plant.arm`: [`railmill_control::hw::RobotLink<7>`]), the controller's [`TaskPath`], the
+/// `plant.arm`: [`railmill_control::hw::RobotLink<DOF>`]), the controller's [`TaskPath`], the
 /// start posture, the controller parameters (with the scenario's cell facts) and the control
 /// period. [`simulate`] runs it offline; the real-time emulator drives the same world on a clock.
 pub struct SimWorld {
     /// The robot model (the plant holds its own copy).
-    pub model: Robot7,
+    pub model: RobotModel<DOF>,
     /// The workpiece the plant cuts (shared with `path`).
     pub workpiece: WorldWorkpiece,
     /// The plant: advance it with [`Plant::advance`] after each control cycle.
@@ -248,7 +253,7 @@ pub struct SimWorld {
     /// The path the controller follows (path arc length = edge arc length + approach).
     pub path: WorldPath,
     /// Start posture (the tool at the start of the approach).
-    pub q0: railmill_robot::JointVec<7>,
+    pub q0: JointVec<DOF>,
     /// Controller parameters: the scenario's preset with its cell facts set.
     pub params: railmill_control::ControlParams,
     /// Control period, s.
@@ -301,7 +306,7 @@ impl SimWorld {
     pub fn control_cycle(
         &self,
         kind: ControllerKind,
-    ) -> Result<railmill_control::ControlCycle<7, WorldPath>, SimError> {
+    ) -> Result<railmill_control::ControlCycle<DOF, WorldPath>, SimError> {
         railmill_control::ControlCycle::new(
             &self.model,
             &self.params,
@@ -320,16 +325,6 @@ pub fn simulate(
     opts: &RunOptions,
 ) -> Result<RunResult, SimError> {
     simulate_with(sc, controller, None, opts)
-}
-
-/// [`simulate_with`] under the name the Python package uses.
-pub fn simulate_with_params(
-    sc: &Scenario,
-    controller: ControllerKind,
-    params: Option<&railmill_control::ControlParams>,
-    opts: &RunOptions,
-) -> Result<RunResult, SimError> {
-    simulate_with(sc, controller, params, opts)
 }
 
 /// Longest time a run goes on after a safety fault latched, s: the controlled reaction (feed
@@ -377,7 +372,11 @@ pub fn simulate_with(
 
 /// The read stage of the simulated world: the plant's sensor and arm ports (which cannot fail)
 /// into one cycle's input.
-pub fn read_ports(plant: &mut WorldPlant, t: f64, dt: f64) -> CycleInput<7> {
+pub fn read_ports<W: Workpiece, const N: usize>(
+    plant: &mut Plant<W, N>,
+    t: f64,
+    dt: f64,
+) -> CycleInput<N> {
     let Ok(sample) = plant.sensor.poll();
     let Ok(state) = plant.arm.read_state();
     CycleInput {
@@ -390,7 +389,7 @@ pub fn read_ports(plant: &mut WorldPlant, t: f64, dt: f64) -> CycleInput<7> {
 
 /// One simulated run in progress: the world, its control cycle, and what the run records.
 struct SimRun {
-    cycle: railmill_control::ControlCycle<7, WorldPath>,
+    cycle: railmill_control::ControlCycle<DOF, WorldPath>,
     plant: WorldPlant,
     wp: WorldWorkpiece,
     dt: f64,
@@ -479,7 +478,7 @@ impl SimRun {
     }
 
     /// The first latched safety fault, with when and where it latched.
-    fn note_fault(&mut self, out: &CycleOutput<7>, t: f64) {
+    fn note_fault(&mut self, out: &CycleOutput<DOF>, t: f64) {
         if out.safety != railmill_control::SafetyState::Normal && self.stop.is_none() {
             self.stop = Some(crate::result::SafetyStop {
                 reason: out.safety,
@@ -495,7 +494,7 @@ impl SimRun {
     /// Divergence stage. After a latched safety stop the controller's reaction is running and
     /// it is the plant that ran away: the run ends as that stop, named, with what it recorded
     /// (true). Without one, a diverging plant is a failure of the simulation.
-    fn diverged(&mut self, out: &CycleOutput<7>, t: f64) -> Result<bool, SimError> {
+    fn diverged(&mut self, out: &CycleOutput<DOF>, t: f64) -> Result<bool, SimError> {
         let rep = self.plant.report();
         // (a NaN force is no divergence; a NaN offset is)
         let diverged = !rep.x_n.is_finite() || rep.contact.f_n.abs() > 1e6;
@@ -586,7 +585,7 @@ impl SimRun {
     }
 
     /// Now and then, the fraction of the path done.
-    fn report_progress(&self, out: &CycleOutput<7>, opts: &RunOptions) {
+    fn report_progress(&self, out: &CycleOutput<DOF>, opts: &RunOptions) {
         if let Some(p) = opts.progress {
             if self.k % self.progress_every == 0 {
                 p(((out.s - self.approach) / self.length).clamp(0.0, 1.0));
@@ -596,7 +595,7 @@ impl SimRun {
 
     /// End stage: a latched fault whose reaction is complete (or ran for
     /// [`SAFETY_STOP_AFTER_S`]), or the end of the edge.
-    fn ended(&mut self, out: &CycleOutput<7>, t: f64) -> bool {
+    fn ended(&mut self, out: &CycleOutput<DOF>, t: f64) -> bool {
         let ctrl = &out.controller;
         let in_contact = self.plant.report().in_contact;
         if let Some(st) = self.stop.as_mut() {
