@@ -101,10 +101,6 @@ impl<const N: usize> RobotInterface<N> {
         }
     }
 
-    pub fn params(&self) -> &InterfaceParams {
-        &self.p
-    }
-
     /// Whether the next physics step starts a new interface cycle.
     #[inline]
     pub fn tick_due(&self) -> bool {
@@ -155,11 +151,6 @@ impl<const N: usize> RobotInterface<N> {
         self.since_tick += 1;
         let frac = (self.since_tick as f64 / self.p.cycle_steps as f64).min(1.0);
         (self.from + (self.to - self.from) * frac, self.vel)
-    }
-
-    /// The current segment's end point (where the servo reference goes this cycle).
-    pub fn target(&self) -> &JointVec<N> {
-        &self.to
     }
 }
 

@@ -126,13 +126,6 @@ impl<const N: usize> RobotLink<N> for SimArm<N> {
     }
 }
 
-impl<const N: usize> SimArm<N> {
-    /// The newest command the controller wrote.
-    pub fn command(&self) -> &JointCommand<N> {
-        &self.command
-    }
-}
-
 /// What the plant knows about the tool and the cut after a step (for metrics and traces).
 #[derive(Debug, Clone, Copy, Default)]
 pub struct ToolReport {
@@ -413,11 +406,6 @@ impl<W: Workpiece, const N: usize> Plant<W, N> {
         (&self.q, &self.qd)
     }
 
-    /// The servo reference the interface gives now (position, velocity).
-    pub fn servo_reference(&self) -> (&JointVec<N>, &JointVec<N>) {
-        (&self.q_ref, &self.qd_ref)
-    }
-
     /// The tool body's position (world), m.
     pub fn tool_position(&self) -> &Vector3<f64> {
         &self.x
@@ -685,10 +673,5 @@ impl<W: Workpiece, const N: usize> Plant<W, N> {
             // the measured milling force (world, weight removed) for the metrics
             self.sensor_sample = Some(self.sensor_pose.rotation * w.force - self.weight);
         }
-    }
-
-    /// The load the arm carries at its tool point (world), N (averaged over the arm step).
-    pub fn arm_load(&self) -> &Vector3<f64> {
-        &self.f_arm
     }
 }

@@ -159,8 +159,8 @@ impl SensorSection {
 pub struct ControlSection {
     /// Control rate, Hz.
     pub rate_hz: f64,
-    /// Default controller (a name of [`ControllerKind::ALL`]; [`check_controller`] refuses
-    /// another).
+    /// Default controller (in the file, a name of [`ControllerKind::ALL`]; another name is
+    /// refused naming `control.controller` when the scenario is read).
     #[serde(deserialize_with = "controller_by_name")]
     pub controller: ControllerKind,
     /// Controller parameter preset name or file (railmill-control); `tuned` gives each
