@@ -180,12 +180,12 @@ pub fn cell_scenario(name_or_path: &str, period_s: f64) -> anyhow::Result<Scenar
     Ok(sc)
 }
 
-/// The simulated cell of railmill-sim behind the emulators: the RSI emulator writes the
-/// joint set-points to the plant's arm port and advances it one interpolation cycle at a time
-/// (the emulator's clock); the F/T emulator streams the newest sample of the plant's sensor
-/// port (sensor frame, tool weight and noise included, as a real sensor reads). The plant's
-/// robot takes position set-points exactly as in `railmill simulate`: it computes its own
-/// feed-forward of the commanded motion, as a robot controller does.
+/// The simulated world of railmill-sim (its plant) behind the emulators: the RSI emulator
+/// writes the joint set-points to the plant's arm port and advances it one interpolation cycle
+/// at a time (the emulator's clock); the F/T emulator streams the newest sample of the plant's
+/// sensor port (sensor frame, tool weight and noise included, as a real sensor reads). The
+/// plant's robot takes position set-points exactly as in `railmill simulate`: it computes its
+/// own feed-forward of the commanded motion, as a robot controller does.
 pub struct SimPlant {
     plant: WorldPlant,
 }
@@ -851,7 +851,7 @@ fn wait_until(
     }
 }
 
-/// The simulated cell of `--scenario` at the emulator's cycle, shared by its servers.
+/// The simulated world of `--scenario` at the emulator's cycle, shared by its servers.
 fn shared_plant(scenario: &str, cycle_s: f64) -> anyhow::Result<Arc<Mutex<SimPlant>>> {
     let sc =
         cell_scenario(scenario, cycle_s).with_context(|| format!("--scenario {scenario:?}"))?;
