@@ -16,14 +16,12 @@ use nalgebra::{Isometry3, Rotation3, UnitQuaternion, Vector3, Vector6};
 use railmill_robot::{JointVec, RedundancyParams, RedundancyResolver, RobotModel, RobotWorkspace};
 
 use railmill_core::CellFacts;
-use railmill_core::cycle::{CycleInput, CycleOutput, CycleStep};
+use railmill_core::cycle::{ControllerOutput, CycleInput, CycleOutput, CycleStep, SafetyState};
 
 use crate::conditioning::{Conditioned, Conditioner, ContactFrame, ToolLoad};
-use crate::controller::{
-    ControllerInput, ControllerKind, ControllerOutput, ForceController, PathState, SafetyState,
-    ToolOffset,
+use crate::force_controller::{
+    Controller, ControllerInput, ControllerKind, ForceController, PathState, ToolOffset,
 };
-use crate::controllers::Controller;
 use crate::hw::JointCommand;
 use crate::params::{ControlParams, MotionParams};
 use crate::path::{PathSample, TaskPath};
@@ -31,7 +29,7 @@ use crate::safety::{SafetyCfg, SafetyInput, SafetyMonitor};
 
 /// Largest distance between the tool at `q0` and the path start that `ControlCycle::new`
 /// accepts, m.
-pub const START_TOLERANCE: f64 = 0.005;
+pub(crate) const START_TOLERANCE: f64 = 0.005;
 
 /// Errors building a cycle.
 #[derive(Debug, thiserror::Error)]
@@ -221,10 +219,9 @@ impl<const N: usize, P: TaskPath> ControlCycle<N, P> {
         self.controller.reset();
     }
 
-    /// One cycle: [`Self::read`] the input, [`Self::sense`] the tool and the contact,
-    /// [`Self::decide`] the controller's output under the safety supervision,
-    /// [`Self::advance`] along the path, [`Self::reference`] the desired motion, and
-    /// [`Self::track`] it with the command. Allocation-free.
+    /// One cycle: `read` the input, `sense` the tool and the contact, `decide` the controller's
+    /// output under the safety supervision, `advance` along the path, `reference` the desired
+    /// motion, and `track` it with the command (each a stage of its own). Allocation-free.
     pub fn step(&mut self, input: &CycleInput<N>) -> &CycleOutput<N> {
         let dt = input.dt;
         let read = self.read(input);

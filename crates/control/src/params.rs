@@ -10,8 +10,6 @@ use railmill_core::SpecError;
 use railmill_core::spec::{Checker, Loaded, ParamDoc, Presets};
 use serde::{Deserialize, Serialize};
 
-pub use crate::switches::{SwitchInfo, switches};
-
 /// Error in a controller parameter file.
 #[derive(Debug, thiserror::Error)]
 pub enum ParamError {
@@ -148,6 +146,20 @@ railmill_core::params! {
         pub estimator_lag_s: f64, "s", Range::Positive;
         /// RMS filtered normal speed below which the estimate is held (no excitation), mm/s.
         pub estimator_excitation_mm_s: f64, "mm/s", Range::Positive;
+        /// Force amplitude of the estimator's dither, N (0 = no dither: the rate fit). In contact
+        /// a sinusoid of amplitude `estimator_dither_n`/k̂ at `estimator_dither_hz` is added to
+        /// the commanded offset, and k̂ is the ratio of the force's to the offset's component at
+        /// that frequency (a lock-in; the dither is the instrument: it is uncorrelated with the
+        /// surface, so the estimate is not biased by an offset that follows the surface; it reads
+        /// k·|H| of the motion chain at the dither frequency). Off in every shipped preset: the
+        /// presets are tuned on the rate fit (docs/plant.md, "Numerics").
+        pub estimator_dither_n: f64, "N", Range::NonNegative;
+        /// Frequency of the dither, Hz: below the motion chain's corner (its magnitude there is
+        /// read as 1) and the sensor's Nyquist frequency.
+        pub estimator_dither_hz: f64, "Hz", Range::Closed(0.01, 0.25 / p.loop_.sensor_period_s);
+        /// Averaging horizon of the lock-in (two cascaded first-order low-passes of half this
+        /// each), s; at least two dither periods.
+        pub estimator_dither_horizon_s: f64, "s", Range::Closed(2.0 / p.normal.estimator_dither_hz, 1e4);
         /// Damping-ratio floor of the contact loop (projection of C from below), 0 < ζ_min < ζ_max.
         pub zeta_min: f64, "", Range::Open(0.0, p.normal.zeta_max);
         /// Band kept on the contact loop's natural frequency √((K_d + k̂)/M_d)/2π, Hz
@@ -527,7 +539,7 @@ fn railmill_default() -> RailmillParams {
 }
 
 /// The built-in controller presets (files under `presets/controller/`): `paper` (the
-/// pole-placement procedure of [`crate::tuning`] and the paper's values) and, per controller
+/// pole-placement procedure of `tuning.rs` and the paper's values) and, per controller
 /// with gains, `tuned-<kind>`: what `railmill tune` wrote (docs/contest.md), each carrying its
 /// `[tuned]` record.
 pub const PRESETS: Presets = Presets {

@@ -19,7 +19,7 @@
 //!   normalised and the projection's damping band bounds C from below: without them, with the
 //!   paper's 100 Hz held sensor, the gradient on C (regressor ė, the signal the sensor delay
 //!   corrupts most) drives the damping down until the contact loop limit-cycles (the
-//!   spring–damper plant of `tests/it/closed_loop.rs`, `closed_loop::diagnose_adaptation_variants`;
+//!   spring–damper plant of `src/tests/plant.rs`, `closed_loop_tools::diagnose_adaptation_variants`;
 //!   docs/fdafc.md, "The Eq. 27 gradient step").
 use crate::params::{
     ConditioningParams, DampingCondition, FdafcPaperParams, GradientSign, ImpedanceParams,
@@ -28,7 +28,7 @@ use crate::params::{
 
 /// The tuned sections.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Tuned {
+pub(crate) struct Tuned {
     pub normal: NormalParams,
     pub impedance: ImpedanceParams,
     pub pi_admittance: PiAdmittanceParams,
@@ -36,7 +36,7 @@ pub struct Tuned {
 }
 
 /// Run the tuning procedure (see the module docs).
-pub fn tune(
+pub(crate) fn tune(
     t: &TuningParams,
     l: &LoopParams,
     cond: &ConditioningParams,
@@ -102,6 +102,9 @@ pub fn tune(
         estimator_filter_s: 0.25 / w,
         estimator_lag_s: lag,
         estimator_excitation_mm_s: 0.3,
+        estimator_dither_n: 0.0,
+        estimator_dither_hz: 4.0,
+        estimator_dither_horizon_s: 1.0,
         zeta_min,
         bandwidth_min_hz: t.bandwidth_hz / 1.25,
         bandwidth_max_hz: t.bandwidth_hz * 1.25,
