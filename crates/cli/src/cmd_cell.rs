@@ -23,7 +23,7 @@ use railmill_control::path::TaskPath;
 use railmill_control::{ControlCycle, CycleStep};
 use railmill_process::RailPath;
 use railmill_robot::{JointVec, RobotWorkspace, forward_kinematics};
-use railmill_sim::run::{CellPlant, SimCell};
+use railmill_sim::run::{SimWorld, WorldPlant};
 use railmill_sim::{CycleRecord, Scenario, SegmentAccumulator};
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
@@ -180,21 +180,21 @@ pub fn cell_scenario(name_or_path: &str, period_s: f64) -> anyhow::Result<Scenar
     Ok(sc)
 }
 
-/// The simulated cell of railmill-sim behind the emulators: the RSI emulator writes the
-/// joint set-points to the plant's arm port and advances it one interpolation cycle at a time
-/// (the emulator's clock); the F/T emulator streams the newest sample of the plant's sensor
-/// port (sensor frame, tool weight and noise included, as a real sensor reads). The plant's
-/// robot takes position set-points exactly as in `railmill simulate`: it computes its own
-/// feed-forward of the commanded motion, as a robot controller does.
+/// The simulated world of railmill-sim (its plant) behind the emulators: the RSI emulator
+/// writes the joint set-points to the plant's arm port and advances it one interpolation cycle
+/// at a time (the emulator's clock); the F/T emulator streams the newest sample of the plant's
+/// sensor port (sensor frame, tool weight and noise included, as a real sensor reads). The
+/// plant's robot takes position set-points exactly as in `railmill simulate`: it computes its
+/// own feed-forward of the commanded motion, as a robot controller does.
 pub struct SimPlant {
-    plant: CellPlant,
+    plant: WorldPlant,
 }
 
 impl SimPlant {
     /// The scenario's plant at rest at the robot's home posture (the start of the path),
     /// holding it against gravity, advanced one cycle so the sensor has a first sample.
     pub fn new(sc: &Scenario, cycle_s: f64) -> anyhow::Result<Self> {
-        let SimCell { mut plant, q0, .. } = SimCell::build(sc)?;
+        let SimWorld { mut plant, q0, .. } = SimWorld::build(sc)?;
         plant
             .arm
             .write_command(&JointCommand::hold(q0))
@@ -851,7 +851,7 @@ fn wait_until(
     }
 }
 
-/// The simulated cell of `--scenario` at the emulator's cycle, shared by its servers.
+/// The simulated world of `--scenario` at the emulator's cycle, shared by its servers.
 fn shared_plant(scenario: &str, cycle_s: f64) -> anyhow::Result<Arc<Mutex<SimPlant>>> {
     let sc =
         cell_scenario(scenario, cycle_s).with_context(|| format!("--scenario {scenario:?}"))?;

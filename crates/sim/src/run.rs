@@ -9,16 +9,16 @@ use std::sync::Arc;
 use nalgebra::Vector3;
 use railmill_control::hw::{ForceTorqueSource, RobotLink};
 use railmill_control::path::TaskPath;
-use railmill_control::{CycleInput, CycleOutput};
-use railmill_robot::{Robot7, RobotWorkspace, forward_kinematics};
+use railmill_control::{ControllerKind, CycleInput, CycleOutput};
+use railmill_robot::{JointVec, RobotModel, RobotWorkspace, forward_kinematics};
 
 use crate::metrics::{CycleRecord, SegmentAccumulator};
 use crate::plant::{Plant, PlantParams};
 use crate::result::{RunResult, Trace};
 use crate::scenario::Scenario;
 use crate::sensor::SimSensor;
-use crate::workpiece::{EdgeFrame, MillingForce, Workpiece};
-use railmill_process::CosimContact;
+use crate::workpiece::{MillingForce, Workpiece};
+use railmill_process::{CosimContact, CosimFrame};
 
 /// What can go wrong in a run.
 #[derive(Debug, thiserror::Error)]
@@ -44,7 +44,7 @@ impl<W: Workpiece + ?Sized> Workpiece for Arc<W> {
         (**self).length()
     }
     #[inline]
-    fn frame(&self, s: f64) -> EdgeFrame {
+    fn frame(&self, s: f64) -> CosimFrame {
         (**self).frame(s)
     }
     #[inline]
@@ -65,6 +65,11 @@ impl<W: Workpiece + ?Sized> Workpiece for Arc<W> {
     }
 }
 
+/// The joint count of the scenarios' robot: the paper's arm (a linear axis and six revolute
+/// joints, railmill-robot's `Robot7`), whose per-joint values a scenario file holds
+/// (`plant.structure.joint_stiffness`). The plant and the control cycle take any count.
+pub const DOF: usize = 7;
+
 /// Options of a run.
 #[derive(Default)]
 pub struct RunOptions<'a> {
@@ -75,7 +80,7 @@ pub struct RunOptions<'a> {
 }
 
 /// The plant parameters a scenario sets.
-pub fn plant_params(sc: &Scenario) -> PlantParams {
+pub fn plant_params(sc: &Scenario) -> PlantParams<DOF> {
     use crate::interface::{InterfaceParams, SetpointFilter};
     use crate::plant::{AxisParams, StructureParams};
     use crate::scenario::FilterKind;
@@ -127,7 +132,7 @@ pub fn plant_params(sc: &Scenario) -> PlantParams {
             straightness_wavelength: ax.straightness_wavelength_mm * 1e-3,
         },
         structure: sc.plant.structure.as_ref().map(|st| StructureParams {
-            joint_stiffness: railmill_robot::JointVec::from_fn(|i, _| {
+            joint_stiffness: JointVec::from_fn(|i, _| {
                 // the axis in N/µm, the revolute joints in MN·m/rad
                 st.joint_stiffness[i] * 1e6
             }),
@@ -142,8 +147,8 @@ pub fn plant_params(sc: &Scenario) -> PlantParams {
 /// K_p,i / M_ii). A step too coarse is refused naming `plant.substeps` or `plant.arm_substeps`.
 pub fn check_numerics(
     sc: &Scenario,
-    model: &Robot7,
-    q0: &railmill_robot::JointVec<7>,
+    model: &RobotModel<DOF>,
+    q0: &JointVec<DOF>,
 ) -> Result<(), SimError> {
     use crate::scenario::ScenarioError;
     let pp = plant_params(sc);
@@ -185,7 +190,7 @@ pub fn check_numerics(
     }
     let ha = pp.arm_every as f64 * pp.h;
     let kp = crate::plant::servo_kp(&pp, &m, &j);
-    for i in 0..7 {
+    for i in 0..DOF {
         let omega = (kp[i] / m[(i, i)]).sqrt();
         if omega * ha > 0.5 {
             let need = (omega / (0.5 * sc.control.rate_hz)).ceil();
@@ -210,8 +215,8 @@ pub fn check_numerics(
 /// `process.placement.origin_m` is replaced by that placement; the rail's heading is its own).
 pub fn build(
     sc: &Scenario,
-) -> Result<(Robot7, Arc<CosimContact>, railmill_robot::JointVec<7>), SimError> {
-    let model = Robot7::load(&sc.robot.model).map_err(|e| SimError::Robot {
+) -> Result<(RobotModel<DOF>, Arc<CosimContact>, JointVec<DOF>), SimError> {
+    let model = RobotModel::load(&sc.robot.model).map_err(|e| SimError::Robot {
         name: sc.robot.model.clone(),
         message: e.to_string(),
     })?;
@@ -226,29 +231,29 @@ pub fn build(
     Ok((model, wp, q0))
 }
 
-/// The workpiece type of the cell the scenarios build.
-pub type CellWorkpiece = Arc<CosimContact>;
-/// The plant of the cell the scenarios build.
-pub type CellPlant = Plant<CellWorkpiece>;
-/// The controller's path of the cell the scenarios build.
-pub type CellPath = railmill_process::RailPath;
+/// The workpiece type of the simulated world the scenarios build.
+pub type WorldWorkpiece = Arc<CosimContact>;
+/// The plant of the simulated world the scenarios build.
+pub type WorldPlant = Plant<WorldWorkpiece, DOF>;
+/// The controller's path of the simulated world the scenarios build.
+pub type WorldPath = railmill_process::RailPath;
 
-/// Everything one simulated cell is, built by one call from a [`Scenario`]: the robot model,
+/// Everything one simulated world is, built by one call from a [`Scenario`]: the robot model,
 /// the plant with its two ports (`plant.sensor`: [`railmill_control::hw::ForceTorqueSource`],
-/// `plant.arm`: [`railmill_control::hw::RobotLink<7>`]), the controller's [`TaskPath`], the
+/// `plant.arm`: [`railmill_control::hw::RobotLink<DOF>`]), the controller's [`TaskPath`], the
 /// start posture, the controller parameters (with the scenario's cell facts) and the control
-/// period. [`simulate`] runs it offline; the real-time emulator drives the same cell on a clock.
-pub struct SimCell {
+/// period. [`simulate`] runs it offline; the real-time emulator drives the same world on a clock.
+pub struct SimWorld {
     /// The robot model (the plant holds its own copy).
-    pub model: Robot7,
+    pub model: RobotModel<DOF>,
     /// The workpiece the plant cuts (shared with `path`).
-    pub workpiece: CellWorkpiece,
+    pub workpiece: WorldWorkpiece,
     /// The plant: advance it with [`Plant::advance`] after each control cycle.
-    pub plant: CellPlant,
+    pub plant: WorldPlant,
     /// The path the controller follows (path arc length = edge arc length + approach).
-    pub path: CellPath,
+    pub path: WorldPath,
     /// Start posture (the tool at the start of the approach).
-    pub q0: railmill_robot::JointVec<7>,
+    pub q0: JointVec<DOF>,
     /// Controller parameters: the scenario's preset with its cell facts set.
     pub params: railmill_control::ControlParams,
     /// Control period, s.
@@ -257,14 +262,14 @@ pub struct SimCell {
     pub approach: f64,
 }
 
-impl SimCell {
-    /// Build the cell of `sc`: robot, workpiece laid from the home tool point, plant at rest
+impl SimWorld {
+    /// Build the simulated world of `sc`: robot, workpiece laid from the home tool point, plant at rest
     /// at `q0`, its sensor seeded with the scenario seed, path and controller parameters.
     pub fn build(sc: &Scenario) -> Result<Self, SimError> {
         Self::build_with_params(sc, None)
     }
 
-    /// [`SimCell::build`] with the controller parameters `params` in place of the file
+    /// [`SimWorld::build`] with the controller parameters `params` in place of the file
     /// `control.params` names (the scenario's cell facts are set on them all the same).
     pub fn build_with_params(
         sc: &Scenario,
@@ -297,11 +302,11 @@ impl SimCell {
         })
     }
 
-    /// A control cycle of controller `kind` on this cell's path, starting at `q0`.
+    /// A control cycle of controller `kind` on this world's path, starting at `q0`.
     pub fn control_cycle(
         &self,
-        kind: railmill_control::ControllerKind,
-    ) -> Result<railmill_control::ControlCycle<7, CellPath>, SimError> {
+        kind: ControllerKind,
+    ) -> Result<railmill_control::ControlCycle<DOF, WorldPath>, SimError> {
         railmill_control::ControlCycle::new(
             &self.model,
             &self.params,
@@ -313,19 +318,13 @@ impl SimCell {
     }
 }
 
-/// Run `sc` with `controller` (one of [`crate::scenario::CONTROLLERS`]).
-pub fn simulate(sc: &Scenario, controller: &str, opts: &RunOptions) -> Result<RunResult, SimError> {
-    simulate_with(sc, controller, None, opts)
-}
-
-/// [`simulate_with`] under the name the Python package uses.
-pub fn simulate_with_params(
+/// Run `sc` with `controller`.
+pub fn simulate(
     sc: &Scenario,
-    controller: &str,
-    params: Option<&railmill_control::ControlParams>,
+    controller: ControllerKind,
     opts: &RunOptions,
 ) -> Result<RunResult, SimError> {
-    simulate_with(sc, controller, params, opts)
+    simulate_with(sc, controller, None, opts)
 }
 
 /// Longest time a run goes on after a safety fault latched, s: the controlled reaction (feed
@@ -344,7 +343,7 @@ pub const SAFETY_STOP_AFTER_S: f64 = 10.0;
 /// [`SAFETY_STOP_AFTER_S`] after it latched: the result's `safety_stop` names it.
 pub fn simulate_with(
     sc: &Scenario,
-    controller: &str,
+    controller: ControllerKind,
     params: Option<&railmill_control::ControlParams>,
     opts: &RunOptions,
 ) -> Result<RunResult, SimError> {
@@ -373,7 +372,11 @@ pub fn simulate_with(
 
 /// The read stage of the simulated world: the plant's sensor and arm ports (which cannot fail)
 /// into one cycle's input.
-pub fn read_ports(plant: &mut CellPlant, t: f64, dt: f64) -> CycleInput<7> {
+pub fn read_ports<W: Workpiece, const N: usize>(
+    plant: &mut Plant<W, N>,
+    t: f64,
+    dt: f64,
+) -> CycleInput<N> {
     let Ok(sample) = plant.sensor.poll();
     let Ok(state) = plant.arm.read_state();
     CycleInput {
@@ -384,11 +387,11 @@ pub fn read_ports(plant: &mut CellPlant, t: f64, dt: f64) -> CycleInput<7> {
     }
 }
 
-/// One simulated run in progress: the cell, its control cycle, and what the run records.
+/// One simulated run in progress: the world, its control cycle, and what the run records.
 struct SimRun {
-    cycle: railmill_control::ControlCycle<7, CellPath>,
-    plant: CellPlant,
-    wp: CellWorkpiece,
+    cycle: railmill_control::ControlCycle<DOF, WorldPath>,
+    plant: WorldPlant,
+    wp: WorldWorkpiece,
     dt: f64,
     approach: f64,
     x_c_min: f64,
@@ -406,31 +409,28 @@ struct SimRun {
 }
 
 impl SimRun {
-    /// Setup stage: the scenario's cell with the controller's parameters, its control cycle,
+    /// Setup stage: the scenario's world with the controller's parameters, its control cycle,
     /// the segment accumulators and the trace.
     fn new(
         sc: &Scenario,
-        controller: &str,
+        controller: ControllerKind,
         params: Option<&railmill_control::ControlParams>,
         opts: &RunOptions,
     ) -> Result<Self, SimError> {
-        let kind: railmill_control::ControllerKind = controller
-            .parse()
-            .map_err(|e| SimError::Control(format!("{e}")))?;
-        let mut cell = SimCell::build(sc)?;
-        cell.params = match params {
+        let mut world = SimWorld::build(sc)?;
+        world.params = match params {
             Some(p) => with_cell_facts(sc, p.clone())?,
             None => load_params(sc, &params_name(sc, controller))?,
         };
-        let x_c_min = cell.params.safety.x_c_min_mm * 1e-3;
-        let cycle = cell.control_cycle(kind)?;
-        let SimCell {
+        let x_c_min = world.params.safety.x_c_min_mm * 1e-3;
+        let cycle = world.control_cycle(controller)?;
+        let SimWorld {
             workpiece: wp,
             plant,
             dt,
             approach,
             ..
-        } = cell;
+        } = world;
         let segs = sc
             .segments
             .iter()
@@ -478,7 +478,7 @@ impl SimRun {
     }
 
     /// The first latched safety fault, with when and where it latched.
-    fn note_fault(&mut self, out: &CycleOutput<7>, t: f64) {
+    fn note_fault(&mut self, out: &CycleOutput<DOF>, t: f64) {
         if out.safety != railmill_control::SafetyState::Normal && self.stop.is_none() {
             self.stop = Some(crate::result::SafetyStop {
                 reason: out.safety,
@@ -494,7 +494,7 @@ impl SimRun {
     /// Divergence stage. After a latched safety stop the controller's reaction is running and
     /// it is the plant that ran away: the run ends as that stop, named, with what it recorded
     /// (true). Without one, a diverging plant is a failure of the simulation.
-    fn diverged(&mut self, out: &CycleOutput<7>, t: f64) -> Result<bool, SimError> {
+    fn diverged(&mut self, out: &CycleOutput<DOF>, t: f64) -> Result<bool, SimError> {
         let rep = self.plant.report();
         // (a NaN force is no divergence; a NaN offset is)
         let diverged = !rep.x_n.is_finite() || rep.contact.f_n.abs() > 1e6;
@@ -585,7 +585,7 @@ impl SimRun {
     }
 
     /// Now and then, the fraction of the path done.
-    fn report_progress(&self, out: &CycleOutput<7>, opts: &RunOptions) {
+    fn report_progress(&self, out: &CycleOutput<DOF>, opts: &RunOptions) {
         if let Some(p) = opts.progress {
             if self.k % self.progress_every == 0 {
                 p(((out.s - self.approach) / self.length).clamp(0.0, 1.0));
@@ -595,7 +595,7 @@ impl SimRun {
 
     /// End stage: a latched fault whose reaction is complete (or ran for
     /// [`SAFETY_STOP_AFTER_S`]), or the end of the edge.
-    fn ended(&mut self, out: &CycleOutput<7>, t: f64) -> bool {
+    fn ended(&mut self, out: &CycleOutput<DOF>, t: f64) -> bool {
         let ctrl = &out.controller;
         let in_contact = self.plant.report().in_contact;
         if let Some(st) = self.stop.as_mut() {
@@ -615,11 +615,11 @@ impl SimRun {
     }
 
     /// The run's result.
-    fn finish(self, sc: &Scenario, controller: &str) -> RunResult {
+    fn finish(self, sc: &Scenario, controller: ControllerKind) -> RunResult {
         let reached = self.plant.report().s_edge.min(self.length);
         RunResult {
             scenario: sc.name.clone(),
-            controller: controller.to_string(),
+            controller,
             segments: self.segs.into_iter().map(|g| g.finish()).collect(),
             sim_time_s: self.k as f64 * self.dt,
             reached_mm: reached * 1e3,
@@ -636,7 +636,7 @@ impl SimRun {
 /// cell that the scenario owns (control period, sensor period, flutes, spindle speed, nominal
 /// feed) set from the scenario. No gain is touched.
 pub fn control_params(sc: &Scenario) -> Result<railmill_control::ControlParams, SimError> {
-    load_params(sc, &params_name(sc, &sc.control.controller))
+    load_params(sc, &params_name(sc, sc.control.controller))
 }
 
 /// The value of `control.params` that gives every controller its own tuned preset.
@@ -646,7 +646,7 @@ pub const TUNED_PARAMS: &str = "tuned";
 /// `control.params`, except that [`TUNED_PARAMS`] names each controller's tuner output, the
 /// preset `tuned-<kind>` (a controller without gains, `none`, has none and gets `paper`, the
 /// base every tuned preset starts from).
-pub fn params_name(sc: &Scenario, kind: &str) -> String {
+pub fn params_name(sc: &Scenario, kind: ControllerKind) -> String {
     if sc.control.params == TUNED_PARAMS {
         let tuned = format!("tuned-{kind}");
         if railmill_control::PRESETS.names().contains(&tuned.as_str()) {
@@ -710,7 +710,7 @@ mod tests {
             trace: true,
             progress: None,
         };
-        let r = simulate_with(&sc, "pi-admittance", Some(&params), &opts)
+        let r = simulate_with(&sc, ControllerKind::PiAdmittance, Some(&params), &opts)
             .expect("a safety stop, not a simulation error");
         let st = r.safety_stop.expect("a safety stop");
         assert!(!r.completed);
