@@ -1,7 +1,7 @@
 //! Plant and run properties: determinism, step-size convergence, calibration on a real preset's
 //! segments A/B, compliance, sensor geometry, and no allocation in `Plant::advance`.
 
-use assert_no_alloc::{AllocDisabler, assert_no_alloc};
+use assert_no_alloc::assert_no_alloc;
 use nalgebra::Vector3;
 use railmill_control::ControllerKind;
 use railmill_control::hw::{ForceTorqueSource, JointCommand, RobotLink};
@@ -11,8 +11,11 @@ use railmill_sim::run::{RunOptions, build, plant_params, simulate};
 use railmill_sim::workpiece::{MillingForce, Workpiece};
 use railmill_sim::{Scenario, SimSensor};
 
+/// The counting allocator `assert_no_alloc` checks against; without debug assertions (a
+/// `--release` test run) the crate's default `disable_release` removes it and the check.
+#[cfg(debug_assertions)]
 #[global_allocator]
-static ALLOC: AllocDisabler = AllocDisabler;
+static ALLOC: assert_no_alloc::AllocDisabler = assert_no_alloc::AllocDisabler;
 
 /// paper-sim cut to its first `mm` millimetres (segments clipped).
 fn short(name: &str, mm: f64) -> Scenario {
