@@ -6,7 +6,7 @@
 //! translation `Tz(q + offset)` (prismatic). Modified (Craig) DH rows map onto this exactly:
 //! `Rx(α) Tx(a) Rz(θ) Tz(d)` = fixed `(Rx(α), [a, −sin α·d, cos α·d])` then `Rz(θ)` for a
 //! revolute joint, fixed `(Rx(α) Rz(θ), [a, 0, 0])` then `Tz(d)` for a prismatic one. URDF
-//! joints are converted into the same form (see `urdf.rs`), so both sources run the same code.
+//! joints are converted into the same form (see the `urdf` module), so both sources run the same code.
 
 use nalgebra::{Isometry3, Matrix3, SVector, Translation3, UnitQuaternion, Vector3};
 
