@@ -22,6 +22,9 @@
 //!
 //! Everything is allocated before the first cycle; the loop body does not allocate (tested
 //! with a counting allocator in `tests/it/loop_faults.rs`).
+//!
+//! (Over 600 lines as one loop: its stages, the watchdogs and the fault reactions read and
+//! write the one loop state.)
 
 use crate::recorder::{LogError, Recorder};
 use crate::rt::{

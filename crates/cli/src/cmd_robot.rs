@@ -1,4 +1,6 @@
 //! `railmill robot …` and `railmill bench robot`.
+//!
+//! (Long because it holds every `robot` subcommand, each a short function over the model.)
 use std::hint::black_box;
 
 use anyhow::{Context, bail};

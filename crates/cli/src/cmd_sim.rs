@@ -1,4 +1,6 @@
 //! `railmill simulate|reproduce|scenarios|sweep` and `railmill bench sim`.
+//!
+//! (Long because it holds four commands and their shared output, each a short function.)
 
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicU64, Ordering};

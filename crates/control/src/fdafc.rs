@@ -5,6 +5,9 @@
 //! condition M_d²K_dC_d⁻¹ > M_dC_d on the contact stiffness) and bandwidth band, the expected
 //! normal force fed forward through the stiffness estimate (Fig. 2), the RBF identifier of
 //! Eqs. 19–22/28 run alongside, and the Lyapunov function of Eq. 29 computed as a diagnostic.
+//!
+//! (Over 600 lines as one loop: the stages of `NormalLoop::update_guarded` and the estimator
+//! share its settings and state; its tests are in `src/tests/`.)
 
 use nalgebra::Vector3;
 

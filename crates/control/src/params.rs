@@ -5,6 +5,9 @@
 //! (`feed_nominal_mm_s`, `spindle_rpm`, `k_contact_nominal_n_per_mm`). Every section has a
 //! default (the `paper` preset, produced by the tuning procedure of [`crate::tuning`]), so a user
 //! file may contain only the sections and keys it changes.
+//!
+//! (Long because it is the whole controller file's schema: every section declared once, in the
+//! file's order; its tests are in `src/tests/params.rs`.)
 
 use railmill_core::SpecError;
 use railmill_core::spec::{Checker, Loaded, ParamDoc, Presets};

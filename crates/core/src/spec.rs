@@ -19,6 +19,9 @@
 //! declaration, in the spirit of ros2's generate_parameter_library. [`slewed!`](crate::slewed)
 //! declares a settings struct whose every field says whether it slews or snaps on a parameter
 //! change, so that the slew code cannot miss a field.
+//!
+//! (The kernel in one file: the `params!` macro expands to the checker and registry beside it;
+//! about 320 lines are its tests.)
 
 use std::fmt::{self, Display};
 

@@ -3,6 +3,9 @@
 //! Units are in the key names (`_mm`, `_m`, `_deg`, `_n_mm` …) because people think in them;
 //! the model converts to SI once, when it is built. Every section has defaults (the paper's
 //! No. 9 blade and cell), so a user file only lists what differs. Unknown keys are errors.
+//!
+//! (Long because it is the whole rail file's schema, every section declared once, in the
+//! file's order.)
 
 use serde::{Deserialize, Serialize};
 

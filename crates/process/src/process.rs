@@ -1,4 +1,7 @@
 //! The milling process: model (immutable) + state (mutable, preallocated) + one step.
+//!
+//! (Over 600 lines as one model: the step's stages read most of the model's private fields and
+//! the state's, which a split would have to open to the crate.)
 
 use nalgebra::{Isometry3, Vector3};
 

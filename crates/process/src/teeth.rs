@@ -38,6 +38,10 @@
 //! step, read at t − τ by linear interpolation; a step whose revolution does not fit in it,
 //! or that is too coarse to resolve the tooth frequency, is refused by [`ToothForces::new`].
 //! Allocation-free after construction.
+//!
+//! (One model in one file: the tooth law's general form, its per-step form and the regenerative
+//! surface memory share the arc geometry; about 450 lines are the tests that hold the per-step
+//! form to the general one.)
 
 use nalgebra::Vector3;
 

@@ -29,6 +29,9 @@
 //! integrates the tool body, the structural body and the contact at h, and the arm at
 //! `arm_every`·h with the load averaged over its sub-steps. Everything is deterministic: no
 //! clocks, no threads, the only randomness comes from seeded generators.
+//!
+//! (Over 600 lines as one body of physics: the arm, the structure, the tool body and the
+//! sensor advance in one step that reads all their state.)
 
 use nalgebra::{Matrix3, SymmetricEigen, Vector3};
 use railmill_control::hw::{JointCommand, JointState, RobotLink};

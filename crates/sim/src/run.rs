@@ -3,6 +3,9 @@
 //! Each cycle reads the plant's two ports into a [`CycleInput`], calls the control cycle's one
 //! `step` (the same one the real cell calls), writes the command to the arm port, then
 //! `Plant::advance` over the control period.
+//!
+//! (Building the world from a scenario and running it share the scenario's derived settings;
+//! splitting the two would pass them across a module boundary for no reader's gain.)
 
 use std::sync::Arc;
 

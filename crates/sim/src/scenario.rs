@@ -3,6 +3,10 @@
 //!
 //! Unknown keys are errors (`deny_unknown_fields`); every number is range-checked after
 //! parsing and an out-of-range value names the file, the key, the value and the allowed range.
+//!
+//! (Long because it is the whole scenario file's schema: every section's declaration and the
+//! checks that tie sections together, in the one order that decides which error a file with
+//! several is told first; about 350 lines are its tests.)
 
 use railmill_control::ControllerKind;
 use railmill_core::SpecError;

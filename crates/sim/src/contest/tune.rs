@@ -23,6 +23,9 @@
 //!
 //! The output is the base file with the gains replaced and a `[tuned]` record
 //! ([`railmill_control::TunedBy`]); [`check_tuned`] checks a file against it.
+//!
+//! (The tuner and its check share the coordinates, the cost and the replay; about 230 lines
+//! are the tests, among them the check that the shipped presets are its output.)
 
 use std::sync::Mutex;
 
