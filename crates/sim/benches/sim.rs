@@ -2,9 +2,10 @@
 //! one control period of the plant alone.
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use railmill_sim::plant::Plant;
+use railmill_sim::plant::{Plant, PlantModel};
 use railmill_sim::run::{RunOptions, build, plant_params, simulate};
 use railmill_sim::{Scenario, SimSensor};
+use std::sync::Arc;
 
 fn paper_sim_pass(c: &mut Criterion) {
     let sc = Scenario::preset("paper-sim").unwrap();
@@ -32,7 +33,8 @@ fn plant_advance(c: &mut Criterion) {
         sc.sensor.noise_sd_n,
         sc.seed,
     );
-    let mut plant = Plant::new(model, wp, plant_params(&sc), sensor, q0);
+    let model = Arc::new(PlantModel::new(model, plant_params(&sc), q0));
+    let mut plant = Plant::new(model, wp, sensor);
     c.bench_function("plant_advance_1ms", |b| b.iter(|| plant.advance(1e-3)));
 }
 

@@ -30,8 +30,15 @@
 //! `arm_every`·h with the load averaged over its sub-steps. Everything is deterministic: no
 //! clocks, no threads, the only randomness comes from seeded generators.
 //!
+//! The plant is an immutable [`PlantModel`] (the robot, the parameters, the gains and
+//! geometry derived once at the start posture; shared by `Arc` between plants) and a
+//! [`PlantState`] (everything a step changes), as the robot crate splits `RobotModel` from
+//! `RobotWorkspace`; the step's stages are `PlantState`'s methods over the model.
+//!
 //! (Over 600 lines as one body of physics: the arm, the structure, the tool body and the
 //! sensor advance in one step that reads all their state.)
+
+use std::sync::Arc;
 
 use nalgebra::{Matrix3, SymmetricEigen, Vector3};
 use railmill_control::hw::{JointCommand, JointState, RobotLink};
@@ -151,8 +158,7 @@ pub struct ToolReport {
 
 /// The structural mode's body and its posture-dependent spring.
 #[derive(Debug, Clone, Copy)]
-struct StructureState<const N: usize> {
-    p: StructureParams<N>,
+struct StructureState {
     /// Tool-point stiffness and damping at the current arm step's posture, N/m and N·s/m.
     k: Matrix3<f64>,
     c: Matrix3<f64>,
@@ -208,18 +214,86 @@ pub fn servo_kp<const N: usize>(
     })
 }
 
-/// The plant.
-pub struct Plant<W: Workpiece, const N: usize> {
-    model: RobotModel<N>,
-    ws: RobotWorkspace<N>,
-    wp: W,
+/// The plant's immutable model, as [`RobotModel`] is the robot's: the robot, the plant
+/// parameters, the start posture and what is derived from them once (the servo gains at the
+/// start posture, the guide's sideways direction, the tool mode's damping, the tool and
+/// sensor geometry in the flange). Built once from a scenario; plants share it by [`Arc`],
+/// across runs and threads.
+#[derive(Debug, Clone)]
+pub struct PlantModel<const N: usize> {
+    robot: RobotModel<N>,
     p: PlantParams<N>,
+    q0: JointVec<N>,
     kp: JointVec<N>,
     kd: JointVec<N>,
     ki: JointVec<N>,
     /// h_a K_d + h_a² K_p: the stable-PD servo's share of the arm step's effective inertia
     /// (added to M's diagonal as an armature), h_a = arm_every·h.
     servo_armature: JointVec<N>,
+    /// Unit sideways direction of the guide's straightness error (horizontal, ⟂ the axis).
+    e_lateral: Vector3<f64>,
+    c_tool: f64,
+    // sensor geometry (flange frame)
+    tool_in_flange: nalgebra::Isometry3<f64>,
+    sensor_in_flange: nalgebra::Isometry3<f64>,
+    com_in_flange: Vector3<f64>,
+    weight: Vector3<f64>,
+    tool_mass_total: f64,
+    gravity: Vector3<f64>,
+}
+
+impl<const N: usize> PlantModel<N> {
+    /// The model of a plant of robot `robot` with parameters `p`, starting at rest at `q0`.
+    pub fn new(robot: RobotModel<N>, p: PlantParams<N>, q0: JointVec<N>) -> Self {
+        let mut ws = RobotWorkspace::new(&robot);
+        let m = crba(&robot, &mut ws, &q0);
+        let jac = tool_jacobian(&robot, &mut ws, &q0);
+        let kp = servo_kp(&p, &m, &jac);
+        let kd = JointVec::from_fn(|i, _| 2.0 * p.servo_zeta * (kp[i] * m[(i, i)]).sqrt());
+        let ki = kp * p.servo_integral;
+        let ha = p.arm_every as f64 * p.h;
+        let servo_armature = JointVec::from_fn(|i, _| ha * kd[i] + ha * ha * kp[i]);
+        // the guide's sideways direction: horizontal, perpendicular to the axis's motion
+        let axis_dir = jac.fixed_view::<3, 1>(0, 0).into_owned();
+        let up = -robot.gravity().normalize();
+        let lat = up.cross(&axis_dir);
+        let e_lateral = if lat.norm() > 1e-9 {
+            lat.normalize()
+        } else {
+            Vector3::zeros()
+        };
+        Self {
+            c_tool: 2.0 * p.tool_zeta * (p.tool_stiffness * p.tool_mass).sqrt(),
+            tool_in_flange: robot.flange_to_tool(),
+            sensor_in_flange: robot.flange_to_sensor(),
+            com_in_flange: robot.tool_com_flange(),
+            weight: robot.gravity() * robot.tool_mass(),
+            tool_mass_total: robot.tool_mass(),
+            gravity: robot.gravity(),
+            robot,
+            p,
+            q0,
+            kp,
+            kd,
+            ki,
+            servo_armature,
+            e_lateral,
+        }
+    }
+
+    /// The robot model.
+    pub fn robot(&self) -> &RobotModel<N> {
+        &self.robot
+    }
+}
+
+/// The plant's mutable state, as [`RobotWorkspace`] is the robot's scratch: the arm, the
+/// structure and the tool body, the interface and the servo reference, the edge frame the
+/// tool is at, the sensor's pose, and the robot workspace the stages compute in.
+/// Preallocated; the stages ([`PlantState`]'s private methods) read the [`PlantModel`].
+#[derive(Debug, Clone)]
+pub struct PlantState<const N: usize> {
+    ws: RobotWorkspace<N>,
     q: JointVec<N>,
     qd: JointVec<N>,
     /// ∫(q_ref − q) dt of the servos' integral action.
@@ -232,13 +306,10 @@ pub struct Plant<W: Workpiece, const N: usize> {
     x_arm: Vector3<f64>,
     v_arm: Vector3<f64>,
     r_tool: Matrix3<f64>,
-    /// Unit sideways direction of the guide's straightness error (horizontal, ⟂ the axis).
-    e_lateral: Vector3<f64>,
-    structure: Option<StructureState<N>>,
+    structure: Option<StructureState>,
     // tool body
     x: Vector3<f64>,
     v: Vector3<f64>,
-    c_tool: f64,
     // load on the arm's tool point, summed over the arm step's sub-steps
     f_arm_sum: Vector3<f64>,
     f_arm_n: u32,
@@ -247,13 +318,6 @@ pub struct Plant<W: Workpiece, const N: usize> {
     s_edge: f64,
     frame_at_s: CosimFrame,
     report: ToolReport,
-    // sensor geometry (flange frame)
-    tool_in_flange: nalgebra::Isometry3<f64>,
-    sensor_in_flange: nalgebra::Isometry3<f64>,
-    com_in_flange: Vector3<f64>,
-    weight: Vector3<f64>,
-    tool_mass_total: f64,
-    gravity: Vector3<f64>,
     // sensor pose and tool COM (world) at the start of the current arm step
     sensor_pose: nalgebra::Isometry3<f64>,
     tool_com_world: Vector3<f64>,
@@ -268,6 +332,13 @@ pub struct Plant<W: Workpiece, const N: usize> {
     /// The robot controller's own feed-forward of the commanded motion (gravity and RNEA of
     /// the interpolated set-points); never the measured contact force.
     tau_ff: JointVec<N>,
+}
+
+/// The plant: its shared model, its state, the workpiece it cuts and its two ports.
+pub struct Plant<W: Workpiece, const N: usize> {
+    model: Arc<PlantModel<N>>,
+    state: PlantState<N>,
+    wp: W,
     /// The sensor port.
     pub sensor: SimSensor,
     /// The arm port.
@@ -275,73 +346,152 @@ pub struct Plant<W: Workpiece, const N: usize> {
 }
 
 impl<W: Workpiece, const N: usize> Plant<W, N> {
-    /// A plant at rest at `q0`, the tool body at the rigid tool point (no load).
-    pub fn new(
-        model: RobotModel<N>,
-        wp: W,
-        p: PlantParams<N>,
-        sensor: SimSensor,
-        q0: JointVec<N>,
-    ) -> Self {
+    /// A plant of `model` at rest at its start posture, the tool body at the rigid tool point
+    /// (no load), cutting `wp`.
+    pub fn new(model: Arc<PlantModel<N>>, wp: W, sensor: SimSensor) -> Self {
+        let state = PlantState::new(&model, &wp);
+        let q0 = model.q0;
+        let arm = SimArm {
+            state: JointState {
+                q: q0,
+                qd: JointVec::zeros(),
+                t: 0.0,
+            },
+            command: JointCommand::hold(q0),
+            commands: 0,
+        };
+        Self {
+            model,
+            state,
+            wp,
+            sensor,
+            arm,
+        }
+    }
+
+    /// Cut with tooth-level forces ([`ToothForces`], built for this plant's physics step): each
+    /// physics step's contact force gets the tooth passing, run-out and regeneration content
+    /// on top of the workpiece's mean force.
+    pub fn set_tooth_forces(&mut self, teeth: ToothForces) {
+        let history = teeth.state();
+        self.state.teeth = Some((teeth, history));
+    }
+
+    /// The plant's model (shared: a clone of the `Arc` builds another plant of it).
+    pub fn model(&self) -> &Arc<PlantModel<N>> {
+        &self.model
+    }
+
+    /// Simulated time, s.
+    pub fn time(&self) -> f64 {
+        self.state.t
+    }
+
+    /// Joint positions and velocities.
+    pub fn joints(&self) -> (&JointVec<N>, &JointVec<N>) {
+        (&self.state.q, &self.state.qd)
+    }
+
+    /// The tool body's position (world), m.
+    pub fn tool_position(&self) -> &Vector3<f64> {
+        &self.state.x
+    }
+
+    /// The flange's position (world), m: the structural body, or the rigid-arm tool point.
+    pub fn flange_position(&self) -> Vector3<f64> {
+        let s = &self.state;
+        s.structure.as_ref().map_or(s.x_arm, |st| st.x)
+    }
+
+    /// The translational tool-point stiffness of the structure at the current arm step's
+    /// posture, N/m (`None` for a rigid arm).
+    pub fn structural_stiffness(&self) -> Option<&Matrix3<f64>> {
+        self.state.structure.as_ref().map(|s| &s.k)
+    }
+
+    /// The latest tool report.
+    pub fn report(&self) -> &ToolReport {
+        &self.state.report
+    }
+
+    /// The edge frame at the report's `s_edge` (the one the last physics step computed:
+    /// `workpiece().frame(report().s_edge)`, without computing it again).
+    pub fn edge_frame(&self) -> &CosimFrame {
+        &self.state.frame_at_s
+    }
+
+    /// The noisy measured milling force of the newest sensor sample taken in the last
+    /// `advance` (world, weight excluded), if one was taken.
+    pub fn new_sample_force(&self) -> Option<Vector3<f64>> {
+        self.state.sensor_sample
+    }
+
+    /// The workpiece.
+    pub fn workpiece(&self) -> &W {
+        &self.wp
+    }
+
+    /// Advance the plant by `dt` (a multiple of the physics step, normally one control
+    /// period) under the command last written to [`Plant::arm`]. Allocation-free.
+    pub fn advance(&mut self, dt: f64) {
+        let n = (dt / self.model.p.h).round().max(1.0) as u64;
+        self.state.sensor_sample = None;
+        for _ in 0..n {
+            self.physics_step();
+        }
+        let s = &self.state;
+        self.arm.state = JointState {
+            q: s.q,
+            qd: s.qd,
+            t: s.t,
+        };
+    }
+
+    /// One physics step: the named stages in order.
+    fn physics_step(&mut self) {
+        let (m, s) = (&*self.model, &mut self.state);
+        if s.interface.tick_due() {
+            s.interface_tick(m, &self.arm.command.q);
+        }
+        (s.q_ref, s.qd_ref) = s.interface.reference_and_advance();
+        if s.arm_sub == 0 {
+            s.begin_arm_step(m);
+        }
+        let f_sensor = s.tool_and_structure_step(m, &self.wp);
+        s.steps += 1;
+        s.t = s.steps as f64 * m.p.h;
+        // (the counter wraps where steps % arm_every would: no integer division per step)
+        s.arm_sub += 1;
+        if s.arm_sub == m.p.arm_every as u64 {
+            s.arm_sub = 0;
+            s.arm_dynamics_step(m);
+        }
+        s.sensor_step(m, &mut self.sensor, f_sensor);
+    }
+}
+
+impl<const N: usize> PlantState<N> {
+    /// The state of a plant of `m` at rest at its start posture on workpiece `wp`.
+    fn new<W: Workpiece>(m: &PlantModel<N>, wp: &W) -> Self {
+        let q0 = m.q0;
         let frame0 = wp.frame(0.0); // replaced by the frame at the projected start below
-        let mut ws = RobotWorkspace::new(&model);
-        let m = crba(&model, &mut ws, &q0);
-        let jac = tool_jacobian(&model, &mut ws, &q0);
-        let kp = servo_kp(&p, &m, &jac);
-        let kd = JointVec::from_fn(|i, _| 2.0 * p.servo_zeta * (kp[i] * m[(i, i)]).sqrt());
-        let ki = kp * p.servo_integral;
-        let ha = p.arm_every as f64 * p.h;
-        let servo_armature = JointVec::from_fn(|i, _| ha * kd[i] + ha * ha * kp[i]);
+        let mut ws = RobotWorkspace::new(&m.robot);
+        let jac = tool_jacobian(&m.robot, &mut ws, &q0);
         let x_arm = *ws.tool_position();
         let r_tool = *ws.tool_rotation();
-        // the guide's sideways direction: horizontal, perpendicular to the axis's motion
-        let axis_dir = jac.fixed_view::<3, 1>(0, 0).into_owned();
-        let up = -model.gravity().normalize();
-        let lat = up.cross(&axis_dir);
-        let e_lateral = if lat.norm() > 1e-9 {
-            lat.normalize()
-        } else {
-            Vector3::zeros()
-        };
-        let structure = p.structure.map(|sp| {
+        let structure = m.p.structure.map(|sp| {
             let (k, c) = structural_stiffness(&jac, &sp.joint_stiffness, sp.modal_mass, sp.zeta);
             StructureState {
-                p: sp,
                 k,
                 c,
                 x: x_arm,
                 v: Vector3::zeros(),
             }
         });
-        let c_tool = 2.0 * p.tool_zeta * (p.tool_stiffness * p.tool_mass).sqrt();
-        let tool_in_flange = model.flange_to_tool();
-        let sensor_in_flange = model.flange_to_sensor();
-        let com_in_flange = model.tool_com_flange();
-        let weight = model.gravity() * model.tool_mass();
-        let tool_mass_total = model.tool_mass();
-        let gravity = model.gravity();
-        let tau_ff = rnea(
-            &model,
-            &mut ws,
-            &q0,
-            &JointVec::zeros(),
-            &JointVec::zeros(),
-            None,
-        );
-        let state = JointState {
-            q: q0,
-            qd: JointVec::zeros(),
-            t: 0.0,
-        };
-        let interface = RobotInterface::new(p.interface, q0);
-        let mut plant = Self {
-            model,
+        let zero = JointVec::zeros();
+        let tau_ff = rnea(&m.robot, &mut ws, &q0, &zero, &zero, None);
+        let mut s = Self {
             ws,
-            wp,
-            kp,
-            kd,
-            ki,
-            servo_armature,
             q: q0,
             qd: JointVec::zeros(),
             e_int: JointVec::zeros(),
@@ -351,175 +501,69 @@ impl<W: Workpiece, const N: usize> Plant<W, N> {
             x_arm,
             v_arm: Vector3::zeros(),
             r_tool,
-            e_lateral,
             structure,
             x: x_arm,
             v: Vector3::zeros(),
-            c_tool,
             f_arm_sum: Vector3::zeros(),
             f_arm_n: 0,
             f_arm: Vector3::zeros(),
             s_edge: 0.0,
             frame_at_s: frame0,
             report: ToolReport::default(),
-            tool_in_flange,
-            sensor_in_flange,
-            com_in_flange,
-            weight,
-            tool_mass_total,
-            gravity,
             sensor_pose: nalgebra::Isometry3::identity(),
             tool_com_world: Vector3::zeros(),
             sensor_sample: None,
             teeth: None,
-            interface,
+            interface: RobotInterface::new(m.p.interface, q0),
             q_ref: q0,
             qd_ref: JointVec::zeros(),
             tau_ff,
-            sensor,
-            arm: SimArm {
-                state,
-                command: JointCommand::hold(q0),
-                commands: 0,
-            },
-            p,
         };
-        plant.update_sensor_pose();
-        plant.s_edge = plant.project_s(-plant.p.approach);
-        plant.frame_at_s = plant.wp.frame(plant.s_edge);
-        plant.report.s_edge = plant.s_edge;
-        plant
-    }
-
-    /// Cut with tooth-level forces ([`ToothForces`], built for this plant's physics step): each
-    /// physics step's contact force gets the tooth passing, run-out and regeneration content
-    /// on top of the workpiece's mean force.
-    pub fn set_tooth_forces(&mut self, teeth: ToothForces) {
-        let history = teeth.state();
-        self.teeth = Some((teeth, history));
-    }
-
-    /// Simulated time, s.
-    pub fn time(&self) -> f64 {
-        self.t
-    }
-
-    /// Joint positions and velocities.
-    pub fn joints(&self) -> (&JointVec<N>, &JointVec<N>) {
-        (&self.q, &self.qd)
-    }
-
-    /// The tool body's position (world), m.
-    pub fn tool_position(&self) -> &Vector3<f64> {
-        &self.x
-    }
-
-    /// The flange's position (world), m: the structural body, or the rigid-arm tool point.
-    pub fn flange_position(&self) -> Vector3<f64> {
-        self.structure.as_ref().map_or(self.x_arm, |s| s.x)
-    }
-
-    /// The translational tool-point stiffness of the structure at the current arm step's
-    /// posture, N/m (`None` for a rigid arm).
-    pub fn structural_stiffness(&self) -> Option<&Matrix3<f64>> {
-        self.structure.as_ref().map(|s| &s.k)
-    }
-
-    /// The latest tool report.
-    pub fn report(&self) -> &ToolReport {
-        &self.report
-    }
-
-    /// The edge frame at the report's `s_edge` (the one the last physics step computed:
-    /// `workpiece().frame(report().s_edge)`, without computing it again).
-    pub fn edge_frame(&self) -> &CosimFrame {
-        &self.frame_at_s
-    }
-
-    /// The noisy measured milling force of the newest sensor sample taken in the last
-    /// `advance` (world, weight excluded), if one was taken.
-    pub fn new_sample_force(&self) -> Option<Vector3<f64>> {
-        self.sensor_sample
-    }
-
-    /// The workpiece.
-    pub fn workpiece(&self) -> &W {
-        &self.wp
+        s.update_sensor_pose(m);
+        s.s_edge = s.project_s(wp, -m.p.approach);
+        s.frame_at_s = wp.frame(s.s_edge);
+        s.report.s_edge = s.s_edge;
+        s
     }
 
     /// Sensor frame = flange · flange_to_sensor, flange = tool · (flange_to_tool)⁻¹, from the
     /// rigid arm's tool pose; and the tool's COM in the world.
-    fn update_sensor_pose(&mut self) {
-        let r_ft = self.tool_in_flange.rotation.to_rotation_matrix();
+    fn update_sensor_pose(&mut self, m: &PlantModel<N>) {
+        let r_ft = m.tool_in_flange.rotation.to_rotation_matrix();
         let r_flange = self.r_tool * r_ft.matrix().transpose();
-        let p_flange = self.x_arm - r_flange * self.tool_in_flange.translation.vector;
-        let r_ws = r_flange * self.sensor_in_flange.rotation.to_rotation_matrix().matrix();
-        let p_sensor = p_flange + r_flange * self.sensor_in_flange.translation.vector;
+        let p_flange = self.x_arm - r_flange * m.tool_in_flange.translation.vector;
+        let r_ws = r_flange * m.sensor_in_flange.rotation.to_rotation_matrix().matrix();
+        let p_sensor = p_flange + r_flange * m.sensor_in_flange.translation.vector;
         let q = nalgebra::UnitQuaternion::from_rotation_matrix(
             &nalgebra::Rotation3::from_matrix_unchecked(r_ws),
         );
         self.sensor_pose = nalgebra::Isometry3::from_parts(p_sensor.into(), q);
-        self.tool_com_world = p_flange + r_flange * self.com_in_flange;
+        self.tool_com_world = p_flange + r_flange * m.com_in_flange;
     }
 
-    /// Gauss–Newton projection of the tool onto the edge starting from `s`.
-    fn project_s(&self, s0: f64) -> f64 {
+    /// Gauss–Newton projection of the tool onto the edge of `wp` starting from `s`.
+    fn project_s<W: Workpiece>(&self, wp: &W, s0: f64) -> f64 {
         let mut s = s0;
         for _ in 0..3 {
-            let f = self.wp.frame(s);
+            let f = wp.frame(s);
             s += (self.x - f.p).dot(&f.t);
         }
         s
     }
 
-    /// Advance the plant by `dt` (a multiple of the physics step, normally one control
-    /// period) under the command last written to [`Plant::arm`]. Allocation-free.
-    pub fn advance(&mut self, dt: f64) {
-        let n = (dt / self.p.h).round().max(1.0) as u64;
-        self.sensor_sample = None;
-        for _ in 0..n {
-            self.physics_step();
-        }
-        self.arm.state = JointState {
-            q: self.q,
-            qd: self.qd,
-            t: self.t,
-        };
-    }
-
-    /// One physics step: the named stages in order.
-    fn physics_step(&mut self) {
-        if self.interface.tick_due() {
-            self.interface_tick();
-        }
-        (self.q_ref, self.qd_ref) = self.interface.reference_and_advance();
-        if self.arm_sub == 0 {
-            self.begin_arm_step();
-        }
-        let f_sensor = self.tool_and_structure_step();
-        self.steps += 1;
-        self.t = self.steps as f64 * self.p.h;
-        // (the counter wraps where steps % arm_every would: no integer division per step)
-        self.arm_sub += 1;
-        if self.arm_sub == self.p.arm_every as u64 {
-            self.arm_sub = 0;
-            self.arm_dynamics_step();
-        }
-        self.sensor_step(f_sensor);
-    }
-
-    /// The interface takes the controller's newest set-point; the robot controller computes
-    /// its feed-forward of the commanded motion (RNEA with gravity at the segment's end).
-    fn interface_tick(&mut self) {
-        let (q, qd, qdd) = self.interface.tick(&self.arm.command.q);
-        self.tau_ff = rnea(&self.model, &mut self.ws, &q, &qd, &qdd, None);
+    /// The interface takes the controller's newest set-point `q_cmd`; the robot controller
+    /// computes its feed-forward of the commanded motion (RNEA with gravity at the segment's
+    /// end).
+    fn interface_tick(&mut self, m: &PlantModel<N>, q_cmd: &JointVec<N>) {
+        let (q, qd, qdd) = self.interface.tick(q_cmd);
+        self.tau_ff = rnea(&m.robot, &mut self.ws, &q, &qd, &qdd, None);
     }
 
     /// (Re)start an arm step: the rigid-arm tool point (with the guide's straightness error)
     /// and its velocity from the arm state; the structure's stiffness at this posture.
-    fn begin_arm_step(&mut self) {
-        let j = tool_jacobian(&self.model, &mut self.ws, &self.q);
-        let ax = &self.p.axis;
+    fn begin_arm_step(&mut self, m: &PlantModel<N>) {
+        let j = tool_jacobian(&m.robot, &mut self.ws, &self.q);
+        let ax = &m.p.axis;
         let lateral = if ax.straightness != 0.0 && ax.straightness_wavelength > 0.0 {
             let k = std::f64::consts::TAU / ax.straightness_wavelength;
             let phase = k * self.q[0];
@@ -530,23 +574,22 @@ impl<W: Workpiece, const N: usize> Plant<W, N> {
         } else {
             (0.0, 0.0)
         };
-        self.x_arm = *self.ws.tool_position() + self.e_lateral * lateral.0;
+        self.x_arm = *self.ws.tool_position() + m.e_lateral * lateral.0;
         self.r_tool = *self.ws.tool_rotation();
         let tw = j * self.qd;
-        self.v_arm = Vector3::new(tw[0], tw[1], tw[2]) + self.e_lateral * lateral.1;
-        if let Some(st) = self.structure.as_mut() {
-            (st.k, st.c) =
-                structural_stiffness(&j, &st.p.joint_stiffness, st.p.modal_mass, st.p.zeta);
+        self.v_arm = Vector3::new(tw[0], tw[1], tw[2]) + m.e_lateral * lateral.1;
+        if let (Some(st), Some(sp)) = (self.structure.as_mut(), m.p.structure.as_ref()) {
+            (st.k, st.c) = structural_stiffness(&j, &sp.joint_stiffness, sp.modal_mass, sp.zeta);
         }
-        self.update_sensor_pose();
+        self.update_sensor_pose(m);
         self.f_arm_sum = Vector3::zeros();
         self.f_arm_n = 0;
     }
 
     /// The tool body, the structural body and the contact at h. Returns the force the spindle
     /// passes to the flange (what the sensor measures, weight aside).
-    fn tool_and_structure_step(&mut self) -> Vector3<f64> {
-        let h = self.p.h;
+    fn tool_and_structure_step<W: Workpiece>(&mut self, m: &PlantModel<N>, wp: &W) -> Vector3<f64> {
+        let h = m.p.h;
         let tau_in_arm = self.arm_sub as f64 * h;
         let x_arm_now = self.x_arm + self.v_arm * tau_in_arm;
         let (x_fl, v_fl) = match &self.structure {
@@ -554,14 +597,14 @@ impl<W: Workpiece, const N: usize> Plant<W, N> {
             None => (x_arm_now, self.v_arm),
         };
         // spindle/tool spring: force on the tool body from the flange
-        let f_spring = (x_fl - self.x) * self.p.tool_stiffness + (v_fl - self.v) * self.c_tool;
+        let f_spring = (x_fl - self.x) * m.p.tool_stiffness + (v_fl - self.v) * m.c_tool;
         // the frame at the last step's s (kept from that step: the same call, computed once)
         let fr = self.frame_at_s;
         let s_edge = self.s_edge + (self.x - fr.p).dot(&fr.t);
-        let fr = self.wp.frame(s_edge);
+        let fr = wp.frame(s_edge);
         self.frame_at_s = fr;
         let x_n = (self.x - fr.p).dot(&fr.n);
-        let depth = x_n + self.wp.stock(s_edge);
+        let depth = x_n + wp.stock(s_edge);
         let v_t = self.v.dot(&fr.t);
         // The feed per tooth the mean law (Eq. 11) is given. Tooth-averaged contact: the tool's
         // own feed speed, as the paper's co-simulation had it. With tooth forces: the
@@ -575,8 +618,8 @@ impl<W: Workpiece, const N: usize> Plant<W, N> {
         } else {
             v_t
         };
-        let fz = (v_feed / (self.p.flutes as f64 * self.p.spindle_rps)).max(0.0);
-        let mut mf = self.wp.force(s_edge, depth, self.v.dot(&fr.n), fz);
+        let fz = (v_feed / (m.p.flutes as f64 * m.p.spindle_rps)).max(0.0);
+        let mut mf = wp.force(s_edge, depth, self.v.dot(&fr.n), fz);
         if let Some((teeth, history)) = self.teeth.as_mut() {
             let cut = MeanCut {
                 depth,
@@ -586,7 +629,7 @@ impl<W: Workpiece, const N: usize> Plant<W, N> {
             mf = teeth.step(history, self.t, &self.x, &fr, cut);
         }
         let f_contact = -fr.t * mf.f_t - fr.n * mf.f_n + fr.b * mf.f_b;
-        let a = (f_contact + f_spring) / self.p.tool_mass;
+        let a = (f_contact + f_spring) / m.p.tool_mass;
         self.v += a * h;
         self.x += self.v * h;
         self.s_edge = s_edge;
@@ -595,9 +638,9 @@ impl<W: Workpiece, const N: usize> Plant<W, N> {
         // its base, the spindle loads it. The arm's joints carry the process load the spindle
         // passes on (−f_spring), not the modal spring's force: a stiff spring force fed back
         // into the light links at the arm step made the free arm unstable.
-        if let Some(st) = self.structure.as_mut() {
+        if let (Some(st), Some(sp)) = (self.structure.as_mut(), m.p.structure.as_ref()) {
             let f_s = st.k * (x_arm_now - st.x) + st.c * (self.v_arm - st.v);
-            st.v += (f_s - f_spring) * (h / st.p.modal_mass);
+            st.v += (f_s - f_spring) * (h / sp.modal_mass);
             st.x += st.v * h;
         }
         let f_arm = -f_spring;
@@ -618,8 +661,8 @@ impl<W: Workpiece, const N: usize> Plant<W, N> {
 
     /// The arm's forward dynamics at arm_every·h under the servo, the axis's friction and
     /// ripple, and the load averaged over the step.
-    fn arm_dynamics_step(&mut self) {
-        let ha = self.p.arm_every as f64 * self.p.h;
+    fn arm_dynamics_step(&mut self, m: &PlantModel<N>) {
+        let ha = m.p.arm_every as f64 * m.p.h;
         self.f_arm = self.f_arm_sum / self.f_arm_n as f64;
         // Forward dynamics M q̈ = τ − b(q, q̇) − (−Jᵀ f) with the servo's PD taken at the end of
         // the step (linearly implicit: "stable PD"), so stiff servo gains on light joints stay
@@ -632,11 +675,11 @@ impl<W: Workpiece, const N: usize> Plant<W, N> {
         let e = self.q_ref - self.q;
         self.e_int += e * ha;
         let mut tau = self.tau_ff
-            + self.kp.component_mul(&(e - self.qd * ha))
-            + self.kd.component_mul(&(self.qd_ref - self.qd))
-            + self.ki.component_mul(&self.e_int);
-        let ax = &self.p.axis;
-        if self.model.is_prismatic(0) {
+            + m.kp.component_mul(&(e - self.qd * ha))
+            + m.kd.component_mul(&(self.qd_ref - self.qd))
+            + m.ki.component_mul(&self.e_int);
+        let ax = &m.p.axis;
+        if m.robot.is_prismatic(0) {
             let v = self.qd[0];
             let mut f = -ax.viscous * v;
             if ax.coulomb > 0.0 {
@@ -648,13 +691,13 @@ impl<W: Workpiece, const N: usize> Plant<W, N> {
             tau[0] += f;
         }
         let qdd = forward_dynamics_with_armature(
-            &self.model,
+            &m.robot,
             &mut self.ws,
             &self.q,
             &self.qd,
             &tau,
             Some(&w),
-            &self.servo_armature,
+            &m.servo_armature,
         );
         self.qd += qdd * ha;
         self.q += self.qd * ha;
@@ -662,19 +705,19 @@ impl<W: Workpiece, const N: usize> Plant<W, N> {
 
     /// The force sensor (railmill-process's model) sees the load the spindle passes to the
     /// flange, at the tool point, plus the tool's weight, at every physics step.
-    fn sensor_step(&mut self, f_sensor: Vector3<f64>) {
+    fn sensor_step(&mut self, m: &PlantModel<N>, sensor: &mut SimSensor, f_sensor: Vector3<f64>) {
         let input = SensorInput {
             force_world: f_sensor,
             torque_world: Vector3::zeros(),
             tool_point: self.x_arm,
             sensor_pose: self.sensor_pose,
-            tool_mass: self.tool_mass_total,
+            tool_mass: m.tool_mass_total,
             tool_com: self.tool_com_world,
-            gravity: self.gravity,
+            gravity: m.gravity,
         };
-        if let Some(w) = self.sensor.step(&input, self.p.h) {
+        if let Some(w) = sensor.step(&input, m.p.h) {
             // the measured milling force (world, weight removed) for the metrics
-            self.sensor_sample = Some(self.sensor_pose.rotation * w.force - self.weight);
+            self.sensor_sample = Some(self.sensor_pose.rotation * w.force - m.weight);
         }
     }
 }

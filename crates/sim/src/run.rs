@@ -16,7 +16,7 @@ use railmill_control::{ControllerKind, CycleInput, CycleOutput};
 use railmill_robot::{JointVec, RobotModel, RobotWorkspace, forward_kinematics};
 
 use crate::metrics::{CycleRecord, SegmentAccumulator};
-use crate::plant::{Plant, PlantParams};
+use crate::plant::{Plant, PlantModel, PlantParams};
 use crate::result::{RunResult, Trace};
 use crate::scenario::Scenario;
 use crate::sensor::SimSensor;
@@ -241,14 +241,13 @@ pub type WorldPlant = Plant<WorldWorkpiece, DOF>;
 /// The controller's path of the simulated world the scenarios build.
 pub type WorldPath = railmill_process::RailPath;
 
-/// Everything one simulated world is, built by one call from a [`Scenario`]: the robot model,
-/// the plant with its two ports (`plant.sensor`: [`railmill_control::hw::ForceTorqueSource`],
-/// `plant.arm`: [`railmill_control::hw::RobotLink<DOF>`]), the controller's [`TaskPath`], the
-/// start posture, the controller parameters (with the scenario's cell facts) and the control
-/// period. [`simulate`] runs it offline; the real-time emulator drives the same world on a clock.
+/// Everything one simulated world is, built by one call from a [`Scenario`]: the plant (its
+/// shared [`PlantModel`] holds the robot model) with its two ports (`plant.sensor`:
+/// [`railmill_control::hw::ForceTorqueSource`], `plant.arm`:
+/// [`railmill_control::hw::RobotLink<DOF>`]), the controller's [`TaskPath`], the start posture,
+/// the controller parameters (with the scenario's cell facts) and the control period.
+/// [`simulate`] runs it offline; the real-time emulator drives the same world on a clock.
 pub struct SimWorld {
-    /// The robot model (the plant holds its own copy).
-    pub model: RobotModel<DOF>,
     /// The workpiece the plant cuts (shared with `path`).
     pub workpiece: WorldWorkpiece,
     /// The plant: advance it with [`Plant::advance`] after each control cycle.
@@ -282,7 +281,8 @@ impl SimWorld {
         check_numerics(sc, &model, &q0)?;
         let pp = plant_params(sc);
         let sensor = SimSensor::with_config(&sc.sensor.config(), sc.seed);
-        let mut plant = Plant::new(model.clone(), workpiece.clone(), pp.clone(), sensor, q0);
+        let plant_model = Arc::new(PlantModel::new(model, pp.clone(), q0));
+        let mut plant = Plant::new(plant_model, workpiece.clone(), sensor);
         if sc.process.cosim.tooth_forces {
             let teeth = railmill_process::ToothForces::new(&sc.process, pp.h, "plant.substeps")
                 .map_err(|e| SimError::Process(e.to_string()))?;
@@ -294,7 +294,6 @@ impl SimWorld {
             None => control_params(sc)?,
         };
         Ok(Self {
-            model,
             workpiece,
             plant,
             path,
@@ -311,7 +310,7 @@ impl SimWorld {
         kind: ControllerKind,
     ) -> Result<railmill_control::ControlCycle<DOF, WorldPath>, SimError> {
         railmill_control::ControlCycle::new(
-            &self.model,
+            self.plant.model().robot(),
             &self.params,
             kind,
             self.path.clone(),

@@ -6,10 +6,11 @@ use nalgebra::Vector3;
 use railmill_control::ControllerKind;
 use railmill_control::hw::{ForceTorqueSource, JointCommand, RobotLink};
 use railmill_process::CosimFrame;
-use railmill_sim::plant::Plant;
+use railmill_sim::plant::{Plant, PlantModel};
 use railmill_sim::run::{RunOptions, build, plant_params, simulate};
 use railmill_sim::workpiece::{MillingForce, Workpiece};
 use railmill_sim::{Scenario, SimSensor};
+use std::sync::Arc;
 
 /// The counting allocator `assert_no_alloc` checks against; without debug assertions (a
 /// `--release` test run) the crate's default `disable_release` removes it and the check.
@@ -356,7 +357,11 @@ fn tool_compliance_is_the_scenario_stiffness_and_the_sensor_sees_the_load() {
         k: k_wall,
     };
     let sensor = SimSensor::new(1000.0, 500.0, 0.0, 1);
-    let mut plant = Plant::new(model.clone(), wall, pp.clone(), sensor, q0);
+    let mut plant = Plant::new(
+        Arc::new(PlantModel::new(model.clone(), pp, q0)),
+        wall,
+        sensor,
+    );
     // hold the posture (the robot's own gravity feed-forward) and let the tool settle against
     // the wall
     plant.arm.write_command(&JointCommand::hold(q0)).unwrap();
@@ -403,7 +408,7 @@ fn plant_advance_does_not_allocate() {
         sc.sensor.noise_sd_n,
         sc.seed,
     );
-    let mut plant = Plant::new(model, wp, pp, sensor, q0);
+    let mut plant = Plant::new(Arc::new(PlantModel::new(model, pp, q0)), wp, sensor);
     plant.advance(1e-3);
     assert_no_alloc(|| {
         for _ in 0..200 {
@@ -413,6 +418,34 @@ fn plant_advance_does_not_allocate() {
         }
     });
     assert!(plant.time() > 0.2);
+}
+
+#[test]
+fn plants_of_one_shared_model_keep_their_own_state() {
+    // One model, two plants (as a contest or a sweep builds them): advancing one leaves the
+    // other at rest, and each is the plant a model of its own gives.
+    let sc = short("paper-sim", 20.0);
+    let (model, wp, q0) = build(&sc).unwrap();
+    let sensor = || SimSensor::new(1000.0, 500.0, 0.5, 3);
+    let shared = Arc::new(PlantModel::new(model.clone(), plant_params(&sc), q0));
+    let mut a = Plant::new(shared.clone(), wp.clone(), sensor());
+    let b = Plant::new(shared.clone(), wp.clone(), sensor());
+    let own = Arc::new(PlantModel::new(model, plant_params(&sc), q0));
+    let mut c = Plant::new(own, wp, sensor());
+    let cmd = JointCommand::hold(q0 + railmill_robot::JointVec::from_element(1e-3));
+    for p in [&mut a, &mut c] {
+        p.arm.write_command(&cmd).unwrap();
+        for _ in 0..50 {
+            p.advance(1e-3);
+        }
+    }
+    assert!(Arc::ptr_eq(a.model(), b.model()));
+    assert_eq!((b.time(), *b.joints().0), (0.0, q0));
+    assert_ne!(*a.joints().0, q0);
+    assert_eq!(
+        (a.joints(), a.tool_position()),
+        (c.joints(), c.tool_position())
+    );
 }
 
 #[test]
