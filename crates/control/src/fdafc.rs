@@ -18,147 +18,85 @@ use crate::rbf::Rbf;
 railmill_core::slewed! {
     /// The numeric settings of the normal loop: on a parameter change each `slew` field moves
     /// toward its new value with the slew time constant, each `snap` field takes it at once.
+    /// A `[key]` field is the `normal` key in SI (rad/s for a frequency), scaled by its declared
+    /// unit; an `= expr` field is gated by a switch (`anchor_rate`, `t_d`, `g_max`, `sigma`,
+    /// `dead_zone`), derived (`g_max`) or set at run time (`v_direct`, `meas_lag` by the
+    /// controller, `adapt` by the controller kind).
     #[derive(Debug, Clone, Copy, PartialEq)]
-    pub(crate) struct NormalCfg {
-        slew pub m0: f64,
-        slew pub c0: f64,
-        slew pub k0: f64,
-        slew pub m_lo: f64,
-        slew pub m_hi: f64,
-        slew pub c_lo: f64,
-        slew pub c_hi: f64,
-        slew pub k_lo: f64,
-        slew pub k_hi: f64,
-        snap pub condition: DampingCondition,
-        slew pub zeta_max: f64,
-        slew pub k_contact_min: f64,
-        slew pub k_contact_max: f64,
-        slew pub k_contact_prior: f64,
-        slew pub est_horizon: f64,
-        slew pub est_filter: f64,
-        slew pub est_lag: f64,
-        slew pub est_excitation: f64,
+    pub(crate) struct NormalCfg from(n: NormalParams, adapt: bool) {
+        slew pub m0: f64 [m_d_kg],
+        slew pub c0: f64 [c_d_ns_per_m],
+        slew pub k0: f64 [k_d_n_per_m],
+        slew pub m_lo: f64 [m_min_kg],
+        slew pub m_hi: f64 [m_max_kg],
+        slew pub c_lo: f64 [c_min_ns_per_m],
+        slew pub c_hi: f64 [c_max_ns_per_m],
+        slew pub k_lo: f64 [k_min_n_per_m],
+        slew pub k_hi: f64 [k_max_n_per_m],
+        snap pub condition: DampingCondition [damping_condition],
+        slew pub zeta_max: f64 [zeta_max],
+        slew pub k_contact_min: f64 [k_contact_min_n_per_mm],
+        slew pub k_contact_max: f64 [k_contact_max_n_per_mm],
+        slew pub k_contact_prior: f64 [k_contact_prior_n_per_mm],
+        slew pub est_horizon: f64 [estimator_horizon_s],
+        slew pub est_filter: f64 [estimator_filter_s],
+        slew pub est_lag: f64 [estimator_lag_s],
+        slew pub est_excitation: f64 [estimator_excitation_mm_s],
         /// Dither force amplitude, N (0 = the rate fit), frequency, rad/s, lock-in horizon, s.
-        slew pub est_dither: f64,
-        slew pub est_dither_w: f64,
-        slew pub est_dither_t: f64,
-        slew pub zeta_min: f64,
-        slew pub w_lo: f64,
-        slew pub w_hi: f64,
-        snap pub feedforward: bool,
-        slew pub w_ff: f64,
-        snap pub anchor: bool,
-        snap pub est_fall_limit: bool,
-        snap pub est_rest: bool,
-        snap pub reschedule: bool,
+        slew pub est_dither: f64 [estimator_dither_n],
+        slew pub est_dither_w: f64 [estimator_dither_hz],
+        slew pub est_dither_t: f64 [estimator_dither_horizon_s],
+        slew pub zeta_min: f64 [zeta_min],
+        slew pub w_lo: f64 [bandwidth_min_hz],
+        slew pub w_hi: f64 [bandwidth_max_hz],
+        snap pub feedforward: bool [feedforward],
+        slew pub w_ff: f64 [feedforward_hz],
+        snap pub anchor: bool [anchor_at_contact],
+        snap pub est_fall_limit: bool [estimator_fall_limit],
+        snap pub est_rest: bool [estimator_rest_decrease],
+        snap pub reschedule: bool [reschedule_on_estimate],
         /// Continuous re-anchoring rate, 1/s (0 = off).
-        slew pub anchor_rate: f64,
-        snap pub ff_direct: bool,
+        slew pub anchor_rate: f64 = if n.anchor_continuous { n.anchor_rate_per_s } else { 0.0 },
+        snap pub ff_direct: bool [feedforward_direct],
         /// Speed up to which a feed-forward change is passed without the prefilter, m/s (set by
         /// the controller from `safety.approach_speed_mm_s`; 0 = everything prefiltered).
-        slew pub v_direct: f64,
-        snap pub lag_comp: bool,
+        slew pub v_direct: f64 = 0.0,
+        snap pub lag_comp: bool [lag_compensation],
         /// Group delay of the conditioning low-pass, s (set by the controller from
         /// `conditioning.lowpass_hz`; 0 = none).
-        slew pub meas_lag: f64,
+        slew pub meas_lag: f64 = 0.0,
         /// `normal.stiffness_estimator`: k̂ from the least-squares estimator (else the prior).
-        snap pub estimator: bool,
+        snap pub estimator: bool [stiffness_estimator],
         /// `normal.gain_schedule`: the projection bands placed on k̂ (else on the prior).
-        snap pub schedule: bool,
+        snap pub schedule: bool [gain_schedule],
         /// `normal.gradient_normalisation`: the gradient step divided by 1 + ξᵀξ.
-        snap pub normalise: bool,
+        snap pub normalise: bool [gradient_normalisation],
         /// Force-rate gain T_d, s (0 when `normal.force_rate` is off).
-        slew pub t_d: f64,
-        slew pub eta_m: f64,
-        slew pub eta_c: f64,
-        slew pub eta_k: f64,
-        slew pub x_s: f64,
-        slew pub v_s: f64,
-        slew pub a_s: f64,
-        slew pub f_s: f64,
+        slew pub t_d: f64 = if n.force_rate { n.force_rate_gain_s } else { 0.0 },
+        slew pub eta_m: f64 [eta_m_per_s],
+        slew pub eta_c: f64 [eta_c_per_s],
+        slew pub eta_k: f64 [eta_k_per_s],
+        slew pub x_s: f64 [x_scale_mm],
+        slew pub v_s: f64 [v_scale_mm_s],
+        slew pub a_s: f64 [a_scale_mm_s2],
+        slew pub f_s: f64 [force_scale_n],
         /// Saturation of the normalised force error in the gradient law (f64::MAX when
         /// `normal.gradient_error_limit` is off).
-        slew pub g_max: f64,
+        slew pub g_max: f64 = if n.gradient_error_limit {
+            n.gradient_error_limit_n / n.force_scale_n
+        } else {
+            f64::MAX
+        },
         /// σ of the leakage toward the tuned point, 1/s (0 when `normal.leakage` is off).
-        slew pub sigma: f64,
+        slew pub sigma: f64 = if n.leakage { n.leakage_per_s } else { 0.0 },
         /// Dead-zone on |e_f| (N) below which the gradient law is off (0 when
         /// `normal.adaptation_dead_zone` is off).
-        slew pub dead_zone: f64,
-        snap pub adapt: bool,
+        slew pub dead_zone: f64 = if n.adaptation_dead_zone { n.adaptation_dead_zone_n } else { 0.0 },
+        snap pub adapt: bool = adapt,
     }
 }
 
 impl NormalCfg {
-    pub fn from_params(n: &NormalParams, adapt: bool) -> Self {
-        Self {
-            m0: n.m_d_kg,
-            c0: n.c_d_ns_per_m,
-            k0: n.k_d_n_per_m,
-            m_lo: n.m_min_kg,
-            m_hi: n.m_max_kg,
-            c_lo: n.c_min_ns_per_m,
-            c_hi: n.c_max_ns_per_m,
-            k_lo: n.k_min_n_per_m,
-            k_hi: n.k_max_n_per_m,
-            condition: n.damping_condition,
-            zeta_max: n.zeta_max,
-            k_contact_min: n.k_contact_min_n_per_mm * 1000.0,
-            k_contact_max: n.k_contact_max_n_per_mm * 1000.0,
-            k_contact_prior: n.k_contact_prior_n_per_mm * 1000.0,
-            est_horizon: n.estimator_horizon_s,
-            est_filter: n.estimator_filter_s,
-            est_lag: n.estimator_lag_s,
-            est_excitation: n.estimator_excitation_mm_s / 1000.0,
-            est_dither: n.estimator_dither_n,
-            est_dither_w: 2.0 * std::f64::consts::PI * n.estimator_dither_hz,
-            est_dither_t: n.estimator_dither_horizon_s,
-            zeta_min: n.zeta_min,
-            w_lo: 2.0 * std::f64::consts::PI * n.bandwidth_min_hz,
-            w_hi: 2.0 * std::f64::consts::PI * n.bandwidth_max_hz,
-            feedforward: n.feedforward,
-            w_ff: 2.0 * std::f64::consts::PI * n.feedforward_hz,
-            anchor: n.anchor_at_contact,
-            est_fall_limit: n.estimator_fall_limit,
-            est_rest: n.estimator_rest_decrease,
-            reschedule: n.reschedule_on_estimate,
-            anchor_rate: if n.anchor_continuous {
-                n.anchor_rate_per_s
-            } else {
-                0.0
-            },
-            ff_direct: n.feedforward_direct,
-            v_direct: 0.0,
-            lag_comp: n.lag_compensation,
-            meas_lag: 0.0,
-            estimator: n.stiffness_estimator,
-            schedule: n.gain_schedule,
-            normalise: n.gradient_normalisation,
-            t_d: if n.force_rate {
-                n.force_rate_gain_s
-            } else {
-                0.0
-            },
-            eta_m: n.eta_m_per_s,
-            eta_c: n.eta_c_per_s,
-            eta_k: n.eta_k_per_s,
-            x_s: n.x_scale_mm / 1000.0,
-            v_s: n.v_scale_mm_s / 1000.0,
-            a_s: n.a_scale_mm_s2 / 1000.0,
-            f_s: n.force_scale_n,
-            g_max: if n.gradient_error_limit {
-                n.gradient_error_limit_n / n.force_scale_n
-            } else {
-                f64::MAX
-            },
-            sigma: if n.leakage { n.leakage_per_s } else { 0.0 },
-            dead_zone: if n.adaptation_dead_zone {
-                n.adaptation_dead_zone_n
-            } else {
-                0.0
-            },
-            adapt,
-        }
-    }
     /// The stiffness the damping condition is kept on for a given K_d and contact stiffness
     /// estimate k̂: K_d (literal reading) or K_d + k̂ (the contact loop's stiffness).
     pub fn k_condition(&self, k: f64, k_env: f64) -> f64 {

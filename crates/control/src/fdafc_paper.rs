@@ -34,74 +34,43 @@ use railmill_core::cycle::ControllerOutput;
 use crate::fdafc::lyapunov;
 use crate::force_controller::{ControllerInput, ForceController};
 use crate::laws::Common;
-use crate::params::{ControlParams, GradientSign, ReferenceLaw};
+use crate::params::{ControlParams, FdafcPaperParams, GradientSign, ReferenceLaw};
 use crate::rbf::Rbf;
 use crate::tangential::normal_reference;
 
 railmill_core::slewed! {
-    /// The numeric settings of the paper's loops: on a parameter change each `slew` field
-    /// moves toward its new value with the slew time constant, each `snap` field takes it at
-    /// once.
+    /// The numeric settings of the paper's loops (from `fdafc_paper`; `kappa`, `force_floor`,
+    /// `bound` and `gamma` from the shared `tangential` and `coupling` keys): on a parameter
+    /// change each `slew` field moves toward its new value with the slew time constant, each
+    /// `snap` field takes it at once.
     #[derive(Debug, Clone, Copy, PartialEq)]
-    pub(crate) struct PaperCfg {
+    pub(crate) struct PaperCfg from(q: FdafcPaperParams, p: &ControlParams) {
         /// g of z = g·v_d/(κ·max(F_dt, F_floor)).
-        slew pub feed_gain: f64,
-        slew pub kappa: f64,
-        slew pub force_floor: f64,
+        slew pub feed_gain: f64 [feed_gain],
+        slew pub kappa: f64 = p.tangential.force_exponent,
+        slew pub force_floor: f64 = p.tangential.force_floor_n,
         /// δ_f.
-        slew pub bound: f64,
+        slew pub bound: f64 = p.tangential.feed_bound,
         /// γ of Eqs. 16–17.
-        slew pub gamma: f64,
-        slew pub m0: f64,
-        slew pub c0: f64,
-        slew pub k0: f64,
-        slew pub m_lo: f64,
-        slew pub m_hi: f64,
-        slew pub c_lo: f64,
-        slew pub c_hi: f64,
-        slew pub k_lo: f64,
-        slew pub k_hi: f64,
-        slew pub zeta_max: f64,
-        slew pub eta_m: f64,
-        slew pub eta_c: f64,
-        slew pub eta_k: f64,
-        snap pub sign: GradientSign,
-        slew pub x_s: f64,
-        slew pub v_s: f64,
-        slew pub a_s: f64,
-        slew pub f_s: f64,
-    }
-}
-
-impl PaperCfg {
-    pub fn from_params(p: &ControlParams) -> Self {
-        let q = &p.fdafc_paper;
-        let t = &p.tangential;
-        Self {
-            feed_gain: q.feed_gain,
-            kappa: t.force_exponent,
-            force_floor: t.force_floor_n,
-            bound: t.feed_bound,
-            gamma: p.coupling.gamma,
-            m0: q.m_d_kg,
-            c0: q.c_d_ns_per_m,
-            k0: q.k_d_n_per_m,
-            m_lo: q.m_min_kg,
-            m_hi: q.m_max_kg,
-            c_lo: q.c_min_ns_per_m,
-            c_hi: q.c_max_ns_per_m,
-            k_lo: q.k_min_n_per_m,
-            k_hi: q.k_max_n_per_m,
-            zeta_max: q.zeta_max,
-            eta_m: q.eta_m_per_s,
-            eta_c: q.eta_c_per_s,
-            eta_k: q.eta_k_per_s,
-            sign: q.gradient_sign,
-            x_s: q.x_scale_mm / 1000.0,
-            v_s: q.v_scale_mm_s / 1000.0,
-            a_s: q.a_scale_mm_s2 / 1000.0,
-            f_s: q.force_scale_n,
-        }
+        slew pub gamma: f64 = p.coupling.gamma,
+        slew pub m0: f64 [m_d_kg],
+        slew pub c0: f64 [c_d_ns_per_m],
+        slew pub k0: f64 [k_d_n_per_m],
+        slew pub m_lo: f64 [m_min_kg],
+        slew pub m_hi: f64 [m_max_kg],
+        slew pub c_lo: f64 [c_min_ns_per_m],
+        slew pub c_hi: f64 [c_max_ns_per_m],
+        slew pub k_lo: f64 [k_min_n_per_m],
+        slew pub k_hi: f64 [k_max_n_per_m],
+        slew pub zeta_max: f64 [zeta_max],
+        slew pub eta_m: f64 [eta_m_per_s],
+        slew pub eta_c: f64 [eta_c_per_s],
+        slew pub eta_k: f64 [eta_k_per_s],
+        snap pub sign: GradientSign [gradient_sign],
+        slew pub x_s: f64 [x_scale_mm],
+        slew pub v_s: f64 [v_scale_mm_s],
+        slew pub a_s: f64 [a_scale_mm_s2],
+        slew pub f_s: f64 [force_scale_n],
     }
 }
 
@@ -251,7 +220,7 @@ pub(crate) struct FdafcPaper {
 impl FdafcPaper {
     pub fn new(p: &ControlParams) -> Self {
         let common = Common::from(p);
-        let cfg = PaperCfg::from_params(p);
+        let cfg = PaperCfg::from_params(&p.fdafc_paper, p);
         let q = &p.fdafc_paper;
         let rbf = Rbf::new(q.rbf_centre_radius, q.rbf_learning_rate);
         Self {
@@ -362,7 +331,7 @@ mod tests {
     #[test]
     fn eq12_sign_corrected_slows_the_feed_when_the_force_is_high() {
         let p = params();
-        let c = PaperCfg::from_params(&p);
+        let c = PaperCfg::from_params(&p.fdafc_paper, &p);
         let v_d = 0.005;
         let (f_t, f_ref) = (33.0, 30.0);
         let z = c.feed_gain * v_d / (c.kappa * f_ref);
@@ -445,7 +414,7 @@ mod tests {
             (GradientSign::Printed, true),
             (GradientSign::Descent, false),
         ] {
-            let mut cfg = PaperCfg::from_params(&p);
+            let mut cfg = PaperCfg::from_params(&p.fdafc_paper, &p);
             cfg.sign = sign;
             let mut rbf = Rbf::new(0.5, 0.5);
             // Teach the network a positive slope y = 0.6·e_K around the origin.
@@ -467,7 +436,10 @@ mod tests {
             assert_eq!(n.k > k0, rises, "{sign:?}: K_d {k0} → {}", n.k);
         }
         // The condition after arbitrary steps.
-        let mut n = PaperNormal::new(PaperCfg::from_params(&p), Rbf::new(0.5, 0.5));
+        let mut n = PaperNormal::new(
+            PaperCfg::from_params(&p.fdafc_paper, &p),
+            Rbf::new(0.5, 0.5),
+        );
         for i in 0..20_000 {
             let t = i as f64 * 1e-3;
             let f_n = 50.0 + 40.0 * (7.0 * t).sin() + 30.0 * (0.3 + 23.0 * t).cos();

@@ -44,15 +44,11 @@ use railmill_core::cycle::ControllerOutput;
 use crate::fdafc::{NormalCfg, StiffnessEstimator};
 use crate::force_controller::{ControllerInput, ForceController};
 use crate::laws::{AdmittanceMotion, Common};
-use crate::params::ControlParams;
+use crate::params::{ControlParams, RailmillParams};
 
 /// Longest model delay in control cycles (`railmill.model_delay_s` ≤ this · `loop.dt_s`).
 pub(crate) const MAX_DELAY_CYCLES: usize = 255;
 const LINE: usize = MAX_DELAY_CYCLES + 1;
-
-fn mv(x: &mut f64, target: f64, a: f64) {
-    *x += a * (target - *x);
-}
 
 /// A scalar second-order Butterworth low-pass, the same design as the conditioning's
 /// [`crate::conditioning::Butterworth6`] (bilinear transform with pre-warping, direct form II
@@ -149,42 +145,19 @@ impl LatencyModel {
     }
 }
 
-/// The numeric settings that slew on a parameter change.
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct Gains {
-    kp: f64,
-    ki: f64,
-    v_max: f64,
-    k_nominal: f64,
-    delay_s: f64,
-    lag_s: f64,
-    stiffness_factor: f64,
-    blend_s: f64,
-}
-
-impl Gains {
-    fn from(p: &ControlParams) -> Self {
-        let r = &p.railmill;
-        Self {
-            kp: r.kp_m_per_s_n,
-            ki: r.ki_m_per_s2_n,
-            v_max: r.v_max_mm_s / 1000.0,
-            k_nominal: p.tuning.k_contact_nominal_n_per_mm * 1000.0,
-            delay_s: r.model_delay_s,
-            lag_s: r.model_lag_s,
-            stiffness_factor: r.model_stiffness_factor,
-            blend_s: r.predictor_blend_s,
-        }
-    }
-    fn slew(&mut self, t: &Self, a: f64) {
-        mv(&mut self.kp, t.kp, a);
-        mv(&mut self.ki, t.ki, a);
-        mv(&mut self.v_max, t.v_max, a);
-        mv(&mut self.k_nominal, t.k_nominal, a);
-        mv(&mut self.delay_s, t.delay_s, a);
-        mv(&mut self.lag_s, t.lag_s, a);
-        mv(&mut self.stiffness_factor, t.stiffness_factor, a);
-        mv(&mut self.blend_s, t.blend_s, a);
+railmill_core::slewed! {
+    /// The numeric settings that slew on a parameter change (from the `railmill` section).
+    #[derive(Debug, Clone, Copy, PartialEq)]
+    struct Gains from(r: RailmillParams, p: &ControlParams) {
+        slew kp: f64 [kp_m_per_s_n],
+        slew ki: f64 [ki_m_per_s2_n],
+        slew v_max: f64 [v_max_mm_s],
+        /// k_n, N/m (another section's key).
+        slew k_nominal: f64 = p.tuning.k_contact_nominal_n_per_mm * 1000.0,
+        slew delay_s: f64 [model_delay_s],
+        slew lag_s: f64 [model_lag_s],
+        slew stiffness_factor: f64 [model_stiffness_factor],
+        slew blend_s: f64 [predictor_blend_s],
     }
 }
 
@@ -218,7 +191,7 @@ pub(crate) struct RailmillControl {
 impl RailmillControl {
     pub fn new(p: &ControlParams) -> Self {
         let common = Common::from(p);
-        let g = Gains::from(p);
+        let g = Gains::from_params(&p.railmill, p);
         let est_cfg = NormalCfg::from_params(&p.normal, false);
         Self {
             common,
@@ -283,7 +256,7 @@ impl ForceController for RailmillControl {
         let al = self.common.alpha(dt);
         let (tc, tg) = self.target;
         self.common.slew(&tc, al);
-        self.g.slew(&tg, al);
+        self.g.slew_toward(&tg, al);
         let (_, f_n) = self.common.forces(input);
         // The offset last commanded: the admittance's and the estimator's dither on it.
         let x_sent = self.motion.x + self.est.dither;

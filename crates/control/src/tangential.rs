@@ -38,41 +38,26 @@ pub(crate) fn normal_reference(
 }
 
 railmill_core::slewed! {
-    /// The numeric settings of the feed loop: on a parameter change each `slew` field moves
-    /// toward its new value with the slew time constant, each `snap` field takes it at once.
+    /// The numeric settings of the feed loop (from the `tangential` section): on a parameter
+    /// change each `slew` field moves toward its new value with the slew time constant, each
+    /// `snap` field takes it at once.
     #[derive(Debug, Clone, Copy, PartialEq)]
-    pub(crate) struct FeedLoopCfg {
-        snap pub mode: FeedUpdate,
+    pub(crate) struct FeedLoopCfg from(t: TangentialParams) {
+        snap pub mode: FeedUpdate [update],
         /// κ, the force-law exponent (Eq. 11).
-        slew pub kappa: f64,
+        slew pub kappa: f64 [force_exponent],
         /// δ_f.
-        slew pub bound: f64,
+        slew pub bound: f64 [feed_bound],
         /// τ of the incremental law, s.
-        slew pub time_constant: f64,
+        slew pub time_constant: f64 [time_constant_s],
         /// z_p of the proportional law (dimensionless).
-        slew pub gain_proportional: f64,
+        slew pub gain_proportional: f64 [gain_proportional],
         /// |du/dt| limit, 1/s.
-        slew pub rate_limit: f64,
+        slew pub rate_limit: f64 [rate_limit_per_s],
         /// Lower bound of the normalising force, N.
-        slew pub force_floor: f64,
+        slew pub force_floor: f64 [force_floor_n],
         /// `tangential.rate_limit`: the rate limit applies (else only the ±δ_f bound).
-        snap pub rate_limited: bool,
-    }
-}
-
-impl FeedLoopCfg {
-    /// The feed loop's settings from the `tangential` section.
-    pub(crate) fn from_params(t: &TangentialParams) -> Self {
-        Self {
-            mode: t.update,
-            kappa: t.force_exponent,
-            bound: t.feed_bound,
-            time_constant: t.time_constant_s,
-            gain_proportional: t.gain_proportional,
-            rate_limit: t.rate_limit_per_s,
-            force_floor: t.force_floor_n,
-            rate_limited: t.rate_limit,
-        }
+        snap pub rate_limited: bool [rate_limit],
     }
 }
 

@@ -404,24 +404,27 @@ macro_rules! __param_order {
     };
 }
 
+/// Whether two names are equal (evaluated at compile time).
+#[doc(hidden)]
+pub const fn eq(x: &str, y: &str) -> bool {
+    let (x, y) = (x.as_bytes(), y.as_bytes());
+    if x.len() != y.len() {
+        return false;
+    }
+    let mut i = 0;
+    while i < x.len() {
+        if x[i] != y[i] {
+            return false;
+        }
+        i += 1;
+    }
+    true
+}
+
 /// Whether `a` and `b` hold the same names, each once (the check of a section's `order(..)`,
 /// evaluated at compile time).
 #[doc(hidden)]
 pub const fn same_names(a: &[&str], b: &[&str]) -> bool {
-    const fn eq(x: &str, y: &str) -> bool {
-        let (x, y) = (x.as_bytes(), y.as_bytes());
-        if x.len() != y.len() {
-            return false;
-        }
-        let mut i = 0;
-        while i < x.len() {
-            if x[i] != y[i] {
-                return false;
-            }
-            i += 1;
-        }
-        true
-    }
     const fn count(n: &str, l: &[&str]) -> usize {
         let (mut i, mut k) = (0, 0);
         while i < l.len() {
@@ -443,6 +446,52 @@ pub const fn same_names(a: &[&str], b: &[&str]) -> bool {
         i += 1;
     }
     true
+}
+
+/// How a settings struct built by [`slewed!`](crate::slewed)'s `from(..)` reads a key declared
+/// in a unit (the loop computes in SI, angular frequencies in rad/s): N/mm → N/m (`× 1000`),
+/// mm, mm/s, mm/s² → m, m/s, m/s² (`÷ 1000`), Hz → rad/s (`2π ×`); every other unit as it is.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Scale {
+    /// The value as declared.
+    One,
+    /// `x * s`.
+    Mul(f64),
+    /// `x / s`.
+    Div(f64),
+    /// `2π · x` (Hz → rad/s).
+    Angular,
+}
+
+impl Scale {
+    /// The scale a declared unit reads with (see [`Scale`]).
+    pub const fn of_unit(unit: &str) -> Self {
+        if eq(unit, "N/mm") {
+            Self::Mul(1000.0)
+        } else if eq(unit, "mm") || eq(unit, "mm/s") || eq(unit, "mm/s²") {
+            Self::Div(1000.0)
+        } else if eq(unit, "Hz") {
+            Self::Angular
+        } else {
+            Self::One
+        }
+    }
+
+    /// Whether the value is read as it is.
+    pub const fn is_one(self) -> bool {
+        matches!(self, Self::One)
+    }
+
+    /// `x` in the settings' unit.
+    #[inline(always)]
+    pub fn apply(self, x: f64) -> f64 {
+        match self {
+            Self::One => x,
+            Self::Mul(s) => x * s,
+            Self::Div(s) => x / s,
+            Self::Angular => 2.0 * std::f64::consts::PI * x,
+        }
+    }
 }
 
 /// A value a declared range checks: a number ([`SpecNumber`]), each element of an array or a
@@ -659,6 +708,19 @@ macro_rules! params {
                 Ok(())
             }
 
+            /// The [`Scale`]($crate::spec::Scale) a settings struct reads `key` with (from its
+            /// declared unit); a key not declared here fails the build where it is evaluated
+            /// as a constant.
+            #[allow(dead_code)]
+            pub const fn scale_of(key: &str) -> $crate::spec::Scale {
+                $(
+                    if $crate::spec::eq(key, stringify!($field)) {
+                        return $crate::spec::Scale::of_unit($unit);
+                    }
+                )*
+                panic!("not a key of this section")
+            }
+
             /// The section's documentation: one row per field, its range evaluated for `ctx`.
             #[allow(unused_variables)]
             pub fn docs($ctx: &$cty) -> Vec<$crate::spec::ParamDoc> {
@@ -704,8 +766,74 @@ macro_rules! params {
 /// g.slew_toward(&Gains { k: 1.0, on: true }, 0.5);
 /// assert_eq!(g, Gains { k: 0.5, on: true });
 /// ```
+///
+/// With `from(p: Section, args..)` after the name it also generates `from_params(&p, args..)`:
+/// a field `[key]` reads `p.key` in the settings' unit ([`Scale`] of the key's declared unit; a
+/// `snap` field only from a key read as it is), a field `= expr` is computed as written (a value
+/// gated by a switch, derived from several keys, or set at run time).
+///
+/// ```
+/// railmill_core::params! {
+///     pub struct Sec in "sec", ranges(p: Sec) {
+///         pub k_n_per_mm: f64 = 2.0, "N/mm";
+///         pub on: bool = true, "";
+///     }
+/// }
+/// railmill_core::slewed! {
+///     pub struct Gains from(p: Sec, gain: f64) {
+///         slew pub k: f64 [k_n_per_mm],
+///         snap pub on: bool [on],
+///         slew pub g: f64 = if p.on { gain } else { 0.0 },
+///     }
+/// }
+/// let g = Gains::from_params(&Sec::default(), 3.0);
+/// assert_eq!((g.k, g.on, g.g), (2000.0, true, 3.0));
+/// ```
 #[macro_export]
 macro_rules! slewed {
+    (
+        $(#[$meta:meta])*
+        $vis:vis struct $name:ident from($p:ident: $pty:ty $(, $arg:ident: $aty:ty)* $(,)?) {
+            $(
+                $(#[$fmeta:meta])*
+                $kind:ident $fvis:vis $field:ident : $ty:ty $([$key:ident])? $(= $val:expr)?,
+            )*
+        }
+    ) => {
+        $crate::slewed! {
+            $(#[$meta])*
+            $vis struct $name {
+                $(
+                    $(#[$fmeta])*
+                    $kind $fvis $field: $ty,
+                )*
+            }
+        }
+
+        impl $name {
+            /// The settings from the parameter section: a `[key]` field reads the key in the
+            /// settings' unit, an `= expr` field is computed as declared.
+            $vis fn from_params($p: &$pty $(, $arg: $aty)*) -> Self {
+                Self {
+                    $( $field: $crate::slewed!(@src $kind $p $pty [$($key)?] [$($val)?]), )*
+                }
+            }
+        }
+    };
+    (@src slew $p:ident $pty:ty [$key:ident] []) => {{
+        const SCALE: $crate::spec::Scale = <$pty>::scale_of(stringify!($key));
+        SCALE.apply($p.$key)
+    }};
+    (@src snap $p:ident $pty:ty [$key:ident] []) => {{
+        const _: () = assert!(
+            <$pty>::scale_of(stringify!($key)).is_one(),
+            "a snap field reads its key as it is"
+        );
+        $p.$key
+    }};
+    (@src $kind:ident $p:ident $pty:ty [] [$val:expr]) => {
+        $val
+    };
     (
         $(#[$meta:meta])*
         $vis:vis struct $name:ident {
@@ -1031,6 +1159,26 @@ mod tests {
                 c: 3.0
             }
         );
+    }
+
+    #[test]
+    fn a_declared_unit_reads_in_si_with_the_loops_own_operations() {
+        assert_eq!(Section::scale_of("lo"), Scale::One);
+        for x in [0.1, 3.7, 60.0, 1e-7] {
+            assert_eq!(
+                Scale::of_unit("N/mm").apply(x).to_bits(),
+                (x * 1000.0).to_bits()
+            );
+            for mm in ["mm", "mm/s", "mm/s²"] {
+                assert_eq!(
+                    Scale::of_unit(mm).apply(x).to_bits(),
+                    (x / 1000.0).to_bits()
+                );
+            }
+            let w = 2.0 * std::f64::consts::PI * x;
+            assert_eq!(Scale::of_unit("Hz").apply(x).to_bits(), w.to_bits());
+            assert_eq!(Scale::of_unit("N·s/m").apply(x), x);
+        }
     }
 
     #[test]
