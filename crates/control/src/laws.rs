@@ -13,7 +13,7 @@ use crate::admittance::Admittance;
 use crate::conditioning::deadband_inverse;
 use crate::fdafc::{NormalCfg, NormalLoop, StiffnessEstimator};
 use crate::force_controller::{ControllerInput, ForceController};
-use crate::params::{ControlParams, ReferenceLaw};
+use crate::params::{ControlParams, PiAdmittanceParams, ReferenceLaw};
 use crate::rbf::Rbf;
 use crate::tangential::{FeedLoop, FeedLoopCfg, feed_per_tooth, normal_reference};
 
@@ -247,6 +247,19 @@ impl AdmittanceMotion {
         out
     }
 }
+railmill_core::slewed! {
+    /// The PI-admittance gains (from the `pi_admittance` section) and the stiffness they were
+    /// placed for; they slew on a parameter change.
+    #[derive(Debug, Clone, Copy, PartialEq)]
+    pub(crate) struct PiGains from(q: PiAdmittanceParams, p: &ControlParams) {
+        slew pub kp: f64 [kp_m_per_s_n],
+        slew pub ki: f64 [ki_m_per_s2_n],
+        slew pub v_max: f64 [v_max_mm_s],
+        /// k_n, N/m (`tuning.k_contact_nominal_n_per_mm`).
+        slew pub k_nominal: f64 = p.tuning.k_contact_nominal_n_per_mm * 1000.0,
+    }
+}
+
 /// PI force control through an admittance (as industrial force-control packages do): the force
 /// error commands a normal velocity ẋ_c = k_p E + k_i∫E dt, limited to ±v_max, integrated
 /// to x_c. Conditional integration (the integral holds while the velocity or x_c saturates).
@@ -262,14 +275,11 @@ impl AdmittanceMotion {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct PiAdmittanceControl {
     pub common: Common,
-    /// [k_p, k_i, v_max]
-    pub gains: [f64; 3],
-    target: (Common, [f64; 3], f64),
+    pub gains: PiGains,
+    target: (Common, PiGains),
     motion: AdmittanceMotion,
     /// Gain scheduling on the stiffness estimate (`pi-admittance-gs`).
     pub scheduled: bool,
-    /// k_n, N/m (slewed).
-    pub k_nominal: f64,
     /// The estimator's settings (FDAFC's `normal` section).
     pub est_cfg: NormalCfg,
     pub est: StiffnessEstimator,
@@ -278,17 +288,14 @@ pub(crate) struct PiAdmittanceControl {
 impl PiAdmittanceControl {
     pub fn new(p: &ControlParams, scheduled: bool) -> Self {
         let common = Common::from(p);
-        let q = &p.pi_admittance;
-        let gains = [q.kp_m_per_s_n, q.ki_m_per_s2_n, q.v_max_mm_s / 1000.0];
-        let k_nominal = p.tuning.k_contact_nominal_n_per_mm * 1000.0;
+        let gains = PiGains::from_params(&p.pi_admittance, p);
         let est_cfg = NormalCfg::from_params(&p.normal, false);
         Self {
             common,
             gains,
-            target: (common, gains, k_nominal),
+            target: (common, gains),
             motion: AdmittanceMotion::default(),
             scheduled,
-            k_nominal,
             est_cfg,
             est: StiffnessEstimator::new(est_cfg.k_contact_prior),
         }
@@ -296,7 +303,7 @@ impl PiAdmittanceControl {
     pub(crate) fn set_target(&mut self, p: &ControlParams) {
         self.common.slew_tau = p.slew.time_constant_s;
         let t = Self::new(p, self.scheduled);
-        self.target = (t.common, t.gains, t.k_nominal);
+        self.target = (t.common, t.gains);
         // The estimator's settings take effect at once (they are not gains of the loop).
         self.est_cfg = t.est_cfg;
     }
@@ -312,20 +319,22 @@ impl PiAdmittanceControl {
         } else {
             self.est_cfg.k_contact_prior
         };
-        self.k_nominal / k
+        self.gains.k_nominal / k
     }
 }
 
 impl ForceController for PiAdmittanceControl {
     fn update(&mut self, input: &ControllerInput, dt: f64) -> ControllerOutput {
         let al = self.common.alpha(dt);
-        let (tc, tg, tk) = self.target;
+        let (tc, tg) = self.target;
         self.common.slew(&tc, al);
-        for (g, t) in self.gains.iter_mut().zip(tg) {
-            mv(g, t, al);
-        }
-        mv(&mut self.k_nominal, tk, al);
-        let [kp, ki, vmax] = self.gains;
+        self.gains.slew_toward(&tg, al);
+        let PiGains {
+            kp,
+            ki,
+            v_max: vmax,
+            ..
+        } = self.gains;
         let (_, f_n) = self.common.forces(input);
         let sched = self.schedule(f_n, input.in_contact, dt);
         let (g_lo, g_hi) = self.common.rate_bounds(input.in_contact, self.motion.x, dt);
@@ -347,7 +356,7 @@ impl ForceController for PiAdmittanceControl {
             out.x_c += self.est.dither;
             out.x_c_rate += self.est.dither_v;
             out.diag.jacobian = if input.in_contact {
-                self.k_nominal / sched
+                self.gains.k_nominal / sched
             } else {
                 0.0
             };
