@@ -238,14 +238,8 @@ impl FdafcPaper {
         self.slewing = 20.0 * self.common.slew_tau + 1e-12;
     }
     fn slew(&mut self, dt: f64) {
-        if self.slewing <= 0.0 {
+        let Some(a) = self.common.slew_step(&mut self.slewing, dt) else {
             return;
-        }
-        self.slewing -= dt;
-        let a = if self.slewing <= 0.0 {
-            1.0
-        } else {
-            self.common.alpha(dt)
         };
         let (tc, tn) = self.target;
         self.common.slew(&tc, a);

@@ -100,6 +100,15 @@ impl Common {
             dt / (self.slew_tau + dt)
         }
     }
+    /// One step of a parameter slew that has `slewing` seconds left: the blend factor toward
+    /// the target (1 on the step that ends it), or `None` once the slew is over.
+    pub(crate) fn slew_step(&self, slewing: &mut f64, dt: f64) -> Option<f64> {
+        if *slewing <= 0.0 {
+            return None;
+        }
+        *slewing -= dt;
+        Some(if *slewing <= 0.0 { 1.0 } else { self.alpha(dt) })
+    }
     pub(crate) fn slew(&mut self, t: &Self, a: f64) {
         mv(&mut self.x_min, t.x_min, a);
         mv(&mut self.x_max, t.x_max, a);
@@ -415,14 +424,8 @@ impl Fdafc {
         self.slewing = 20.0 * self.common.slew_tau + 1e-12;
     }
     fn slew(&mut self, dt: f64) {
-        if self.slewing <= 0.0 {
+        let Some(a) = self.common.slew_step(&mut self.slewing, dt) else {
             return;
-        }
-        self.slewing -= dt;
-        let a = if self.slewing <= 0.0 {
-            1.0
-        } else {
-            self.common.alpha(dt)
         };
         let (tc, tf, tn, tg) = self.target;
         self.common.slew(&tc, a);
